@@ -1,0 +1,35 @@
+# Set-up and everyday tasks. `make train` and `make test` do all the set-up on a fresh machine.
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+TORCH  := torch==2.13.0
+STAMP  := $(VENV)/.installed
+ARGS   ?=
+
+.PHONY: install train test test-fast bench clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet "$(TORCH)"
+	$(BIN)/pip install --quiet -e ".[all,dev]" "$(TORCH)"
+	touch $(STAMP)
+
+install: $(STAMP)
+
+## The main job: HDDPG on scenario 1 against its own embedded sim bridge (no router).
+train: $(STAMP)
+	$(BIN)/hddpg train --algo hddpg --scenario 1 --out runs/hddpg_s1 $(ARGS)
+
+## The whole test suite.
+test: $(STAMP)
+	$(BIN)/python -m pytest $(ARGS)
+
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -m "not slow" $(ARGS)
+
+bench: $(STAMP)
+	$(BIN)/hddpg bench sim --json
+
+clean:
+	rm -rf $(VENV) .pytest_cache build *.egg-info

@@ -1,0 +1,73 @@
+"""The ``hddpg`` command line: one entry point, a subcommand per workflow.
+
+Each subcommand lives in the package it belongs to, as a module with ``add_arguments(parser)``
+and ``run(args) -> int``; those modules import heavy libraries (torch, mujoco) only inside
+``run``, so ``hddpg --help`` and the serving side work on a robot computer without them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+from types import ModuleType
+
+from hddpg import __version__
+from hddpg.errors import HddpgError
+
+SUBCOMMANDS: list[tuple[str, str, str]] = [
+    ("sim", "sim_bridge.cli", "serve the MuJoCo maze simulator over Zenoh (or draw/check a maze)"),
+    ("bench", "hddpg.bench", "measure speed: sim, train, serve, replay, paper"),
+]
+
+BENCHES: list[tuple[str, str, str]] = [
+    ("sim", "sim_bridge.bench", "simulator speed in process and over Zenoh lockstep"),
+]
+
+
+def _load(module: str) -> ModuleType | None:
+    try:
+        return importlib.import_module(module)
+    except ModuleNotFoundError as err:
+        if err.name and module.startswith(err.name.split(".")[0]):
+            return None
+        raise
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full parser, every subcommand included (only light imports happen here)."""
+    parser = argparse.ArgumentParser(
+        prog="hddpg",
+        description="Hierarchical DDPG maze navigation for TurtleBot3: simulate, train, export, "
+                    "serve, record and replay over Zenoh.")
+    parser.add_argument("--version", action="version", version=f"hddpg {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for name, module, help_text in SUBCOMMANDS:
+        mod = _load(module)
+        if mod is None:
+            continue
+        p = sub.add_parser(name, help=help_text, description=(mod.__doc__ or help_text).strip(),
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        mod.add_arguments(p)
+        p.set_defaults(_run=mod.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parse ``argv`` and run the chosen subcommand; errors of the stack exit 2 with one line."""
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
+                        format=f"hddpg {args.command}: %(message)s", stream=sys.stderr)
+    try:
+        return int(args._run(args) or 0)
+    except HddpgError as err:
+        print(f"hddpg {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

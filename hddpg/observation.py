@@ -1,0 +1,139 @@
+"""The scan adapter and the observation builder (SPEC section 2, "Observations").
+
+One scan's path through the stack: :func:`hddpg.messages.decode_scan` -> :func:`pick_beams`
+(any LaserScan -> the 10 beams from -90 to +90 degrees) -> :func:`low_observation` -> actor.
+The trainer, the policy server and offline evaluation all call these functions, so the same
+messages give bit-identical observations everywhere.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+
+from hddpg.messages import Odom, Scan
+from hddpg.task import heading_to, distance
+
+LOW_DIM = 16
+"""Low-level state with the paper's 10 beams: beams, previous v and w, heading and distance to
+the subgoal, final goal (``n_beams + 6`` in general)."""
+HIGH_DIM = 4
+"""High-level state: robot (x, y), final goal (x, y)."""
+GOAL_DIM = 2
+ACTION_DIM = 2
+
+
+@dataclass(frozen=True)
+class ObservationSpec:
+    """How a scan becomes the beams of the observation."""
+
+    n_beams: int = 10
+    fov_min_deg: float = -90.0
+    fov_max_deg: float = 90.0
+    range_max: float = 3.5
+    """Ranges are clipped to this and divided by it; missing returns read as this (m)."""
+    beam_tolerance: float = 1.5
+    """A target angle with no beam within this many increments is a gap (reads as range_max)."""
+    beam_angles: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        angles = np.deg2rad(np.linspace(self.fov_min_deg, self.fov_max_deg, self.n_beams))
+        object.__setattr__(self, "beam_angles", angles)
+
+    @property
+    def low_dim(self) -> int:
+        """Size of the low-level state built with this spec."""
+        return self.n_beams + 6
+
+    def as_dict(self) -> dict[str, float | int]:
+        """The spec as plain values (for manifests)."""
+        return {
+            "n_beams": self.n_beams, "fov_min_deg": self.fov_min_deg,
+            "fov_max_deg": self.fov_max_deg, "range_max": self.range_max,
+            "beam_tolerance": self.beam_tolerance,
+        }
+
+
+@dataclass(frozen=True)
+class Beams:
+    """The beams picked from one scan, in metres, with what had to be filled in."""
+
+    ranges: np.ndarray
+    """float64, shape (n_beams,), each in (0, range_max]."""
+    missing: int
+    """Beams that had no return (inf, nan, <= 0) and read as range_max."""
+    gaps: int
+    """Target angles no beam of the scan covered (read as range_max)."""
+
+
+class ScanError(ValueError):
+    """A scan that cannot be adapted at all (no ranges, or a non-finite angle grid)."""
+
+
+@lru_cache(maxsize=256)
+def _beam_indices(n: int, angle_min: float, increment: float, spec: ObservationSpec
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    angles = angle_min + increment * np.arange(n, dtype=np.float64)
+    diff = (angles[None, :] - spec.beam_angles[:, None] + math.pi) % (2.0 * math.pi) - math.pi
+    idx = np.argmin(np.abs(diff), axis=1)
+    gap = np.abs(diff[np.arange(spec.n_beams), idx]) > spec.beam_tolerance * abs(increment)
+    idx.setflags(write=False)
+    gap.setflags(write=False)
+    return idx, gap
+
+
+def pick_beams(scan: Scan, spec: ObservationSpec) -> Beams:
+    """The ``spec.n_beams`` ranges nearest to equidistant angles across the field of view.
+
+    Works on any LaserScan: any beam count, angle range or direction (a negative increment is a
+    clockwise scanner), ``inf``/``nan``/non-positive ranges, and whatever ``range_min`` and
+    ``range_max`` the message claims (they are ignored: the spec's ``range_max`` is used).
+    """
+    n = len(scan.ranges)
+    if n == 0:
+        raise ScanError("scan has no ranges")
+    if not (math.isfinite(scan.angle_min) and math.isfinite(scan.angle_increment)) or (
+        n > 1 and scan.angle_increment == 0.0
+    ):
+        raise ScanError(
+            f"scan angle grid is unusable (angle_min={scan.angle_min}, "
+            f"angle_increment={scan.angle_increment})"
+        )
+    increment = scan.angle_increment if n > 1 else 2.0 * math.pi
+    idx, gap = _beam_indices(n, float(scan.angle_min), float(increment), spec)
+    values = scan.ranges[idx].astype(np.float64)
+    missing = ~np.isfinite(values) | (values <= 0.0)
+    values[missing | gap] = spec.range_max
+    np.minimum(values, spec.range_max, out=values)
+    return Beams(ranges=values, missing=int(np.count_nonzero(missing & ~gap)), gaps=int(gap.sum()))
+
+
+def min_valid_range(ranges: np.ndarray) -> float:
+    """The smallest finite, positive range of a scan's ranges (inf when there is none): the
+    input of the lidar collision rule."""
+    valid = ranges[np.isfinite(ranges) & (ranges > 0.0)]
+    return float(valid.min()) if valid.size else math.inf
+
+
+def low_observation(beams: Beams, prev_action: tuple[float, float], odom: Odom,
+                    subgoal: tuple[float, float], goal: tuple[float, float],
+                    spec: ObservationSpec) -> np.ndarray:
+    """The 16-value low-level state of the paper, float32.
+
+    ``[beams / range_max (10), prev v, prev w, heading to subgoal, distance to subgoal,
+    goal x, goal y]``. The flat task (DDPG, D4PG) passes the final goal as ``subgoal``.
+    """
+    heading = heading_to(odom.x, odom.y, odom.yaw, subgoal[0], subgoal[1])
+    dist = distance(odom.x, odom.y, subgoal[0], subgoal[1])
+    out = np.empty(spec.low_dim, dtype=np.float64)
+    out[: spec.n_beams] = beams.ranges / spec.range_max
+    out[spec.n_beams:] = (prev_action[0], prev_action[1], heading, dist, goal[0], goal[1])
+    return out.astype(np.float32)
+
+
+def high_observation(odom: Odom, goal: tuple[float, float]) -> np.ndarray:
+    """The 4-value high-level state: robot (x, y) and final goal (x, y), float32."""
+    return np.array((odom.x, odom.y, goal[0], goal[1]), dtype=np.float32)

@@ -1,0 +1,99 @@
+"""The Zenoh flags every command shares, and the one function that turns them into a session.
+
+Defaults: a peer on loopback with multicast scouting off. A command that serves (``hddpg sim``)
+listens on ``tcp/127.0.0.1:7447``; a command that consumes connects there. Passing ``--listen``
+or ``--connect`` replaces the default.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import socket
+from pathlib import Path
+
+import zenoh
+
+from hddpg.errors import ConfigError
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+
+log = logging.getLogger(__name__)
+
+
+def add_zenoh_arguments(parser: argparse.ArgumentParser, *, default_namespace: str = "",
+                        serves: bool = False) -> None:
+    """Add ``--connect``, ``--listen``, ``--namespace``, ``--zenoh-mode``, ``--zenoh-config`` and
+    ``--multicast`` to ``parser``. ``serves`` picks the default: listen (True) or connect."""
+    group = parser.add_argument_group("zenoh")
+    default = "listens on" if serves else "connects to"
+    group.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
+                       help="endpoint to connect to, e.g. tcp/192.168.1.20:7447 (repeatable)")
+    group.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
+                       help=f"endpoint to listen on (repeatable); with neither flag it {default} "
+                            f"{DEFAULT_ENDPOINT}")
+    group.add_argument("--namespace", default=default_namespace, metavar="NS",
+                       help=f"key namespace (default: {default_namespace or 'none'})")
+    group.add_argument("--zenoh-mode", choices=("peer", "client", "router"), default="peer",
+                       help="zenoh session mode (default: peer)")
+    group.add_argument("--zenoh-config", metavar="FILE",
+                       help="a zenoh JSON5 config file; the flags above are applied on top")
+    group.add_argument("--multicast", action="store_true",
+                       help="enable multicast scouting (off by default)")
+    parser.set_defaults(_zenoh_serves=serves)
+
+
+def _check_endpoint(endpoint: str) -> str:
+    proto, sep, address = endpoint.partition("/")
+    if not sep or proto not in ("tcp", "udp", "tls", "quic", "ws", "unixsock-stream") or not address:
+        raise ConfigError(f"zenoh endpoint '{endpoint}': expected PROTO/ADDRESS, e.g. tcp/127.0.0.1:7447")
+    return endpoint
+
+
+def make_config(*, mode: str = "peer", connect: list[str] | tuple[str, ...] = (),
+                listen: list[str] | tuple[str, ...] = (), multicast: bool = False,
+                config_file: str | None = None) -> zenoh.Config:
+    """A zenoh.Config from explicit settings (no defaults applied)."""
+    if config_file:
+        if not Path(config_file).is_file():
+            raise ConfigError(f"zenoh config '{config_file}': no such file")
+        conf = zenoh.Config.from_file(config_file)
+    else:
+        conf = zenoh.Config()
+    conf.insert_json5("mode", json.dumps(mode))
+    conf.insert_json5("scouting/multicast/enabled", json.dumps(multicast))
+    if connect:
+        conf.insert_json5("connect/endpoints", json.dumps([_check_endpoint(e) for e in connect]))
+    if listen:
+        conf.insert_json5("listen/endpoints", json.dumps([_check_endpoint(e) for e in listen]))
+    return conf
+
+
+def config_from_args(args: argparse.Namespace) -> zenoh.Config:
+    """The zenoh.Config the common flags describe, with the loopback default filled in."""
+    connect, listen = list(args.connect), list(args.listen)
+    if not connect and not listen and not args.zenoh_config:
+        (listen if getattr(args, "_zenoh_serves", False) else connect).append(DEFAULT_ENDPOINT)
+    return make_config(mode=args.zenoh_mode, connect=connect, listen=listen,
+                       multicast=args.multicast, config_file=args.zenoh_config)
+
+
+def open_session(conf: zenoh.Config) -> zenoh.Session:
+    """Open a session, turning zenoh's error (e.g. a port in use) into a clear ConfigError."""
+    try:
+        return zenoh.open(conf)
+    except zenoh.ZError as err:
+        raise ConfigError(f"cannot open zenoh session: {err}") from err
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 that is free right now (for tests and embedded bridges)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def loopback(port: int) -> str:
+    """The loopback TCP endpoint of ``port``."""
+    return f"tcp/127.0.0.1:{port}"

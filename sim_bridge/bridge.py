@@ -1,0 +1,252 @@
+"""The sim bridge: serves :class:`~sim_bridge.simulator.MazeSim` environments over Zenoh.
+
+Keys of one environment under namespace ``ns`` (``zenoh-bridge-ros2dds`` layout):
+
+| key              | direction | payload                                  |
+|------------------|-----------|------------------------------------------|
+| `ns/scan`        | out       | sensor_msgs/msg/LaserScan (CDR)          |
+| `ns/odom`        | out       | nav_msgs/msg/Odometry (CDR)              |
+| `ns/clock`       | out       | rosgraph_msgs/msg/Clock (CDR)            |
+| `ns/cmd_vel`     | in        | geometry_msgs/msg/Twist or TwistStamped  |
+| `ns/sim/events`  | out       | JSON: reset, collision, goal, timeout    |
+| `ns/sim/reset`   | queryable | JSON request -> JSON reply               |
+| `ns/sim/maze`    | queryable | the maze as JSON                         |
+| `ns/sim/stats`   | queryable | counters as JSON                         |
+| `ns/sim/alive`   | liveliness token                               |
+
+Modes: ``lockstep`` (each accepted ``cmd_vel`` advances exactly one control period, then events,
+odom, clock and scan are published, in that order) and ``realtime`` (the simulation runs at
+``speed`` times wall-clock rate; the last command holds, and one older than
+``command_timeout`` seconds of simulated time counts as zero).
+
+Zenoh callbacks only put work on one queue; the simulation, every publication and every query
+reply happen on the thread that calls :meth:`SimBridge.run`, in the order requests arrived.
+(Per-environment threads were measured too: on 2 cores their GIL hand-offs cost more than the
+overlap of MuJoCo steps gained; run several bridge processes to use more cores.)
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import queue
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import zenoh
+
+from hddpg import keys
+from hddpg.messages import Velocity, encode_clock, encode_odom, encode_scan
+from sim_bridge.commands import CommandFilter
+from sim_bridge.config import SimConfig
+from sim_bridge.maze import Maze
+from sim_bridge.reset import ResetError, parse_reset
+from sim_bridge.simulator import MazeSim, StartPoseError, StepResult
+
+log = logging.getLogger("sim_bridge")
+
+LOCKSTEP = "lockstep"
+REALTIME = "realtime"
+
+
+@dataclass
+class EnvSlot:
+    """One served environment: its simulator, its publishers and its counters."""
+
+    index: int
+    namespace: str
+    sim: MazeSim
+    scenario: int | None
+    filter: CommandFilter
+    publishers: dict[str, zenoh.Publisher] = field(default_factory=dict)
+    command: Velocity = Velocity(0.0, 0.0)
+    command_time: float = -1e9
+    commands: int = 0
+    steps: int = 0
+    resets: int = 0
+    scan_fields: dict[str, float] = field(default_factory=dict)
+
+
+class SimBridge:
+    """Serve ``len(namespaces)`` simulated Waffles in ``maze`` on an open Zenoh session."""
+
+    def __init__(self, session: zenoh.Session, maze: Maze, config: SimConfig, *,
+                 namespaces: list[str], mode: str = LOCKSTEP, speed: float = 1.0,
+                 scenario: int | None = 1, seed: int | None = None,
+                 command_timeout: float = 0.5) -> None:
+        if mode not in (LOCKSTEP, REALTIME):
+            raise ValueError(f"mode must be '{LOCKSTEP}' or '{REALTIME}', got {mode!r}")
+        if speed <= 0:
+            raise ValueError(f"speed must be > 0, got {speed}")
+        self.session = session
+        self.maze = maze
+        self.config = config
+        self.mode = mode
+        self.speed = speed
+        self.seed = seed
+        self.command_timeout = command_timeout
+        self._inbox: queue.SimpleQueue[tuple[EnvSlot, str, Any]] = queue.SimpleQueue()
+        self._entities: list[Any] = []
+        rc = config.robot
+        self.slots = [EnvSlot(i, ns, MazeSim(maze, config), scenario, CommandFilter(rc.v_limit, rc.w_limit))
+                      for i, ns in enumerate(namespaces)]
+        self._maze_json = json.dumps(maze.to_json()).encode()
+        congestion = zenoh.CongestionControl.BLOCK if mode == LOCKSTEP else zenoh.CongestionControl.DROP
+        for slot in self.slots:
+            slot.scan_fields = slot.sim.scan_message_fields()
+            for topic in ("scan", "odom", "clock"):
+                slot.publishers[topic] = session.declare_publisher(
+                    keys.join(slot.namespace, topic), congestion_control=congestion, express=False)
+            slot.publishers["events"] = session.declare_publisher(
+                keys.join(slot.namespace, keys.SIM_EVENTS), congestion_control=congestion, express=False)
+            self._declare(slot)
+
+    def _declare(self, slot: EnvSlot) -> None:
+        put = self._inbox.put
+        ns = slot.namespace
+        s = self.session
+        self._entities += [
+            s.declare_subscriber(keys.join(ns, "cmd_vel"),
+                                 lambda sample: put((slot, "cmd", sample.payload.to_bytes()))),
+            s.declare_queryable(keys.join(ns, keys.SIM_RESET), lambda q: put((slot, "reset", q))),
+            s.declare_queryable(keys.join(ns, keys.SIM_MAZE), lambda q: put((slot, "maze", q))),
+            s.declare_queryable(keys.join(ns, keys.SIM_STATS), lambda q: put((slot, "stats", q))),
+            s.liveliness().declare_token(keys.join(ns, keys.SIM_ALIVE)),
+        ]
+
+    # ------------------------------------------------------------------ serving
+    def run(self, stop: threading.Event, *, ready: Any = None) -> None:
+        """Reset every environment, publish its first observation, and serve until ``stop`` is set."""
+        for slot in self.slots:
+            self._reset(slot, b"", reply=None)
+        if ready is not None:
+            ready()
+        if self.mode == REALTIME:
+            self._run_realtime(stop)
+        else:
+            self._run_lockstep(stop)
+
+    def _run_lockstep(self, stop: threading.Event) -> None:
+        while not stop.is_set():
+            try:
+                item = self._inbox.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            self._handle(*item, lockstep=True)
+
+    def _run_realtime(self, stop: threading.Event) -> None:
+        sim0 = self.slots[0].sim
+        tick = sim0.steps_per_odom * sim0.model.opt.timestep
+        ticks_per_scan = sim0.steps_per_control // sim0.steps_per_odom
+        wall_tick = tick / self.speed
+        deadline = time.monotonic()
+        count = 0
+        while not stop.is_set():
+            while True:
+                try:
+                    self._handle(*self._inbox.get_nowait(), lockstep=False)
+                except queue.Empty:
+                    break
+            count += 1
+            for slot in self.slots:
+                self._tick_realtime(slot, end_of_period=count % ticks_per_scan == 0)
+            deadline += wall_tick
+            delay = deadline - time.monotonic()
+            if delay > 0:
+                stop.wait(delay)
+            elif delay < -1.0:
+                log.warning("realtime: %.2f s behind schedule at speed %.1f; resynchronising",
+                            -delay, self.speed)
+                deadline = time.monotonic()
+
+    def _tick_realtime(self, slot: EnvSlot, *, end_of_period: bool) -> None:
+        sim = slot.sim
+        fresh = sim.time - slot.command_time <= self.command_timeout
+        cmd = slot.command if fresh else Velocity(0.0, 0.0)
+        sim.set_command(cmd.v, cmd.w)
+        sim.advance(sim.steps_per_odom)
+        if end_of_period:
+            slot.steps += 1
+            self._publish(slot, sim.end_period(), with_scan=True)
+        else:
+            self._publish(slot, sim.observe_odom(), with_scan=False)
+
+    def _handle(self, slot: EnvSlot, kind: str, payload: Any, *, lockstep: bool) -> None:
+        if kind == "cmd":
+            cmd = slot.filter.accept(payload)
+            if cmd is None:
+                return
+            slot.commands += 1
+            if lockstep:
+                slot.steps += 1
+                self._publish(slot, slot.sim.step(cmd.v, cmd.w), with_scan=True)
+            else:
+                slot.command, slot.command_time = cmd, slot.sim.time
+        else:
+            self._answer(kind, slot, payload)
+
+    def _answer(self, kind: str, slot: EnvSlot, query: zenoh.Query) -> None:
+        """Reply to a query, then drop it at once: zenoh finishes a query only when it is dropped."""
+        try:
+            if kind == "reset":
+                self._reset(slot, query.payload.to_bytes() if query.payload else b"", reply=query)
+            elif kind == "maze":
+                query.reply(query.key_expr, self._maze_json)
+            elif kind == "stats":
+                query.reply(query.key_expr, json.dumps(self.stats(slot)).encode())
+        finally:
+            query.drop()
+
+    def _reset(self, slot: EnvSlot, request: bytes, reply: zenoh.Query | None) -> None:
+        try:
+            req = parse_reset(request, self.maze, slot.scenario or 1)
+            seed = req.seed if req.seed is not None else self.seed
+            pose = slot.sim.reset(goal=req.goal, start=req.start, seed=seed, max_steps=req.max_steps,
+                                  jitter_xy=req.jitter_xy, jitter_yaw=req.jitter_yaw)
+        except (ResetError, StartPoseError) as err:
+            if reply is not None:
+                reply.reply_err(json.dumps({"ok": False, "error": str(err)}).encode())
+            log.warning("%s: reset refused: %s", slot.namespace, err)
+            return
+        slot.resets += 1
+        slot.command, slot.command_time = Velocity(0.0, 0.0), -1e9
+        info = {"ok": True, "event": "reset", "namespace": slot.namespace, "maze": self.maze.name,
+                "scenario": req.scenario, "goal": list(req.goal), "start": [pose.x, pose.y, pose.yaw],
+                "max_steps": req.max_steps, "episode": slot.sim.episode, "stamp_ns": slot.sim.time_ns,
+                "seed": seed}
+        if reply is not None:
+            reply.reply(reply.key_expr, json.dumps(info).encode())
+        slot.publishers["events"].put(json.dumps(info).encode())
+        self._publish(slot, slot.sim.observe(), with_scan=True)
+
+    def _publish(self, slot: EnvSlot, r: StepResult, *, with_scan: bool) -> None:
+        pubs = slot.publishers
+        if r.event is not None:
+            pubs["events"].put(json.dumps({
+                "event": r.event, "cause": r.cause, "namespace": slot.namespace,
+                "episode": slot.sim.episode, "step": r.step, "stamp_ns": r.time_ns,
+                "pose": [r.pose.x, r.pose.y, r.pose.yaw], "goal": list(slot.sim.goal),
+                "min_range": r.min_range}).encode())
+        pubs["odom"].put(encode_odom(r.time_ns, r.pose.x, r.pose.y, r.pose.yaw, r.v, r.w))
+        pubs["clock"].put(encode_clock(r.time_ns))
+        if with_scan:
+            pubs["scan"].put(encode_scan(r.time_ns, r.ranges, **slot.scan_fields))
+
+    def stats(self, slot: EnvSlot) -> dict[str, Any]:
+        """Counters of one environment (what ``<ns>/sim/stats`` replies)."""
+        return {"namespace": slot.namespace, "mode": self.mode, "speed": self.speed,
+                "commands": slot.commands, "steps": slot.steps, "resets": slot.resets,
+                "episode": slot.sim.episode, "episode_step": slot.sim.step_count,
+                "done": slot.sim.done, "last_event": slot.sim.last_event,
+                "time_ns": slot.sim.time_ns, "rejected": dict(slot.filter.counts)}
+
+    def close(self) -> None:
+        """Undeclare every subscriber, queryable, token and publisher (the session stays open)."""
+        for entity in self._entities:
+            entity.undeclare()
+        for slot in self.slots:
+            for pub in slot.publishers.values():
+                pub.undeclare()
+        self._entities.clear()

@@ -1,0 +1,140 @@
+"""Serve the MuJoCo maze simulator over Zenoh, or draw or check a maze.
+
+By default: maze `paper`, scenario 1, lockstep mode, namespace `sim`, listening on
+tcp/127.0.0.1:7447 as a peer with multicast scouting off; the episode is already reset to the
+scenario's start when the bridge comes up. Ctrl-C or SIGTERM closes Zenoh cleanly.
+
+examples:
+  hddpg sim                                     # one env, lockstep, keys sim/scan, sim/odom ...
+  hddpg sim --mode realtime --speed 10          # ten times faster than real time
+  hddpg sim --envs 4                            # four envs: sim/0/... sim/3/...
+  hddpg sim --maze my.yaml --check              # validate a maze file against SPEC section 2
+  hddpg sim --maze paper --show maze.png        # draw the maze and the lidar at the start
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+import threading
+
+from hddpg.jsonout import emit
+from hddpg.zenoh_link import add_zenoh_arguments
+
+log = logging.getLogger("sim_bridge")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The flags of ``hddpg sim``."""
+    parser.add_argument("--maze", default="paper", help="maze name or file (default: paper)")
+    parser.add_argument("--scenario", type=int, default=1, help="scenario of the maze (default: 1)")
+    parser.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
+                        help="lockstep: one control period per cmd_vel (training); realtime: "
+                             "wall-clock rate (default: lockstep)")
+    parser.add_argument("--speed", type=float, default=1.0,
+                        help="realtime mode: simulated seconds per wall second (default: 1)")
+    parser.add_argument("--envs", type=int, default=1,
+                        help="environments in this process; more than one get namespaces NS/0 .. NS/N-1")
+    parser.add_argument("--seed", type=int, default=None, help="default seed of resets without one")
+    parser.add_argument("--command-timeout", type=float, default=0.5,
+                        help="realtime mode: a command older than this (sim seconds) counts as zero")
+    parser.add_argument("--config", action="append", default=[], metavar="FILE",
+                        help="YAML config of the simulator (repeatable; see sim_bridge/configs/default.yaml)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override one config value, e.g. --set lidar.noise_std=0.01")
+    parser.add_argument("--show", metavar="PNG", help="draw the maze with the lidar at the start, then exit")
+    parser.add_argument("--check", action="store_true", help="check the maze against SPEC section 2, then exit")
+    parser.add_argument("--export-mjcf", metavar="DIR", help="write scene.xml and the robot MJCF, then exit")
+    parser.add_argument("--json", action="store_true", help="machine-readable output")
+    add_zenoh_arguments(parser, default_namespace="sim", serves=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``hddpg sim``."""
+    from hddpg import config as cfg
+    from sim_bridge.config import SimConfig
+    from sim_bridge.maze import load_maze
+
+    maze = load_maze(args.maze)
+    sim_config = cfg.load(SimConfig, args.config, args.set)
+    if args.check:
+        return _check(maze, args.json)
+    if args.export_mjcf:
+        from sim_bridge.model import export_mjcf
+
+        path = export_mjcf(maze, sim_config, args.export_mjcf)
+        emit({"scene": str(path)}, args.json)
+        return 0
+    if args.show:
+        return _show(maze, sim_config, args)
+    return _serve(maze, sim_config, args)
+
+
+def _check(maze: object, as_json: bool) -> int:
+    from sim_bridge.maze_checks import paper_constraints
+
+    checks = paper_constraints(maze)  # type: ignore[arg-type]
+    ok = all(c.ok for c in checks)
+    if as_json:
+        emit({"maze": maze.name, "ok": ok,  # type: ignore[attr-defined]
+              "checks": [{"name": c.name, "ok": c.ok, "detail": c.detail} for c in checks]}, True)
+    else:
+        for c in checks:
+            print(f"{'ok  ' if c.ok else 'FAIL'}  {c.name}: {c.detail}")
+    return 0 if ok else 1
+
+
+def _show(maze: object, sim_config: object, args: argparse.Namespace) -> int:
+    from sim_bridge.render import draw_maze
+    from sim_bridge.simulator import MazeSim
+
+    sim = MazeSim(maze, sim_config)  # type: ignore[arg-type]
+    sim.reset(goal=maze.scenario_goal(args.scenario))  # type: ignore[attr-defined]
+    r = sim.observe()
+    path = draw_maze(maze, args.show, pose=(r.pose.x, r.pose.y, r.pose.yaw), ranges=r.ranges,  # type: ignore[arg-type]
+                     range_max=sim.config.lidar.range_max,
+                     title=f"maze '{maze.name}': start, targets and the lidar at the start")  # type: ignore[attr-defined]
+    emit({"picture": str(path)}, args.json)
+    return 0
+
+
+def _serve(maze: object, sim_config: object, args: argparse.Namespace) -> int:
+    from hddpg import keys
+    from hddpg.zenoh_link import config_from_args, open_session
+    from sim_bridge.bridge import SimBridge
+
+    if args.envs < 1:
+        print("hddpg sim: error: --envs must be >= 1", file=sys.stderr)
+        return 2
+    namespaces = keys.env_namespaces(args.namespace, args.envs)
+    conf = config_from_args(args)
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    session = open_session(conf)
+    try:
+        bridge = SimBridge(session, maze, sim_config, namespaces=namespaces, mode=args.mode,  # type: ignore[arg-type]
+                           speed=args.speed, scenario=args.scenario, seed=args.seed,
+                           command_timeout=args.command_timeout)
+
+        def ready() -> None:
+            info = {"event": "ready", "maze": maze.name, "namespaces": namespaces,  # type: ignore[attr-defined]
+                    "mode": args.mode, "speed": args.speed, "scenario": args.scenario,
+                    "listen": args.listen, "connect": args.connect}
+            if args.json:
+                emit(info, True)
+            else:
+                log.info("ready: maze %s, %d env(s) %s, %s mode, scenario %d",
+                         info["maze"], len(namespaces), ", ".join(namespaces), args.mode, args.scenario)
+            sys.stdout.flush()
+
+        try:
+            bridge.run(stop, ready=ready)
+        finally:
+            bridge.close()
+    finally:
+        session.close()
+    log.info("stopped")
+    return 0

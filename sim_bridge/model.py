@@ -1,0 +1,66 @@
+"""MJCF of a maze scene: the floor, the maze's walls as boxes, and the Waffle included from
+``assets/turtlebot3_waffle.xml``. ``hddpg sim --export-mjcf DIR`` writes both files so a person
+can open the scene in MuJoCo's viewer (``python -m mujoco.viewer --mjcf DIR/scene.xml``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+
+from sim_bridge.config import SimConfig
+from sim_bridge.maze import Maze
+
+ROBOT_FILE = "turtlebot3_waffle.xml"
+ROBOT_XML = (Path(__file__).parent / "assets" / ROBOT_FILE).read_text()
+
+
+def scene_xml(maze: Maze, config: SimConfig) -> str:
+    """The scene MJCF of ``maze`` (it includes the robot file by name)."""
+    t, hgt = config.walls.thickness, config.walls.height
+    walls = []
+    for k, (x0, y0, x1, y1) in enumerate(maze.wall_segments()):
+        cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
+        sx = abs(x1 - x0) / 2 + t / 2
+        sy = abs(y1 - y0) / 2 + t / 2
+        walls.append(f'    <geom name="wall_{k}" class="wall" pos="{cx:.4f} {cy:.4f} {hgt / 2:.4f}" '
+                     f'size="{sx:.4f} {sy:.4f} {hgt / 2:.4f}"/>')
+    x_min, x_max, y_min, y_max = maze.bounds
+    half = max(x_max - x_min, y_max - y_min) / 2 + 1
+    targets = "\n".join(
+        f'    <site name="target_{name}" pos="{x:.4f} {y:.4f} 0.01" size="0.1 0.005" type="cylinder" '
+        f'rgba="0.9 0.2 0.2 0.6"/>' for name, (x, y) in maze.targets.items())
+    return f"""<mujoco model="maze_{maze.name}">
+  <include file="{ROBOT_FILE}"/>
+  <option timestep="{config.physics.timestep}" integrator="implicitfast"/>
+  <visual><global offwidth="1280" offheight="960"/></visual>
+  <default>
+    <default class="wall">
+      <geom type="box" group="0" contype="2" conaffinity="0" rgba="0.75 0.72 0.65 1"/>
+    </default>
+  </default>
+  <worldbody>
+    <light pos="0 0 8" dir="0 0 -1" directional="true"/>
+    <geom name="floor" type="plane" size="{half:.2f} {half:.2f} 0.05" group="2" contype="1" conaffinity="0"
+          rgba="0.35 0.4 0.45 1"/>
+{chr(10).join(walls)}
+{targets}
+  </worldbody>
+</mujoco>
+"""
+
+
+def build_model(maze: Maze, config: SimConfig) -> mujoco.MjModel:
+    """Compile the scene of ``maze`` with the Waffle."""
+    assets = {ROBOT_FILE: ROBOT_XML.encode()}
+    return mujoco.MjModel.from_xml_string(scene_xml(maze, config), assets)
+
+
+def export_mjcf(maze: Maze, config: SimConfig, directory: str | Path) -> Path:
+    """Write ``scene.xml`` and the robot file into ``directory``; return the scene's path."""
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / ROBOT_FILE).write_text(ROBOT_XML)
+    scene = out / "scene.xml"
+    scene.write_text(scene_xml(maze, config))
+    return scene

@@ -1,0 +1,73 @@
+"""Top-down pictures of a maze: walls, start, targets, and the lidar beams of a pose."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from sim_bridge.maze import Maze
+
+
+def draw_maze(maze: Maze, path: str | Path, *, pose: tuple[float, float, float] | None = None,
+              ranges: np.ndarray | None = None, lidar_offset: float = -0.064, range_max: float = 3.5,
+              trajectory: Sequence[tuple[float, float]] | None = None,
+              subgoals: Sequence[tuple[float, float]] | None = None, title: str | None = None) -> Path:
+    """Draw ``maze`` to a PNG at ``path``; optionally a robot pose with its lidar beams
+    (counter-clockwise from the robot's front), a trajectory and subgoals."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 7), dpi=110)
+    x_min, x_max, y_min, y_max = maze.bounds
+    c = maze.cell_size
+    for i in range(maze.cols + 1):
+        ax.axvline(x_min + i * c, color="0.92", lw=0.6, zorder=0)
+    for j in range(maze.rows + 1):
+        ax.axhline(y_min + j * c, color="0.92", lw=0.6, zorder=0)
+    for x0, y0, x1, y1 in maze.wall_segments():
+        ax.plot([x0, x1], [y0, y1], color="0.15", lw=4, solid_capstyle="projecting", zorder=3)
+    sx, sy, syaw = maze.start
+    ax.plot(sx, sy, "o", color="tab:blue", ms=9, zorder=5, label="start")
+    ax.arrow(sx, sy, 0.4 * math.cos(syaw), 0.4 * math.sin(syaw), width=0.03, color="tab:blue", zorder=5)
+    for name, (tx, ty) in maze.targets.items():
+        ax.plot(tx, ty, "*", color="tab:red", ms=16, zorder=5)
+        ax.annotate(name, (tx, ty), xytext=(8, 6), textcoords="offset points", color="tab:red",
+                    fontsize=11, weight="bold")
+    if trajectory is not None and len(trajectory):
+        t = np.asarray(trajectory)
+        ax.plot(t[:, 0], t[:, 1], "-", color="tab:green", lw=1.8, zorder=4, label="trajectory")
+    if subgoals is not None and len(subgoals):
+        g = np.asarray(subgoals)
+        ax.plot(g[:, 0], g[:, 1], "x", color="tab:purple", ms=8, mew=2, zorder=6, label="subgoals")
+    if pose is not None:
+        x, y, yaw = pose
+        ox, oy = x + lidar_offset * math.cos(yaw), y + lidar_offset * math.sin(yaw)
+        if ranges is not None and len(ranges):
+            angles = yaw + np.arange(len(ranges)) * (2 * math.pi / len(ranges))
+            hit = np.isfinite(ranges)
+            r = np.where(hit, ranges, range_max)
+            for a, d, h in zip(angles, r, hit):
+                ax.plot([ox, ox + d * math.cos(a)], [oy, oy + d * math.sin(a)],
+                        color="orange" if h else "moccasin", lw=0.5, alpha=0.8 if h else 0.4, zorder=2)
+            ax.plot(ox + r[hit] * np.cos(angles[hit]), oy + r[hit] * np.sin(angles[hit]), ".",
+                    color="darkorange", ms=2.5, zorder=4)
+        ax.plot(x, y, "o", color="black", ms=7, zorder=6, label="robot")
+        ax.arrow(x, y, 0.3 * math.cos(yaw), 0.3 * math.sin(yaw), width=0.02, color="black", zorder=6)
+    ax.set_xlim(x_min - 0.2, x_max + 0.2)
+    ax.set_ylim(y_min - 0.2, y_max + 0.2)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title or f"maze '{maze.name}'")
+    ax.legend(loc="lower left", fontsize=8, framealpha=0.9)
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(out)
+    plt.close(fig)
+    return out

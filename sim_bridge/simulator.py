@@ -1,0 +1,282 @@
+"""The TurtleBot3 Waffle maze simulator, in process: physics, lidar, odometry and episode events.
+
+:class:`MazeSim` knows nothing of Zenoh. One :meth:`MazeSim.step` is one control period (0.2 s of
+simulated time by default): it maps (v, w) to wheel speeds, steps MuJoCo, casts the 360-beam
+lidar with ``mj_multiRay`` and decides the episode's event (collision by wall contact or by the
+lidar rule, goal reached, time-out). The same seed and the same commands give the same
+trajectory, bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from hddpg.observation import min_valid_range
+from sim_bridge.config import SimConfig
+from sim_bridge.maze import Maze
+from sim_bridge.model import build_model
+from hddpg.task import wrap_angle
+
+COLLISION = "collision"
+GOAL = "goal"
+TIMEOUT = "timeout"
+
+
+@dataclass(frozen=True)
+class Pose:
+    """Planar pose of ``base_footprint`` in the world (= odom) frame."""
+
+    x: float
+    y: float
+    yaw: float
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """What one control period produced."""
+
+    time_ns: int
+    step: int
+    pose: Pose
+    v: float
+    w: float
+    ranges: np.ndarray
+    event: str | None
+    cause: str | None
+    min_range: float
+
+
+class MazeSim:
+    """One simulated Waffle in one maze."""
+
+    def __init__(self, maze: Maze, config: SimConfig | None = None) -> None:
+        self.maze = maze
+        self.config = config or SimConfig()
+        cfg = self.config
+        self.model = build_model(maze, cfg)
+        self.data = mujoco.MjData(self.model)
+        self._probe = mujoco.MjData(self.model)
+        ratio = cfg.physics.control_period / self.model.opt.timestep
+        self.steps_per_control = int(round(ratio))
+        if abs(ratio - self.steps_per_control) > 1e-6:
+            raise ValueError(f"physics.control_period {cfg.physics.control_period} is not a multiple "
+                             f"of physics.timestep {self.model.opt.timestep}")
+        self.steps_per_odom = max(1, int(round(cfg.physics.odom_period / self.model.opt.timestep)))
+        if self.steps_per_control % self.steps_per_odom:
+            raise ValueError(f"physics.odom_period {cfg.physics.odom_period} does not divide "
+                             f"physics.control_period {cfg.physics.control_period}")
+        m = self.model
+        self._chassis = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "chassis")
+        self._lidar_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "lidar")
+        n = cfg.lidar.beams
+        self.beam_angles = np.arange(n, dtype=np.float64) * (2.0 * math.pi / n)
+        self._beam_cos, self._beam_sin = np.cos(self.beam_angles), np.sin(self.beam_angles)
+        self._ray_vec = np.zeros((n, 3), dtype=np.float64)
+        self._ray_geom = np.zeros(n, dtype=np.int32)
+        self._ray_dist = np.zeros(n, dtype=np.float64)
+        self._geomgroup = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)
+        self._rng = np.random.default_rng(0)
+        self._clock_offset = 0.0
+        self.goal: tuple[float, float] = maze.targets[next(iter(maze.targets))]
+        self.max_steps = 500
+        self.step_count = 0
+        self.episode = 0
+        self.done = False
+        self.last_event: str | None = None
+        self._contact = False
+        self.reset(goal=self.goal, start=maze.start)
+
+    # ------------------------------------------------------------------ state
+    @property
+    def time(self) -> float:
+        """Simulated seconds since the simulator was created (monotonic across resets)."""
+        return self._clock_offset + self.data.time
+
+    @property
+    def time_ns(self) -> int:
+        return int(round(self.time * 1e9))
+
+    def pose(self) -> Pose:
+        """Ground-truth pose of base_footprint (yaw wrapped to [-pi, pi))."""
+        q = self.data.qpos
+        return Pose(float(q[0]), float(q[1]), wrap_angle(float(q[2])))
+
+    def velocity(self) -> tuple[float, float]:
+        """Body-frame forward speed and yaw rate of base_footprint."""
+        qv = self.data.qvel
+        yaw = float(self.data.qpos[2])
+        v = qv[0] * math.cos(yaw) + qv[1] * math.sin(yaw)
+        return float(v), float(qv[2])
+
+    # ------------------------------------------------------------------ episodes
+    def reset(self, *, goal: tuple[float, float], start: tuple[float, float, float] | None = None,
+              seed: int | None = None, max_steps: int = 500, jitter_xy: float = 0.0,
+              jitter_yaw: float = 0.0) -> Pose:
+        """Start a new episode at ``start`` (default: the maze's), optionally jittered.
+
+        ``jitter_xy`` draws the start uniformly in a disc of that radius around ``start`` and
+        ``jitter_yaw`` adds a uniform yaw in [-jitter_yaw, jitter_yaw]; both use ``seed``, which
+        also seeds the sensor noise. A start pose whose chassis touches a wall raises
+        :class:`StartPoseError` and leaves the simulator as it was.
+        """
+        rng = np.random.default_rng(seed)
+        x, y, yaw = start if start is not None else self.maze.start
+        if jitter_xy > 0:
+            r = jitter_xy * math.sqrt(rng.uniform())
+            a = rng.uniform(-math.pi, math.pi)
+            x, y = x + r * math.cos(a), y + r * math.sin(a)
+        if jitter_yaw > 0:
+            yaw = yaw + rng.uniform(-jitter_yaw, jitter_yaw)
+        yaw = wrap_angle(yaw)
+        if self._pose_touches_wall(x, y, yaw):
+            raise StartPoseError(f"start pose ({x:.3f}, {y:.3f}, {yaw:.3f}) puts the chassis into a wall")
+        self._clock_offset = self.time
+        self._rng = rng
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        d.qpos[0:3] = (x, y, yaw)
+        mujoco.mj_forward(m, d)
+        self.goal = (float(goal[0]), float(goal[1]))
+        self.max_steps = int(max_steps)
+        self.step_count = 0
+        self.episode += 1
+        self.done = False
+        self.last_event = None
+        self._contact = False
+        return self.pose()
+
+    def _pose_touches_wall(self, x: float, y: float, yaw: float) -> bool:
+        probe = self._probe
+        probe.qpos[0:3] = (x, y, yaw)
+        mujoco.mj_kinematics(self.model, probe)
+        mujoco.mj_collision(self.model, probe)
+        return _chassis_in_contact(probe, self._chassis)
+
+    # ------------------------------------------------------------------ stepping
+    def set_command(self, v: float, w: float) -> None:
+        """Command body velocities (v, w) through the differential drive, within hardware limits.
+
+        (v, w) is clipped, mapped to the two wheel speeds, each wheel speed clipped to what the
+        robot's v_limit allows, and mapped back: what the base servos track is what the wheels
+        would drive. After an episode has ended the robot is held still until the next reset.
+        """
+        rc = self.config.robot
+        if self.done:
+            v = w = 0.0
+        v = min(max(v, -rc.v_limit), rc.v_limit)
+        w = min(max(w, -rc.w_limit), rc.w_limit)
+        half = rc.wheel_separation / 2.0
+        wheel_max = rc.v_limit / rc.wheel_radius
+        left = min(max((v - w * half) / rc.wheel_radius, -wheel_max), wheel_max)
+        right = min(max((v + w * half) / rc.wheel_radius, -wheel_max), wheel_max)
+        self.data.ctrl[0] = rc.wheel_radius * (left + right) / 2.0
+        self.data.ctrl[1] = 0.0
+        self.data.ctrl[2] = rc.wheel_radius * (right - left) / (2.0 * half)
+
+    def advance(self, n_physics_steps: int) -> None:
+        """Step the physics ``n_physics_steps`` times, watching for wall contact every odom period."""
+        left = n_physics_steps
+        while left > 0:
+            chunk = min(left, self.steps_per_odom)
+            mujoco.mj_step(self.model, self.data, chunk)
+            left -= chunk
+            if self.touching_wall():
+                self._contact = True
+
+    def step(self, v: float, w: float) -> StepResult:
+        """One control period under command (v, w): physics, lidar, and the episode's event."""
+        self.set_command(v, w)
+        self.advance(self.steps_per_control)
+        return self.end_period()
+
+    def observe(self) -> StepResult:
+        """Sense without counting a step or deciding an event (the observation after a reset)."""
+        ranges = self.cast_lidar()
+        return self._result(ranges, min_valid_range(ranges), None, None)
+
+    def observe_odom(self) -> StepResult:
+        """Pose and velocity only (realtime odometry between scans); ``ranges`` is empty."""
+        return self._result(np.zeros(0, dtype=np.float32), math.inf, None, None)
+
+    def end_period(self) -> StepResult:
+        """Close a control period: cast the lidar, count the step, decide the event.
+
+        Collision (wall contact during the period, or the lidar rule), then goal, then time-out.
+        Once an event has ended the episode, later periods report no new event.
+        """
+        ranges = self.cast_lidar()
+        min_range = min_valid_range(ranges)
+        event = cause = None
+        if not self.done:
+            self.step_count += 1
+            x, y = self.data.qpos[0], self.data.qpos[1]
+            if self._contact:
+                event, cause = COLLISION, "contact"
+            elif min_range < self.config.task.collision_range:
+                event, cause = COLLISION, "lidar"
+            elif math.hypot(self.goal[0] - x, self.goal[1] - y) < self.config.task.reach_radius:
+                event = GOAL
+            elif self.step_count >= self.max_steps:
+                event = TIMEOUT
+            if event is not None:
+                self.done = True
+                self.last_event = event
+                self.set_command(0.0, 0.0)
+        return self._result(ranges, min_range, event, cause)
+
+    def _result(self, ranges: np.ndarray, min_range: float, event: str | None,
+                cause: str | None) -> StepResult:
+        v, w = self.velocity()
+        return StepResult(self.time_ns, self.step_count, self._noisy(self.pose()), v, w, ranges,
+                          event, cause, min_range)
+
+    # ------------------------------------------------------------------ sensors
+    def cast_lidar(self) -> np.ndarray:
+        """360 ranges (float32) counter-clockwise from the robot's front; no return reads inf."""
+        d = self.data
+        origin = d.site_xpos[self._lidar_site].copy()
+        yaw = float(d.qpos[2])
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        np.subtract(self._beam_cos * cy, self._beam_sin * sy, out=self._ray_vec[:, 0])
+        np.add(self._beam_sin * cy, self._beam_cos * sy, out=self._ray_vec[:, 1])
+        lc = self.config.lidar
+        mujoco.mj_multiRay(self.model, d, origin, self._ray_vec.reshape(-1), self._geomgroup, 1, -1,
+                           self._ray_geom, self._ray_dist, None, lc.beams, lc.range_max)
+        ranges = self._ray_dist.astype(np.float32)
+        ranges[(self._ray_geom < 0) | (self._ray_dist > lc.range_max)] = np.inf
+        if lc.noise_std > 0:
+            hit = np.isfinite(ranges)
+            ranges[hit] += self._rng.normal(0.0, lc.noise_std, int(hit.sum())).astype(np.float32)
+        return ranges
+
+    def scan_message_fields(self) -> dict[str, float]:
+        """The LaserScan fields (besides stamp and ranges) this lidar publishes."""
+        lc = self.config.lidar
+        return {"angle_min": 0.0, "angle_increment": 2.0 * math.pi / lc.beams,
+                "range_min": lc.range_min, "range_max": lc.range_max,
+                "scan_time": self.config.physics.control_period}
+
+    def _noisy(self, pose: Pose) -> Pose:
+        oc = self.config.odom
+        if oc.xy_noise_std == 0 and oc.yaw_noise_std == 0:
+            return pose
+        n = self._rng.normal(0.0, 1.0, 3)
+        return Pose(pose.x + oc.xy_noise_std * n[0], pose.y + oc.xy_noise_std * n[1],
+                    pose.yaw + oc.yaw_noise_std * n[2])
+
+    def touching_wall(self) -> bool:
+        """True while the chassis is in contact with a wall."""
+        return _chassis_in_contact(self.data, self._chassis)
+
+
+class StartPoseError(ValueError):
+    """A reset's start pose puts the robot into a wall."""
+
+
+def _chassis_in_contact(data: mujoco.MjData, chassis: int) -> bool:
+    n = data.ncon
+    return n > 0 and bool(np.any(data.contact.geom[:n] == chassis))
