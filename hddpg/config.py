@@ -31,6 +31,7 @@ def option(default: Any, help: str, *, min: float | None = None, max: float | No
 
 
 def _check_scalar(key: str, value: Any, kind: type, meta: typing.Mapping[str, Any]) -> Any:
+    raw = value
     if kind is bool:
         if not isinstance(value, bool):
             raise ConfigError(f"config key '{key}': {value!r} is not allowed: expected true or false")
@@ -46,12 +47,12 @@ def _check_scalar(key: str, value: Any, kind: type, meta: typing.Mapping[str, An
             raise ConfigError(f"config key '{key}': {value!r} is not allowed: expected a string")
     lo, hi, choices = meta.get("min"), meta.get("max"), meta.get("choices")
     if lo is not None and value < lo:
-        raise ConfigError(f"config key '{key}': {value!r} is not allowed: must be >= {lo}")
+        raise ConfigError(f"config key '{key}': {raw!r} is not allowed: must be >= {lo}")
     if hi is not None and value > hi:
-        raise ConfigError(f"config key '{key}': {value!r} is not allowed: must be <= {hi}")
+        raise ConfigError(f"config key '{key}': {raw!r} is not allowed: must be <= {hi}")
     if choices is not None and value not in choices:
         allowed = ", ".join(repr(c) for c in choices)
-        raise ConfigError(f"config key '{key}': {value!r} is not allowed: must be one of {allowed}")
+        raise ConfigError(f"config key '{key}': {raw!r} is not allowed: must be one of {allowed}")
     return value
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import queue
+import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -27,6 +28,10 @@ class LinkError(HddpgError):
 
 class LinkTimeout(LinkError):
     """No step completed (or no reply came) within the timeout."""
+
+
+class _RoutesNotReady(Exception):
+    """A reset's messages did not all arrive: some subscription is not routed yet."""
 
 
 @dataclass
@@ -55,12 +60,18 @@ class SimLink:
         self.timeout = timeout
         self._inbox: queue.SimpleQueue[tuple[str, bytes]] = queue.SimpleQueue()
         put = self._inbox.put
-        self._subscribers = [
-            session.declare_subscriber(keys.join(namespace, topic),
-                                       lambda s, t=topic: put((t, s.payload.to_bytes())))
-            for topic in ("scan", "odom", keys.SIM_EVENTS)
-        ]
+        wanted = {keys.join(namespace, t): t for t in ("scan", "odom", keys.SIM_EVENTS)}
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            topic = wanted.get(str(sample.key_expr))
+            if topic is not None:
+                put((topic, sample.payload.to_bytes()))
+
+        # One subscription for every key of the environment: Zenoh keeps the order of samples
+        # within a subscription, not across subscriptions, and a step's events come first.
+        self._subscribers = [session.declare_subscriber(keys.join(namespace, "**"), on_sample)]
         self._cmd = session.declare_publisher(keys.join(namespace, "cmd_vel"), express=False,
+                                              allowed_destination=zenoh.Locality.REMOTE,
                                               congestion_control=zenoh.CongestionControl.BLOCK)
         self._last_stamp = -1
         self.episode_info: dict[str, Any] = {}
@@ -80,11 +91,23 @@ class SimLink:
         raise LinkTimeout(f"{key}: no reply within {self.timeout} s (is 'hddpg sim' running "
                           f"with namespace '{self.namespace}'?)")
 
-    def reset(self, request: dict[str, Any] | None = None) -> StepMessages:
-        """Reset the episode and return its first observation."""
-        info = self.query(keys.SIM_RESET, request or {})
-        self.episode_info = info
-        return self._collect(min_stamp=int(info["stamp_ns"]), exact=True)
+    def reset(self, request: dict[str, Any] | None = None, *, attempts: int = 5) -> StepMessages:
+        """Reset the episode and return its first observation.
+
+        A reset counts only once its ``reset`` event, odometry and scan have all arrived: that
+        proves the bridge routes every key of this link to us (Zenoh propagates a new
+        subscriber's declaration asynchronously). Otherwise the reset is asked again.
+        """
+        for attempt in range(attempts):
+            info = self.query(keys.SIM_RESET, request or {})
+            self.episode_info = info
+            try:
+                return self._collect(min_stamp=int(info["stamp_ns"]), exact=True,
+                                     reset_episode=int(info["episode"]))
+            except _RoutesNotReady:
+                time.sleep(0.02 * (attempt + 1))
+        raise LinkTimeout(f"{self.namespace}: reset answered but its messages did not all arrive "
+                          f"after {attempts} attempts")
 
     def send(self, v: float, w: float) -> None:
         """Publish one velocity command."""
@@ -99,13 +122,16 @@ class SimLink:
         self.send(v, w)
         return self.receive()
 
-    def _collect(self, *, min_stamp: int, exact: bool) -> StepMessages:
+    def _collect(self, *, min_stamp: int, exact: bool, reset_episode: int | None = None) -> StepMessages:
         odoms: dict[int, Odom] = {}
         events: list[dict[str, Any]] = []
+        timeout = self.timeout if reset_episode is None else min(self.timeout, 1.0)
         while True:
             try:
-                topic, payload = self._inbox.get(timeout=self.timeout)
+                topic, payload = self._inbox.get(timeout=timeout)
             except queue.Empty:
+                if reset_episode is not None:
+                    raise _RoutesNotReady() from None
                 raise LinkTimeout(f"{self.namespace}: no scan within {self.timeout} s "
                                   "(the bridge stopped or is not in lockstep mode)") from None
             if topic == "odom":
@@ -117,6 +143,9 @@ class SimLink:
                 scan = decode_scan(payload)
                 if scan.stamp_ns < min_stamp or (exact and scan.stamp_ns != min_stamp):
                     continue
+                if reset_episode is not None and not any(
+                        e.get("event") == "reset" and e.get("episode") == reset_episode for e in events):
+                    raise _RoutesNotReady()
                 odom = odoms.get(scan.stamp_ns) or self._odom_of(scan.stamp_ns)
                 self._last_stamp = scan.stamp_ns
                 mine = [e for e in events if e.get("stamp_ns") == scan.stamp_ns]
