@@ -18,6 +18,11 @@ from hddpg.errors import HddpgError
 
 SUBCOMMANDS: list[tuple[str, str, str]] = [
     ("sim", "sim_bridge.cli", "serve the MuJoCo maze simulator over Zenoh (or draw/check a maze)"),
+    ("train", "trainer.train_cli", "train HDDPG, DDPG or D4PG against the sim over Zenoh"),
+    ("evaluate", "trainer.evaluate_cli", "evaluate a policy deterministically"),
+    ("plot", "trainer.plot_cli", "plot AS and SR learning curves of runs"),
+    ("export", "export.cli", "export trained actors to an ONNX policy bundle"),
+    ("serve", "policy_server.cli", "serve an ONNX policy bundle on a TurtleBot over Zenoh"),
     ("bench", "hddpg.bench", "measure speed: sim, train, serve, replay, paper"),
 ]
 
@@ -55,9 +60,25 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+POINT_OPTIONS = ("--goal",)
+"""Options whose value may start with a minus sign (``--goal -2.5,2.5``)."""
+
+
+def _join_points(argv: list[str]) -> list[str]:
+    out: list[str] = []
+    it = iter(argv)
+    for arg in it:
+        if arg in POINT_OPTIONS:
+            value = next(it, None)
+            out.append(arg if value is None else f"{arg}={value}")
+        else:
+            out.append(arg)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     """Parse ``argv`` and run the chosen subcommand; errors of the stack exit 2 with one line."""
-    args = build_parser().parse_args(argv)
+    args = build_parser().parse_args(_join_points(sys.argv[1:] if argv is None else argv))
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
                         format=f"hddpg {args.command}: %(message)s", stream=sys.stderr)
     try:

@@ -1,0 +1,158 @@
+"""Write a policy bundle from a training checkpoint, and prove it matches torch.
+
+A bundle is a folder::
+
+    policy.yaml    the manifest: observation spec and normalisation, action limits, subgoal
+                   radius and rules, thresholds, workspace, goal, the training config, versions,
+                   and the sha256 of each model
+    low.onnx       (state[B,16], goal[B,2]) -> action[B,2]      (v, w) in the policy limits
+    high.onnx      state[B,4] -> subgoal[B,2]                   HDDPG only; absolute (x, y)
+
+Export runs ``onnx.checker`` on each model and compares onnxruntime with torch on at least
+10 000 observations, half drawn at random over the observation ranges and half from the run's
+replay buffers.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import hashlib
+import platform
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import yaml
+
+import hddpg
+from hddpg.errors import HddpgError
+from policy_server.bundle import MANIFEST, MANIFEST_VERSION
+from trainer.checkpoint import load_checkpoint
+
+OPSET = 17
+
+
+class ExportError(HddpgError):
+    """The export failed a check; the message says which model and why."""
+
+
+def sha256_of(path: Path) -> str:
+    """Hex sha256 of a file."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _export(model: torch.nn.Module, inputs: tuple[torch.Tensor, ...], names: list[str], output: str,
+            path: Path) -> None:
+    model.eval()
+    torch.onnx.export(model, inputs, str(path), input_names=names, output_names=[output],
+                      dynamic_axes={n: {0: "batch"} for n in [*names, output]}, opset_version=OPSET,
+                      dynamo=False)
+
+
+def _low_inputs(n: int, rng: np.random.Generator, cfg: dict[str, Any], buffer: dict[str, np.ndarray]
+                ) -> tuple[np.ndarray, np.ndarray]:
+    nb, t = cfg["obs"]["n_beams"], cfg["task"]
+    half = n // 2
+    state = np.concatenate([
+        rng.uniform(0, 1, (half, nb)), rng.uniform(0, t["v_max"], (half, 1)),
+        rng.uniform(-t["w_max"], t["w_max"], (half, 1)), rng.uniform(-np.pi, np.pi, (half, 1)),
+        rng.uniform(0, 3, (half, 1)), rng.uniform(-5, 5, (half, 2))], axis=1)
+    goal = rng.uniform(-5, 5, (half, 2))
+    stored = len(buffer["obs"])
+    idx = rng.integers(0, stored, n - half) if stored else rng.integers(0, half, n - half)
+    run_state = buffer["obs"][idx] if stored else state[idx]
+    run_goal = buffer["goal"][idx] if stored else goal[idx]
+    return (np.concatenate([state, run_state]).astype(np.float32),
+            np.concatenate([goal, run_goal]).astype(np.float32))
+
+
+def _high_inputs(n: int, rng: np.random.Generator, buffer: dict[str, np.ndarray]) -> np.ndarray:
+    half = n // 2
+    state = rng.uniform(-5, 5, (half, 4))
+    stored = len(buffer["state"])
+    idx = rng.integers(0, stored, n - half) if stored else rng.integers(0, half, n - half)
+    return np.concatenate([state, buffer["state"][idx] if stored else state[idx]]).astype(np.float32)
+
+
+def _compare(path: Path, model: torch.nn.Module, feeds: dict[str, np.ndarray]) -> float:
+    import onnxruntime as ort
+
+    session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    (onnx_out,) = session.run(None, feeds)
+    with torch.no_grad():
+        torch_out = model(*(torch.from_numpy(v) for v in feeds.values())).numpy()
+    return float(np.max(np.abs(onnx_out - torch_out)))
+
+
+def export_bundle(checkpoint: Path, out: Path, *, samples: int = 10_000, seed: int = 0,
+                  tolerance: float = 1e-5, metrics: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Write the bundle of ``checkpoint`` into ``out``; returns the export report."""
+    import onnx
+    import onnxruntime
+
+    from trainer.evaluate import load_agent
+
+    state = load_checkpoint(checkpoint)
+    agent, cfg = load_agent(checkpoint, 1)
+    raw_cfg = state["config"]
+    out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(seed)
+    policies = agent.policies()
+    kind = "hierarchical" if "high" in policies else "flat"
+    low_buffer = state["agent"].get("low_buffer") or state["agent"]["buffer"]
+    models: dict[str, Any] = {}
+    diffs: dict[str, float] = {}
+
+    low_state, low_goal = _low_inputs(samples, rng, raw_cfg, low_buffer["data"])
+    low_path = out / "low.onnx"
+    _export(policies["low"], (torch.from_numpy(low_state[:1]), torch.from_numpy(low_goal[:1])),
+            ["state", "goal"], "action", low_path)
+    diffs["low"] = _compare(low_path, policies["low"], {"state": low_state, "goal": low_goal})
+    models["low"] = {"file": low_path.name, "inputs": {"state": [None, cfg.obs.n_beams + 6], "goal": [None, 2]},
+                     "outputs": {"action": [None, 2]}}
+    if kind == "hierarchical":
+        high_state = _high_inputs(samples, rng, state["agent"]["high_buffer"]["data"])
+        high_path = out / "high.onnx"
+        _export(policies["high"], (torch.from_numpy(high_state[:1]),), ["state"], "subgoal", high_path)
+        diffs["high"] = _compare(high_path, policies["high"], {"state": high_state})
+        models["high"] = {"file": high_path.name, "inputs": {"state": [None, 4]}, "outputs": {"subgoal": [None, 2]}}
+    for name, m in models.items():
+        onnx.checker.check_model(onnx.load(str(out / m["file"])), full_check=True)
+        m["sha256"] = sha256_of(out / m["file"])
+        if diffs[name] > tolerance:
+            raise ExportError(f"{name}.onnx differs from torch by {diffs[name]:.2e} > {tolerance:.0e}")
+    manifest = {
+        "format": MANIFEST_VERSION,
+        "kind": kind,
+        "algo": cfg.run.algo,
+        "created": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+        "models": models,
+        "observation": {
+            "low": {"layout": ["beams / range_max"] * cfg.obs.n_beams
+                    + ["prev_v", "prev_w", "heading_to_subgoal", "distance_to_subgoal", "goal_x", "goal_y"],
+                    "n_beams": cfg.obs.n_beams, "fov_deg": [-90.0, 90.0], "range_max": cfg.obs.range_max,
+                    "beam_pick": "nearest beam to each angle; inf, nan and <= 0 read as range_max"},
+            "high": {"layout": ["x", "y", "goal_x", "goal_y"]},
+        },
+        "action": {"v": [0.0, cfg.task.v_max], "w": [-cfg.task.w_max, cfg.task.w_max]},
+        "subgoal": {"radius": cfg.hierarchy.subgoal_radius, "steps": cfg.hierarchy.subgoal_steps,
+                    "rule": "a new subgoal when the current one is reached or after `steps` low-level steps"},
+        "thresholds": {"reach_radius": cfg.task.reach_radius, "collision_range": 0.13},
+        "workspace": list(state["workspace"]),
+        "goal": list(state["goal"]),
+        "maze": state.get("maze"),
+        "training": {"checkpoint": str(checkpoint), "episodes": state["progress"]["episodes"],
+                     "steps": state["progress"]["steps"], "config": raw_cfg},
+        "metrics": metrics or {},
+        "versions": {"hddpg": hddpg.__version__, "torch": str(torch.__version__), "onnx": onnx.__version__,
+                     "onnxruntime": onnxruntime.__version__, "opset": OPSET,
+                     "python": platform.python_version()},
+    }
+    (out / MANIFEST).write_text(yaml.safe_dump(manifest, sort_keys=False))
+    return {"bundle": str(out), "kind": kind, "samples": samples,
+            "max_abs_diff": diffs, "models": {k: m["sha256"] for k, m in models.items()}}

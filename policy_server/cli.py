@@ -1,0 +1,94 @@
+"""Serve an ONNX policy bundle on a TurtleBot over Zenoh: scan and odom in, cmd_vel out.
+
+Feeds: 'bridge' (default) uses the zenoh-bridge-ros2dds key layout ([NS/]scan, [NS/]odom,
+[NS/]cmd_vel), as the simulator does; 'rmw' uses rmw_zenoh keys (<domain>/<topic>/<type>/<hash>)
+and attaches rmw_zenoh's metadata to every command. A new goal can come at run time on
+[NS/]goal_pose (PoseStamped); goals outside the workspace are refused (see the status).
+Publishing 'true' on [NS/]policy/estop latches zero velocity until 'false' clears it.
+Status JSON is published on [NS/]policy/status; a liveliness token on [NS/]policy/alive.
+
+examples:
+  hddpg serve --bundle models/hddpg_s1 --goal -2.5,2.5 --namespace sim
+  hddpg serve --bundle models/hddpg_s1 --goal -2.5,2.5 --connect tcp/192.168.1.20:7447
+  hddpg serve --bundle models/hddpg_s1 --goal 1.0,0.5 --feed rmw --domain 0
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+import threading
+
+from hddpg.errors import ConfigError
+from hddpg.zenoh_link import add_zenoh_arguments
+
+log = logging.getLogger("policy_server")
+
+
+def parse_point(text: str) -> tuple[float, float]:
+    """``X,Y`` (negative numbers welcome) as two floats."""
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y such as -2.5,2.5, got {text!r}") from None
+    return x, y
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags of ``hddpg serve``."""
+    parser.add_argument("--bundle", required=True, help="policy bundle folder (policy.yaml + ONNX)")
+    parser.add_argument("--goal", type=parse_point, metavar="X,Y",
+                        help="goal in the odom frame, e.g. --goal -2.5,2.5 (else wait for goal_pose)")
+    parser.add_argument("--feed", choices=("bridge", "rmw"), default="bridge", help="key layout (default: bridge)")
+    parser.add_argument("--domain", type=int, default=0, help="ROS domain id of the rmw feed")
+    parser.add_argument("--config", action="append", default=[], metavar="FILE",
+                        help="YAML serve config (see policy_server/configs/default.yaml)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a serve config value, e.g. --set stale_after=1.0")
+    parser.add_argument("--json", action="store_true", help="print a JSON ready line and final status")
+    add_zenoh_arguments(parser, default_namespace="")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``hddpg serve``."""
+    import json
+
+    from hddpg import config as cfgmod
+    from hddpg.zenoh_link import config_from_args, open_session
+    from policy_server.bundle import Bundle
+    from policy_server.config import ServeConfig
+    from policy_server.controller import NavigationController
+    from policy_server.feeds import make_feed
+    from policy_server.server import PolicyServer
+
+    serve_cfg = cfgmod.load(ServeConfig, args.config, args.set)
+    bundle = Bundle.load(args.bundle)
+    try:
+        controller = NavigationController(bundle, serve_cfg, goal=args.goal)
+    except ValueError as err:
+        raise ConfigError(f"--goal: {err}") from None
+    feed = make_feed(args.feed, args.namespace, args.domain)
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    session = open_session(config_from_args(args))
+    try:
+        server = PolicyServer(session, controller, feed)
+        try:
+            ready = {"event": "ready", "bundle": str(bundle.path), "feed": feed.kind, "scan": feed.scan,
+                     "odom": feed.odom, "cmd_vel": feed.cmd_vel, "status": feed.status,
+                     "goal": list(args.goal) if args.goal else None}
+            if args.json:
+                print(json.dumps(ready), flush=True)
+            log.info("ready: %s feed, scan %s -> cmd_vel %s, goal %s", feed.kind, feed.scan,
+                     feed.cmd_vel, args.goal)
+            server.run(stop)
+            if args.json:
+                print(json.dumps({"event": "stopped", **server.status()}), flush=True)
+        finally:
+            server.close()
+    finally:
+        session.close()
+    return 0

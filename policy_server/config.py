@@ -1,0 +1,23 @@
+"""Configuration of the policy server (``policy_server/configs/default.yaml``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from hddpg.config import option
+
+
+@dataclass
+class ServeConfig:
+    """Safety and reporting settings of ``hddpg serve``."""
+
+    stale_after: float = option(0.5, "no fresh scan or odometry for this long (s): publish zero, report stale",
+                                min=0.01)
+    watchdog_period: float = option(0.05, "how often the watchdog checks freshness (s)", min=0.001)
+    status_period: float = option(0.5, "status is published at least this often (s)", min=0.01)
+    spike_speed: float = option(1.5, "odometry implying a faster motion (m/s) is a spike: skipped", min=0.0)
+    spike_rate: float = option(10.0, "odometry with |twist| above this (rad/s or m/s) is a spike: skipped",
+                               min=0.0)
+    workspace: list[float] = option([], "goals must lie in [x_min, x_max, y_min, y_max] "
+                                        "(empty: the bundle's training workspace)")
+    latency_window: int = option(10_000, "scans over which latency percentiles are reported", min=1)

@@ -1,0 +1,9 @@
+# The policy server's default configuration (the built-in defaults, written out).
+# `hddpg serve --config my.yaml` or `--set KEY=VALUE` changes them.
+stale_after: 0.5        # s without a fresh scan or odometry: publish zero, report 'stale'
+watchdog_period: 0.05   # s between freshness checks
+status_period: 0.5      # s between status messages (also sent on every state change)
+spike_speed: 1.5        # m/s: odometry implying faster motion is a spike and is skipped
+spike_rate: 10.0        # |twist| above this is a spike (real bags carry 123 rad/s glitches)
+workspace: []           # [x_min, x_max, y_min, y_max] for goals; empty: the bundle's
+latency_window: 10000   # scans over which latency percentiles are reported

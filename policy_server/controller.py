@@ -1,0 +1,228 @@
+"""The navigation controller: messages in, velocity commands out, with every safety rule.
+
+Transport-free, so the Zenoh server, the offline evaluator and the tests drive the same code:
+each ``on_*`` method takes a raw CDR payload and the time it arrived, decodes it with the shared
+wire codecs, builds observations with the shared observation builder, and runs the bundle's
+policies. The high level runs when there is no subgoal, when the subgoal is reached, or after
+``subgoal.steps`` low-level steps; the low level runs on every usable scan.
+
+Safety: commands are always within the bundle's limits (NaN from a model is a stop); bad
+payloads, NaN poses and odometry spikes are counted and skipped; without fresh scan and
+odometry the watchdog commands a stop (state ``stale``); an emergency stop latches zero until
+cleared; at the goal the robot stops and the state becomes ``goal_reached``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter, deque
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from hddpg.errors import DecodeError
+from hddpg.messages import Odom, decode_goal, decode_odom, decode_scan
+from hddpg.observation import (Beams, ScanError, high_observation, low_observation,
+                               min_valid_range, pick_beams)
+from hddpg.task import Workspace, clip_subgoal, distance, reached
+from policy_server.bundle import Bundle
+from policy_server.config import ServeConfig
+
+WAITING, RUNNING, STALE, ESTOP, GOAL_REACHED, NO_GOAL = (
+    "waiting", "running", "stale", "estop", "goal_reached", "no_goal")
+
+
+@dataclass(frozen=True)
+class Command:
+    """A velocity command and why it was chosen."""
+
+    v: float
+    w: float
+    reason: str
+    subgoal: tuple[float, float] | None = None
+    high_ran: bool = False
+
+
+STOP = {reason: Command(0.0, 0.0, reason) for reason in (STALE, ESTOP, GOAL_REACHED, NO_GOAL)}
+
+
+class NavigationController:
+    """Runs a bundle's policies on a TurtleBot's scan and odometry."""
+
+    def __init__(self, bundle: Bundle, config: ServeConfig | None = None,
+                 goal: tuple[float, float] | None = None) -> None:
+        self.bundle = bundle
+        self.config = config or ServeConfig()
+        self.spec = bundle.obs_spec
+        self.task = bundle.task
+        self.workspace = Workspace(*self.config.workspace) if self.config.workspace else bundle.workspace
+        self.dropped: Counter[str] = Counter()
+        self.filled = Counter({"missing_beams": 0, "gap_beams": 0})
+        self.goal: tuple[float, float] | None = None
+        self.subgoal: tuple[float, float] | None = None
+        self.steps_on_subgoal = 0
+        self.prev_action = (0.0, 0.0)
+        self.odom: Odom | None = None
+        self.last_scan_at = -math.inf
+        self.last_odom_at = -math.inf
+        self.estop = False
+        self.state = WAITING
+        self.scans = 0
+        self.steps = 0
+        self.high_runs = 0
+        self.min_range = math.inf
+        self.latencies: deque[float] = deque(maxlen=self.config.latency_window)
+        self.last_refusal = ""
+        if goal is not None:
+            ok, reason = self.set_goal(*goal)
+            if not ok:
+                raise ValueError(reason)
+
+    # ------------------------------------------------------------------ inputs
+    def set_goal(self, x: float, y: float) -> tuple[bool, str]:
+        """Accept a new goal inside the workspace; otherwise keep the old one and say why."""
+        if not (math.isfinite(x) and math.isfinite(y)):
+            return self._refuse(f"goal ({x}, {y}) is not finite")
+        if not self.workspace.contains(x, y):
+            return self._refuse(f"goal ({x:.2f}, {y:.2f}) is outside the workspace "
+                                f"{self.workspace.as_list()}")
+        self.goal = (float(x), float(y))
+        self.subgoal = None
+        self.steps_on_subgoal = 0
+        if self.state in (GOAL_REACHED, NO_GOAL):
+            self.state = RUNNING
+        self.last_refusal = ""
+        return True, f"goal set to ({x:.2f}, {y:.2f})"
+
+    def _refuse(self, reason: str) -> tuple[bool, str]:
+        self.dropped["goal_refused"] += 1
+        self.last_refusal = reason
+        return False, reason
+
+    def on_goal_payload(self, payload: bytes) -> tuple[bool, str]:
+        """A ``geometry_msgs/msg/PoseStamped`` goal."""
+        try:
+            g = decode_goal(payload)
+        except DecodeError as err:
+            self.dropped["goal_malformed"] += 1
+            return False, str(err)
+        return self.set_goal(g.x, g.y)
+
+    def set_estop(self, on: bool) -> None:
+        """Latch (or clear) the emergency stop."""
+        self.estop = on
+
+    def on_odom_payload(self, payload: bytes, now: float) -> None:
+        """Take an odometry message unless it is malformed, NaN or a spike."""
+        try:
+            odom = decode_odom(payload)
+        except DecodeError:
+            self.dropped["odom_malformed"] += 1
+            return
+        if not all(math.isfinite(v) for v in (odom.x, odom.y, odom.yaw, odom.v, odom.w)):
+            self.dropped["odom_nan"] += 1
+            return
+        c = self.config
+        if abs(odom.v) > c.spike_rate or abs(odom.w) > c.spike_rate:
+            self.dropped["odom_spike"] += 1
+            return
+        prev = self.odom
+        if prev is not None:
+            dt = (odom.stamp_ns - prev.stamp_ns) * 1e-9
+            jump = distance(prev.x, prev.y, odom.x, odom.y)
+            if jump > c.spike_speed * max(dt, 0.1):
+                self.dropped["odom_spike"] += 1
+                return
+        self.odom = odom
+        self.last_odom_at = now
+
+    def on_scan_payload(self, payload: bytes, now: float) -> Command | None:
+        """Decode a LaserScan and run the policy on it; None when nothing should be published."""
+        try:
+            scan = decode_scan(payload)
+        except DecodeError:
+            self.dropped["scan_malformed"] += 1
+            return None
+        try:
+            beams = pick_beams(scan, self.spec)
+        except ScanError:
+            self.dropped["scan_unusable"] += 1
+            return None
+        self.scans += 1
+        self.last_scan_at = now
+        self.filled["missing_beams"] += beams.missing
+        self.filled["gap_beams"] += beams.gaps
+        self.min_range = min_valid_range(scan.ranges)
+        if self.odom is None or now - self.last_odom_at > self.config.stale_after:
+            self.dropped["scan_without_odom"] += 1
+            return self._stop(STALE) if self.odom is not None else None
+        return self.decide(beams, self.odom)
+
+    # ------------------------------------------------------------------ decisions
+    def decide(self, beams: Beams, odom: Odom) -> Command:
+        """The command for one scan's beams at pose ``odom``."""
+        if self.estop:
+            return self._stop(ESTOP)
+        if self.goal is None:
+            return self._stop(NO_GOAL)
+        if self.state == GOAL_REACHED or reached(odom.x, odom.y, *self.goal, self.task):
+            return self._stop(GOAL_REACHED)
+        self.state = RUNNING
+        high_ran = False
+        target = self.goal
+        if self.bundle.hierarchical:
+            if (self.subgoal is None or self.steps_on_subgoal >= self.task.subgoal_steps
+                    or reached(odom.x, odom.y, *self.subgoal, self.task)):
+                proposal = self.bundle.high(high_observation(odom, self.goal)[None])[0]
+                self.subgoal = (clip_subgoal(odom.x, odom.y, proposal, self.task, self.workspace)
+                                if np.all(np.isfinite(proposal)) else (odom.x, odom.y))
+                self.steps_on_subgoal = 0
+                self.high_runs += 1
+                high_ran = True
+            target = self.subgoal
+        obs = low_observation(beams, self.prev_action, odom, target, self.goal, self.spec)
+        action = self.bundle.low(obs[None], np.array([target], dtype=np.float32))[0]
+        if not np.all(np.isfinite(action)):
+            self.dropped["policy_nan"] += 1
+            v = w = 0.0
+        else:
+            v = min(max(float(action[0]), 0.0), self.task.v_max)
+            w = min(max(float(action[1]), -self.task.w_max), self.task.w_max)
+        self.prev_action = (v, w)
+        self.steps += 1
+        self.steps_on_subgoal += 1
+        return Command(v, w, RUNNING, self.subgoal, high_ran)
+
+    def _stop(self, reason: str) -> Command:
+        self.state = reason
+        self.prev_action = (0.0, 0.0)
+        return STOP[reason]
+
+    def watchdog(self, now: float) -> Command | None:
+        """A stop while the emergency stop is latched or scan or odometry went stale (None while
+        the data is fresh, or before any came)."""
+        if self.estop:
+            return self._stop(ESTOP)
+        if self.odom is None and self.scans == 0:
+            return None
+        if now - self.last_scan_at > self.config.stale_after or now - self.last_odom_at > self.config.stale_after:
+            return self._stop(STALE)
+        return None
+
+    def status(self) -> dict[str, Any]:
+        """The state as JSON-able values (what the server publishes on its status key)."""
+        lat = np.array(self.latencies) if self.latencies else np.zeros(0)
+        pose = None if self.odom is None else [self.odom.x, self.odom.y, self.odom.yaw]
+        return {
+            "state": self.state, "goal": list(self.goal) if self.goal else None,
+            "subgoal": list(self.subgoal) if self.subgoal else None, "pose": pose,
+            "success": self.state == GOAL_REACHED, "estop": self.estop,
+            "scans": self.scans, "steps": self.steps, "high_runs": self.high_runs,
+            "min_range": None if math.isinf(self.min_range) else round(self.min_range, 3),
+            "last_latency_ms": round(lat[-1] * 1e3, 3) if lat.size else None,
+            "latency_p50_ms": round(float(np.percentile(lat, 50)) * 1e3, 3) if lat.size else None,
+            "latency_p99_ms": round(float(np.percentile(lat, 99)) * 1e3, 3) if lat.size else None,
+            "dropped": dict(self.dropped), "filled": dict(self.filled),
+            "last_refusal": self.last_refusal or None,
+        }

@@ -1,0 +1,144 @@
+"""The policy server on Zenoh: subscribe to a TurtleBot's scan, odometry and goals, publish
+``cmd_vel``, status JSON and a liveliness token.
+
+Zenoh callbacks only put ``(kind, payload, arrival time)`` on a queue; one loop decodes,
+decides, publishes, runs the watchdog and the status timer. Latency is measured from a scan's
+arrival in its callback to the publication of the command it causes.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import queue
+import threading
+import time
+from typing import Any
+
+import zenoh
+
+from hddpg.messages import encode_twist
+from policy_server.controller import Command, NavigationController
+from policy_server.feeds import Feed, RmwAttachment
+
+log = logging.getLogger("policy_server")
+
+_TRUE = {"1", "true", "on", "stop", "yes"}
+_FALSE = {"0", "false", "off", "clear", "no", ""}
+
+
+def parse_estop(payload: bytes) -> bool | None:
+    """An e-stop payload: JSON true/false or one of the words 1/0, true/false, stop/clear."""
+    text = payload.decode(errors="replace").strip().strip('"').lower()
+    if text in _TRUE:
+        return True
+    if text in _FALSE:
+        return False
+    try:
+        value = json.loads(payload)
+    except ValueError:
+        return None
+    if isinstance(value, dict):
+        value = value.get("estop")
+    return value if isinstance(value, bool) else None
+
+
+class PolicyServer:
+    """One controller served on one feed."""
+
+    def __init__(self, session: zenoh.Session, controller: NavigationController, feed: Feed,
+                 *, name: str = "policy") -> None:
+        self.session = session
+        self.controller = controller
+        self.feed = feed
+        self.name = name
+        self._inbox: queue.SimpleQueue[tuple[str, bytes, float]] = queue.SimpleQueue()
+        self._attachment = RmwAttachment() if feed.attach else None
+        put = self._inbox.put
+        now = time.perf_counter
+        self._subs = [
+            session.declare_subscriber(key, lambda s, k=kind: put((k, s.payload.to_bytes(), now())))
+            for kind, key in (("scan", feed.scan), ("odom", feed.odom), ("goal", feed.goal),
+                              ("estop", feed.estop))
+        ]
+        self._cmd = session.declare_publisher(feed.cmd_vel, express=True)
+        self._status = session.declare_publisher(feed.status)
+        self._token = session.liveliness().declare_token(feed.alive)
+        self.commands = 0
+        self._last_status = 0.0
+        self._last_state = ""
+
+    def publish(self, cmd: Command, arrival: float | None = None) -> None:
+        """Publish a command (with the rmw attachment when the feed needs it)."""
+        payload = encode_twist(cmd.v, cmd.w)
+        if self._attachment is not None:
+            self._cmd.put(payload, attachment=self._attachment.next())
+        else:
+            self._cmd.put(payload)
+        self.commands += 1
+        if arrival is not None:
+            self.controller.latencies.append(time.perf_counter() - arrival)
+
+    def status(self) -> dict[str, Any]:
+        return {"name": self.name, "feed": self.feed.kind, "commands": self.commands,
+                **self.controller.status()}
+
+    def publish_status(self) -> None:
+        self._status.put(json.dumps(self.status()).encode())
+        self._last_status = time.perf_counter()
+        self._last_state = self.controller.state
+
+    def handle(self, kind: str, payload: bytes, arrival: float) -> None:
+        c = self.controller
+        if kind == "scan":
+            cmd = c.on_scan_payload(payload, arrival)
+            if cmd is not None:
+                self.publish(cmd, arrival)
+        elif kind == "odom":
+            c.on_odom_payload(payload, arrival)
+        elif kind == "goal":
+            ok, reason = c.on_goal_payload(payload)
+            (log.info if ok else log.warning)("goal_pose: %s", reason)
+            self.publish_status()
+        elif kind == "estop":
+            on = parse_estop(payload)
+            if on is None:
+                c.dropped["estop_malformed"] += 1
+                return
+            c.set_estop(on)
+            log.warning("emergency stop %s", "LATCHED" if on else "cleared")
+            if on:
+                self.publish(c.watchdog(time.perf_counter()) or Command(0.0, 0.0, "estop"))
+            self.publish_status()
+
+    def run(self, stop: threading.Event) -> None:
+        """Serve until ``stop`` is set, then publish a final zero command."""
+        cfg = self.controller.config
+        next_watch = time.perf_counter()
+        try:
+            while not stop.is_set():
+                timeout = max(0.0, next_watch - time.perf_counter())
+                try:
+                    self.handle(*self._inbox.get(timeout=timeout))
+                except queue.Empty:
+                    pass
+                now = time.perf_counter()
+                if now >= next_watch:
+                    next_watch = now + cfg.watchdog_period
+                    stop_cmd = self.controller.watchdog(now)
+                    if stop_cmd is not None:
+                        self.publish(stop_cmd)
+                if now - self._last_status >= cfg.status_period or self.controller.state != self._last_state:
+                    self.publish_status()
+        finally:
+            self.publish(Command(0.0, 0.0, "shutdown"))
+            self.controller.state = "stopped"
+            self.publish_status()
+
+    def close(self) -> None:
+        """Undeclare everything (the session stays open)."""
+        for sub in self._subs:
+            sub.undeclare()
+        self._token.undeclare()
+        self._cmd.undeclare()
+        self._status.undeclare()

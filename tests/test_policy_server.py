@@ -1,0 +1,359 @@
+"""The policy server: bundle checks, the controller's safety rules, the Zenoh feeds (bridge and
+rmw_zenoh), the real recordings' scans, and the no-torch/no-mujoco rule."""
+
+from __future__ import annotations
+
+import json
+import math
+import queue
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import REAL_BAGS, REPO, connect
+from hddpg.messages import (decode_velocity, encode_goal, encode_odom, encode_scan, encode_twist)
+from hddpg.zenoh_link import free_port, loopback, make_config, open_session
+from policy_server.bundle import Bundle, BundleError
+from policy_server.config import ServeConfig
+from policy_server.controller import ESTOP, GOAL_REACHED, RUNNING, STALE, NavigationController
+from policy_server.feeds import make_feed, parse_attachment
+
+BUNDLE = REPO / "models" / "hddpg_s1"
+
+
+def _scan(stamp=0, n=360, value=2.0):
+    return encode_scan(stamp, np.full(n, value, np.float32), angle_min=0.0,
+                       angle_increment=2 * math.pi / n, range_min=0.12, range_max=3.5, scan_time=0.2)
+
+
+def _odom(stamp, x=0.5, y=0.5, yaw=0.0, v=0.0, w=0.0):
+    return encode_odom(stamp, x, y, yaw, v, w)
+
+
+@pytest.fixture(scope="module")
+def bundle():
+    return Bundle.load(BUNDLE)
+
+
+@pytest.fixture()
+def ctl(bundle):
+    return NavigationController(bundle, ServeConfig(), goal=(-2.5, 2.5))
+
+
+def _feed(ctl, now, x=0.5, y=0.5, stamp=None):
+    stamp = int(now * 1e9) if stamp is None else stamp
+    ctl.on_odom_payload(_odom(stamp, x, y), now)
+    return ctl.on_scan_payload(_scan(stamp), now)
+
+
+# ---------------------------------------------------------------- bundle
+def test_bundle_loads_and_runs_both_models(bundle):
+    assert bundle.hierarchical and bundle.manifest["kind"] == "hierarchical"
+    a = bundle.low(np.zeros((3, 16), np.float32), np.zeros((3, 2), np.float32))
+    assert a.shape == (3, 2)
+    assert bundle.high(np.zeros((5, 4), np.float32)).shape == (5, 2)
+
+
+def test_a_bundle_whose_hashes_do_not_match_is_refused(tmp_path: Path):
+    copy = tmp_path / "b"
+    shutil.copytree(BUNDLE, copy)
+    data = bytearray((copy / "low.onnx").read_bytes())
+    data[-1] ^= 0xFF
+    (copy / "low.onnx").write_bytes(bytes(data))
+    with pytest.raises(BundleError, match=r"low.onnx: sha256 .* does not match the manifest"):
+        Bundle.load(copy)
+    with pytest.raises(BundleError, match="not a policy bundle"):
+        Bundle.load(tmp_path)
+
+
+# ---------------------------------------------------------------- controller
+def test_commands_stay_within_the_bundle_limits(ctl):
+    for k in range(50):
+        cmd = _feed(ctl, 0.1 * k, x=0.5 + 0.01 * k)
+        assert 0.0 <= cmd.v <= 0.22 and -1.0 <= cmd.w <= 1.0
+        assert cmd.reason == RUNNING
+
+
+def test_high_level_runs_at_start_when_reached_and_after_100_steps(bundle):
+    ctl = NavigationController(bundle, ServeConfig(), goal=(-2.5, 2.5))
+    first = _feed(ctl, 0.0)
+    assert first.high_ran and ctl.high_runs == 1
+    ctl.subgoal = (3.0, 3.0)  # far away: only the 100-step rule renews it
+    ctl.steps_on_subgoal = 0
+    runs = [(_feed(ctl, 0.1 * (k + 1))).high_ran for k in range(100)]
+    assert not any(runs)
+    assert _feed(ctl, 20.0).high_ran
+    ctl.subgoal = (0.55, 0.5)   # at the robot: reached
+    assert _feed(ctl, 20.1).high_ran
+
+
+def test_stale_data_stops_the_robot_and_it_resumes(ctl):
+    _feed(ctl, 0.0)
+    assert ctl.watchdog(0.3) is None
+    stop = ctl.watchdog(0.6)
+    assert stop is not None and (stop.v, stop.w, stop.reason) == (0.0, 0.0, STALE)
+    assert ctl.status()["state"] == STALE
+    cmd = _feed(ctl, 1.0)
+    assert cmd.reason == RUNNING and ctl.state == RUNNING
+
+
+def test_bad_payloads_are_counted_and_skipped(ctl):
+    _feed(ctl, 0.0)
+    assert ctl.on_scan_payload(b"\x00\x01\x00\x00junk", 0.1) is None
+    assert ctl.on_scan_payload(encode_twist(0.1, 0.1), 0.1) is None
+    ctl.on_odom_payload(b"nope", 0.1)
+    ctl.on_odom_payload(_odom(int(0.15e9), x=float("nan")), 0.15)
+    ctl.on_odom_payload(_odom(int(0.2e9), x=4.0), 0.2)          # 3.5 m in 0.2 s: a spike
+    ctl.on_odom_payload(_odom(int(0.25e9), w=123.0), 0.25)      # the real bag's bogus twist
+    assert ctl.odom.x == 0.5
+    assert ctl.dropped == {"scan_malformed": 2, "odom_malformed": 1, "odom_nan": 1, "odom_spike": 2}
+
+
+def test_goals_outside_the_workspace_are_refused(ctl):
+    ok, reason = ctl.set_goal(7.0, 0.0)
+    assert not ok and "outside the workspace" in reason
+    assert ctl.goal == (-2.5, 2.5) and ctl.status()["last_refusal"] == reason
+    ok, _ = ctl.on_goal_payload(encode_goal(0, 1.0, -2.0))
+    assert ok and ctl.goal == (1.0, -2.0) and ctl.subgoal is None
+
+
+def test_estop_latches_zero_until_cleared(ctl):
+    _feed(ctl, 0.0)
+    ctl.set_estop(True)
+    for k in range(5):
+        cmd = _feed(ctl, 0.1 * (k + 1))
+        assert (cmd.v, cmd.w, cmd.reason) == (0.0, 0.0, ESTOP)
+    assert ctl.watchdog(0.55).reason == ESTOP
+    ctl.set_estop(False)
+    assert _feed(ctl, 0.6).reason == RUNNING
+
+
+def test_at_the_goal_the_robot_stops_and_reports_success(bundle):
+    ctl = NavigationController(bundle, ServeConfig(), goal=(0.6, 0.5))
+    cmd = _feed(ctl, 0.0, x=0.5, y=0.5)
+    assert (cmd.v, cmd.w, cmd.reason) == (0.0, 0.0, GOAL_REACHED)
+    assert ctl.status()["success"] is True
+    assert _feed(ctl, 0.1, x=0.52).reason == GOAL_REACHED  # stays stopped
+    ctl.set_goal(-2.5, 2.5)
+    assert _feed(ctl, 0.2, x=0.52).reason == RUNNING
+
+
+def test_server_and_trainer_build_bit_identical_observations(bundle):
+    """The same scan and odometry bytes give the same low-level state in both."""
+    from hddpg.messages import decode_odom, decode_scan
+    from hddpg.observation import pick_beams
+    from trainer.env import Frame
+
+    scan_bytes = encode_scan(5, np.linspace(0.2, 6.0, 360).astype(np.float32), angle_min=0.0,
+                             angle_increment=2 * math.pi / 360, range_min=0.12, range_max=3.5, scan_time=0.2)
+    odom_bytes = _odom(5, 0.3, -0.2, 0.7)
+    captured = {}
+    ctl = NavigationController(bundle, ServeConfig(), goal=(-2.5, 2.5))
+    original = bundle.low
+
+    def spy(state, goal):
+        captured["obs"], captured["goal"] = state.copy(), goal.copy()
+        return original(state, goal)
+
+    bundle.low = spy  # type: ignore[method-assign]
+    try:
+        ctl.on_odom_payload(odom_bytes, 0.0)
+        ctl.on_scan_payload(scan_bytes, 0.0)
+    finally:
+        bundle.low = original  # type: ignore[method-assign]
+    frame = Frame(beams=pick_beams(decode_scan(scan_bytes), bundle.obs_spec), odom=decode_odom(odom_bytes),
+                  prev_action=(0.0, 0.0), goal=(-2.5, 2.5), spec=bundle.obs_spec)
+    subgoal = tuple(float(v) for v in captured["goal"][0])
+    assert captured["obs"][0].tobytes() == frame.low_obs(subgoal).tobytes()
+
+
+def _real_scans(bag: Path):
+    from rosbags.highlevel import AnyReader
+
+    from hddpg.messages import TYPESTORE
+
+    with AnyReader([bag], default_typestore=TYPESTORE) as reader:
+        conns = [c for c in reader.connections if c.topic == "/scan"]
+        for conn, _, raw in reader.messages(connections=conns):
+            yield raw
+
+
+@pytest.mark.parametrize("bag", sorted(REAL_BAGS.glob("sesasr_*")), ids=lambda p: p.name[-8:])
+def test_real_recordings_scans_go_through_the_adapter(bundle, bag):
+    from hddpg.messages import decode_scan
+    from hddpg.observation import pick_beams
+
+    counts, missing = set(), 0
+    n = 0
+    for raw in _real_scans(bag):
+        scan = decode_scan(bytes(raw))
+        beams = pick_beams(scan, bundle.obs_spec)
+        assert beams.ranges.shape == (10,) and np.all((beams.ranges > 0) & (beams.ranges <= 3.5))
+        counts.add(len(scan.ranges))
+        missing += beams.missing
+        n += 1
+    assert n in (555, 841)
+    assert len(counts) > 10 and min(counts) >= 150 and max(counts) <= 235
+    assert missing > 0  # inf readings were filled in and counted
+
+
+# ---------------------------------------------------------------- over Zenoh
+class _ServerProcess:
+    def __init__(self, *args: str):
+        self.port = free_port()
+        self.proc = subprocess.Popen([sys.executable, "-m", "hddpg", "serve", "--bundle", str(BUNDLE),
+                                      "--listen", loopback(self.port), "--json", *args],
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        line = self.proc.stdout.readline()
+        assert json.loads(line)["event"] == "ready", self.proc.stderr.read()
+        self.session = open_session(make_config(connect=[loopback(self.port)]))
+        time.sleep(0.3)
+
+    def collect(self, key: str) -> "queue.SimpleQueue":
+        q: queue.SimpleQueue = queue.SimpleQueue()
+        self.session.declare_subscriber(key, lambda s: q.put((s.payload.to_bytes(),
+                                                               s.attachment.to_bytes() if s.attachment else None)))
+        return q
+
+    def stop(self) -> tuple[int, str]:
+        self.proc.send_signal(signal.SIGTERM)
+        out, _ = self.proc.communicate(timeout=10)
+        time.sleep(0.1)
+        self.session.close()
+        return self.proc.returncode, out
+
+
+def _status(q: "queue.SimpleQueue") -> dict:
+    last = None
+    deadline = time.monotonic() + 3
+    while time.monotonic() < deadline:
+        try:
+            last = json.loads(q.get(timeout=0.2)[0])
+        except queue.Empty:
+            if last is not None:
+                return last
+    return last
+
+
+def test_rmw_feed_answers_rmw_style_with_the_attachment():
+    srv = _ServerProcess("--feed", "rmw", "--domain", "0", "--goal", "-2.5,2.5")
+    try:
+        feed = make_feed("rmw", "", 0)
+        cmds = srv.collect(feed.cmd_vel)
+        s = srv.session
+        scan_key = feed.scan.replace("*", "RIHS01_" + "0" * 64)
+        odom_key = feed.odom.replace("*", "RIHS01_" + "1" * 64)
+        for k in range(5):
+            s.put(odom_key, _odom(k * 50_000_000))
+            s.put(scan_key, _scan(k * 50_000_000))
+            time.sleep(0.05)
+        got = [cmds.get(timeout=3) for _ in range(5)]
+        assert feed.cmd_vel.startswith("0/cmd_vel/geometry_msgs::msg::dds_::Twist_/RIHS01_9c45bf16")
+        seqs = []
+        for payload, attachment in got:
+            decode_velocity(payload)
+            assert attachment is not None and len(attachment) == 33
+            seq, stamp, gid = parse_attachment(attachment)
+            seqs.append(seq)
+            assert len(gid) == 16 and abs(stamp - time.time_ns()) < 60e9
+        assert seqs == sorted(seqs) and len(set(seqs)) == 5
+    finally:
+        srv.stop()
+
+
+def test_goal_changes_estop_and_final_zero_over_zenoh():
+    srv = _ServerProcess("--namespace", "tb3_0", "--goal", "-2.5,2.5")
+    try:
+        s = srv.session
+        status = srv.collect("tb3_0/policy/status")
+        cmds = srv.collect("tb3_0/cmd_vel")
+        for k in range(3):
+            s.put("tb3_0/odom", _odom(k * 50_000_000))
+            s.put("tb3_0/scan", _scan(k * 50_000_000))
+            time.sleep(0.05)
+        s.put("tb3_0/goal_pose", encode_goal(0, 1.5, -1.5))
+        time.sleep(0.3)
+        assert _status(status)["goal"] == [1.5, -1.5]
+        s.put("tb3_0/goal_pose", encode_goal(0, 50.0, 0.0))
+        time.sleep(0.3)
+        st = _status(status)
+        assert st["goal"] == [1.5, -1.5] and "outside the workspace" in st["last_refusal"]
+        s.put("tb3_0/policy/estop", b"true")
+        time.sleep(0.2)
+        while not cmds.empty():
+            cmds.get()
+        for k in range(3, 6):
+            s.put("tb3_0/odom", _odom(k * 50_000_000))
+            s.put("tb3_0/scan", _scan(k * 50_000_000))
+            time.sleep(0.05)
+        time.sleep(0.2)
+        latched = [decode_velocity(cmds.get(timeout=2)[0]) for _ in range(3)]
+        assert all((c.v, c.w) == (0.0, 0.0) for c in latched)
+        assert _status(status)["state"] == "estop"
+        s.put("tb3_0/policy/estop", b"false")
+        time.sleep(0.2)
+        liveliness = [str(r.ok.key_expr) for r in s.liveliness().get("tb3_0/policy/alive", timeout=2) if r.ok]
+        assert liveliness == ["tb3_0/policy/alive"]
+        while not cmds.empty():
+            cmds.get()
+    finally:
+        code, out = srv.stop()
+    assert code == 0
+    final = json.loads(out.strip().splitlines()[-1])
+    assert final["event"] == "stopped"
+    last = None
+    while not cmds.empty():
+        last = cmds.get()
+    assert last is not None and (decode_velocity(last[0]).v, decode_velocity(last[0]).w) == (0.0, 0.0)
+
+
+def test_watchdog_publishes_zero_when_data_stops():
+    srv = _ServerProcess("--namespace", "wd", "--goal", "-2.5,2.5", "--set", "stale_after=0.3")
+    try:
+        s = srv.session
+        cmds = srv.collect("wd/cmd_vel")
+        status = srv.collect("wd/policy/status")
+        s.put("wd/odom", _odom(0))
+        s.put("wd/scan", _scan(0))
+        cmds.get(timeout=2)
+        time.sleep(0.6)
+        stale = [decode_velocity(cmds.get(timeout=2)[0]) for _ in range(3)]
+        assert all((c.v, c.w) == (0.0, 0.0) for c in stale)
+        assert _status(status)["state"] == "stale"
+        s.put("wd/odom", _odom(10**9))
+        s.put("wd/scan", _scan(10**9))
+        time.sleep(0.3)
+        assert _status(status)["state"] in ("running", "stale")
+    finally:
+        srv.stop()
+
+
+BLOCKER = """
+import importlib.abc, sys
+class Block(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path, target=None):
+        if name.split('.')[0] in ('torch', 'mujoco'):
+            raise ImportError(name + ' is forbidden on the serving side')
+        return None
+sys.meta_path.insert(0, Block())
+import threading, time, signal, os
+threading.Timer(4.0, lambda: os.kill(os.getpid(), signal.SIGTERM)).start()
+from hddpg.cli import main
+code = main(sys.argv[1:])
+print('MODULES', 'torch' in sys.modules, 'mujoco' in sys.modules)
+sys.exit(code)
+"""
+
+
+def test_the_server_imports_neither_torch_nor_mujoco():
+    port = free_port()
+    r = subprocess.run([sys.executable, "-c", BLOCKER, "serve", "--bundle", str(BUNDLE), "--goal", "-2.5,2.5",
+                        "--listen", loopback(port), "--json"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert '"event": "ready"' in r.stdout and "MODULES False False" in r.stdout

@@ -1,0 +1,175 @@
+"""The trainer against real sim bridges: the Gymnasium environment, smoke runs of every
+algorithm, checkpoints and resume after a kill, bridge faults, bad configs, evaluation."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from conftest import connect
+from hddpg.sim_link import SimLink
+from trainer.checkpoint import read_episodes
+
+
+def _hddpg(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "hddpg", *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def test_gymnasium_env_passes_check_env(bridge):
+    from gymnasium.utils.env_checker import check_env
+
+    from trainer.env import MazeNavEnv
+
+    s = connect(bridge.endpoint)
+    link = SimLink(s, "sim")
+    try:
+        env = MazeNavEnv(link, scenario=1, max_steps=50)
+        check_env(env, skip_render_check=True)
+        obs, info = env.reset(seed=3)
+        assert obs.shape == (16,) and info["episode"]["goal"] == [-2.5, 2.5]
+        obs2, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        assert isinstance(reward, float) and not truncated
+        assert env.frame.prev_action == pytest.approx(tuple(info["action"]))
+    finally:
+        link.close()
+        s.close()
+
+
+def test_flat_reward_is_the_progress_score(bridge):
+    from trainer.env import MazeNavEnv
+
+    s = connect(bridge.endpoint)
+    link = SimLink(s, "sim")
+    try:
+        env = MazeNavEnv(link, scenario=1)
+        env.reset()
+        # facing +x, S1 lies at (-2.5, 2.5): driving forward moves away from it
+        _, reward, *_ = env.step([0.2, 0.0])
+        assert reward == -8
+        env.reset(options={"start": [0.5, 0.5, 2.5]})  # facing up-left, toward S1
+        _, reward, *_ = env.step([0.2, 0.0])
+        _, reward, *_ = env.step([0.2, 0.0])
+        assert 0 < reward <= 20 * 0.04 + 1e-6
+    finally:
+        link.close()
+        s.close()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algo", ["hddpg", "ddpg", "d4pg"])
+def test_each_algorithm_trains_a_few_episodes_against_a_real_bridge(tmp_path: Path, algo):
+    out = tmp_path / algo
+    r = _hddpg("train", "--algo", algo, "--scenario", "1", "--episodes", "4", "--max-steps", "120",
+               "--set", "learn.batch_size=32", "--out", str(out), "--quiet", "--json")
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout.splitlines()[-1])
+    assert summary["trials"][0]["episodes"] == 4 and summary["trials"][0]["updates"] > 0
+    episodes = read_episodes(out / "trial_0" / "episodes.jsonl")
+    assert [e["episode"] for e in episodes] == [1, 2, 3, 4]
+    fields = {"episode", "steps", "return", "score", "success", "collision", "timeout", "train_sr",
+              "wall_time", "path_length"}
+    assert fields <= set(episodes[0])
+    assert any(k.startswith("sigma") for k in episodes[0])
+    assert (out / "trial_0" / "checkpoint.pt").is_file() and (out / "config.yaml").is_file()
+
+
+@pytest.mark.slow
+def test_a_killed_run_resumes_from_its_last_checkpoint(tmp_path: Path):
+    out = tmp_path / "run"
+    args = [sys.executable, "-m", "hddpg", "train", "--algo", "hddpg", "--episodes", "12",
+            "--max-steps", "60", "--set", "run.checkpoint_every=3", "--set", "learn.batch_size=32",
+            "--out", str(out), "--quiet"]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    log = out / "trial_0" / "episodes.jsonl"
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline:
+        if log.exists() and len(read_episodes(log)) >= 7:
+            break
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)  # the trainer and its bridge, mid-episode
+    proc.wait()
+    from trainer.checkpoint import load_checkpoint
+    saved = load_checkpoint(out / "trial_0" / "checkpoint.pt")["progress"]["episodes"]
+    assert saved in (6, 9)
+    r = _hddpg("train", "--resume", str(out), "--quiet", "--json")
+    assert r.returncode == 0, r.stderr
+    episodes = read_episodes(log)
+    assert [e["episode"] for e in episodes] == list(range(1, 13))
+    assert json.loads(r.stdout.splitlines()[-1])["trials"][0]["episodes"] == 12
+
+
+def test_bad_config_fails_at_start_naming_key_value_and_allowed(tmp_path: Path):
+    r = _hddpg("train", "--set", "learn.gamma=1.5", "--out", str(tmp_path / "x"), timeout=60)
+    assert r.returncode == 2
+    assert "config key 'learn.gamma': 1.5 is not allowed: must be <= 1.0" in r.stderr
+    r = _hddpg("train", "--set", "run.algo=sac", "--out", str(tmp_path / "y"), timeout=60)
+    assert "must be one of 'hddpg', 'ddpg', 'd4pg'" in r.stderr
+
+
+def test_bridge_fault_is_reported_and_the_embedded_bridge_restarted(tmp_path: Path):
+    from trainer.bridges import Bridges
+    from trainer.config import TrainConfig
+
+    cfg = TrainConfig()
+    cfg.bridge.step_timeout = 1.0
+    cfg.bridge.fault_timeout = 30.0
+    bridges = Bridges(cfg, n_envs=1, connect=[], listen=[], log_dir=tmp_path)
+    try:
+        (link,) = bridges.open()
+        link.reset({})
+        link.step(0.1, 0.0)
+        bridges.proc.kill()
+        from hddpg.sim_link import LinkTimeout
+        with pytest.raises(LinkTimeout, match="no scan within 1.0 s"):
+            link.step(0.1, 0.0)
+        bridges.recover("test")
+        assert bridges.restarts == 1
+        msg = link.reset({})
+        assert msg.odom.x == pytest.approx(0.5)
+        assert link.step(0.2, 0.0).odom.x > 0.5
+    finally:
+        bridges.close()
+
+
+def test_connecting_to_no_bridge_fails_clearly(tmp_path: Path):
+    from hddpg.zenoh_link import free_port
+    r = _hddpg("train", "--connect", f"tcp/127.0.0.1:{free_port()}", "--set", "bridge.fault_timeout=2",
+               "--episodes", "1", "--out", str(tmp_path / "z"), "--quiet", timeout=60)
+    assert r.returncode == 2
+    assert "no sim bridge answers for sim within 2 s" in r.stderr
+
+
+@pytest.mark.slow
+def test_evaluate_reports_the_metrics(tmp_path: Path):
+    out = tmp_path / "run"
+    r = _hddpg("train", "--algo", "hddpg", "--episodes", "2", "--max-steps", "40", "--set",
+               "learn.batch_size=32", "--out", str(out), "--quiet")
+    assert r.returncode == 0, r.stderr
+    r = _hddpg("evaluate", "--checkpoint", str(out / "trial_0" / "checkpoint.pt"), "--episodes", "3",
+               "--seed", "5", "--json")
+    assert r.returncode == 0, r.stderr
+    result = json.loads(r.stdout)
+    assert result["episodes"] == 3 and 0.0 <= result["eval_sr"] <= 1.0
+    for key in ("as", "mean_episode_length", "collisions", "timeouts"):
+        assert key in result
+    assert result["collisions"] + result["timeouts"] + round(result["eval_sr"] * 3) == 3
+
+
+def test_plot_writes_curves(tmp_path: Path):
+    trial = tmp_path / "run" / "trial_0"
+    trial.mkdir(parents=True)
+    (tmp_path / "run" / "config.yaml").write_text(yaml.safe_dump({"run": {"algo": "hddpg", "scenario": 1}}))
+    lines = [json.dumps({"episode": k + 1, "score": float(k), "success": k % 2 == 0}) for k in range(30)]
+    (trial / "episodes.jsonl").write_text("\n".join(lines) + "\n")
+    r = _hddpg("plot", str(tmp_path / "run"), "--out", str(tmp_path / "c.png"), "--json", timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "c.png").read_bytes()[:4] == b"\x89PNG"

@@ -1,0 +1,113 @@
+"""The sim bridges a run collects from: its own ``hddpg sim`` child process (the embedded
+default: a peer link on loopback, no router) or bridges already running (``--connect``).
+
+When a bridge stops answering, :meth:`Bridges.recover` restarts the embedded child (or waits
+for running bridges to come back) within ``bridge.fault_timeout`` seconds.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+from hddpg import keys
+from hddpg.errors import HddpgError
+from hddpg.sim_link import LinkError, SimLink
+from hddpg.zenoh_link import make_config, open_session
+from sim_bridge.process import BridgeProcess, BridgeStartError
+from trainer.config import TrainConfig
+
+log = logging.getLogger("trainer")
+
+
+class BridgeLost(HddpgError):
+    """A bridge did not come back within the fault timeout."""
+
+
+class Bridges:
+    """Open links to ``n_envs`` lockstep environments."""
+
+    def __init__(self, cfg: TrainConfig, *, n_envs: int, connect: list[str], listen: list[str],
+                 log_dir: Path | None = None) -> None:
+        self.cfg = cfg
+        self.n_envs = n_envs
+        self.connect = list(connect)
+        self.listen = list(listen)
+        self.embedded = cfg.bridge.embedded and not connect
+        self.log_dir = log_dir
+        self.proc: BridgeProcess | None = None
+        self.session: Any = None
+        self.links: list[SimLink] = []
+        self.maze: dict[str, Any] = {}
+        self.restarts = 0
+
+    def _start_child(self, port: int | None = None) -> None:
+        bc = self.cfg.bridge
+        self.proc = BridgeProcess(namespace=bc.namespace, envs=self.n_envs, maze=bc.maze,
+                                  scenario=self.cfg.run.scenario, port=port,
+                                  log_path=self.log_dir / "bridge.log" if self.log_dir else None)
+        self.proc.start()
+
+    def open(self) -> list[SimLink]:
+        """Start the embedded bridge if needed, connect, and fetch the maze."""
+        endpoints = self.connect
+        if self.embedded:
+            self._start_child()
+            assert self.proc is not None
+            endpoints = [self.proc.endpoint]
+        self.session = open_session(make_config(connect=endpoints, listen=self.listen))
+        namespaces = keys.env_namespaces(self.cfg.bridge.namespace, self.n_envs)
+        self.links = [SimLink(self.session, ns, timeout=self.cfg.bridge.step_timeout) for ns in namespaces]
+        self.maze = self._wait_answering(self.cfg.bridge.fault_timeout or 30.0)
+        return self.links
+
+    def _wait_answering(self, timeout: float) -> dict[str, Any]:
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                maze = self.links[0].query(keys.SIM_MAZE)
+                for link in self.links[1:]:
+                    link.query(keys.SIM_STATS)
+                return maze
+            except LinkError as err:
+                if time.monotonic() > deadline:
+                    names = ", ".join(link.namespace for link in self.links)
+                    raise BridgeLost(f"no sim bridge answers for {names} within {timeout:.0f} s "
+                                     f"({err}); start one with 'hddpg sim --envs {self.n_envs}' "
+                                     "or drop --connect to use the embedded one") from None
+                time.sleep(0.5)
+
+    def recover(self, reason: str) -> None:
+        """Bring the bridges back after a fault (restart the embedded child, or wait)."""
+        timeout = self.cfg.bridge.fault_timeout
+        log.warning("sim bridge fault: %s; %s (up to %.0f s)", reason,
+                    "restarting the embedded bridge" if self.embedded else "waiting for it to come back",
+                    timeout)
+        if self.embedded and self.proc is not None:
+            port = self.proc.port
+            self.proc.kill()
+            deadline = time.monotonic() + max(timeout, 1.0)
+            while True:
+                try:
+                    self._start_child(port)
+                    break
+                except BridgeStartError:
+                    if time.monotonic() > deadline:
+                        raise
+                    time.sleep(1.0)
+            self.restarts += 1
+        self._wait_answering(timeout)
+        for link in self.links:
+            link.drain()
+        log.warning("sim bridge back; in-flight episodes are dropped and restarted")
+
+    def close(self) -> None:
+        """Close links, the session and the embedded child."""
+        for link in self.links:
+            link.close()
+        if self.session is not None:
+            self.session.close()
+        if self.proc is not None:
+            self.proc.stop()

@@ -1,0 +1,133 @@
+"""Training configuration: every tunable value, with its default, help text and allowed range.
+
+Defaults follow the paper and SPEC section 3. ``trainer/configs/<algo>_s<scenario>.yaml`` set
+each run's algorithm and scenario budget; any value can be overridden with
+``hddpg train --set section.key=value``. ``docs/configuration.md`` lists every key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from hddpg.config import option
+
+CONFIG_DIR = Path(__file__).parent / "configs"
+ALGOS = ("hddpg", "ddpg", "d4pg")
+
+
+@dataclass
+class RunConfig:
+    algo: str = option("hddpg", "algorithm", choices=ALGOS)
+    scenario: int = option(1, "scenario of the maze (target and max steps)", min=1)
+    episodes: int = option(400, "training episodes per trial", min=1)
+    max_steps: int = option(500, "steps per episode before a time-out", min=1)
+    seed: int = option(0, "seed of the first trial (trial k uses seed + k)", min=0)
+    trials: int = option(1, "independent trials, run one after another", min=1)
+    envs: int = option(1, "environments collected from in parallel (batched actions)", min=1)
+    checkpoint_every: int = option(10, "episodes between checkpoints", min=1)
+    start_jitter_xy: float = option(0.0, "training start drawn within this radius of the maze start (m)",
+                                    min=0.0)
+    start_jitter_yaw: float = option(0.0, "training start yaw drawn within +- this (rad)", min=0.0)
+    goal: list[float] = option([], "a goal [x, y] in place of the scenario's target (empty: the scenario's)")
+    torch_threads: int = option(2, "torch intra-op threads (0: torch's default)", min=0)
+
+
+@dataclass
+class LearnConfig:
+    gamma: float = option(0.99, "discount factor", min=0.0, max=1.0)
+    tau: float = option(0.005, "target network soft-update rate", min=0.0, max=1.0)
+    lr_actor: float = option(1e-3, "actor learning rate (Adam)", min=0.0)
+    lr_critic: float = option(1e-3, "critic learning rate (Adam)", min=0.0)
+    batch_size: int = option(256, "minibatch size", min=1)
+    buffer_size: int = option(200_000, "replay buffer capacity (transitions)", min=1)
+    max_grad_norm: float = option(1.0, "gradient-norm clipping of actor and critic", min=0.0)
+    updates_per_step: float = option(1.0, "low-level (or flat) updates per collected step", min=0.0)
+    high_updates_per_step: float = option(1.0, "HDDPG: high-level updates per collected step", min=0.0)
+    warmup: int = option(0, "transitions collected before learning starts (besides one batch)", min=0)
+    layer_norm: bool = option(False, "LayerNorm in the actors' hidden layers (never perturbed)")
+
+
+@dataclass
+class NoiseConfig:
+    ou_theta: float = option(0.15, "DDPG/D4PG: OU mean reversion", min=0.0)
+    ou_sigma: float = option(0.1, "DDPG/D4PG: OU sigma on the normalised action", min=0.0)
+    param_sigma: float = option(0.2, "HDDPG: initial parameter-noise sigma", min=0.0)
+    param_target: float = option(0.2, "HDDPG: distance threshold of the sigma adaptation", min=0.0)
+    param_alpha: float = option(1.01, "HDDPG: sigma adaptation factor", min=1.0)
+    adapt_batch: int = option(256, "HDDPG: buffer states used to measure the policy distance", min=1)
+    adapt_interval: int = option(0, "HDDPG: adapt sigma every this many steps (0: after each episode, "
+                                    "the paper)", min=0)
+    smoothing_noise: float = option(0.2, "D4PG: target-policy smoothing noise (normalised)", min=0.0)
+    smoothing_clip: float = option(0.5, "D4PG: target-policy smoothing clip (normalised)", min=0.0)
+
+
+@dataclass
+class HierarchyConfig:
+    subgoal_radius: float = option(1.0, "subgoals lie within this distance of the robot (m)", min=0.05)
+    subgoal_steps: int = option(100, "a new subgoal after this many low-level steps", min=1)
+    min_subgoal_distance: float = option(0.0, "subgoals lie at least this far from the robot (m); "
+                                              "0: anywhere in the radius, as in the paper", min=0.0)
+    kappa: float = option(0.4, "weight of the low-level rewards in the high-level reward", min=0.0)
+    high_reward: str = option("paper", "what kappa weighs: 'paper' = the whole R^l (subgoal bonus "
+                                       "included), 'progress' = R^l without the +100 subgoal bonus",
+                              choices=("paper", "progress"))
+    high_buffer_size: int = option(200_000, "high-level replay capacity (transitions)", min=1)
+
+
+@dataclass
+class CorrectionConfig:
+    enabled: bool = option(True, "relabel high-level subgoals (off-policy correction)")
+    candidates: int = option(10, "candidate subgoals: original, achieved, and Gaussian draws", min=2)
+    max_age: int = option(1000, "recompute a cached relabel after this many high-level updates "
+                                "(0: at every sample)", min=0)
+
+
+@dataclass
+class TaskConfig:
+    v_max: float = option(0.22, "policy limit of the forward speed (m/s)", min=0.01)
+    w_max: float = option(1.0, "policy limit of the yaw rate (rad/s)", min=0.01)
+    reach_radius: float = option(0.2, "l_b: a (sub)goal closer than this is reached (m)", min=0.01)
+
+
+@dataclass
+class ObsConfig:
+    n_beams: int = option(10, "lidar beams in the observation, from -90 to +90 degrees", min=1)
+    range_max: float = option(3.5, "ranges are clipped to and divided by this (m)", min=0.1)
+
+
+@dataclass
+class BridgeConfig:
+    embedded: bool = option(True, "start an own 'hddpg sim' child process (else connect to running ones)")
+    namespace: str = option("sim", "namespace of the bridges (envs > 1: NS/0 .. NS/N-1)")
+    step_timeout: float = option(10.0, "seconds without a step before the bridge counts as gone", min=0.1)
+    fault_timeout: float = option(60.0, "seconds to wait for a gone bridge to come back", min=0.0)
+    maze: str = option("paper", "maze of the embedded bridge")
+
+
+@dataclass
+class EvalConfig:
+    episodes: int = option(100, "evaluation episodes", min=1)
+    jitter_xy: float = option(0.1, "start drawn within this radius of the maze start (m)", min=0.0)
+    jitter_yaw: float = option(0.785, "start yaw drawn within +- this (rad)", min=0.0)
+    seed: int = option(10_000, "seed of the first evaluation episode", min=0)
+
+
+@dataclass
+class TrainConfig:
+    """A whole training run."""
+
+    run: RunConfig = field(default_factory=RunConfig)
+    learn: LearnConfig = field(default_factory=LearnConfig)
+    noise: NoiseConfig = field(default_factory=NoiseConfig)
+    hierarchy: HierarchyConfig = field(default_factory=HierarchyConfig)
+    correction: CorrectionConfig = field(default_factory=CorrectionConfig)
+    task: TaskConfig = field(default_factory=TaskConfig)
+    obs: ObsConfig = field(default_factory=ObsConfig)
+    bridge: BridgeConfig = field(default_factory=BridgeConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+
+
+def config_file(algo: str, scenario: int) -> Path:
+    """The shipped config of an algorithm and scenario."""
+    return CONFIG_DIR / f"{algo}_s{scenario}.yaml"

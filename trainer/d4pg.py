@@ -1,0 +1,100 @@
+"""D4PG in the paper's own sense: DDPG with two actors and two critics (not distributional D4PG).
+
+- Acting: both actors propose an action; the one whose own critic scores it higher is executed,
+  plus Ornstein-Uhlenbeck noise as in the DDPG baseline.
+- Learning: each pair i is updated on its own batch against
+  ``y = r + gamma * (1 - done) * min(Q1'(s', a'_i), Q2'(s', a'_i))`` where
+  ``a'_i = pi'_i(s') + clip(N(0, 0.2), -0.5, 0.5)`` in normalised action space, clipped to the
+  action limits (target-policy smoothing); actor i maximises Q_i(s, pi_i(s)).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from trainer.actor_critic import ActorCritic, frozen, optimise
+from trainer.buffers import LOW_FIELDS
+from trainer.config import TrainConfig
+from trainer.ddpg import FlatAgent, low_networks
+
+
+def smoothed_target_action(ac: ActorCritic, next_obs: torch.Tensor, goal: torch.Tensor,
+                           scale: torch.Tensor, noise: float, clip: float,
+                           generator: torch.Generator) -> torch.Tensor:
+    """pi'(s') plus clipped Gaussian noise (in normalised units), inside the action limits."""
+    a = ac.actor_target(next_obs, goal)
+    eps = torch.clamp(torch.randn(a.shape, generator=generator) * noise, -clip, clip) * scale
+    low = torch.stack([torch.zeros_like(scale[0]), -scale[1]])
+    return torch.clamp(a + eps, low, scale)
+
+
+def d4pg_target(pairs: tuple[ActorCritic, ActorCritic], next_obs: torch.Tensor, goal: torch.Tensor,
+                next_action: torch.Tensor, reward: torch.Tensor, done: torch.Tensor,
+                gamma: float) -> torch.Tensor:
+    """r + gamma * (1 - done) * min over both target critics of Q'(s', a')."""
+    with torch.no_grad():
+        q1 = pairs[0].critic_target(next_obs, goal, next_action)
+        q2 = pairs[1].critic_target(next_obs, goal, next_action)
+        return reward + gamma * (1.0 - done) * torch.minimum(q1, q2)
+
+
+class D4PGAgent(FlatAgent):
+    """The double-actor, double-critic baseline."""
+
+    name = "d4pg"
+
+    def __init__(self, cfg: TrainConfig, n_envs: int, seed: int) -> None:
+        super().__init__(cfg, n_envs, seed)
+        lc = cfg.learn
+        self.pairs = tuple(ActorCritic(*low_networks(cfg), lc.lr_actor, lc.lr_critic) for _ in range(2))
+        self.generator = torch.Generator().manual_seed(seed)
+
+    def choose(self, obs: np.ndarray, goal: tuple[float, float]) -> np.ndarray:
+        """The action of the actor whose own critic values it higher."""
+        with torch.no_grad():
+            o = torch.from_numpy(obs)[None]
+            g = torch.tensor([goal], dtype=torch.float32)
+            candidates = [p.actor(o, g) for p in self.pairs]
+            values = [float(p.critic(o, g, a)) for p, a in zip(self.pairs, candidates)]
+        return candidates[int(np.argmax(values))][0].numpy().astype(np.float64)
+
+    def learn(self, new_steps: int) -> dict[str, float]:
+        """The updates ``new_steps`` collected steps pay for (each updates both pairs)."""
+        lc, nc = self.cfg.learn, self.cfg.noise
+        out: dict[str, float] = {}
+        for _ in range(self.due(new_steps)):
+            for i, pair in enumerate(self.pairs):
+                b = self.buffer.tensors(self.buffer.sample_indices(lc.batch_size, self.rng), LOW_FIELDS)
+                with torch.no_grad():
+                    a_next = smoothed_target_action(pair, b["next_obs"], b["goal"], self.scale,
+                                                    nc.smoothing_noise, nc.smoothing_clip, self.generator)
+                y = d4pg_target(self.pairs, b["next_obs"], b["goal"], a_next, b["reward"], b["done"], lc.gamma)
+                q = pair.critic(b["obs"], b["goal"], b["action"])
+                critic_loss = F.mse_loss(q, y)
+                optimise(pair.critic_opt, critic_loss, pair.critic, lc.max_grad_norm)
+                with frozen(pair.critic):
+                    actor_loss = -pair.critic(b["obs"], b["goal"], pair.actor(b["obs"], b["goal"])).mean()
+                optimise(pair.actor_opt, actor_loss, pair.actor, lc.max_grad_norm)
+                pair.soft_update(lc.tau)
+                out[f"critic{i + 1}_loss"] = critic_loss.item()
+                out[f"actor{i + 1}_loss"] = actor_loss.item()
+            self.updates += 1
+        return out
+
+    def state_dict(self) -> dict[str, Any]:
+        return {**super().state_dict(), "pairs": [p.state_dict() for p in self.pairs],
+                "generator": self.generator.get_state()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        super().load_state_dict(state)
+        for p, s in zip(self.pairs, state["pairs"]):
+            p.load_state_dict(s)
+        self.generator.set_state(state["generator"])
+
+    def policies(self) -> dict[str, torch.nn.Module]:
+        """Both actors (the deterministic policy picks between them with the critics)."""
+        return {"low": self.pairs[0].actor, "low2": self.pairs[1].actor}

@@ -1,0 +1,173 @@
+"""DDPG (Lillicrap et al. 2015, https://arxiv.org/abs/1509.02971): the flat baseline, and the
+update both levels of HDDPG use.
+
+The flat task gives the actor the low-level state with the final goal in place of a subgoal;
+exploration is Ornstein-Uhlenbeck noise on the normalised action (theta 0.15, sigma 0.1), as in
+the authors' baseline.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from trainer.actor_critic import ActorCritic, UpdateSchedule, frozen, optimise
+from trainer.buffers import LOW_FIELDS, ReplayBuffer, low_spec
+from trainer.config import TrainConfig
+from trainer.env import Frame
+from trainer.networks import Actor, Critic
+from trainer.noise import OUNoise
+
+
+def ddpg_update(ac: ActorCritic, inputs: tuple[torch.Tensor, ...], action: torch.Tensor,
+                reward: torch.Tensor, next_inputs: tuple[torch.Tensor, ...], done: torch.Tensor,
+                *, gamma: float, tau: float, max_grad_norm: float) -> dict[str, float]:
+    """One DDPG update.
+
+    ``inputs`` are what the actor takes and the critic takes before the action: ``(obs, goal)``
+    for the low level, ``(state,)`` for the high level.
+    1. critic: minimise (Q(s, a) - y)^2 with y = r + gamma * (1 - done) * Q'(s', pi'(s'));
+    2. actor: maximise Q(s, pi(s));
+    3. targets move by tau.
+    Both gradient norms are clipped to ``max_grad_norm``.
+    """
+    with torch.no_grad():
+        next_q = ac.critic_target(*next_inputs, ac.actor_target(*next_inputs))
+        target = reward + gamma * (1.0 - done) * next_q
+    q = ac.critic(*inputs, action)
+    critic_loss = F.mse_loss(q, target)
+    critic_norm = optimise(ac.critic_opt, critic_loss, ac.critic, max_grad_norm)
+    with frozen(ac.critic):
+        actor_loss = -ac.critic(*inputs, ac.actor(*inputs)).mean()
+    actor_norm = optimise(ac.actor_opt, actor_loss, ac.actor, max_grad_norm)
+    ac.soft_update(tau)
+    return {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(),
+            "critic_grad_norm": critic_norm, "actor_grad_norm": actor_norm, "q_mean": q.mean().item()}
+
+
+def low_networks(cfg: TrainConfig) -> tuple[Actor, Critic]:
+    """The low-level (or flat) actor and critic of the paper."""
+    obs_dim = cfg.obs.n_beams + 6
+    actor = Actor(obs_dim, 2, cfg.task.v_max, cfg.task.w_max, layer_norm=cfg.learn.layer_norm)
+    return actor, Critic(obs_dim, 2, 2)
+
+
+def action_scale(cfg: TrainConfig) -> torch.Tensor:
+    """(v_max, w_max): divides an action into normalised action space."""
+    return torch.tensor([cfg.task.v_max, cfg.task.w_max], dtype=torch.float32)
+
+
+def clip_action(action: np.ndarray, cfg: TrainConfig) -> np.ndarray:
+    """Clip (v, w) to the policy limits [0, v_max] x [-w_max, w_max]."""
+    return np.clip(action, [0.0, -cfg.task.w_max], [cfg.task.v_max, cfg.task.w_max])
+
+
+def act(actor: torch.nn.Module, obs: np.ndarray, goal: tuple[float, float]) -> np.ndarray:
+    """The actor's (v, w) for one observation."""
+    with torch.no_grad():
+        out = actor(torch.from_numpy(obs)[None], torch.tensor([goal], dtype=torch.float32))
+    return out[0].numpy().astype(np.float64)
+
+
+class FlatAgent:
+    """What the flat baselines share: one replay buffer, OU noise per environment, and acting on
+    the flat observation (the final goal in place of the subgoal). Subclasses define
+    :meth:`choose` (the deterministic action) and :meth:`learn`."""
+
+    name = "flat"
+
+    def __init__(self, cfg: TrainConfig, n_envs: int, seed: int) -> None:
+        self.cfg = cfg
+        self.buffer = ReplayBuffer(cfg.learn.buffer_size, low_spec(cfg.obs.n_beams + 6))
+        self.rng = np.random.default_rng(seed)
+        self.noise = [OUNoise(2, cfg.noise.ou_theta, cfg.noise.ou_sigma, seed=seed + i) for i in range(n_envs)]
+        self.scale = action_scale(cfg)
+        self.schedule = UpdateSchedule(cfg.learn.updates_per_step)
+        self.updates = 0
+
+    def choose(self, obs: np.ndarray, goal: tuple[float, float]) -> np.ndarray:
+        raise NotImplementedError
+
+    def due(self, new_steps: int) -> int:
+        """Updates to run for ``new_steps`` collected steps (0 until the buffer holds a batch)."""
+        n = self.schedule.due(new_steps)
+        return n if len(self.buffer) >= max(self.cfg.learn.batch_size, self.cfg.learn.warmup) else 0
+
+    def start_episode(self, env: int, frame: Frame) -> None:
+        self.noise[env].reset()
+
+    def act(self, env: int, frame: Frame, *, explore: bool = True) -> np.ndarray:
+        a = self.choose(frame.flat_obs, frame.goal)
+        if explore:
+            a = a + self.noise[env]() * self.scale.numpy()
+        return clip_action(a, self.cfg)
+
+    def observe(self, env: int, frame: Frame, action: np.ndarray, reward: float, nxt: Frame,
+                terminal: bool, *, store: bool = True) -> float:
+        """Store the flat transition; returns the reward the agent learns from."""
+        if store:
+            self.buffer.add(obs=frame.flat_obs, goal=frame.goal, action=action, reward=reward,
+                            next_obs=nxt.flat_obs, done=float(terminal), pose=frame.pose)
+        return reward
+
+    def end_episode(self, env: int, completed: bool) -> None:
+        """Nothing to adapt: OU noise has a fixed sigma."""
+
+    def sigma(self) -> dict[str, float]:
+        return {"sigma": self.cfg.noise.ou_sigma}
+
+    def episode_stats(self, env: int) -> dict[str, float]:
+        """Nothing beyond the runner's own episode statistics."""
+        return {}
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"buffer": self.buffer.state_dict(), "updates": self.updates,
+                "credit": self.schedule.credit, "rng": self.rng.bit_generator.state,
+                "noise": [n.state_dict() for n in self.noise]}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.buffer.load_state_dict(state["buffer"])
+        self.updates = state["updates"]
+        self.schedule.credit = state["credit"]
+        self.rng.bit_generator.state = state["rng"]
+        for n, s in zip(self.noise, state["noise"]):
+            n.load_state_dict(s)
+
+
+class DDPGAgent(FlatAgent):
+    """The flat DDPG baseline."""
+
+    name = "ddpg"
+
+    def __init__(self, cfg: TrainConfig, n_envs: int, seed: int) -> None:
+        super().__init__(cfg, n_envs, seed)
+        self.ac = ActorCritic(*low_networks(cfg), cfg.learn.lr_actor, cfg.learn.lr_critic)
+
+    def choose(self, obs: np.ndarray, goal: tuple[float, float]) -> np.ndarray:
+        return act(self.ac.actor, obs, goal)
+
+    def learn(self, new_steps: int) -> dict[str, float]:
+        """The updates ``new_steps`` collected steps pay for."""
+        out: dict[str, float] = {}
+        lc = self.cfg.learn
+        for _ in range(self.due(new_steps)):
+            b = self.buffer.tensors(self.buffer.sample_indices(lc.batch_size, self.rng), LOW_FIELDS)
+            out = ddpg_update(self.ac, (b["obs"], b["goal"]), b["action"], b["reward"],
+                              (b["next_obs"], b["goal"]), b["done"], gamma=lc.gamma, tau=lc.tau,
+                              max_grad_norm=lc.max_grad_norm)
+            self.updates += 1
+        return out
+
+    def state_dict(self) -> dict[str, Any]:
+        return {**super().state_dict(), "ac": self.ac.state_dict()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        super().load_state_dict(state)
+        self.ac.load_state_dict(state["ac"])
+
+    def policies(self) -> dict[str, torch.nn.Module]:
+        """The deterministic networks to evaluate and export."""
+        return {"low": self.ac.actor}

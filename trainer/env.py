@@ -1,0 +1,153 @@
+"""The maze task as a Gymnasium environment over Zenoh (lockstep), and the per-step frame the
+agents learn from.
+
+:class:`MazeNavEnv` is the flat task (DDPG, D4PG): observation = the 16-value low-level state
+with the final goal in place of a subgoal, reward = the flat score of SPEC section 3, terminated
+on collision or goal, truncated on time-out. It talks to one environment of ``hddpg sim``
+through :class:`hddpg.sim_link.SimLink`; observations come from the shared builder
+(:mod:`hddpg.observation`). The hierarchical task sits on top of the same frames
+(:mod:`trainer.hddpg`), reading :attr:`MazeNavEnv.frame` after each reset and step.
+:meth:`MazeNavEnv.send` and :meth:`MazeNavEnv.receive` split a step so that several
+environments step at once while the learner works.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from hddpg.messages import Odom
+from hddpg.observation import Beams, ObservationSpec, high_observation, low_observation, pick_beams
+from hddpg.sim_link import SimLink, StepMessages
+from hddpg.task import TaskSpec, distance, progress_reward
+
+COLLISION = "collision"
+GOAL = "goal"
+TIMEOUT = "timeout"
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One observation of an environment: beams, odometry, the previous command, the final goal,
+    and the event that ended the episode on this step (if any)."""
+
+    beams: Beams
+    odom: Odom
+    prev_action: tuple[float, float]
+    goal: tuple[float, float]
+    spec: ObservationSpec
+    event: str | None = None
+    cause: str | None = None
+    _cache: dict[tuple[float, float], np.ndarray] = field(default_factory=dict, compare=False, repr=False)
+
+    @cached_property
+    def flat_obs(self) -> np.ndarray:
+        """The low-level state with the final goal as the subgoal (the flat task)."""
+        return self.low_obs(self.goal)
+
+    @cached_property
+    def high_obs(self) -> np.ndarray:
+        """(x, y, goal x, goal y)."""
+        return high_observation(self.odom, self.goal)
+
+    @cached_property
+    def pose(self) -> np.ndarray:
+        """(x, y, yaw) as float32."""
+        return np.array((self.odom.x, self.odom.y, self.odom.yaw), dtype=np.float32)
+
+    def low_obs(self, subgoal: tuple[float, float]) -> np.ndarray:
+        """The low-level state toward ``subgoal``."""
+        obs = self._cache.get(subgoal)
+        if obs is None:
+            obs = low_observation(self.beams, self.prev_action, self.odom, subgoal, self.goal, self.spec)
+            self._cache[subgoal] = obs
+        return obs
+
+
+def frame_of(msg: StepMessages, prev_action: tuple[float, float], goal: tuple[float, float],
+             spec: ObservationSpec) -> Frame:
+    """The frame of a completed step."""
+    event = msg.event
+    return Frame(beams=pick_beams(msg.scan, spec), odom=msg.odom, prev_action=prev_action, goal=goal,
+                 spec=spec, event=event["event"] if event else None,
+                 cause=event.get("cause") if event else None)
+
+
+class MazeNavEnv(gym.Env):
+    """The flat maze-navigation task of one sim-bridge environment, over Zenoh."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, link: SimLink, *, scenario: int = 1, max_steps: int | None = None,
+                 spec: ObservationSpec | None = None, task: TaskSpec | None = None,
+                 start_jitter_xy: float = 0.0, start_jitter_yaw: float = 0.0,
+                 options: dict[str, Any] | None = None) -> None:
+        self.link = link
+        self.scenario = scenario
+        self.max_steps = max_steps
+        self.obs_spec = spec or ObservationSpec()
+        self.task = task or TaskSpec()
+        self.jitter = (start_jitter_xy, start_jitter_yaw)
+        self.options = dict(options or {})
+        nb, t = self.obs_spec.n_beams, self.task
+        low = np.array([0.0] * nb + [0.0, -t.w_max, -np.pi, 0.0, -np.inf, -np.inf], np.float32)
+        high = np.array([1.0] * nb + [t.v_max, t.w_max, np.pi, np.inf, np.inf, np.inf], np.float32)
+        self.observation_space = gym.spaces.Box(low, high, dtype=np.float32)
+        self.action_space = gym.spaces.Box(np.array([0.0, -self.task.w_max], np.float32),
+                                           np.array([self.task.v_max, self.task.w_max], np.float32))
+        self.frame: Frame | None = None
+        self.goal: tuple[float, float] = (0.0, 0.0)
+        self._sent: tuple[float, float] | None = None
+        self.steps = 0
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset the bridge's episode. ``options`` may carry any field of the reset request."""
+        super().reset(seed=seed)
+        request: dict[str, Any] = {"scenario": self.scenario}
+        if self.max_steps is not None:
+            request["max_steps"] = self.max_steps
+        if self.jitter[0] > 0:
+            request["jitter_xy"] = self.jitter[0]
+        if self.jitter[1] > 0:
+            request["jitter_yaw"] = self.jitter[1]
+        if seed is not None:
+            request["seed"] = int(seed)
+        request.update(self.options)
+        request.update(options or {})
+        if "goal" in request:
+            request.pop("scenario", None)
+        msg = self.link.reset(request)
+        self.goal = tuple(self.link.episode_info["goal"])  # type: ignore[assignment]
+        self.frame = frame_of(msg, (0.0, 0.0), self.goal, self.obs_spec)
+        self.steps = 0
+        return self.frame.flat_obs, {"episode": self.link.episode_info}
+
+    def send(self, action: np.ndarray) -> None:
+        """Publish the command of this step (clipped to the policy limits)."""
+        a = np.clip(np.asarray(action, dtype=np.float64), self.action_space.low, self.action_space.high)
+        self._sent = (float(a[0]), float(a[1]))
+        self.link.send(*self._sent)
+
+    def receive(self) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Wait for the step :meth:`send` caused; Gymnasium's step result."""
+        assert self.frame is not None and self._sent is not None, "reset() and send() come first"
+        prev = self.frame
+        nxt = frame_of(self.link.receive(), self._sent, self.goal, self.obs_spec)
+        self.frame, self.steps = nxt, self.steps + 1
+        reward = progress_reward(distance(prev.odom.x, prev.odom.y, *self.goal),
+                                 distance(nxt.odom.x, nxt.odom.y, *self.goal),
+                                 collided=nxt.event == COLLISION, arrived=nxt.event == GOAL, spec=self.task)
+        terminated = nxt.event in (COLLISION, GOAL)
+        truncated = nxt.event == TIMEOUT
+        info = {"event": nxt.event, "cause": nxt.cause, "action": self._sent,
+                "pose": [nxt.odom.x, nxt.odom.y, nxt.odom.yaw]}
+        return nxt.flat_obs, reward, terminated, truncated, info
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        self.send(action)
+        return self.receive()

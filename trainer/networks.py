@@ -1,0 +1,115 @@
+"""Actor and critic networks of the paper (as in the authors' code), Xavier-initialised.
+
+- :class:`Actor`: (state, goal) -> 250 -> 250 -> (v, w) with heads ``sigmoid * v_max`` and
+  ``tanh * w_max``. The low level and the flat baselines use it (goal = subgoal, or final goal).
+- :class:`Critic`: separate 125-unit branches for state, goal and action, concatenated (375),
+  then 375 -> 1.
+- :class:`HighActor`: (x, y, goal x, goal y) -> 250 -> 250 -> a subgoal offset within the
+  subgoal radius of the robot, returned as an absolute position clamped to the workspace.
+- :class:`HighCritic`: (high state, subgoal) -> 250 -> 250 -> 1.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+HIDDEN = 250
+BRANCH = 125
+
+
+def xavier_init(module: nn.Module) -> None:
+    """Xavier-uniform weights and small constant biases (0.01) on every linear layer."""
+    for layer in module.modules():
+        if isinstance(layer, nn.Linear):
+            nn.init.xavier_uniform_(layer.weight)
+            nn.init.constant_(layer.bias, 0.01)
+
+
+def mlp(n_in: int, n_out: int, hidden: int = HIDDEN, layer_norm: bool = False) -> nn.Sequential:
+    """Two hidden ReLU layers, optionally layer-normalised."""
+    layers: list[nn.Module] = []
+    for a, b in ((n_in, hidden), (hidden, hidden)):
+        layers += [nn.Linear(a, b)] + ([nn.LayerNorm(b)] if layer_norm else []) + [nn.ReLU()]
+    layers.append(nn.Linear(hidden, n_out))
+    return nn.Sequential(*layers)
+
+
+class Actor(nn.Module):
+    """Low-level (or flat) actor: velocity command from state and goal."""
+
+    def __init__(self, state_dim: int, goal_dim: int, v_max: float, w_max: float,
+                 layer_norm: bool = False) -> None:
+        super().__init__()
+        self.net = mlp(state_dim + goal_dim, 2, layer_norm=layer_norm)
+        self.register_buffer("scale", torch.tensor([v_max, w_max], dtype=torch.float32))
+        xavier_init(self)
+
+    def forward(self, state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        u = self.net(torch.cat([state, goal], dim=-1))
+        return torch.stack([torch.sigmoid(u[..., 0]), torch.tanh(u[..., 1])], dim=-1) * self.scale
+
+
+class Critic(nn.Module):
+    """Q(state, goal, action) with a branch per input."""
+
+    def __init__(self, state_dim: int, goal_dim: int, action_dim: int = 2) -> None:
+        super().__init__()
+        self.state = nn.Linear(state_dim, BRANCH)
+        self.goal = nn.Linear(goal_dim, BRANCH)
+        self.action = nn.Linear(action_dim, BRANCH)
+        self.head = nn.Sequential(nn.ReLU(), nn.Linear(3 * BRANCH, 3 * BRANCH), nn.ReLU(),
+                                  nn.Linear(3 * BRANCH, 1))
+        xavier_init(self)
+
+    def forward(self, state: torch.Tensor, goal: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        h = torch.cat([self.state(state), self.goal(goal), self.action(action)], dim=-1)
+        return self.head(h).squeeze(-1)
+
+
+class HighActor(nn.Module):
+    """High-level actor: an absolute subgoal within ``radius`` of the robot, inside the workspace.
+
+    ``offset = radius * t / max(1, |t|)`` with ``t = tanh(net(state))``: the square of tanh
+    squeezed onto the disc, so the actor's output is exactly the subgoal the robot is given.
+    With ``min_distance > 0`` the disc becomes the ring ``min_distance <= |offset| <= radius``
+    (the offset's length is mapped linearly onto the ring), so no subgoal is proposed that is
+    reached where the robot already stands.
+    """
+
+    def __init__(self, state_dim: int, radius: float, workspace: list[float],
+                 layer_norm: bool = False, min_distance: float = 0.0) -> None:
+        super().__init__()
+        self.net = mlp(state_dim, 2, layer_norm=layer_norm)
+        self.radius = float(radius)
+        self.min_distance = float(min_distance)
+        x_min, x_max, y_min, y_max = workspace
+        self.register_buffer("low", torch.tensor([x_min, y_min], dtype=torch.float32))
+        self.register_buffer("high", torch.tensor([x_max, y_max], dtype=torch.float32))
+        xavier_init(self)
+
+    def offset(self, state: torch.Tensor) -> torch.Tensor:
+        """The subgoal relative to the robot, in metres (before the workspace clamp)."""
+        t = torch.tanh(self.net(state))
+        norm = torch.linalg.vector_norm(t, dim=-1, keepdim=True)
+        offset = self.radius * t / torch.clamp(norm, min=1.0)
+        if self.min_distance <= 0.0:
+            return offset
+        length = torch.clamp(norm, max=1.0)
+        ring = self.min_distance + (self.radius - self.min_distance) * length
+        return t / torch.clamp(norm, min=1e-6) * ring
+
+    def forward(self, state: torch.Tensor) -> torch.Tensor:
+        return torch.clamp(state[..., :2] + self.offset(state), self.low, self.high)
+
+
+class HighCritic(nn.Module):
+    """Q_h(high state, subgoal)."""
+
+    def __init__(self, state_dim: int, goal_dim: int = 2) -> None:
+        super().__init__()
+        self.net = mlp(state_dim + goal_dim, 1)
+        xavier_init(self)
+
+    def forward(self, state: torch.Tensor, subgoal: torch.Tensor) -> torch.Tensor:
+        return self.net(torch.cat([state, subgoal], dim=-1)).squeeze(-1)

@@ -1,0 +1,227 @@
+"""The training loop: collect from N environments in lockstep, learn while they step, log every
+episode, checkpoint atomically, resume after a kill.
+
+One tick: every environment's action is computed and sent; the agent learns (the updates the
+new steps pay for) while the bridges simulate; then every environment's step is received and
+stored. So simulation and transport overlap with learning instead of adding to it.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import random
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import yaml
+from tqdm import tqdm
+
+from hddpg.config import to_dict
+from hddpg.observation import ObservationSpec
+from hddpg.sim_link import LinkTimeout
+from hddpg.task import TaskSpec
+from trainer.bridges import Bridges
+from trainer.checkpoint import CHECKPOINT, EPISODES, EpisodeLog, load_checkpoint, save_atomic
+from trainer.config import TrainConfig
+from trainer.env import COLLISION, GOAL, TIMEOUT, MazeNavEnv
+
+log = logging.getLogger("trainer")
+
+
+def make_agent(cfg: TrainConfig, n_envs: int, seed: int, workspace: list[float]) -> Any:
+    """The agent of ``cfg.run.algo``."""
+    if cfg.run.algo == "hddpg":
+        from trainer.hddpg import HDDPGAgent
+
+        return HDDPGAgent(cfg, n_envs, seed, workspace)
+    if cfg.run.algo == "ddpg":
+        from trainer.ddpg import DDPGAgent
+
+        return DDPGAgent(cfg, n_envs, seed)
+    from trainer.d4pg import D4PGAgent
+
+    return D4PGAgent(cfg, n_envs, seed)
+
+
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+@dataclass
+class EpisodeStats:
+    """What one environment's running episode has collected."""
+
+    steps: int = 0
+    score: float = 0.0
+    ret: float = 0.0
+    path: float = 0.0
+
+
+@dataclass
+class Progress:
+    """Counters a checkpoint carries."""
+
+    episodes: int = 0
+    successes: int = 0
+    collisions: int = 0
+    timeouts: int = 0
+    score_sum: float = 0.0
+    steps: int = 0
+    wall: float = 0.0
+    aborted: int = 0
+
+
+def make_envs(cfg: TrainConfig, links: list, *, jitter: tuple[float, float]) -> list[MazeNavEnv]:
+    """Flat-task environments over the links, with the run's scenario (or goal) and limits."""
+    spec = ObservationSpec(n_beams=cfg.obs.n_beams, range_max=cfg.obs.range_max)
+    task = TaskSpec(v_max=cfg.task.v_max, w_max=cfg.task.w_max, reach_radius=cfg.task.reach_radius)
+    goal = {"goal": list(cfg.run.goal)} if cfg.run.goal else None
+    return [MazeNavEnv(link, scenario=cfg.run.scenario, max_steps=cfg.run.max_steps, spec=spec,
+                       task=task, start_jitter_xy=jitter[0], start_jitter_yaw=jitter[1], options=goal)
+            for link in links]
+
+
+def train_trial(cfg: TrainConfig, out: Path, trial: int, *, resume: bool, connect: list[str],
+                listen: list[str], quiet: bool = False) -> dict[str, Any]:
+    """Train one trial into ``out``; returns its summary."""
+    out.mkdir(parents=True, exist_ok=True)
+    if cfg.run.torch_threads:
+        torch.set_num_threads(cfg.run.torch_threads)
+    seed = cfg.run.seed + trial
+    seed_everything(seed)
+    n = cfg.run.envs
+    bridges = Bridges(cfg, n_envs=n, connect=connect, listen=listen, log_dir=out)
+    try:
+        links = bridges.open()
+        envs = make_envs(cfg, links, jitter=(cfg.run.start_jitter_xy, cfg.run.start_jitter_yaw))
+        agent = make_agent(cfg, n, seed, bridges.maze["workspace"])
+        progress = Progress()
+        ckpt_path = out / CHECKPOINT
+        if resume and ckpt_path.exists():
+            state = load_checkpoint(ckpt_path)
+            agent.load_state_dict(state["agent"])
+            progress = Progress(**state["progress"])
+            random.setstate(state["random"])
+            np.random.set_state(state["numpy"])
+            torch.set_rng_state(state["torch"])
+            log.info("resuming trial %d at episode %d (%d steps)", trial, progress.episodes, progress.steps)
+        episode_log = EpisodeLog(out / EPISODES, keep=progress.episodes if resume else None)
+        try:
+            _loop(cfg, agent, envs, bridges, progress, episode_log, ckpt_path, seed, trial, quiet)
+        finally:
+            episode_log.close()
+        summary = {
+            "trial": trial, "seed": seed, "algo": cfg.run.algo, "scenario": cfg.run.scenario,
+            "episodes": progress.episodes, "train_sr": progress.successes / max(progress.episodes, 1),
+            "as": progress.score_sum / max(progress.episodes, 1), "steps": progress.steps,
+            "collisions": progress.collisions, "timeouts": progress.timeouts,
+            "wall_time_s": round(progress.wall, 1), "aborted_episodes": progress.aborted,
+            "bridge_restarts": bridges.restarts, "updates": agent.updates,
+            "steps_per_s": round(progress.steps / max(progress.wall, 1e-9), 1),
+            "checkpoint": str(ckpt_path),
+        }
+        (out / "summary.json").write_text(yaml.safe_dump(summary, sort_keys=False))
+        return summary
+    finally:
+        bridges.close()
+
+
+def _save(agent: Any, progress: Progress, cfg: TrainConfig, path: Path, trial: int,
+          maze: dict[str, Any]) -> None:
+    save_atomic({"agent": agent.state_dict(), "progress": progress.__dict__, "config": to_dict(cfg),
+                 "trial": trial, "random": random.getstate(), "numpy": np.random.get_state(),
+                 "torch": torch.get_rng_state(), "algo": cfg.run.algo,
+                 "workspace": maze["workspace"], "maze": maze["name"],
+                 "goal": list(cfg.run.goal) or maze["scenarios"][str(cfg.run.scenario)]["goal"]}, path)
+
+
+def _loop(cfg: TrainConfig, agent: Any, envs: list[MazeNavEnv], bridges: Bridges, progress: Progress,
+          episode_log: EpisodeLog, ckpt_path: Path, seed: int, trial: int, quiet: bool) -> None:
+    n = len(envs)
+    frames: list[Any] = [None] * n
+    stats = [EpisodeStats() for _ in range(n)]
+    started = time.monotonic() - progress.wall
+    bar = tqdm(total=cfg.run.episodes, initial=progress.episodes, disable=quiet, unit="ep",
+               desc=f"{cfg.run.algo} s{cfg.run.scenario} trial {trial}", dynamic_ncols=True)
+    launched = progress.episodes
+    try:
+        while progress.episodes < cfg.run.episodes:
+            try:
+                for i, env in enumerate(envs):
+                    if frames[i] is None:
+                        if launched >= cfg.run.episodes:
+                            continue
+                        env.reset(seed=seed * 100_003 + launched)
+                        launched += 1
+                        frames[i] = env.frame
+                        stats[i] = EpisodeStats()
+                        agent.start_episode(i, frames[i])
+                active = [i for i in range(n) if frames[i] is not None]
+                actions = {i: agent.act(i, frames[i]) for i in active}
+                for i in active:
+                    envs[i].send(actions[i])
+                agent.learn(len(active))
+                results = {i: envs[i].receive() for i in active}
+            except LinkTimeout as err:
+                bridges.recover(str(err))
+                dropped = sum(f is not None for f in frames)
+                progress.aborted += dropped
+                launched -= dropped
+                frames = [None] * n
+                continue
+            for i, (_, reward, terminated, truncated, _info) in results.items():
+                nxt = envs[i].frame
+                s = stats[i]
+                s.ret += agent.observe(i, frames[i], actions[i], reward, nxt, terminated)
+                s.steps += 1
+                s.score += reward
+                s.path += math.hypot(nxt.odom.x - frames[i].odom.x, nxt.odom.y - frames[i].odom.y)
+                progress.steps += 1
+                frames[i] = nxt
+                if terminated or truncated:
+                    frames[i] = None
+                    _finish(cfg, agent, i, nxt.event, s, progress, episode_log, started)
+                    bar.update(1)
+                    bar.set_postfix(_postfix(agent, progress), refresh=False)
+                    if progress.episodes % cfg.run.checkpoint_every == 0:
+                        progress.wall = time.monotonic() - started
+                        _save(agent, progress, cfg, ckpt_path, trial, bridges.maze)
+        progress.wall = time.monotonic() - started
+        _save(agent, progress, cfg, ckpt_path, trial, bridges.maze)
+    finally:
+        bar.close()
+
+
+def _finish(cfg: TrainConfig, agent: Any, env: int, event: str | None, s: EpisodeStats,
+            progress: Progress, episode_log: EpisodeLog, started: float) -> None:
+    success, collision, timeout = event == GOAL, event == COLLISION, event == TIMEOUT
+    progress.episodes += 1
+    progress.successes += success
+    progress.collisions += collision
+    progress.timeouts += timeout
+    progress.score_sum += s.score
+    agent.end_episode(env, True)
+    sigma = agent.sigma()
+    episode_log.write({
+        "episode": progress.episodes, "env": env, "steps": s.steps, "return": round(s.ret, 3),
+        "score": round(s.score, 3),
+        "success": success, "collision": collision, "timeout": timeout,
+        "train_sr": round(progress.successes / progress.episodes, 5),
+        "path_length": round(s.path, 3), "total_steps": progress.steps, "updates": agent.updates,
+        "wall_time": round(time.monotonic() - started, 2), **{k: round(v, 6) for k, v in sigma.items()},
+        **agent.episode_stats(env)})
+
+
+def _postfix(agent: Any, progress: Progress) -> dict[str, str]:
+    out = {"SR": f"{progress.successes / max(progress.episodes, 1):.1%}",
+           "AS": f"{progress.score_sum / max(progress.episodes, 1):.0f}"}
+    for k, v in agent.sigma().items():
+        out[k.replace("sigma", "σ")] = f"{v:.3f}"
+    return out

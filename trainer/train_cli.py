@@ -1,0 +1,103 @@
+"""Train HDDPG, DDPG or D4PG against the Zenoh-published simulator.
+
+By default the trainer starts its own 'hddpg sim' child process (a peer link on loopback, no
+router) with one environment per --envs; pass --connect ENDPOINT to use bridges already
+running (namespaces NS or NS/0 .. NS/N-1). A run folder holds config.yaml and one folder per
+trial with episodes.jsonl, checkpoint.pt (written atomically) and summary.json.
+
+examples:
+  hddpg train --algo hddpg --scenario 1 --out runs/hddpg_s1
+  hddpg train --algo ddpg --scenario 2 --trials 3 --seed 10 --out runs/ddpg_s2
+  hddpg train --algo hddpg --scenario 1 --set learn.updates_per_step=0.5 --envs 2 --out runs/fast
+  hddpg train --resume runs/hddpg_s1                 # continue a killed run
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+from pathlib import Path
+
+import yaml
+
+from hddpg.zenoh_link import add_zenoh_arguments
+
+log = logging.getLogger("trainer")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags of ``hddpg train``."""
+    parser.add_argument("--algo", choices=("hddpg", "ddpg", "d4pg"), default="hddpg", help="algorithm")
+    parser.add_argument("--scenario", type=int, default=1, choices=(1, 2, 3), help="scenario (1-3)")
+    parser.add_argument("--config", action="append", default=[], metavar="FILE",
+                        help="extra YAML config on top of trainer/configs/<algo>_s<scenario>.yaml")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override one config value, e.g. --set learn.lr_actor=5e-4")
+    parser.add_argument("--trials", type=int, help="independent trials (default: 1)")
+    parser.add_argument("--seed", type=int, help="seed of the first trial (default: 0)")
+    parser.add_argument("--episodes", type=int, help="episodes per trial (default: the scenario's)")
+    parser.add_argument("--max-steps", type=int, help="steps per episode (default: the scenario's)")
+    parser.add_argument("--envs", type=int, help="environments collected from at once (default: 1)")
+    parser.add_argument("--out", type=Path, help="run folder")
+    parser.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR from its checkpoints")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--json", action="store_true", help="print the run's summary as JSON")
+    add_zenoh_arguments(parser, default_namespace="sim")
+
+
+def build_config(args: argparse.Namespace):  # -> TrainConfig
+    """The run's config: the shipped file, then --config files, then flags and --set."""
+    from hddpg import config as cfgmod
+    from trainer.config import TrainConfig, config_file
+
+    overrides = list(args.set)
+    for flag, key in (("trials", "run.trials"), ("seed", "run.seed"), ("episodes", "run.episodes"),
+                      ("max_steps", "run.max_steps"), ("envs", "run.envs")):
+        value = getattr(args, flag)
+        if value is not None:
+            overrides.append(f"{key}={value}")
+    if args.namespace != "sim":
+        overrides.append(f"bridge.namespace={args.namespace}")
+    files = [config_file(args.algo, args.scenario), *args.config]
+    return cfgmod.load(TrainConfig, files, overrides)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``hddpg train``."""
+    from hddpg import config as cfgmod
+    from hddpg.errors import ConfigError
+    from trainer.config import TrainConfig
+    from trainer.runner import train_trial
+
+    if args.resume:
+        out = args.resume
+        if not (out / "config.yaml").is_file():
+            raise ConfigError(f"--resume {out}: no config.yaml there (not a run folder)")
+        cfg = cfgmod.load(TrainConfig, [out / "config.yaml"])
+    else:
+        if args.out is None:
+            raise ConfigError("--out DIR is required (or --resume DIR)")
+        out = args.out
+        cfg = build_config(args)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "config.yaml").write_text(yaml.safe_dump(cfgmod.to_dict(cfg), sort_keys=False))
+    summaries = []
+    for trial in range(cfg.run.trials):
+        folder = out / f"trial_{trial}"
+        done = folder / "summary.json"
+        if args.resume and done.is_file():
+            summaries.append(yaml.safe_load(done.read_text()))
+            continue
+        summary = train_trial(cfg, folder, trial, resume=bool(args.resume), connect=args.connect,
+                              listen=args.listen, quiet=args.quiet)
+        summaries.append(summary)
+        log.info("trial %d: train_sr %.3f, AS %.1f, %d steps in %.0f s", trial, summary["train_sr"],
+                 summary["as"], summary["steps"], summary["wall_time_s"])
+    result = {"run": str(out), "algo": cfg.run.algo, "scenario": cfg.run.scenario, "trials": summaries,
+              "train_sr_mean": sum(s["train_sr"] for s in summaries) / len(summaries),
+              "as_mean": sum(s["as"] for s in summaries) / len(summaries)}
+    (out / "summary.json").write_text(json.dumps(result, indent=2))
+    if args.json:
+        print(json.dumps(result))
+    return 0
