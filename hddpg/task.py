@@ -33,6 +33,9 @@ class TaskSpec:
     reach_reward: float = 100.0
     progress_gain: float = 20.0
     regress_reward: float = -8.0
+    progress_epsilon: float = 1e-3
+    """A distance decrease counts as progress only above this (m): odometry jitters by fractions
+    of a millimetre while the robot stands still, and that must not pay 20 * d > 0 instead of -8."""
     kappa: float = 0.4
     """Weight of the summed low-level rewards in the high-level reward."""
     high_collision_reward: float = -500.0
@@ -64,15 +67,16 @@ def progress_reward(prev_distance: float, new_distance: float, *, collided: bool
     """The reshaped reward R^l of the paper, also the flat score of SPEC section 3.
 
     -500 on collision; +100 when the target is reached; otherwise 20 * d if the distance to the
-    target decreased by d > 0, else -8. The low level applies it to the subgoal, the flat task
-    and the AS metric to the final goal.
+    target decreased by d > 0, else -8 (``d`` must exceed ``spec.progress_epsilon``, 1 mm, so
+    that a robot standing still does not collect sensor jitter as progress). The low level
+    applies it to the subgoal, the flat task and the AS metric to the final goal.
     """
     if collided:
         return spec.collision_reward
     if arrived:
         return spec.reach_reward
     decrease = prev_distance - new_distance
-    return spec.progress_gain * decrease if decrease > 0.0 else spec.regress_reward
+    return spec.progress_gain * decrease if decrease > spec.progress_epsilon else spec.regress_reward
 
 
 def high_reward(low_reward_sum: float, *, collided: bool, goal_reached: bool, spec: TaskSpec) -> float:

@@ -121,6 +121,7 @@ def test_low_reward_table():
     assert progress_reward(1.0, 0.95, collided=False, arrived=False, **kw) == pytest.approx(20 * 0.05)
     assert progress_reward(1.0, 1.0, collided=False, arrived=False, **kw) == -8
     assert progress_reward(1.0, 1.2, collided=False, arrived=False, **kw) == -8
+    assert progress_reward(1.0, 1.0 - 1e-9, collided=False, arrived=False, **kw) == -8  # jitter is no progress
 
 
 def test_high_reward_table():
