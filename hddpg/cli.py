@@ -23,11 +23,13 @@ SUBCOMMANDS: list[tuple[str, str, str]] = [
     ("plot", "trainer.plot_cli", "plot AS and SR learning curves of runs"),
     ("export", "export.cli", "export trained actors to an ONNX policy bundle"),
     ("serve", "policy_server.cli", "serve an ONNX policy bundle on a TurtleBot over Zenoh"),
+    ("deploy", "deploy.cli", "package a bundle for a robot computer, or verify a package"),
     ("bench", "hddpg.bench", "measure speed: sim, train, serve, replay, paper"),
 ]
 
 BENCHES: list[tuple[str, str, str]] = [
     ("sim", "sim_bridge.bench", "simulator speed in process and over Zenoh lockstep"),
+    ("serve", "policy_server.bench", "policy server latency, memory, start-up; ONNX against torch"),
 ]
 
 

@@ -1,0 +1,125 @@
+"""Build and verify deploy tarballs.
+
+A tarball holds::
+
+    bundle/                 the policy bundle (policy.yaml, low.onnx, high.onnx)
+    serve.yaml              the policy server's config (policy_server/configs/default.yaml)
+    serve.env               feed, namespace and goal of the systemd service
+    zenoh-client.json5      a client config connecting to tcp/<robot>:7447 (TLS, ACL commented)
+    hddpg-policy.service    the systemd unit
+    install.sh              installs the serving extra into a venv and the unit
+    wheels/hddpg_tb3-*.whl  this project, to install without a source checkout
+    MANIFEST.json           sha256 of every file above
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import subprocess
+import sys
+import tarfile
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import policy_server
+from hddpg.errors import HddpgError
+from policy_server.bundle import Bundle
+
+TEMPLATES = Path(__file__).parent / "templates"
+SERVE_DEFAULTS = Path(policy_server.__file__).parent / "configs" / "default.yaml"
+MANIFEST = "MANIFEST.json"
+
+
+class DeployError(HddpgError):
+    """A tarball cannot be built or does not verify; the message names the file."""
+
+
+def _sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def build_wheel(dest: Path) -> Path:
+    """A wheel of this project (built from the source tree this module lives in)."""
+    root = Path(__file__).resolve().parent.parent
+    if not (root / "pyproject.toml").is_file():
+        raise DeployError(f"{root}: no pyproject.toml to build the project's wheel from")
+    cmd = [sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--no-build-isolation",
+           "-w", str(dest), str(root)]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise DeployError(f"building the wheel failed: {r.stderr.strip()[-500:]}")
+    (wheel,) = dest.glob("hddpg_tb3-*.whl")
+    return wheel
+
+
+def pack(bundle: Path, out: Path, *, wheel: Path | None = None) -> dict[str, Any]:
+    """Write the deploy tarball of ``bundle`` to ``out``."""
+    Bundle.load(bundle)  # refuse a tampered bundle before shipping it
+    files: dict[str, bytes] = {}
+    for f in sorted(bundle.iterdir()):
+        if f.is_file():
+            files[f"bundle/{f.name}"] = f.read_bytes()
+    files["serve.yaml"] = SERVE_DEFAULTS.read_bytes()
+    for name in ("serve.env", "zenoh-client.json5", "hddpg-policy.service", "install.sh"):
+        files[name] = (TEMPLATES / name).read_bytes()
+    with tempfile.TemporaryDirectory() as tmp:
+        w = wheel or build_wheel(Path(tmp))
+        files[f"wheels/{w.name}"] = w.read_bytes()
+    files[MANIFEST] = json.dumps({name: _sha256(data) for name, data in files.items()}, indent=2).encode()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp_out = out.with_name(f".{out.name}.tmp")
+    with tarfile.open(tmp_out, "w:gz") as tar:
+        for name, data in files.items():
+            info = tarfile.TarInfo(f"hddpg-deploy/{name}")
+            info.size = len(data)
+            info.mode = 0o755 if name.endswith(".sh") else 0o644
+            tar.addfile(info, io.BytesIO(data))
+    tmp_out.replace(out)
+    return {"tarball": str(out), "files": sorted(files), "bytes": out.stat().st_size}
+
+
+def check(path: Path) -> dict[str, Any]:
+    """Verify a deploy tarball (or its unpacked folder): file hashes, both models, one inference."""
+    with tempfile.TemporaryDirectory() as tmp:
+        root = path
+        if path.is_file():
+            try:
+                with tarfile.open(path) as tar:
+                    tar.extractall(tmp, filter="data")
+            except (tarfile.TarError, OSError) as err:
+                raise DeployError(f"{path}: not a readable tarball ({err})") from err
+            root = Path(tmp) / "hddpg-deploy"
+        manifest_path = root / MANIFEST
+        if not manifest_path.is_file():
+            raise DeployError(f"{path}: no {MANIFEST} (not a deploy tarball)")
+        expected = json.loads(manifest_path.read_text())
+        for name, digest in expected.items():
+            f = root / name
+            if not f.is_file():
+                raise DeployError(f"{path}: {name} is listed in {MANIFEST} but missing")
+            if _sha256(f.read_bytes()) != digest:
+                raise DeployError(f"{path}: {name} does not match its sha256 in {MANIFEST}")
+        bundle = Bundle.load(root / "bundle")
+        action = bundle.low(np.zeros((1, bundle.obs_spec.low_dim), np.float32), np.zeros((1, 2), np.float32))
+        report: dict[str, Any] = {"tarball": str(path), "files": len(expected), "kind": bundle.manifest["kind"],
+                                  "low_action": [round(float(v), 6) for v in action[0]]}
+        if bundle.hierarchical:
+            sub = bundle.high(np.array([[0.5, 0.5, *bundle.manifest["goal"]]], np.float32))
+            report["high_subgoal"] = [round(float(v), 6) for v in sub[0]]
+        report["ok"] = True
+        return report
+
+
+def unpack(path: Path, dest: Path) -> Path:
+    """Extract a tarball into ``dest``; returns the deploy folder."""
+    with tarfile.open(path) as tar:
+        tar.extractall(dest, filter="data")
+    return dest / "hddpg-deploy"
+
+
+__all__ = ["pack", "check", "unpack", "build_wheel", "DeployError"]

@@ -1,0 +1,35 @@
+"""Torch actors rebuilt from a bundle's ONNX weights (for comparisons such as ``hddpg bench
+serve``): the exported initializers keep the torch parameter names."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import onnx
+import torch
+import yaml
+from onnx import numpy_helper
+
+from trainer.networks import Actor, HighActor
+
+
+def _state_dict(path: Path) -> dict[str, torch.Tensor]:
+    model = onnx.load(str(path))
+    return {init.name: torch.from_numpy(numpy_helper.to_array(init).copy()) for init in model.graph.initializer}
+
+
+def actors_from_bundle(bundle: Path) -> dict[str, torch.nn.Module]:
+    """The bundle's actors as torch modules with the same weights."""
+    manifest = yaml.safe_load((bundle / "policy.yaml").read_text())
+    cfg = manifest["training"]["config"]
+    low = Actor(manifest["observation"]["low"]["n_beams"] + 6, 2, manifest["action"]["v"][1],
+                manifest["action"]["w"][1], layer_norm=cfg["learn"].get("layer_norm", False))
+    low.load_state_dict(_state_dict(bundle / manifest["models"]["low"]["file"]), strict=False)
+    actors: dict[str, torch.nn.Module] = {"low": low.eval()}
+    if "high" in manifest["models"]:
+        high = HighActor(4, manifest["subgoal"]["radius"], manifest["workspace"],
+                         layer_norm=cfg["learn"].get("layer_norm", False),
+                         min_distance=cfg["hierarchy"].get("min_subgoal_distance", 0.0))
+        high.load_state_dict(_state_dict(bundle / manifest["models"]["high"]["file"]), strict=False)
+        actors["high"] = high.eval()
+    return actors

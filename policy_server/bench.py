@@ -1,0 +1,153 @@
+"""Policy server speed: latency from a scan's arrival to the cmd_vel it causes (p50 and p99 over
+at least 2 000 scans), ONNX inference per control step against torch for the same actors (a
+ratio, in one run), the server's resident memory and its start-up time.
+
+The server runs as its own process (``hddpg serve``); this benchmark publishes scan and odometry
+to it over loopback, one scan at a time, and waits for each command. ``latency_*`` is measured
+inside the server (arrival in the subscriber callback to the command's publication);
+``round_trip_*`` adds both Zenoh hops as seen from here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import queue
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from hddpg.jsonout import emit
+
+DEFAULT_BUNDLE = Path(__file__).resolve().parent.parent / "models" / "hddpg_s1"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags of ``hddpg bench serve``."""
+    parser.add_argument("--bundle", type=Path, default=DEFAULT_BUNDLE, help="policy bundle")
+    parser.add_argument("--scans", type=int, default=3000, help="scans sent (default 3000)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _rss_mb(pid: int) -> tuple[float, float]:
+    fields = {}
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        key, _, value = line.partition(":")
+        fields[key] = value.strip()
+    return int(fields["VmRSS"].split()[0]) / 1024, int(fields["VmHWM"].split()[0]) / 1024
+
+
+def _inference_ratio(bundle_path: Path, repeats: int = 3000) -> dict[str, float | None]:
+    """Per-step inference (one low, one high) with onnxruntime and with torch, same weights."""
+    from policy_server.bundle import Bundle
+
+    bundle = Bundle.load(bundle_path)
+    rng = np.random.default_rng(0)
+    state = rng.uniform(0, 1, (1, 16)).astype(np.float32)
+    goal = rng.uniform(-1, 1, (1, 2)).astype(np.float32)
+    high = rng.uniform(-4, 4, (1, 4)).astype(np.float32)
+
+    def per_step(fn: object) -> float:
+        for _ in range(200):
+            fn()  # type: ignore[operator]
+        t0 = time.perf_counter()
+        for _ in range(repeats):
+            fn()  # type: ignore[operator]
+        return (time.perf_counter() - t0) / repeats * 1e6
+
+    def onnx_step() -> None:
+        bundle.low(state, goal)
+        if bundle.hierarchical:
+            bundle.high(high)
+
+    onnx_us = per_step(onnx_step)
+    try:
+        import torch
+
+        from export.torch_from_onnx import actors_from_bundle
+    except ImportError:
+        return {"onnx_step_us": round(onnx_us, 2), "torch_step_us": None, "onnx_to_torch_ratio": None}
+    torch.set_num_threads(1)
+    actors = actors_from_bundle(bundle_path)
+    ts, tg, th = torch.from_numpy(state), torch.from_numpy(goal), torch.from_numpy(high)
+
+    @torch.no_grad()
+    def torch_step() -> None:
+        actors["low"](ts, tg)
+        if "high" in actors:
+            actors["high"](th)
+
+    torch_us = per_step(torch_step)
+    return {"onnx_step_us": round(onnx_us, 2), "torch_step_us": round(torch_us, 2),
+            "onnx_to_torch_ratio": round(onnx_us / torch_us, 3)}
+
+
+def run(args: argparse.Namespace) -> int:
+    """Measure and print the figures."""
+    from hddpg.messages import encode_odom, encode_scan
+    from hddpg.zenoh_link import free_port, loopback, make_config, open_session
+
+    port = free_port()
+    t0 = time.perf_counter()
+    proc = subprocess.Popen([sys.executable, "-m", "hddpg", "serve", "--bundle", str(args.bundle),
+                             "--goal", "-2.5,2.5", "--namespace", "bench", "--listen", loopback(port),
+                             "--json"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    assert proc.stdout is not None
+    ready = json.loads(proc.stdout.readline())
+    startup = time.perf_counter() - t0
+    assert ready.get("event") == "ready", ready
+    session = open_session(make_config(connect=[loopback(port)]))
+    cmds: queue.SimpleQueue[float] = queue.SimpleQueue()
+    statuses: queue.SimpleQueue[bytes] = queue.SimpleQueue()
+    subs = [session.declare_subscriber("bench/cmd_vel", lambda s: cmds.put(time.perf_counter())),
+            session.declare_subscriber("bench/policy/status", lambda s: statuses.put(s.payload.to_bytes()))]
+    scan_pub = session.declare_publisher("bench/scan", express=True)
+    odom_pub = session.declare_publisher("bench/odom", express=True)
+    time.sleep(0.5)
+    rng = np.random.default_rng(1)
+    rtts = []
+    try:
+        for k in range(args.scans + 100):
+            stamp = k * 50_000_000
+            ranges = rng.uniform(0.3, 4.0, 360).astype(np.float32)
+            ranges[ranges > 3.5] = np.inf
+            odom_pub.put(encode_odom(stamp, 0.5 + 1e-4 * (k % 50), 0.5, 0.0, 0.1, 0.0))
+            payload = encode_scan(stamp, ranges, angle_min=0.0, angle_increment=2 * math.pi / 360,
+                                  range_min=0.12, range_max=3.5, scan_time=0.2)
+            while not cmds.empty():
+                cmds.get()
+            sent = time.perf_counter()
+            scan_pub.put(payload)
+            got = cmds.get(timeout=5)
+            if k >= 100:  # warm-up scans are not counted
+                rtts.append(got - sent)
+        rss, hwm = _rss_mb(proc.pid)
+        time.sleep(0.7)
+        status = {}
+        while not statuses.empty():
+            status = json.loads(statuses.get())
+    finally:
+        for sub in subs:
+            sub.undeclare()
+        session.close()
+        proc.terminate()
+        proc.wait(10)
+    rt = np.array(rtts) * 1e3
+    result = {
+        "scans": len(rtts),
+        "latency_ms_p50": status.get("latency_p50_ms"),
+        "latency_ms_p99": status.get("latency_p99_ms"),
+        "round_trip_ms_p50": round(float(np.percentile(rt, 50)), 3),
+        "round_trip_ms_p99": round(float(np.percentile(rt, 99)), 3),
+        "rss_mb": round(rss, 1),
+        "peak_rss_mb": round(hwm, 1),
+        "startup_s": round(startup, 3),
+        **_inference_ratio(args.bundle),
+        "bundle": str(args.bundle),
+    }
+    emit(result, args.json)
+    return 0
