@@ -24,12 +24,15 @@ SUBCOMMANDS: list[tuple[str, str, str]] = [
     ("export", "export.cli", "export trained actors to an ONNX policy bundle"),
     ("serve", "policy_server.cli", "serve an ONNX policy bundle on a TurtleBot over Zenoh"),
     ("deploy", "deploy.cli", "package a bundle for a robot computer, or verify a package"),
+    ("record", "policy_server.record_cli", "record Zenoh keys to MCAP or a rosbag2 folder"),
+    ("replay", "policy_server.replay_cli", "publish a recording onto Zenoh with its timing"),
     ("bench", "hddpg.bench", "measure speed: sim, train, serve, replay, paper"),
 ]
 
 BENCHES: list[tuple[str, str, str]] = [
     ("sim", "sim_bridge.bench", "simulator speed in process and over Zenoh lockstep"),
     ("serve", "policy_server.bench", "policy server latency, memory, start-up; ONNX against torch"),
+    ("replay", "policy_server.replay_bench", "replay throughput and offline evaluation speed"),
 ]
 
 

@@ -73,13 +73,20 @@ class ScanError(ValueError):
     """A scan that cannot be adapted at all (no ranges, or a non-finite angle grid)."""
 
 
-@lru_cache(maxsize=256)
+@lru_cache(maxsize=1024)
 def _beam_indices(n: int, angle_min: float, increment: float, spec: ObservationSpec
                   ) -> tuple[np.ndarray, np.ndarray]:
-    angles = angle_min + increment * np.arange(n, dtype=np.float64)
-    diff = (angles[None, :] - spec.beam_angles[:, None] + math.pi) % (2.0 * math.pi) - math.pi
-    idx = np.argmin(np.abs(diff), axis=1)
-    gap = np.abs(diff[np.arange(spec.n_beams), idx]) > spec.beam_tolerance * abs(increment)
+    """For each target angle, the index of the angularly nearest beam, and whether that beam is
+    farther than the tolerance (a gap). Beams sit at positions 0..n-1 on a circle of
+    2*pi/|increment| positions; a target's position is (angle - angle_min) / increment."""
+    period = 2.0 * math.pi / abs(increment)
+    rel = np.mod((spec.beam_angles - angle_min) / increment, period)
+    k = np.rint(rel)
+    inside = k <= n - 1
+    to_last, to_first = rel - (n - 1), period - rel
+    idx = np.where(inside, k, np.where(to_last <= to_first, n - 1, 0)).astype(np.intp)
+    off = np.where(inside, np.abs(rel - k), np.minimum(to_last, to_first))
+    gap = off > spec.beam_tolerance
     idx.setflags(write=False)
     gap.setflags(write=False)
     return idx, gap

@@ -25,7 +25,7 @@ from hddpg.errors import DecodeError
 from hddpg.messages import Odom, decode_goal, decode_odom, decode_scan
 from hddpg.observation import (Beams, ScanError, high_observation, low_observation,
                                min_valid_range, pick_beams)
-from hddpg.task import Workspace, clip_subgoal, distance, reached
+from hddpg.task import Workspace, clip_subgoal, distance, progress_reward, reached
 from policy_server.bundle import Bundle
 from policy_server.config import ServeConfig
 
@@ -74,6 +74,12 @@ class NavigationController:
         self.min_range = math.inf
         self.latencies: deque[float] = deque(maxlen=self.config.latency_window)
         self.last_refusal = ""
+        self.score = 0.0
+        self.scored_steps = 0
+        self.lidar_collisions = 0
+        self._in_collision = False
+        self._score_from: tuple[float, float] | None = None
+        self._score_done = False
         if goal is not None:
             ok, reason = self.set_goal(*goal)
             if not ok:
@@ -90,6 +96,7 @@ class NavigationController:
         self.goal = (float(x), float(y))
         self.subgoal = None
         self.steps_on_subgoal = 0
+        self.score, self.scored_steps, self._score_from, self._score_done = 0.0, 0, None, False
         if self.state in (GOAL_REACHED, NO_GOAL):
             self.state = RUNNING
         self.last_refusal = ""
@@ -154,10 +161,29 @@ class NavigationController:
         self.filled["missing_beams"] += beams.missing
         self.filled["gap_beams"] += beams.gaps
         self.min_range = min_valid_range(scan.ranges)
+        collided = self.min_range < self.task.collision_range
+        self.lidar_collisions += int(collided and not self._in_collision)
+        self._in_collision = collided
+        if self.odom is not None:
+            self._score(self.odom, collided)
         if self.odom is None or now - self.last_odom_at > self.config.stale_after:
             self.dropped["scan_without_odom"] += 1
             return self._stop(STALE) if self.odom is not None else None
         return self.decide(beams, self.odom)
+
+    def _score(self, odom: Odom, collided: bool) -> None:
+        """The flat score of SPEC section 3 toward the goal, one term per scan, until the first
+        collision (lidar rule) or arrival."""
+        if self.goal is None or self._score_done:
+            return
+        here = (odom.x, odom.y)
+        if self._score_from is not None:
+            arrived = reached(odom.x, odom.y, *self.goal, self.task)
+            self.score += progress_reward(distance(*self._score_from, *self.goal), distance(*here, *self.goal),
+                                          collided=collided, arrived=arrived, spec=self.task)
+            self.scored_steps += 1
+            self._score_done = collided or arrived
+        self._score_from = here
 
     # ------------------------------------------------------------------ decisions
     def decide(self, beams: Beams, odom: Odom) -> Command:
@@ -220,6 +246,8 @@ class NavigationController:
             "success": self.state == GOAL_REACHED, "estop": self.estop,
             "scans": self.scans, "steps": self.steps, "high_runs": self.high_runs,
             "min_range": None if math.isinf(self.min_range) else round(self.min_range, 3),
+            "score": round(self.score, 3), "scored_steps": self.scored_steps,
+            "lidar_collisions": self.lidar_collisions,
             "last_latency_ms": round(lat[-1] * 1e3, 3) if lat.size else None,
             "latency_p50_ms": round(float(np.percentile(lat, 50)) * 1e3, 3) if lat.size else None,
             "latency_p99_ms": round(float(np.percentile(lat, 99)) * 1e3, 3) if lat.size else None,

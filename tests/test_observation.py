@@ -135,3 +135,20 @@ def test_subgoals_are_clipped_to_the_radius_and_the_workspace():
     assert clip_subgoal(0.0, 0.0, np.array([3.0, 4.0]), TASK, ws) == pytest.approx((0.6, 0.8))
     assert clip_subgoal(4.5, 0.0, np.array([5.3, 0.0]), TASK, ws) == pytest.approx((4.7, 0.0))
     assert clip_subgoal(1.0, 1.0, np.array([1.2, 0.9]), TASK, ws) == pytest.approx((1.2, 0.9))
+
+
+def test_direct_beam_picks_equal_a_brute_force_nearest_search():
+    """The index arithmetic of the adapter picks the angularly nearest beam on any grid."""
+    from hddpg.observation import _beam_indices
+
+    rng = np.random.default_rng(0)
+    for _ in range(2000):
+        inc = rng.choice([-1.0, 1.0]) * rng.uniform(0.002, 0.05)
+        n = int(rng.integers(1, int(2 * math.pi / abs(inc)) + 1))
+        angle_min = rng.uniform(-4.0, 4.0)
+        idx, gap = _beam_indices(n, angle_min, inc, SPEC)
+        angles = angle_min + inc * np.arange(n)
+        diff = np.abs((angles[None, :] - SPEC.beam_angles[:, None] + math.pi) % (2 * math.pi) - math.pi)
+        best = diff.min(axis=1)
+        assert np.allclose(diff[np.arange(10), idx], best, atol=1e-9)
+        assert np.array_equal(gap, best > SPEC.beam_tolerance * abs(inc))

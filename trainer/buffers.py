@@ -72,11 +72,15 @@ class ReplayBuffer:
 
 
 def low_spec(obs_dim: int) -> Spec:
-    """Fields of a low-level (or flat) transition."""
+    """Fields of a low-level (or flat) transition: the learning tuple, the raw poses the
+    off-policy correction and hindsight relabelling rebuild states from, and the episode links
+    hindsight needs (``next``: global index of the episode's next transition; ``remaining``:
+    transitions after this one, -1 while the episode runs)."""
     f32 = np.float32
     return {"obs": ((obs_dim,), f32), "goal": ((2,), f32), "action": ((2,), f32),
             "reward": ((), f32), "next_obs": ((obs_dim,), f32), "done": ((), f32),
-            "pose": ((3,), f32)}
+            "pose": ((3,), f32), "next_pose": ((3,), f32), "collided": ((), f32),
+            "terminal": ((), f32), "next": ((), np.int64), "remaining": ((), np.int32)}
 
 
 LOW_FIELDS = ("obs", "goal", "action", "reward", "next_obs", "done")

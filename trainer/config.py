@@ -46,6 +46,8 @@ class LearnConfig:
     high_updates_per_step: float = option(1.0, "HDDPG: high-level updates per collected step", min=0.0)
     warmup: int = option(0, "transitions collected before learning starts (besides one batch)", min=0)
     layer_norm: bool = option(False, "LayerNorm in the actors' hidden layers (never perturbed)")
+    her_ratio: float = option(0.0, "HDDPG: share of sampled low-level transitions relabelled in hindsight "
+                                   "toward a position reached later (0: none, as in the paper)", min=0.0, max=1.0)
 
 
 @dataclass

@@ -110,7 +110,9 @@ class FlatAgent:
         """Store the flat transition; returns the reward the agent learns from."""
         if store:
             self.buffer.add(obs=frame.flat_obs, goal=frame.goal, action=action, reward=reward,
-                            next_obs=nxt.flat_obs, done=float(terminal), pose=frame.pose)
+                            next_obs=nxt.flat_obs, done=float(terminal), pose=frame.pose,
+                            next_pose=nxt.pose, collided=float(nxt.event == "collision"),
+                            terminal=float(terminal), next=-1, remaining=-1)
         return reward
 
     def end_episode(self, env: int, completed: bool) -> None:

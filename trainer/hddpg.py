@@ -27,6 +27,7 @@ from trainer.actor_critic import ActorCritic, UpdateSchedule
 from trainer.buffers import LOW_FIELDS, HighBuffer, ReplayBuffer, low_spec
 from trainer.config import TrainConfig
 from trainer.correction import off_policy_correction
+from trainer.hindsight import EpisodeLinks, relabel
 from trainer.ddpg import act, action_scale, clip_action, ddpg_update, low_networks
 from trainer.env import COLLISION, GOAL, Frame
 from trainer.networks import HighActor, HighCritic
@@ -71,6 +72,7 @@ class HDDPGAgent:
         self.segments = [SegmentState() for _ in range(n_envs)]
         self.counts = [{"subgoals": 0, "subgoals_reached": 0} for _ in range(n_envs)]
         self._progress_only = hc.high_reward == "progress"
+        self.links = EpisodeLinks(n_envs)
         self._since_adapt = 0
         self.rng = np.random.default_rng(seed)
         self.generator = torch.Generator().manual_seed(seed + 2)
@@ -90,6 +92,7 @@ class HDDPGAgent:
         self.high_noise.perturb(self.high.actor, self.high_copies[env])
         self.segments[env] = SegmentState()
         self.counts[env] = {"subgoals": 0, "subgoals_reached": 0}
+        self.links.drop(env)
 
     def propose_subgoal(self, high_state: np.ndarray, x: float, y: float, *, actor: torch.nn.Module
                         ) -> tuple[float, float]:
@@ -133,7 +136,10 @@ class HDDPGAgent:
         index = -1
         if store:
             index = self.low_buffer.add(obs=frame.low_obs(sg), goal=sg, action=action, reward=r_low,
-                                        next_obs=nxt.low_obs(sg), done=float(low_done), pose=frame.pose)
+                                        next_obs=nxt.low_obs(sg), done=float(low_done), pose=frame.pose,
+                                        next_pose=nxt.pose, collided=float(collided),
+                                        terminal=float(terminal), next=-1, remaining=-1)
+            self.links.append(env, index)
         seg.low_indices.append(index)
         seg.reward += r_low - (self.task.reach_reward if arrived and not collided and self._progress_only else 0.0)
         self.counts[env]["subgoals_reached"] += int(arrived)
@@ -150,6 +156,7 @@ class HDDPGAgent:
     def end_episode(self, env: int, completed: bool) -> None:
         """Adapt both sigmas from this environment's perturbed actors (completed episodes only,
         unless ``noise.adapt_interval`` adapts them every so many steps instead)."""
+        self.links.close(env, self.low_buffer)
         if completed and self.cfg.noise.adapt_interval == 0:
             self._adapt(env)
 
@@ -184,7 +191,11 @@ class HDDPGAgent:
         n_low, n_high = self.low_schedule.due(new_steps), self.high_schedule.due(new_steps)
         if len(self.low_buffer) >= max(lc.batch_size, lc.warmup):
             for _ in range(n_low):
-                b = self.low_buffer.tensors(self.low_buffer.sample_indices(lc.batch_size, self.rng), LOW_FIELDS)
+                pos = self.low_buffer.sample_indices(lc.batch_size, self.rng)
+                b = self.low_buffer.tensors(pos, LOW_FIELDS)
+                if lc.her_ratio > 0:
+                    b = relabel(self.low_buffer, pos, b, self.rng, ratio=lc.her_ratio,
+                                horizon=self.task.subgoal_steps, task=self.task, n_beams=self.cfg.obs.n_beams)
                 out = ddpg_update(self.low, (b["obs"], b["goal"]), b["action"], b["reward"],
                                   (b["next_obs"], b["goal"]), b["done"], gamma=lc.gamma, tau=lc.tau,
                                   max_grad_norm=lc.max_grad_norm)

@@ -1,0 +1,182 @@
+"""Offline evaluation: run a bundle's policies over every recorded scan and odometry message,
+as fast as possible, through the same controller (scan adapter, observation builder, safety
+rules) as the live server.
+
+Reports what was used and dropped (and why), the actions the policy would take against the
+recorded ``cmd_vel`` (mean absolute error per axis, correlation), the subgoals it proposes, and
+the trajectory's metrics: path length, minimum obstacle range, collisions by the lidar rule,
+success against the goal and the flat score of SPEC section 3. A plot shows the trajectory
+with subgoals and lidar points in the odom frame.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from bisect import bisect_right
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hddpg.errors import HddpgError
+from hddpg.messages import LASER_SCAN, ODOMETRY, TWIST, TWIST_STAMPED, decode_scan, decode_velocity
+from hddpg.task import distance
+from policy_server.bundle import Bundle
+from policy_server.config import ServeConfig
+from policy_server.controller import NavigationController
+from policy_server.recording import Recording, open_recording
+
+
+class OfflineError(HddpgError):
+    """A recording lacks what offline evaluation needs."""
+
+
+def _topic(rec: Recording, types: tuple[str, ...], suffix: str) -> str | None:
+    found = [t for t, (typ, _) in rec.topics.items() if typ in types]
+    named = [t for t in found if t.endswith(suffix)]
+    return (named or found or [None])[0]
+
+
+def _corr(a: np.ndarray, b: np.ndarray) -> float | None:
+    if len(a) < 3 or np.std(a) == 0 or np.std(b) == 0:
+        return None
+    return float(np.corrcoef(a, b)[0, 1])
+
+
+def evaluate_recording(path: str | Path, bundle_path: str | Path, *, goal: tuple[float, float] | None = None,
+                       plot: str | Path | None = None, config: ServeConfig | None = None) -> dict[str, Any]:
+    """Evaluate ``bundle_path`` on the recording at ``path``; returns the report."""
+    rec = open_recording(path)
+    scan_topic = _topic(rec, (LASER_SCAN,), "scan")
+    odom_topic = _topic(rec, (ODOMETRY,), "odom")
+    cmd_topic = _topic(rec, (TWIST, TWIST_STAMPED), "cmd_vel")
+    if scan_topic is None or odom_topic is None:
+        raise OfflineError(f"{path}: needs a LaserScan and an Odometry topic; it has "
+                           f"{', '.join(f'{t} ({typ})' for t, (typ, _) in rec.topics.items())}")
+    opened = time.perf_counter()
+    bundle = Bundle.load(bundle_path)
+    goal = goal or tuple(bundle.manifest["goal"])  # type: ignore[assignment]
+    ctl = NavigationController(bundle, config or ServeConfig(), goal=goal)
+    started = time.perf_counter()
+    actions: list[tuple[float, float, float]] = []      # (t, v, w) the policy would command
+    recorded: list[tuple[float, float, float]] = []     # (t, v, w) the recording commanded
+    scan_times: list[float] = []
+    subgoals: list[tuple[float, float]] = []
+    trajectory: list[tuple[float, float]] = []
+    lidar_points: list[np.ndarray] = []
+    min_range = math.inf
+    for msg in rec.messages():
+        t = msg.log_time * 1e-9
+        if msg.topic == odom_topic:
+            before = ctl.odom
+            ctl.on_odom_payload(msg.data, t)
+            if ctl.odom is not before:
+                trajectory.append((ctl.odom.x, ctl.odom.y))
+        elif msg.topic == scan_topic:
+            cmd = ctl.on_scan_payload(msg.data, t)
+            scan_times.append(t)
+            if ctl.scans and math.isfinite(ctl.min_range):
+                min_range = min(min_range, ctl.min_range)
+            if cmd is not None:
+                actions.append((t, cmd.v, cmd.w))
+                if cmd.high_ran and cmd.subgoal is not None:
+                    subgoals.append(cmd.subgoal)
+            if plot is not None and ctl.odom is not None and len(scan_times) % 5 == 1:
+                lidar_points.append(_points(msg.data, ctl.odom))
+        elif msg.topic == cmd_topic:
+            try:
+                c = decode_velocity(msg.data)
+                recorded.append((t, c.v, c.w))
+            except HddpgError:
+                ctl.dropped["cmd_vel_malformed"] += 1
+    elapsed = time.perf_counter() - started
+    comparison = _compare(actions, recorded, scan_times)
+    path_length = float(sum(distance(*a, *b) for a, b in zip(trajectory, trajectory[1:])))
+    closest = min((distance(x, y, *goal) for x, y in trajectory), default=math.inf)
+    report = {
+        "recording": str(path), "bundle": str(bundle_path), "goal": list(goal),
+        "topics": {"scan": scan_topic, "odom": odom_topic, "cmd_vel": cmd_topic},
+        "scans_in_recording": rec.topics[scan_topic][1], "odom_in_recording": rec.topics[odom_topic][1],
+        "scans_used": ctl.steps, "scans_decoded": ctl.scans,
+        "dropped": dict(ctl.dropped), "filled": dict(ctl.filled),
+        "actions": len(actions), "subgoals_proposed": len(subgoals),
+        "subgoals": [[round(x, 3), round(y, 3)] for x, y in subgoals[:200]],
+        "comparison": comparison,
+        "path_length": round(path_length, 3),
+        "min_obstacle_range": None if math.isinf(min_range) else round(min_range, 3),
+        "lidar_collisions": ctl.lidar_collisions,
+        "success": bool(closest < ctl.task.reach_radius), "closest_to_goal": round(closest, 3),
+        "score": round(ctl.score, 3), "scored_steps": ctl.scored_steps,
+        "seconds": round(elapsed, 4), "scans_per_s": round(ctl.scans / elapsed, 1) if elapsed > 0 else None,
+        "setup_seconds": round(started - opened, 4),
+    }
+    if plot is not None:
+        report["plot"] = str(_plot(Path(plot), trajectory, subgoals, lidar_points, goal, report))
+    return report
+
+
+def _compare(actions: list[tuple[float, float, float]], recorded: list[tuple[float, float, float]],
+             scan_times: list[float]) -> dict[str, Any]:
+    """Pair each policy action with the recorded command that answered the same scan: the first
+    cmd_vel after the scan and before the next one, else the one holding from before (< 0.5 s)."""
+    if not recorded:
+        return {"pairs": 0, "note": "no recorded cmd_vel"}
+    rec_t = [r[0] for r in recorded]
+    pairs = []
+    for t, v, w in actions:
+        k = bisect_right(scan_times, t)
+        next_scan = scan_times[k] if k < len(scan_times) else math.inf
+        i = bisect_right(rec_t, t)
+        if i < len(recorded) and recorded[i][0] <= next_scan:
+            pairs.append((v, w, recorded[i][1], recorded[i][2]))
+        elif i > 0 and t - recorded[i - 1][0] < 0.5:
+            pairs.append((v, w, recorded[i - 1][1], recorded[i - 1][2]))
+    if not pairs:
+        return {"pairs": 0, "note": "no recorded cmd_vel near the scans"}
+    p = np.array(pairs)
+    return {"pairs": len(pairs),
+            "mae_v": round(float(np.mean(np.abs(p[:, 0] - p[:, 2]))), 6),
+            "mae_w": round(float(np.mean(np.abs(p[:, 1] - p[:, 3]))), 6),
+            "corr_v": _corr(p[:, 0], p[:, 2]), "corr_w": _corr(p[:, 1], p[:, 3])}
+
+
+def _points(data: bytes, odom: Any) -> np.ndarray:
+    scan = decode_scan(data)
+    r = scan.ranges.astype(np.float64)
+    a = scan.angle_min + scan.angle_increment * np.arange(len(r)) + odom.yaw
+    ok = np.isfinite(r) & (r > 0) & (r < 3.5)
+    return np.stack([odom.x + r[ok] * np.cos(a[ok]), odom.y + r[ok] * np.sin(a[ok])], axis=1)
+
+
+def _plot(out: Path, trajectory: list, subgoals: list, points: list, goal: tuple[float, float],
+          report: dict[str, Any]) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 7), dpi=110)
+    if points:
+        pts = np.concatenate(points)
+        ax.plot(pts[:, 0], pts[:, 1], ".", color="0.6", ms=1.2, label="lidar points")
+    if trajectory:
+        t = np.array(trajectory)
+        ax.plot(t[:, 0], t[:, 1], "-", color="tab:green", lw=1.8, label="trajectory (odom)")
+        ax.plot(*t[0], "o", color="tab:blue", ms=8, label="start")
+    if subgoals:
+        g = np.array(subgoals)
+        ax.plot(g[:, 0], g[:, 1], "x", color="tab:purple", ms=7, mew=2, label="subgoals")
+    ax.plot(*goal, "*", color="tab:red", ms=16, label="goal")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m, odom)")
+    ax.set_ylabel("y (m, odom)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    ax.set_title(f"{Path(report['recording']).name}: {report['scans_used']} scans, "
+                 f"success={report['success']}, score={report['score']:.0f}", fontsize=10)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(out)
+    plt.close(fig)
+    return out

@@ -1,0 +1,109 @@
+"""Record Zenoh keys to MCAP (ros2msg schemas, CDR messages) or to a rosbag2 folder.
+
+A key's message type comes from the rmw key itself, from a KEY:TYPE argument, or from the
+standard names (scan, odom, cmd_vel, goal_pose, clock); our JSON keys (sim/events,
+policy/status) are recorded as JSON channels. Keys may hold wildcards (sim/**): each concrete
+key becomes its own channel; keys of unknown type are skipped with one warning each.
+Ctrl-C or SIGTERM finishes the file. The file is flushed at least every second; after a hard
+kill, 'hddpg record --recover FILE' rewrites it into a complete file.
+
+examples:
+  hddpg record --keys sim/scan sim/odom sim/cmd_vel sim/sim/events --out run.mcap
+  hddpg record --keys 'tb3_0/**' --out lab.mcap --connect tcp/192.168.1.20:7447
+  hddpg record --keys scan odom my/pose:geometry_msgs/msg/PoseStamped --format rosbag2 --out bag
+  hddpg record --recover run.mcap
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import queue
+import signal
+import threading
+import time
+from pathlib import Path
+
+from hddpg.jsonout import emit
+from hddpg.zenoh_link import add_zenoh_arguments
+
+log = logging.getLogger("recording")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags of ``hddpg record``."""
+    parser.add_argument("--keys", nargs="+", default=[], metavar="KEY[:TYPE]", help="Zenoh keys to record")
+    parser.add_argument("--out", type=Path, help="output .mcap file (or folder with --format rosbag2)")
+    parser.add_argument("--format", choices=("mcap", "rosbag2"), default="mcap", help="container (default mcap)")
+    parser.add_argument("--duration", type=float, help="stop after this many seconds")
+    parser.add_argument("--recover", type=Path, metavar="FILE", help="rewrite a killed recorder's MCAP file")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    add_zenoh_arguments(parser, default_namespace="")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``hddpg record``."""
+    from hddpg.errors import ConfigError
+    from hddpg.zenoh_link import config_from_args, open_session
+    from policy_server.recording import (McapRecorder, Rosbag2Recorder, parse_key_types, recover,
+                                         summary, topic_of, type_of)
+
+    if args.recover:
+        emit(recover(args.recover), args.json)
+        return 0
+    if not args.keys or args.out is None:
+        raise ConfigError("--keys KEY... and --out FILE are required (or --recover FILE)")
+    key_list, explicit = parse_key_types(args.keys)
+    from hddpg import keys as keymod
+
+    key_list = [keymod.join(args.namespace, k) for k in key_list]
+    explicit = {keymod.join(args.namespace, k): t for k, t in explicit.items()}
+    recorder = McapRecorder(args.out) if args.format == "mcap" else Rosbag2Recorder(args.out)
+    inbox: queue.SimpleQueue = queue.SimpleQueue()
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    session = open_session(config_from_args(args))
+    skipped: set[str] = set()
+    try:
+        subs = [session.declare_subscriber(k, lambda s: inbox.put((str(s.key_expr), s.payload.to_bytes(),
+                                                                   time.time_ns()))) for k in key_list]
+        log.info("recording %s to %s", ", ".join(key_list), args.out)
+        if args.json:
+            print('{"event": "ready"}', flush=True)
+        deadline = time.monotonic() + args.duration if args.duration else None
+        while not stop.is_set() and (deadline is None or time.monotonic() < deadline):
+            try:
+                key, data, log_time = inbox.get(timeout=0.2)
+            except queue.Empty:
+                recorder.maybe_flush()
+                continue
+            typename = type_of(key, explicit)
+            if typename is None:
+                if key not in skipped:
+                    skipped.add(key)
+                    log.warning("%s: unknown message type, skipped (give it as KEY:TYPE)", key)
+                continue
+            recorder.write(topic_of(key), typename, data, log_time, _publish_time(data, typename, log_time))
+        for sub in subs:
+            sub.undeclare()
+    finally:
+        session.close()
+        recorder.close()
+    result = summary(recorder.counts, args.out)
+    result["skipped_keys"] = sorted(skipped)
+    emit(result, args.json)
+    return 0
+
+
+def _publish_time(data: bytes, typename: str, log_time: int) -> int:
+    """The header stamp of stamped messages, else the log time."""
+    from hddpg.messages import TYPESTORE, decode, stamp_ns
+    from policy_server.recording import JSON
+
+    if typename == JSON or TYPESTORE.get_msgdef(typename).fields[0][0] != "header":
+        return log_time
+    try:
+        return stamp_ns(decode(data, typename).header.stamp)  # type: ignore[attr-defined]
+    except Exception:  # a malformed payload is still recorded as received
+        return log_time

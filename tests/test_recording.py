@@ -1,0 +1,223 @@
+"""Record and replay of sensor streams, and offline evaluation: real Zenoh, the real sim, the
+real recordings, and mcap-ros2-support as an independent decoder."""
+
+from __future__ import annotations
+
+import json
+import os
+import queue
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import REAL_BAGS, REPO, connect
+from hddpg.sim_link import SimLink
+from hddpg.zenoh_link import free_port, loopback, make_config, open_session
+from policy_server.recording import (JSON, McapRecorder, RecordingError, open_recording, parse_key_types,
+                                     recover, topic_of, type_of)
+from policy_server.replay import key_of, parse_remaps, replay
+
+BUNDLE = REPO / "models" / "hddpg_s1"
+BAGS = sorted(REAL_BAGS.glob("sesasr_*"))
+
+
+def _hddpg(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "hddpg", *args], capture_output=True, text=True, timeout=timeout)
+
+
+def test_message_types_come_from_rmw_keys_arguments_and_standard_names():
+    rmw = "0/scan/sensor_msgs::msg::dds_::LaserScan_/RIHS01_" + "a" * 64
+    assert type_of(rmw, {}) == "sensor_msgs/msg/LaserScan" and topic_of(rmw) == "/scan"
+    assert type_of("tb3_0/odom", {}) == "nav_msgs/msg/Odometry" and topic_of("tb3_0/odom") == "/tb3_0/odom"
+    assert type_of("sim/sim/events", {}) == JSON and type_of("x/policy/status", {}) == JSON
+    keys_, explicit = parse_key_types(["my/pose:geometry_msgs/msg/PoseStamped", "scan", rmw])
+    assert keys_ == ["my/pose", "scan", rmw] and type_of("my/pose", explicit) == "geometry_msgs/msg/PoseStamped"
+    assert type_of("something/else", {}) is None
+    with pytest.raises(RecordingError, match="unknown message type 'no/msg/Such'"):
+        parse_key_types(["a:no/msg/Such"])
+
+
+def _record(endpoint: str, out: Path, keys: list[str], *extra: str) -> subprocess.Popen:
+    proc = subprocess.Popen([sys.executable, "-m", "hddpg", "record", "--keys", *keys, "--out", str(out),
+                             "--connect", endpoint, "--json", *extra], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    assert json.loads(proc.stdout.readline())["event"] == "ready", proc.stderr.read()
+    time.sleep(0.5)
+    return proc
+
+
+def _drive(endpoint: str, steps: int) -> None:
+    s = connect(endpoint)
+    link = SimLink(s, "sim")
+    try:
+        link.reset({})
+        for k in range(steps):
+            if link.step(0.15, 0.6 * np.sin(0.2 * k)).event:
+                link.reset({})
+    finally:
+        link.close()
+        s.close()
+
+
+def test_sim_record_replay_gives_the_same_messages_byte_for_byte(bridge, tmp_path: Path):
+    out = tmp_path / "sim.mcap"
+    rec = _record(bridge.endpoint, out, ["sim/scan", "sim/odom", "sim/cmd_vel", "sim/sim/events"])
+    _drive(bridge.endpoint, 40)
+    time.sleep(0.5)
+    rec.send_signal(signal.SIGINT)
+    stdout, _ = rec.communicate(timeout=20)
+    summary = json.loads(stdout.strip().splitlines()[-1])
+    assert summary["topics"]["/sim/scan"] >= 41 and summary["topics"]["/sim/cmd_vel"] == 40
+    recording = open_recording(out)
+    original = [(m.topic, m.data) for m in recording.messages()]
+    # replay onto a fresh peer and record what comes out: same bytes, same order per topic
+    port = free_port()
+    pub = open_session(make_config(listen=[loopback(port)]))
+    sub = open_session(make_config(connect=[loopback(port)]))
+    got: queue.SimpleQueue = queue.SimpleQueue()
+    s = sub.declare_subscriber("again/**", lambda smp: got.put((str(smp.key_expr), smp.payload.to_bytes())))
+    time.sleep(0.5)
+    try:
+        result = replay(pub, recording, namespace="again", rate=None)
+        time.sleep(0.5)
+    finally:
+        s.undeclare()
+        sub.close()
+        pub.close()
+    replayed = []
+    while not got.empty():
+        replayed.append(got.get())
+    assert result["messages"] == len(original) == len(replayed)
+    assert [(key_of(t, "again"), d) for t, d in original] == replayed
+
+
+def test_mcap_reads_back_with_the_independent_ros2_decoder(tmp_path: Path):
+    from mcap_ros2.reader import read_ros2_messages
+
+    from hddpg.messages import encode_odom, encode_scan, encode_twist
+
+    out = tmp_path / "x.mcap"
+    rec = McapRecorder(out)
+    rec.write("/scan", "sensor_msgs/msg/LaserScan", encode_scan(5, np.array([1.0, np.inf], np.float32),
+              angle_min=0.0, angle_increment=0.1, range_min=0.1, range_max=3.5, scan_time=0.2), 10, 5)
+    rec.write("/odom", "nav_msgs/msg/Odometry", encode_odom(6, 1.5, -2.0, 0.3, 0.1, 0.2), 11, 6)
+    rec.write("/cmd_vel", "geometry_msgs/msg/Twist", encode_twist(0.2, -0.5), 12, 12)
+    rec.write("/sim/events", JSON, b'{"event": "goal"}', 13, 13)
+    rec.close()
+    msgs = {m.channel.topic: m for m in read_ros2_messages(str(out), topics=["/scan", "/odom", "/cmd_vel"])}
+    assert list(msgs["/scan"].ros_msg.ranges) == [1.0, float("inf")]
+    assert msgs["/odom"].ros_msg.pose.pose.position.x == 1.5 and msgs["/odom"].publish_time_ns == 6
+    assert msgs["/cmd_vel"].ros_msg.angular.z == -0.5 and msgs["/cmd_vel"].log_time_ns == 12
+    assert msgs["/scan"].schema.encoding == "ros2msg" and msgs["/scan"].channel.message_encoding == "cdr"
+    from mcap.reader import make_reader
+    with open(out, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary.statistics.message_count == 4
+        events = [m for _, c, m in reader.iter_messages(topics=["/sim/events"])]
+        assert json.loads(events[0].data) == {"event": "goal"}
+
+
+def test_a_killed_recorder_file_is_readable_and_recovered(bridge, tmp_path: Path):
+    out = tmp_path / "killed.mcap"
+    rec = _record(bridge.endpoint, out, ["sim/scan", "sim/odom"])
+    _drive(bridge.endpoint, 30)
+    time.sleep(1.6)  # past one flush interval
+    rec.send_signal(signal.SIGKILL)
+    rec.wait()
+    with pytest.raises(RecordingError, match="damaged MCAP|hddpg record --recover"):
+        list(open_recording(out).messages())
+    report = recover(out)
+    assert report["recovered"] and report["messages"] >= 60
+    recording = open_recording(out)
+    assert recording.topics["/sim/scan"][1] >= 30 and recording.topics["/sim/odom"][1] >= 30
+    r = _hddpg("record", "--recover", str(out), "--json")
+    assert r.returncode == 0 and json.loads(r.stdout)["messages"] == report["messages"]
+
+
+def test_rosbag2_output_opens_with_rosbags(bridge, tmp_path: Path):
+    out = tmp_path / "bag"
+    rec = _record(bridge.endpoint, out, ["sim/scan", "sim/odom", "sim/sim/events"], "--format", "rosbag2")
+    _drive(bridge.endpoint, 10)
+    time.sleep(0.5)
+    rec.send_signal(signal.SIGTERM)
+    rec.communicate(timeout=20)
+    meta = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    topics = {t["topic_metadata"]["name"]: t for t in meta["topics_with_message_count"]}
+    assert topics["/sim/scan"]["message_count"] >= 11
+    assert topics["/sim/sim/events"]["topic_metadata"]["type"] == "std_msgs/msg/String"
+    assert open_recording(out).topics["/sim/odom"][1] >= 11
+
+
+@pytest.mark.parametrize("bag", BAGS, ids=lambda p: p.name[-8:])
+def test_real_bags_replay_with_counts_that_match_their_metadata(bag: Path):
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    expected = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
+    port = free_port()
+    pub = open_session(make_config(listen=[loopback(port)]))
+    sub = open_session(make_config(connect=[loopback(port)]))
+    got: dict[str, int] = {}
+    s = sub.declare_subscriber("real/**", lambda smp: got.__setitem__(str(smp.key_expr),
+                                                                     got.get(str(smp.key_expr), 0) + 1))
+    time.sleep(0.5)
+    try:
+        result = replay(pub, open_recording(bag), namespace="real", rate=None)
+        time.sleep(0.5)
+    finally:
+        s.undeclare()
+        sub.close()
+        pub.close()
+    assert result["skipped_topics"] == ["/camera/landmarks"]
+    for topic in ("/scan", "/odom", "/cmd_vel"):
+        assert result["topics"][topic] == expected[topic] == got[key_of(topic, "real")]
+
+
+def test_replay_keeps_the_original_timing():
+    bag = BAGS[0]
+    port = free_port()
+    pub = open_session(make_config(listen=[loopback(port)]))
+    try:
+        rec = open_recording(bag)
+        t0 = time.perf_counter()
+        import threading
+        stop = threading.Event()
+        threading.Timer(2.0, stop.set).start()
+        result = replay(pub, rec, rate=10.0, stop=stop)
+        elapsed = time.perf_counter() - t0
+    finally:
+        pub.close()
+    # 2 s at 10x covers 20 s of the 48.7 s bag: about 20/48.7 of its 2197 known messages
+    assert 1.9 < elapsed < 2.6
+    assert 0.3 * 2197 < result["messages"] < 0.55 * 2197
+
+
+def test_remap_and_cli_errors():
+    assert parse_remaps(["/sim/scan:=/scan", "odom:=/tb3/odom"]) == {"/sim/scan": "/scan", "/odom": "/tb3/odom"}
+    r = _hddpg("replay", str(BAGS[0]), "--remap", "nonsense", "--max")
+    assert r.returncode == 2 and "expected FROM:=TO" in r.stderr
+    r = _hddpg("replay", "/nonexistent.mcap", "--max")
+    assert r.returncode == 2 and "expected an .mcap file or a rosbag2 folder" in r.stderr
+
+
+@pytest.mark.parametrize("bag", BAGS, ids=lambda p: p.name[-8:])
+def test_real_bags_evaluate_offline_without_error(bag: Path, tmp_path: Path):
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    expected = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
+    r = _hddpg("evaluate", "--recording", str(bag), "--bundle", str(BUNDLE), "--goal", "1.0,-0.5",
+               "--plot", str(tmp_path / "p.png"), "--json")
+    assert r.returncode == 0, r.stderr
+    report = json.loads(r.stdout)
+    assert report["scans_in_recording"] == expected["/scan"] == report["scans_decoded"]
+    assert report["scans_used"] + sum(v for k, v in report["dropped"].items() if k.startswith("scan")) == expected["/scan"]
+    # the second bag carries two bogus twists of about 123 rad/s: skipped as spikes
+    assert report["dropped"].get("odom_spike", 0) == {"22_58": 0, "29_46": 2}[bag.name[-5:]]
+    assert report["filled"]["missing_beams"] > 0                 # inf ranges
+    assert report["comparison"]["pairs"] > 0.8 * expected["/scan"]
+    assert abs(report["path_length"] - {"22_58": 4.7, "29_46": 7.3}[bag.name[-5:]]) < 0.15
+    assert (tmp_path / "p.png").read_bytes()[:4] == b"\x89PNG"
