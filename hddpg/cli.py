@@ -31,6 +31,7 @@ SUBCOMMANDS: list[tuple[str, str, str]] = [
 
 BENCHES: list[tuple[str, str, str]] = [
     ("sim", "sim_bridge.bench", "simulator speed in process and over Zenoh lockstep"),
+    ("train", "trainer.bench", "training steps per second with learning on, and where time goes"),
     ("serve", "policy_server.bench", "policy server latency, memory, start-up; ONNX against torch"),
     ("replay", "policy_server.replay_bench", "replay throughput and offline evaluation speed"),
 ]

@@ -39,6 +39,11 @@ def _check_scalar(key: str, value: Any, kind: type, meta: typing.Mapping[str, An
         if isinstance(value, bool) or not isinstance(value, int):
             raise ConfigError(f"config key '{key}': {value!r} is not allowed: expected an integer")
     elif kind is float:
+        if isinstance(value, str):  # YAML 1.1 reads 1e-4 (no dot) as a string
+            try:
+                value = float(value)
+            except ValueError:
+                pass
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"config key '{key}': {value!r} is not allowed: expected a number")
         value = float(value)

@@ -66,6 +66,8 @@ class EnvSlot:
     commands: int = 0
     steps: int = 0
     resets: int = 0
+    sim_seconds: float = 0.0
+    publish_seconds: float = 0.0
     scan_fields: dict[str, float] = field(default_factory=dict)
 
 
@@ -181,7 +183,12 @@ class SimBridge:
             slot.commands += 1
             if lockstep:
                 slot.steps += 1
-                self._publish(slot, slot.sim.step(cmd.v, cmd.w), with_scan=True)
+                t0 = time.perf_counter()
+                result = slot.sim.step(cmd.v, cmd.w)
+                t1 = time.perf_counter()
+                self._publish(slot, result, with_scan=True)
+                slot.sim_seconds += t1 - t0
+                slot.publish_seconds += time.perf_counter() - t1
             else:
                 slot.command, slot.command_time = cmd, slot.sim.time
         else:
@@ -240,7 +247,8 @@ class SimBridge:
                 "commands": slot.commands, "steps": slot.steps, "resets": slot.resets,
                 "episode": slot.sim.episode, "episode_step": slot.sim.step_count,
                 "done": slot.sim.done, "last_event": slot.sim.last_event,
-                "time_ns": slot.sim.time_ns, "rejected": dict(slot.filter.counts)}
+                "time_ns": slot.sim.time_ns, "rejected": dict(slot.filter.counts),
+                "sim_seconds": round(slot.sim_seconds, 4), "publish_seconds": round(slot.publish_seconds, 4)}
 
     def close(self) -> None:
         """Undeclare every subscriber, queryable, token and publisher (the session stays open)."""

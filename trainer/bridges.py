@@ -103,6 +103,18 @@ class Bridges:
             link.drain()
         log.warning("sim bridge back; in-flight episodes are dropped and restarted")
 
+    def stats(self) -> dict[str, float]:
+        """Simulation and publication seconds the bridges report, summed over environments."""
+        total = {"sim_seconds": 0.0, "publish_seconds": 0.0}
+        for link in self.links:
+            try:
+                s = link.query(keys.SIM_STATS)
+            except LinkError:
+                continue
+            for k in total:
+                total[k] += float(s.get(k, 0.0))
+        return {k: round(v, 3) for k, v in total.items()}
+
     def close(self) -> None:
         """Close links, the session and the embedded child."""
         for link in self.links:

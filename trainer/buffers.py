@@ -106,17 +106,22 @@ class HighBuffer(ReplayBuffer):
             "state": ((state_dim,), f32), "subgoal": ((2,), f32), "reward": ((), f32),
             "next_state": ((state_dim,), f32), "done": ((), f32),
             "seg": ((max_segment,), np.int32), "seg_len": ((), np.int32),
-            "seg_first": ((), np.int64), "relabeled": ((2,), f32), "relabel_update": ((), np.int64)})
+            "seg_first": ((), np.int64), "relabeled": ((2,), f32), "relabel_update": ((), np.int64),
+            "low_part": ((), f32), "collided": ((), f32), "next": ((), np.int64), "remaining": ((), np.int32)})
         self.max_segment = max_segment
 
     def add_transition(self, low: ReplayBuffer, segment: list[int], **values: Any) -> int:
-        """Store a high transition whose segment is the low transitions ``segment`` (global ids)."""
+        """Store a high transition whose segment is the low transitions ``segment`` (global ids);
+        ``low_part`` (the kappa-weighted low rewards) and ``collided`` let hindsight recompute
+        the reward for another goal."""
         if not 0 < len(segment) <= self.max_segment:
             raise ValueError(f"segment of {len(segment)} steps; expected 1..{self.max_segment}")
         seg = np.zeros(self.max_segment, dtype=np.int32)
         seg[: len(segment)] = np.asarray(segment) % low.capacity
-        return self.add(seg=seg, seg_len=len(segment), seg_first=segment[0],
-                        relabel_update=-1, relabeled=values["subgoal"], **values)
+        values.setdefault("low_part", 0.0)
+        values.setdefault("collided", 0.0)
+        return self.add(seg=seg, seg_len=len(segment), seg_first=segment[0], relabel_update=-1,
+                        relabeled=values["subgoal"], next=-1, remaining=-1, **values)
 
     def sample_resident(self, batch: int, low: ReplayBuffer, rng: np.random.Generator) -> np.ndarray:
         """Positions of ``batch`` transitions whose segments are still in the low buffer."""

@@ -26,6 +26,7 @@ class RunConfig:
     trials: int = option(1, "independent trials, run one after another", min=1)
     envs: int = option(1, "environments collected from in parallel (batched actions)", min=1)
     checkpoint_every: int = option(10, "episodes between checkpoints", min=1)
+    step_budget: int = option(0, "stop a trial after this many environment steps (0: no limit)", min=0)
     start_jitter_xy: float = option(0.0, "training start drawn within this radius of the maze start (m)",
                                     min=0.0)
     start_jitter_yaw: float = option(0.0, "training start yaw drawn within +- this (rad)", min=0.0)
@@ -46,6 +47,12 @@ class LearnConfig:
     high_updates_per_step: float = option(1.0, "HDDPG: high-level updates per collected step", min=0.0)
     warmup: int = option(0, "transitions collected before learning starts (besides one batch)", min=0)
     layer_norm: bool = option(False, "LayerNorm in the actors' hidden layers (never perturbed)")
+    preact_penalty: float = option(0.0, "weight of the mean squared input of the actors' sigmoid/tanh heads "
+                                        "in the actor loss (0: none, as in the paper)", min=0.0)
+    reward_scale: float = option(1.0, "rewards are multiplied by this before learning (both levels); "
+                                      "0.01 keeps Q values near 1 instead of hundreds", min=0.0)
+    her_high_ratio: float = option(0.0, "HDDPG: share of sampled high-level transitions relabelled in "
+                                        "hindsight toward a final goal reached later (0: none)", min=0.0, max=1.0)
     her_ratio: float = option(0.0, "HDDPG: share of sampled low-level transitions relabelled in hindsight "
                                    "toward a position reached later (0: none, as in the paper)", min=0.0, max=1.0)
 
@@ -75,6 +82,10 @@ class HierarchyConfig:
                                        "included), 'progress' = R^l without the +100 subgoal bonus",
                               choices=("paper", "progress"))
     high_buffer_size: int = option(200_000, "high-level replay capacity (transitions)", min=1)
+    random_subgoal_steps: int = option(0, "for the first this many steps, subgoals are drawn uniformly in the "
+                                          "subgoal region (HIRO's warm-up; 0: the high actor from the start)", min=0)
+    high_warmup: int = option(0, "high-level transitions before the high level learns (0: one batch, as in "
+                                 "the paper; smaller values sample with repetition)", min=0)
 
 
 @dataclass

@@ -72,12 +72,14 @@ class D4PGAgent(FlatAgent):
                 with torch.no_grad():
                     a_next = smoothed_target_action(pair, b["next_obs"], b["goal"], self.scale,
                                                     nc.smoothing_noise, nc.smoothing_clip, self.generator)
-                y = d4pg_target(self.pairs, b["next_obs"], b["goal"], a_next, b["reward"], b["done"], lc.gamma)
+                y = d4pg_target(self.pairs, b["next_obs"], b["goal"], a_next, b["reward"] * lc.reward_scale,
+                                b["done"], lc.gamma)
                 q = pair.critic(b["obs"], b["goal"], b["action"])
                 critic_loss = F.mse_loss(q, y)
                 optimise(pair.critic_opt, critic_loss, pair.critic, lc.max_grad_norm)
                 with frozen(pair.critic):
-                    actor_loss = -pair.critic(b["obs"], b["goal"], pair.actor(b["obs"], b["goal"])).mean()
+                    action, u = pair.actor.act_and_preactivation(b["obs"], b["goal"])
+                    actor_loss = -pair.critic(b["obs"], b["goal"], action).mean() + lc.preact_penalty * u.pow(2).mean()
                 optimise(pair.actor_opt, actor_loss, pair.actor, lc.max_grad_norm)
                 pair.soft_update(lc.tau)
                 out[f"critic{i + 1}_loss"] = critic_loss.item()

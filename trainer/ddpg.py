@@ -24,13 +24,16 @@ from trainer.noise import OUNoise
 
 def ddpg_update(ac: ActorCritic, inputs: tuple[torch.Tensor, ...], action: torch.Tensor,
                 reward: torch.Tensor, next_inputs: tuple[torch.Tensor, ...], done: torch.Tensor,
-                *, gamma: float, tau: float, max_grad_norm: float) -> dict[str, float]:
+                *, gamma: float, tau: float, max_grad_norm: float,
+                preact_penalty: float = 0.0) -> dict[str, float]:
     """One DDPG update.
 
     ``inputs`` are what the actor takes and the critic takes before the action: ``(obs, goal)``
     for the low level, ``(state,)`` for the high level.
     1. critic: minimise (Q(s, a) - y)^2 with y = r + gamma * (1 - done) * Q'(s', pi'(s'));
-    2. actor: maximise Q(s, pi(s));
+    2. actor: maximise Q(s, pi(s)), minus ``preact_penalty`` times the mean square of the
+       heads' inputs (0 in the paper; a small value keeps sigmoid and tanh out of saturation,
+       where their gradient vanishes and the actor can no longer follow the critic);
     3. targets move by tau.
     Both gradient norms are clipped to ``max_grad_norm``.
     """
@@ -41,7 +44,10 @@ def ddpg_update(ac: ActorCritic, inputs: tuple[torch.Tensor, ...], action: torch
     critic_loss = F.mse_loss(q, target)
     critic_norm = optimise(ac.critic_opt, critic_loss, ac.critic, max_grad_norm)
     with frozen(ac.critic):
-        actor_loss = -ac.critic(*inputs, ac.actor(*inputs)).mean()
+        action, u = ac.actor.act_and_preactivation(*inputs)
+        actor_loss = -ac.critic(*inputs, action).mean()
+        if preact_penalty > 0.0:
+            actor_loss = actor_loss + preact_penalty * u.pow(2).mean()
     actor_norm = optimise(ac.actor_opt, actor_loss, ac.actor, max_grad_norm)
     ac.soft_update(tau)
     return {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item(),
@@ -157,9 +163,9 @@ class DDPGAgent(FlatAgent):
         lc = self.cfg.learn
         for _ in range(self.due(new_steps)):
             b = self.buffer.tensors(self.buffer.sample_indices(lc.batch_size, self.rng), LOW_FIELDS)
-            out = ddpg_update(self.ac, (b["obs"], b["goal"]), b["action"], b["reward"],
+            out = ddpg_update(self.ac, (b["obs"], b["goal"]), b["action"], b["reward"] * lc.reward_scale,
                               (b["next_obs"], b["goal"]), b["done"], gamma=lc.gamma, tau=lc.tau,
-                              max_grad_norm=lc.max_grad_norm)
+                              max_grad_norm=lc.max_grad_norm, preact_penalty=lc.preact_penalty)
             self.updates += 1
         return out
 

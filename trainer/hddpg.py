@@ -27,7 +27,7 @@ from trainer.actor_critic import ActorCritic, UpdateSchedule
 from trainer.buffers import LOW_FIELDS, HighBuffer, ReplayBuffer, low_spec
 from trainer.config import TrainConfig
 from trainer.correction import off_policy_correction
-from trainer.hindsight import EpisodeLinks, relabel
+from trainer.hindsight import EpisodeLinks, relabel, relabel_high
 from trainer.ddpg import act, action_scale, clip_action, ddpg_update, low_networks
 from trainer.env import COLLISION, GOAL, Frame
 from trainer.networks import HighActor, HighCritic
@@ -73,6 +73,7 @@ class HDDPGAgent:
         self.counts = [{"subgoals": 0, "subgoals_reached": 0} for _ in range(n_envs)]
         self._progress_only = hc.high_reward == "progress"
         self.links = EpisodeLinks(n_envs)
+        self.high_links = EpisodeLinks(n_envs)
         self._since_adapt = 0
         self.rng = np.random.default_rng(seed)
         self.generator = torch.Generator().manual_seed(seed + 2)
@@ -93,6 +94,7 @@ class HDDPGAgent:
         self.segments[env] = SegmentState()
         self.counts[env] = {"subgoals": 0, "subgoals_reached": 0}
         self.links.drop(env)
+        self.high_links.drop(env)
 
     def propose_subgoal(self, high_state: np.ndarray, x: float, y: float, *, actor: torch.nn.Module
                         ) -> tuple[float, float]:
@@ -101,13 +103,26 @@ class HDDPGAgent:
             raw = actor(torch.from_numpy(high_state)[None])[0].numpy()
         return clip_subgoal(x, y, raw, self.task, self.workspace)
 
+    def random_subgoal(self, x: float, y: float) -> tuple[float, float]:
+        """A subgoal drawn uniformly in the subgoal region (the ring between the minimum subgoal
+        distance and the radius, inside the workspace)."""
+        hc = self.cfg.hierarchy
+        r_min, r_max = hc.min_subgoal_distance, hc.subgoal_radius
+        radius = np.sqrt(self.rng.uniform(r_min ** 2, r_max ** 2))
+        angle = self.rng.uniform(-np.pi, np.pi)
+        proposal = np.array([x + radius * np.cos(angle), y + radius * np.sin(angle)])
+        return clip_subgoal(x, y, proposal, self.task, self.workspace)
+
     def act(self, env: int, frame: Frame, *, explore: bool = True) -> np.ndarray:
         """(v, w) for this environment; chooses a new subgoal first when one is due."""
         seg = self.segments[env]
         if seg.needs_subgoal:
             high_state = frame.high_obs
-            actor = self.high_copies[env] if explore else self.high.actor
-            seg.subgoal = self.propose_subgoal(high_state, frame.odom.x, frame.odom.y, actor=actor)
+            if explore and self.low_buffer.total < self.cfg.hierarchy.random_subgoal_steps:
+                seg.subgoal = self.random_subgoal(frame.odom.x, frame.odom.y)
+            else:
+                actor = self.high_copies[env] if explore else self.high.actor
+                seg.subgoal = self.propose_subgoal(high_state, frame.odom.x, frame.odom.y, actor=actor)
             seg.start_state = high_state
             seg.low_indices, seg.reward, seg.needs_subgoal = [], 0.0, False
             self.counts[env]["subgoals"] += 1
@@ -147,9 +162,11 @@ class HDDPGAgent:
             if store:
                 r_high = high_reward(seg.reward, collided=collided, goal_reached=goal_reached,
                                      spec=self.task)
-                self.high_buffer.add_transition(self.low_buffer, seg.low_indices, state=seg.start_state,
-                                                subgoal=sg, reward=r_high, next_state=nxt.high_obs,
-                                                done=float(collided or goal_reached))
+                h = self.high_buffer.add_transition(
+                    self.low_buffer, seg.low_indices, state=seg.start_state, subgoal=sg, reward=r_high,
+                    next_state=nxt.high_obs, done=float(collided or goal_reached),
+                    low_part=self.task.kappa * seg.reward, collided=float(collided))
+                self.high_links.append(env, h)
             seg.needs_subgoal = True
         return r_low
 
@@ -157,6 +174,7 @@ class HDDPGAgent:
         """Adapt both sigmas from this environment's perturbed actors (completed episodes only,
         unless ``noise.adapt_interval`` adapts them every so many steps instead)."""
         self.links.close(env, self.low_buffer)
+        self.high_links.close(env, self.high_buffer)
         if completed and self.cfg.noise.adapt_interval == 0:
             self._adapt(env)
 
@@ -196,17 +214,20 @@ class HDDPGAgent:
                 if lc.her_ratio > 0:
                     b = relabel(self.low_buffer, pos, b, self.rng, ratio=lc.her_ratio,
                                 horizon=self.task.subgoal_steps, task=self.task, n_beams=self.cfg.obs.n_beams)
-                out = ddpg_update(self.low, (b["obs"], b["goal"]), b["action"], b["reward"],
+                out = ddpg_update(self.low, (b["obs"], b["goal"]), b["action"], b["reward"] * lc.reward_scale,
                                   (b["next_obs"], b["goal"]), b["done"], gamma=lc.gamma, tau=lc.tau,
-                                  max_grad_norm=lc.max_grad_norm)
+                                  max_grad_norm=lc.max_grad_norm, preact_penalty=lc.preact_penalty)
                 self.updates += 1
-        if len(self.high_buffer) >= lc.batch_size:
+        if len(self.high_buffer) >= (self.cfg.hierarchy.high_warmup or lc.batch_size):
             for _ in range(n_high):
                 pos = self.high_buffer.sample_resident(lc.batch_size, self.low_buffer, self.rng)
                 subgoal = self.corrected_subgoals(pos)
                 b = self.high_buffer.tensors(pos, ("state", "reward", "next_state", "done"))
-                high = ddpg_update(self.high, (b["state"],), subgoal, b["reward"], (b["next_state"],),
-                                   b["done"], gamma=lc.gamma, tau=lc.tau, max_grad_norm=lc.max_grad_norm)
+                if lc.her_high_ratio > 0:
+                    b = relabel_high(self.high_buffer, pos, b, self.rng, ratio=lc.her_high_ratio, task=self.task)
+                high = ddpg_update(self.high, (b["state"],), subgoal, b["reward"] * lc.reward_scale, (b["next_state"],),
+                                   b["done"], gamma=lc.gamma, tau=lc.tau, max_grad_norm=lc.max_grad_norm,
+                                   preact_penalty=lc.preact_penalty)
                 out.update({f"high_{k}": v for k, v in high.items()})
                 self.high_updates += 1
         return out

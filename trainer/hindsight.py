@@ -54,17 +54,10 @@ def relabel(buffer: ReplayBuffer, positions: np.ndarray, batch: dict[str, torch.
             rng: np.random.Generator, *, ratio: float, horizon: int, task: TaskSpec,
             n_beams: int) -> dict[str, torch.Tensor]:
     """Replace a share ``ratio`` of a sampled batch by its hindsight versions (in place)."""
-    d = buffer.data
-    remaining = d["remaining"][positions]
-    pick = (rng.random(len(positions)) < ratio) & (remaining >= 0)
-    if not pick.any():
+    rows, cur = _future(buffer, positions, rng, ratio, horizon)
+    if rows.size == 0:
         return batch
-    rows = np.nonzero(pick)[0]
-    cur = positions[rows].copy()
-    hops = rng.integers(0, np.minimum(remaining[rows], horizon) + 1)
-    for h in range(int(hops.max())):
-        step = hops > h
-        cur[step] = d["next"][cur[step]] % buffer.capacity
+    d = buffer.data
     goal = d["next_pose"][cur, :2].astype(np.float64)
     pose = d["pose"][positions[rows]].astype(np.float64)
     next_pose = d["next_pose"][positions[rows]].astype(np.float64)
@@ -89,4 +82,46 @@ def relabel(buffer: ReplayBuffer, positions: np.ndarray, batch: dict[str, torch.
     batch["reward"][t_rows] = torch.from_numpy(reward.astype(np.float32))
     batch["done"] = batch["done"].clone()
     batch["done"][t_rows] = torch.from_numpy(done.astype(np.float32))
+    return batch
+
+
+def _future(buffer: ReplayBuffer, positions: np.ndarray, rng: np.random.Generator, ratio: float,
+            horizon: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rows picked for hindsight and the ring positions of their future transitions."""
+    d = buffer.data
+    remaining = d["remaining"][positions]
+    rows = np.nonzero((rng.random(len(positions)) < ratio) & (remaining >= 0))[0]
+    cur = positions[rows].copy()
+    if rows.size:
+        hops = rng.integers(0, np.minimum(remaining[rows], horizon) + 1)
+        for h in range(int(hops.max())):
+            step = hops > h
+            cur[step] = d["next"][cur[step]] % buffer.capacity
+    return rows, cur
+
+
+def relabel_high(buffer: ReplayBuffer, positions: np.ndarray, batch: dict[str, torch.Tensor],
+                 rng: np.random.Generator, *, ratio: float, task: TaskSpec) -> dict[str, torch.Tensor]:
+    """Hindsight for the high level: replay a share ``ratio`` of sampled transitions toward a final
+    goal the robot reached later in the episode (``r^h`` and termination recomputed; the
+    kappa-weighted low rewards do not depend on the final goal)."""
+    rows, cur = _future(buffer, positions, rng, ratio, horizon=10**6)
+    if rows.size == 0:
+        return batch
+    d = buffer.data
+    goal = d["next_state"][cur, :2]
+    reached_pos = d["next_state"][positions[rows], :2]
+    collided = d["collided"][positions[rows]] > 0
+    arrived = (np.hypot(*(reached_pos - goal).T) < task.reach_radius) & ~collided
+    reward = (d["low_part"][positions[rows]] + np.where(collided, task.high_collision_reward, 0.0)
+              + np.where(arrived, task.high_goal_reward, 0.0))
+    t_rows = torch.from_numpy(rows)
+    g = torch.from_numpy(goal.astype(np.float32))
+    for name in ("state", "next_state"):
+        batch[name] = batch[name].clone()
+        batch[name][t_rows, 2:4] = g
+    batch["reward"] = batch["reward"].clone()
+    batch["reward"][t_rows] = torch.from_numpy(reward.astype(np.float32))
+    batch["done"] = batch["done"].clone()
+    batch["done"][t_rows] = torch.from_numpy((collided | arrived).astype(np.float32))
     return batch

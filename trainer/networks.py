@@ -46,8 +46,12 @@ class Actor(nn.Module):
         xavier_init(self)
 
     def forward(self, state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        return self.act_and_preactivation(state, goal)[0]
+
+    def act_and_preactivation(self, state: torch.Tensor, goal: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The action and the heads' inputs (what ``learn.preact_penalty`` keeps small)."""
         u = self.net(torch.cat([state, goal], dim=-1))
-        return torch.stack([torch.sigmoid(u[..., 0]), torch.tanh(u[..., 1])], dim=-1) * self.scale
+        return torch.stack([torch.sigmoid(u[..., 0]), torch.tanh(u[..., 1])], dim=-1) * self.scale, u
 
 
 class Critic(nn.Module):
@@ -88,9 +92,9 @@ class HighActor(nn.Module):
         self.register_buffer("high", torch.tensor([x_max, y_max], dtype=torch.float32))
         xavier_init(self)
 
-    def offset(self, state: torch.Tensor) -> torch.Tensor:
+    def offset(self, state: torch.Tensor, u: torch.Tensor | None = None) -> torch.Tensor:
         """The subgoal relative to the robot, in metres (before the workspace clamp)."""
-        t = torch.tanh(self.net(state))
+        t = torch.tanh(self.net(state) if u is None else u)
         norm = torch.linalg.vector_norm(t, dim=-1, keepdim=True)
         offset = self.radius * t / torch.clamp(norm, min=1.0)
         if self.min_distance <= 0.0:
@@ -100,7 +104,12 @@ class HighActor(nn.Module):
         return t / torch.clamp(norm, min=1e-6) * ring
 
     def forward(self, state: torch.Tensor) -> torch.Tensor:
-        return torch.clamp(state[..., :2] + self.offset(state), self.low, self.high)
+        return self.act_and_preactivation(state)[0]
+
+    def act_and_preactivation(self, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The subgoal and the tanh's input."""
+        u = self.net(state)
+        return torch.clamp(state[..., :2] + self.offset(state, u), self.low, self.high), u
 
 
 class HighCritic(nn.Module):

@@ -76,6 +76,14 @@ class Progress:
     steps: int = 0
     wall: float = 0.0
     aborted: int = 0
+    time_learn: float = 0.0
+    """Seconds inside the agent's updates."""
+    time_wait: float = 0.0
+    """Seconds waiting for the bridges' steps (simulation and transport not hidden by learning)."""
+    time_agent: float = 0.0
+    """Seconds choosing actions, building observations and storing transitions."""
+    learn_from_step: int = -1
+    learn_from_wall: float = 0.0
 
 
 def make_envs(cfg: TrainConfig, links: list, *, jitter: tuple[float, float]) -> list[MazeNavEnv]:
@@ -125,12 +133,24 @@ def train_trial(cfg: TrainConfig, out: Path, trial: int, *, resume: bool, connec
             "wall_time_s": round(progress.wall, 1), "aborted_episodes": progress.aborted,
             "bridge_restarts": bridges.restarts, "updates": agent.updates,
             "steps_per_s": round(progress.steps / max(progress.wall, 1e-9), 1),
+            "learning_steps_per_s": _learning_rate(progress),
+            "time_shares": {k: round(v / max(progress.wall, 1e-9), 3) for k, v in
+                            (("learning", progress.time_learn), ("waiting_for_bridges", progress.time_wait),
+                             ("agent", progress.time_agent))},
             "checkpoint": str(ckpt_path),
+            "bridge": bridges.stats(),
         }
         (out / "summary.json").write_text(yaml.safe_dump(summary, sort_keys=False))
         return summary
     finally:
         bridges.close()
+
+
+def _learning_rate(p: Progress) -> float | None:
+    """Steps per second since learning started (None if it never did)."""
+    if p.learn_from_step < 0 or p.wall <= p.learn_from_wall:
+        return None
+    return round((p.steps - p.learn_from_step) / (p.wall - p.learn_from_wall), 1)
 
 
 def _save(agent: Any, progress: Progress, cfg: TrainConfig, path: Path, trial: int,
@@ -148,6 +168,7 @@ def _loop(cfg: TrainConfig, agent: Any, envs: list[MazeNavEnv], bridges: Bridges
     frames: list[Any] = [None] * n
     stats = [EpisodeStats() for _ in range(n)]
     started = time.monotonic() - progress.wall
+    t_started = time.perf_counter() - progress.wall
     bar = tqdm(total=cfg.run.episodes, initial=progress.episodes, disable=quiet, unit="ep",
                desc=f"{cfg.run.algo} s{cfg.run.scenario} trial {trial}", dynamic_ncols=True)
     launched = progress.episodes
@@ -164,11 +185,19 @@ def _loop(cfg: TrainConfig, agent: Any, envs: list[MazeNavEnv], bridges: Bridges
                         stats[i] = EpisodeStats()
                         agent.start_episode(i, frames[i])
                 active = [i for i in range(n) if frames[i] is not None]
+                t0 = time.perf_counter()
                 actions = {i: agent.act(i, frames[i]) for i in active}
                 for i in active:
                     envs[i].send(actions[i])
-                agent.learn(len(active))
+                t1 = time.perf_counter()
+                if agent.learn(len(active)) and progress.learn_from_step < 0:
+                    progress.learn_from_step, progress.learn_from_wall = progress.steps, t1 - t_started
+                t2 = time.perf_counter()
                 results = {i: envs[i].receive() for i in active}
+                t3 = time.perf_counter()
+                progress.time_agent += t1 - t0
+                progress.time_learn += t2 - t1
+                progress.time_wait += t3 - t2
             except LinkTimeout as err:
                 bridges.recover(str(err))
                 dropped = sum(f is not None for f in frames)
@@ -176,6 +205,7 @@ def _loop(cfg: TrainConfig, agent: Any, envs: list[MazeNavEnv], bridges: Bridges
                 launched -= dropped
                 frames = [None] * n
                 continue
+            t4 = time.perf_counter()
             for i, (_, reward, terminated, truncated, _info) in results.items():
                 nxt = envs[i].frame
                 s = stats[i]
@@ -193,6 +223,9 @@ def _loop(cfg: TrainConfig, agent: Any, envs: list[MazeNavEnv], bridges: Bridges
                     if progress.episodes % cfg.run.checkpoint_every == 0:
                         progress.wall = time.monotonic() - started
                         _save(agent, progress, cfg, ckpt_path, trial, bridges.maze)
+            progress.time_agent += time.perf_counter() - t4
+            if cfg.run.step_budget and progress.steps >= cfg.run.step_budget:
+                break
         progress.wall = time.monotonic() - started
         _save(agent, progress, cfg, ckpt_path, trial, bridges.maze)
     finally:

@@ -42,6 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, help="run folder")
     parser.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR from its checkpoints")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--print-config", action="store_true", help="print the effective config as YAML and exit")
     parser.add_argument("--json", action="store_true", help="print the run's summary as JSON")
     add_zenoh_arguments(parser, default_namespace="sim")
 
@@ -76,10 +77,13 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError(f"--resume {out}: no config.yaml there (not a run folder)")
         cfg = cfgmod.load(TrainConfig, [out / "config.yaml"])
     else:
+        cfg = build_config(args)
+        if args.print_config:
+            print(yaml.safe_dump(cfgmod.to_dict(cfg), sort_keys=False), end="")
+            return 0
         if args.out is None:
             raise ConfigError("--out DIR is required (or --resume DIR)")
         out = args.out
-        cfg = build_config(args)
         out.mkdir(parents=True, exist_ok=True)
         (out / "config.yaml").write_text(yaml.safe_dump(cfgmod.to_dict(cfg), sort_keys=False))
     summaries = []
