@@ -227,11 +227,11 @@ class NavigationController:
 
     def watchdog(self, now: float) -> Command | None:
         """A stop while the emergency stop is latched or scan or odometry went stale (None while
-        the data is fresh, or before any came)."""
+        the data is fresh, or before both have come once)."""
         if self.estop:
             return self._stop(ESTOP)
-        if self.odom is None and self.scans == 0:
-            return None
+        if self.odom is None or self.scans == 0:
+            return None  # still waiting for the first scan and odometry: nothing to stop yet
         if now - self.last_scan_at > self.config.stale_after or now - self.last_odom_at > self.config.stale_after:
             return self._stop(STALE)
         return None

@@ -56,12 +56,26 @@ class PolicyServer:
         self._attachment = RmwAttachment() if feed.attach else None
         put = self._inbox.put
         now = time.perf_counter
-        self._subs = [
-            session.declare_subscriber(key, lambda s, k=kind: put((k, s.payload.to_bytes(), now())))
-            for kind, key in (("scan", feed.scan), ("odom", feed.odom), ("goal", feed.goal),
-                              ("estop", feed.estop))
-        ]
-        self._cmd = session.declare_publisher(feed.cmd_vel, express=True)
+        inputs = {"scan": feed.scan, "odom": feed.odom, "goal": feed.goal}
+        if feed.kind == "bridge":
+            # One subscription for the robot's topics: Zenoh keeps the order of samples within a
+            # subscription, so scan and odometry are seen in the order the robot sent them.
+            by_key = {key: kind for kind, key in inputs.items()}
+            parent = feed.scan.rpartition("/")[0]
+
+            def on_sample(sample: zenoh.Sample) -> None:
+                kind = by_key.get(str(sample.key_expr))
+                if kind is not None:
+                    put((kind, sample.payload.to_bytes(), now()))
+
+            self._subs = [session.declare_subscriber(f"{parent}/*" if parent else "*", on_sample)]
+        else:
+            self._subs = [session.declare_subscriber(key, lambda s, k=kind: put((k, s.payload.to_bytes(), now())))
+                          for kind, key in inputs.items()]
+        self._subs.append(session.declare_subscriber(
+            feed.estop, lambda s: put(("estop", s.payload.to_bytes(), now()))))
+        self._cmd = session.declare_publisher(feed.cmd_vel, express=True,
+                                              allowed_destination=zenoh.Locality.REMOTE)
         self._status = session.declare_publisher(feed.status)
         self._token = session.liveliness().declare_token(feed.alive)
         self.commands = 0

@@ -64,6 +64,8 @@ class NoiseConfig:
     param_sigma: float = option(0.2, "HDDPG: initial parameter-noise sigma", min=0.0)
     param_target: float = option(0.2, "HDDPG: distance threshold of the sigma adaptation", min=0.0)
     param_alpha: float = option(1.01, "HDDPG: sigma adaptation factor", min=1.0)
+    high_param_target: float = option(0.0, "HDDPG: distance threshold of the high actor's sigma adaptation "
+                                           "(0: param_target, as in the paper)", min=0.0)
     adapt_batch: int = option(256, "HDDPG: buffer states used to measure the policy distance", min=1)
     adapt_interval: int = option(0, "HDDPG: adapt sigma every this many steps (0: after each episode, "
                                     "the paper)", min=0)
@@ -82,8 +84,13 @@ class HierarchyConfig:
                                        "included), 'progress' = R^l without the +100 subgoal bonus",
                               choices=("paper", "progress"))
     high_buffer_size: int = option(200_000, "high-level replay capacity (transitions)", min=1)
+    goal_shaping: float = option(0.0, "potential-based shaping of the high-level reward: this times the "
+                                      "decrease of the distance to the final goal over the segment "
+                                      "(0: none, as in the paper; it leaves the optimal policy unchanged)", min=0.0)
     random_subgoal_steps: int = option(0, "for the first this many steps, subgoals are drawn uniformly in the "
                                           "subgoal region (HIRO's warm-up; 0: the high actor from the start)", min=0)
+    random_subgoal_prob: float = option(0.0, "while training, each new subgoal is drawn uniformly in the "
+                                             "subgoal region with this probability (0: never)", min=0.0, max=1.0)
     high_warmup: int = option(0, "high-level transitions before the high level learns (0: one batch, as in "
                                  "the paper; smaller values sample with repetition)", min=0)
 

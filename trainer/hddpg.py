@@ -66,7 +66,8 @@ class HDDPGAgent:
         self.low_buffer = ReplayBuffer(lc.buffer_size, low_spec(cfg.obs.n_beams + 6))
         self.high_buffer = HighBuffer(hc.high_buffer_size, HIGH_STATE_DIM, hc.subgoal_steps)
         self.low_noise = ParameterNoise(nc.param_sigma, nc.param_target, nc.param_alpha, seed=seed)
-        self.high_noise = ParameterNoise(nc.param_sigma, nc.param_target, nc.param_alpha, seed=seed + 1)
+        self.high_noise = ParameterNoise(nc.param_sigma, nc.high_param_target or nc.param_target,
+                                         nc.param_alpha, seed=seed + 1)
         self.low_copies = actor_copies(self.low.actor, n_envs)
         self.high_copies = actor_copies(self.high.actor, n_envs)
         self.segments = [SegmentState() for _ in range(n_envs)]
@@ -118,7 +119,9 @@ class HDDPGAgent:
         seg = self.segments[env]
         if seg.needs_subgoal:
             high_state = frame.high_obs
-            if explore and self.low_buffer.total < self.cfg.hierarchy.random_subgoal_steps:
+            hc = self.cfg.hierarchy
+            if explore and (self.low_buffer.total < hc.random_subgoal_steps
+                            or self.rng.random() < hc.random_subgoal_prob):
                 seg.subgoal = self.random_subgoal(frame.odom.x, frame.odom.y)
             else:
                 actor = self.high_copies[env] if explore else self.high.actor
@@ -161,7 +164,7 @@ class HDDPGAgent:
         if arrived or nxt.event is not None or len(seg.low_indices) >= self.task.subgoal_steps:
             if store:
                 r_high = high_reward(seg.reward, collided=collided, goal_reached=goal_reached,
-                                     spec=self.task)
+                                     spec=self.task) + self.goal_shaping(seg.start_state, nxt.high_obs)
                 h = self.high_buffer.add_transition(
                     self.low_buffer, seg.low_indices, state=seg.start_state, subgoal=sg, reward=r_high,
                     next_state=nxt.high_obs, done=float(collided or goal_reached),
@@ -169,6 +172,17 @@ class HDDPGAgent:
                 self.high_links.append(env, h)
             seg.needs_subgoal = True
         return r_low
+
+    def goal_shaping(self, state: np.ndarray, next_state: np.ndarray) -> float:
+        """``hierarchy.goal_shaping`` times the decrease of the distance to the final goal
+        (potential-based shaping, Ng et al. 1999: it guides exploration without changing the
+        optimal policy)."""
+        c = self.cfg.hierarchy.goal_shaping
+        if c == 0.0:
+            return 0.0
+        gx, gy = float(state[2]), float(state[3])
+        return c * (distance(float(state[0]), float(state[1]), gx, gy)
+                    - distance(float(next_state[0]), float(next_state[1]), gx, gy))
 
     def end_episode(self, env: int, completed: bool) -> None:
         """Adapt both sigmas from this environment's perturbed actors (completed episodes only,
@@ -224,7 +238,8 @@ class HDDPGAgent:
                 subgoal = self.corrected_subgoals(pos)
                 b = self.high_buffer.tensors(pos, ("state", "reward", "next_state", "done"))
                 if lc.her_high_ratio > 0:
-                    b = relabel_high(self.high_buffer, pos, b, self.rng, ratio=lc.her_high_ratio, task=self.task)
+                    b = relabel_high(self.high_buffer, pos, b, self.rng, ratio=lc.her_high_ratio, task=self.task,
+                                     shaping=self.cfg.hierarchy.goal_shaping)
                 high = ddpg_update(self.high, (b["state"],), subgoal, b["reward"] * lc.reward_scale, (b["next_state"],),
                                    b["done"], gamma=lc.gamma, tau=lc.tau, max_grad_norm=lc.max_grad_norm,
                                    preact_penalty=lc.preact_penalty)

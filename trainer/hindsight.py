@@ -101,10 +101,11 @@ def _future(buffer: ReplayBuffer, positions: np.ndarray, rng: np.random.Generato
 
 
 def relabel_high(buffer: ReplayBuffer, positions: np.ndarray, batch: dict[str, torch.Tensor],
-                 rng: np.random.Generator, *, ratio: float, task: TaskSpec) -> dict[str, torch.Tensor]:
+                 rng: np.random.Generator, *, ratio: float, task: TaskSpec,
+                 shaping: float = 0.0) -> dict[str, torch.Tensor]:
     """Hindsight for the high level: replay a share ``ratio`` of sampled transitions toward a final
-    goal the robot reached later in the episode (``r^h`` and termination recomputed; the
-    kappa-weighted low rewards do not depend on the final goal)."""
+    goal the robot reached later in the episode (``r^h``, the goal shaping and termination
+    recomputed; the kappa-weighted low rewards do not depend on the final goal)."""
     rows, cur = _future(buffer, positions, rng, ratio, horizon=10**6)
     if rows.size == 0:
         return batch
@@ -113,8 +114,10 @@ def relabel_high(buffer: ReplayBuffer, positions: np.ndarray, batch: dict[str, t
     reached_pos = d["next_state"][positions[rows], :2]
     collided = d["collided"][positions[rows]] > 0
     arrived = (np.hypot(*(reached_pos - goal).T) < task.reach_radius) & ~collided
+    start_pos = d["state"][positions[rows], :2]
+    closer = np.hypot(*(start_pos - goal).T) - np.hypot(*(reached_pos - goal).T)
     reward = (d["low_part"][positions[rows]] + np.where(collided, task.high_collision_reward, 0.0)
-              + np.where(arrived, task.high_goal_reward, 0.0))
+              + np.where(arrived, task.high_goal_reward, 0.0) + shaping * closer)
     t_rows = torch.from_numpy(rows)
     g = torch.from_numpy(goal.astype(np.float32))
     for name in ("state", "next_state"):
