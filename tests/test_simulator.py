@@ -53,11 +53,11 @@ def _lidar_origin(x: float, y: float, yaw: float) -> tuple[float, float]:
 
 @pytest.mark.parametrize("yaw", [0.0, math.pi / 2])
 def test_wall_ahead_shows_at_the_right_range_in_the_right_beam(sim, yaw):
-    # The start room spans x in [-1, 2], y in [-2, 1]: east wall face at 1.95, north face at 0.95.
+    # The start room spans x in [-3, 2], y in [-1, 3]: east wall face at 1.95, north face at 2.95.
     sim.reset(goal=(-2.5, 2.5), start=(0.5, 0.5, yaw))
     r = sim.observe()
     ox, oy = _lidar_origin(0.5, 0.5, yaw)
-    east, north = (2.0 - WALL_HALF) - ox, (1.0 - WALL_HALF) - oy
+    east, north = (2.0 - WALL_HALF) - ox, (3.0 - WALL_HALF) - oy
     if yaw == 0.0:
         expected = {0: east, 90: north}   # front sees east, left sees north
     else:
@@ -69,12 +69,13 @@ def test_wall_ahead_shows_at_the_right_range_in_the_right_beam(sim, yaw):
 
 def test_lidar_does_not_see_the_robot(sim):
     r = sim.observe()
-    assert r.min_range > 0.4  # the nearest wall at the start is 0.45 m away
+    assert r.min_range > 1.0  # the nearest wall at the start is the pillar, 1.4 m away
 
 
 def test_no_return_reads_inf(sim):
     r = sim.observe()
-    assert np.isinf(r.ranges[270])  # straight down through the south door: 5.4 m > 3.5 m
+    finite = r.ranges[np.isfinite(r.ranges)]
+    assert np.isinf(r.ranges).sum() > 5 and finite.max() <= 3.5  # through the north door: nothing in range
 
 
 def test_collision_by_contact_ends_the_episode(sim):

@@ -1,8 +1,12 @@
 """The sim bridges a run collects from: its own ``hddpg sim`` child process (the embedded
-default: a peer link on loopback, no router) or bridges already running (``--connect``).
+default: a peer link on loopback, no router), bridges already running (``--connect``), or
+bridges discovered by their liveliness tokens (``--discover``, any number of processes and
+machines joined through Zenoh).
 
-When a bridge stops answering, :meth:`Bridges.recover` restarts the embedded child (or waits
-for running bridges to come back) within ``bridge.fault_timeout`` seconds.
+When a fixed bridge stops answering, :meth:`Bridges.recover` restarts the embedded child (or
+waits for running bridges to come back) within ``bridge.fault_timeout`` seconds. A discovered
+bridge that stops answering or loses its token is dropped from its slot; one that appears
+takes a free slot (:meth:`Bridges.sync`).
 """
 
 from __future__ import annotations
@@ -42,6 +46,10 @@ class Bridges:
         self.links: list[SimLink] = []
         self.maze: dict[str, Any] = {}
         self.restarts = 0
+        self.discover = cfg.bridge.discover
+        self.directory: Any = None
+        self.slots: list[SimLink | None] = []
+        self.dropped = 0
 
     def _start_child(self, port: int | None = None) -> None:
         bc = self.cfg.bridge
@@ -50,8 +58,11 @@ class Bridges:
                                   log_path=self.log_dir / "bridge.log" if self.log_dir else None)
         self.proc.start()
 
-    def open(self) -> list[SimLink]:
-        """Start the embedded bridge if needed, connect, and fetch the maze."""
+    def open(self) -> list[SimLink | None]:
+        """Start the embedded bridge if needed, connect, and fetch the maze; the links per slot
+        (``None`` for a slot no discovered bridge fills yet)."""
+        if self.discover:
+            return self._open_discovered()
         endpoints = self.connect
         if self.embedded:
             self._start_child()
@@ -61,7 +72,63 @@ class Bridges:
         namespaces = keys.env_namespaces(self.cfg.bridge.namespace, self.n_envs)
         self.links = [SimLink(self.session, ns, timeout=self.cfg.bridge.step_timeout) for ns in namespaces]
         self.maze = self._wait_answering(self.cfg.bridge.fault_timeout or 30.0)
-        return self.links
+        self.slots = list(self.links)
+        return self.slots
+
+    def _open_discovered(self) -> list[SimLink | None]:
+        from trainer.discovery import BridgeDirectory
+
+        self.session = open_session(make_config(connect=self.connect, listen=self.listen))
+        self.directory = BridgeDirectory(self.session, self.cfg.bridge.namespace)
+        self.slots = [None] * self.n_envs
+        deadline = time.monotonic() + (self.cfg.bridge.fault_timeout or 30.0)
+        while not any(self.slots):
+            self.sync()
+            if any(self.slots):
+                break
+            if time.monotonic() > deadline:
+                raise BridgeLost(f"no sim bridge announced itself on {self.directory.pattern} within "
+                                 f"{self.cfg.bridge.fault_timeout:.0f} s; start some with 'hddpg sim "
+                                 f"--namespace {self.cfg.bridge.namespace or 'sim'}/NAME'")
+            time.sleep(0.2)
+        first = next(link for link in self.slots if link is not None)
+        self.maze = first.query(keys.SIM_MAZE)
+        return self.slots
+
+    def sync(self) -> tuple[list[int], list[int]]:
+        """Discovery mode: fill free slots with bridges that appeared, empty the slots of those
+        that vanished. Returns (filled slots, emptied slots)."""
+        if not self.discover:
+            return [], []
+        came, went = self.directory.changes()
+        emptied = [i for i, link in enumerate(self.slots) if link is not None and link.namespace in went]
+        for i in emptied:
+            self.drop(i, "its liveliness token vanished")
+        filled = []
+        taken = {link.namespace for link in self.slots if link is not None}
+        for ns in sorted(came | (self.directory.alive - taken)):
+            if ns in taken:
+                continue
+            free = [i for i, link in enumerate(self.slots) if link is None]
+            if not free:
+                break
+            self.slots[free[0]] = SimLink(self.session, ns, timeout=self.cfg.bridge.step_timeout)
+            taken.add(ns)
+            filled.append(free[0])
+            log.info("bridge %s joined (slot %d)", ns, free[0])
+        return filled, emptied
+
+    def drop(self, slot: int, reason: str) -> None:
+        """Discovery mode: stop using the bridge of a slot (it may come back and refill one)."""
+        link = self.slots[slot]
+        if link is None:
+            return
+        log.warning("bridge %s dropped (slot %d): %s", link.namespace, slot, reason)
+        link.close()
+        self.slots[slot] = None
+        self.dropped += 1
+        if self.directory is not None:
+            self.directory.alive.discard(link.namespace)
 
     def _wait_answering(self, timeout: float) -> dict[str, Any]:
         deadline = time.monotonic() + timeout
@@ -106,7 +173,7 @@ class Bridges:
     def stats(self) -> dict[str, float]:
         """Simulation and publication seconds the bridges report, summed over environments."""
         total = {"sim_seconds": 0.0, "publish_seconds": 0.0}
-        for link in self.links:
+        for link in self.links or [lk for lk in self.slots if lk is not None]:
             try:
                 s = link.query(keys.SIM_STATS)
             except LinkError:
@@ -117,8 +184,10 @@ class Bridges:
 
     def close(self) -> None:
         """Close links, the session and the embedded child."""
-        for link in self.links:
+        for link in self.links or [lk for lk in self.slots if lk is not None]:
             link.close()
+        if self.directory is not None:
+            self.directory.close()
         if self.session is not None:
             self.session.close()
         if self.proc is not None:

@@ -119,6 +119,8 @@ class ObsConfig:
 @dataclass
 class BridgeConfig:
     embedded: bool = option(True, "start an own 'hddpg sim' child process (else connect to running ones)")
+    discover: bool = option(False, "find bridges by their liveliness tokens under the namespace and use up "
+                                   "to run.envs of them, dropping and re-adding them as they come and go")
     namespace: str = option("sim", "namespace of the bridges (envs > 1: NS/0 .. NS/N-1)")
     step_timeout: float = option(10.0, "seconds without a step before the bridge counts as gone", min=0.1)
     fault_timeout: float = option(60.0, "seconds to wait for a gone bridge to come back", min=0.0)

@@ -23,7 +23,7 @@ from tqdm import tqdm
 
 from hddpg.config import to_dict
 from hddpg.observation import ObservationSpec
-from hddpg.sim_link import LinkTimeout
+from hddpg.sim_link import LinkError, LinkTimeout
 from hddpg.task import TaskSpec
 from trainer.bridges import Bridges
 from trainer.checkpoint import CHECKPOINT, EPISODES, EpisodeLog, load_checkpoint, save_atomic
@@ -86,14 +86,18 @@ class Progress:
     learn_from_wall: float = 0.0
 
 
-def make_envs(cfg: TrainConfig, links: list, *, jitter: tuple[float, float]) -> list[MazeNavEnv]:
-    """Flat-task environments over the links, with the run's scenario (or goal) and limits."""
+def make_env(cfg: TrainConfig, link: Any, *, jitter: tuple[float, float]) -> MazeNavEnv:
+    """The flat-task environment of a link, with the run's scenario (or goal) and limits."""
     spec = ObservationSpec(n_beams=cfg.obs.n_beams, range_max=cfg.obs.range_max)
     task = TaskSpec(v_max=cfg.task.v_max, w_max=cfg.task.w_max, reach_radius=cfg.task.reach_radius)
     goal = {"goal": list(cfg.run.goal)} if cfg.run.goal else None
-    return [MazeNavEnv(link, scenario=cfg.run.scenario, max_steps=cfg.run.max_steps, spec=spec,
-                       task=task, start_jitter_xy=jitter[0], start_jitter_yaw=jitter[1], options=goal)
-            for link in links]
+    return MazeNavEnv(link, scenario=cfg.run.scenario, max_steps=cfg.run.max_steps, spec=spec,
+                      task=task, start_jitter_xy=jitter[0], start_jitter_yaw=jitter[1], options=goal)
+
+
+def make_envs(cfg: TrainConfig, links: list, *, jitter: tuple[float, float]) -> list[MazeNavEnv | None]:
+    """Environments over the links (``None`` stays ``None``: an empty discovery slot)."""
+    return [None if link is None else make_env(cfg, link, jitter=jitter) for link in links]
 
 
 def train_trial(cfg: TrainConfig, out: Path, trial: int, *, resume: bool, connect: list[str],
@@ -162,9 +166,11 @@ def _save(agent: Any, progress: Progress, cfg: TrainConfig, path: Path, trial: i
                  "goal": list(cfg.run.goal) or maze["scenarios"][str(cfg.run.scenario)]["goal"]}, path)
 
 
-def _loop(cfg: TrainConfig, agent: Any, envs: list[MazeNavEnv], bridges: Bridges, progress: Progress,
-          episode_log: EpisodeLog, ckpt_path: Path, seed: int, trial: int, quiet: bool) -> None:
+def _loop(cfg: TrainConfig, agent: Any, envs: list[MazeNavEnv | None], bridges: Bridges,
+          progress: Progress, episode_log: EpisodeLog, ckpt_path: Path, seed: int, trial: int,
+          quiet: bool) -> None:
     n = len(envs)
+    jitter = (cfg.run.start_jitter_xy, cfg.run.start_jitter_yaw)
     frames: list[Any] = [None] * n
     stats = [EpisodeStats() for _ in range(n)]
     started = time.monotonic() - progress.wall
@@ -174,17 +180,32 @@ def _loop(cfg: TrainConfig, agent: Any, envs: list[MazeNavEnv], bridges: Bridges
     launched = progress.episodes
     try:
         while progress.episodes < cfg.run.episodes:
+            filled, emptied = bridges.sync()
+            for i in emptied:
+                launched -= _abandon(i, envs, frames, progress)
+            for i in filled:
+                envs[i] = make_env(cfg, bridges.slots[i], jitter=jitter)
             try:
                 for i, env in enumerate(envs):
-                    if frames[i] is None:
+                    if frames[i] is None and env is not None:
                         if launched >= cfg.run.episodes:
                             continue
-                        env.reset(seed=seed * 100_003 + launched)
+                        try:
+                            env.reset(seed=seed * 100_003 + launched)
+                        except LinkError as err:
+                            if not bridges.discover:
+                                raise LinkTimeout(str(err)) from err
+                            bridges.drop(i, str(err))
+                            envs[i] = None
+                            continue
                         launched += 1
                         frames[i] = env.frame
                         stats[i] = EpisodeStats()
                         agent.start_episode(i, frames[i])
                 active = [i for i in range(n) if frames[i] is not None]
+                if not active:
+                    _wait_for_bridges(bridges, envs)
+                    continue
                 t0 = time.perf_counter()
                 actions = {i: agent.act(i, frames[i]) for i in active}
                 for i in active:
@@ -193,7 +214,17 @@ def _loop(cfg: TrainConfig, agent: Any, envs: list[MazeNavEnv], bridges: Bridges
                 if agent.learn(len(active)) and progress.learn_from_step < 0:
                     progress.learn_from_step, progress.learn_from_wall = progress.steps, t1 - t_started
                 t2 = time.perf_counter()
-                results = {i: envs[i].receive() for i in active}
+                results, failed = {}, []
+                for i in active:
+                    try:
+                        results[i] = envs[i].receive()
+                    except LinkTimeout as err:
+                        if not bridges.discover:
+                            raise
+                        failed.append((i, err))
+                for i, err in failed:
+                    bridges.drop(i, str(err))
+                    launched -= _abandon(i, envs, frames, progress)
                 t3 = time.perf_counter()
                 progress.time_agent += t1 - t0
                 progress.time_learn += t2 - t1
@@ -230,6 +261,31 @@ def _loop(cfg: TrainConfig, agent: Any, envs: list[MazeNavEnv], bridges: Bridges
         _save(agent, progress, cfg, ckpt_path, trial, bridges.maze)
     finally:
         bar.close()
+
+
+def _abandon(slot: int, envs: list, frames: list, progress: Progress) -> int:
+    """Forget a slot whose bridge went away; 1 if an episode was running there (not counted)."""
+    running = frames[slot] is not None
+    envs[slot] = None
+    frames[slot] = None
+    progress.aborted += running
+    return int(running)
+
+
+def _wait_for_bridges(bridges: Bridges, envs: list) -> None:
+    """Discovery mode with every slot empty: wait for a bridge, at most the fault timeout."""
+    deadline = time.monotonic() + bridges.cfg.bridge.fault_timeout
+    log.warning("no sim bridge left; waiting up to %.0f s for one to announce itself",
+                bridges.cfg.bridge.fault_timeout)
+    while time.monotonic() < deadline:
+        filled, _ = bridges.sync()
+        if filled:
+            return
+        time.sleep(0.2)
+    from trainer.bridges import BridgeLost
+
+    raise BridgeLost(f"no sim bridge came back within {bridges.cfg.bridge.fault_timeout:.0f} s; "
+                     "the run can be continued with --resume")
 
 
 def _finish(cfg: TrainConfig, agent: Any, env: int, event: str | None, s: EpisodeStats,

@@ -39,6 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", type=int, help="episodes per trial (default: the scenario's)")
     parser.add_argument("--max-steps", type=int, help="steps per episode (default: the scenario's)")
     parser.add_argument("--envs", type=int, help="environments collected from at once (default: 1)")
+    parser.add_argument("--discover", action="store_true",
+                        help="use bridges found by their liveliness tokens under --namespace (see hddpg router)")
     parser.add_argument("--out", type=Path, help="run folder")
     parser.add_argument("--resume", type=Path, metavar="DIR", help="continue the run in DIR from its checkpoints")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -60,6 +62,8 @@ def build_config(args: argparse.Namespace):  # -> TrainConfig
             overrides.append(f"{key}={value}")
     if args.namespace != "sim":
         overrides.append(f"bridge.namespace={args.namespace}")
+    if args.discover:
+        overrides.append("bridge.discover=true")
     files = [config_file(args.algo, args.scenario), *args.config]
     return cfgmod.load(TrainConfig, files, overrides)
 
@@ -93,7 +97,12 @@ def run(args: argparse.Namespace) -> int:
         if args.resume and done.is_file():
             summaries.append(yaml.safe_load(done.read_text()))
             continue
-        summary = train_trial(cfg, folder, trial, resume=bool(args.resume), connect=args.connect,
+        connect = list(args.connect)
+        if cfg.bridge.discover and not connect and not args.listen:
+            from hddpg.zenoh_link import DEFAULT_ENDPOINT
+
+            connect = [DEFAULT_ENDPOINT]
+        summary = train_trial(cfg, folder, trial, resume=bool(args.resume), connect=connect,
                               listen=args.listen, quiet=args.quiet)
         summaries.append(summary)
         log.info("trial %d: train_sr %.3f, AS %.1f, %d steps in %.0f s", trial, summary["train_sr"],

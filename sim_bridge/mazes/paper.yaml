@@ -4,14 +4,15 @@
 # walls"); this one meets every constraint of SPEC section 2 (tests/test_maze.py checks them):
 # start (0.5, 0.5) facing +x; targets S1 (-2.5, 2.5), S2 (-2.5, 4.5), S3 (4.5, 4.5) at cell
 # centres; the straight line from the start to each target crosses a wall; BFS path lengths
-# 5 < 7 < 16 cells; five rooms joined by 1-cell corridors.
+# 5 < 13 < 14 cells; four rooms joined by 1-cell corridors.
 #
 # Copy this file to make your own maze: `hddpg sim --maze my_maze.yaml --check` validates it and
 # `hddpg sim --maze my_maze.yaml --show my_maze.png` draws it.
 name: paper
 description: >-
-  Rooms joined by one-cell corridors. S1 lies one wall away (north, then west), S2 further along
-  the top corridor, S3 on the far side of the maze, reached only through the south rooms.
+  Four rooms joined by one-cell corridors. S1 lies in the start room behind a 1 m wall (the
+  paper's "much easier and nearer" target); S2 is reached along the north corridor and around
+  the west; S3 lies on the far side of the maze, reached only through the south-east room.
 cell_size: 1.0
 origin: [-5.0, -5.0]
 start: {x: 0.5, y: 0.5, yaw: 0.0}
@@ -26,23 +27,23 @@ scenarios:
 subgoal_margin: 0.3
 layout: |
   +--+--+--+--+--+--+--+--+--+--+
+  |        |           |        |
+  +  +--+--+  +--+--+--+  +  +  +
   |                    |        |
-  +--+--+--+--+  +--+--+  +  +  +
-  |  |        |  |     |        |
-  +  +  +  +  +  +  +  +  +  +  +
-  |  |           |  |  |        |
+  +--+--+--+--+--+--+  +  +  +  +
+  |  |  |              |        |
   +  +  +  +  +  +  +  +--+--+  +
-  |  |        |     |  |  |  |  |
-  +  +--+--+--+  +--+--+  +  +  +
-  |  |     |  |        |  |  |  |
+  |  |  |     |        |     |  |
   +  +  +  +  +  +  +  +  +  +  +
-  |     |     |        |  |  |  |
-  +  +--+--+--+  +  +  +  +  +  +
-  |        |  |        |  |  |  |
-  +  +  +  +  +--+  +--+  +  +  +
-  |        |  |  |  |        |  |
-  +  +  +  +  +  +  +  +--+--+  +
-  |                             |
+  |  |  |              |  |  |  |
+  +--+  +  +  +  +  +  +  +  +  +
+  |     |              |  |  |  |
+  +  +--+  +--+--+  +--+  +  +  +
+  |  |  |  |     |  |  |     |  |
+  +  +--+  +--+  +  +--+  +--+  +
+  |           |  |              |
   +  +  +  +  +--+--+  +  +  +  +
-  |        |        |        |  |
+  |           |                 |
+  +  +  +  +  +  +  +  +  +  +  +
+  |              |  |           |
   +--+--+--+--+--+--+--+--+--+--+
