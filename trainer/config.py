@@ -81,8 +81,10 @@ class HierarchyConfig:
                                               "0: anywhere in the radius, as in the paper", min=0.0)
     kappa: float = option(0.4, "weight of the low-level rewards in the high-level reward", min=0.0)
     high_reward: str = option("paper", "what kappa weighs: 'paper' = the whole R^l (subgoal bonus "
-                                       "included), 'progress' = R^l without the +100 subgoal bonus",
-                              choices=("paper", "progress"))
+                                       "included), 'progress' = R^l without the +100 subgoal bonus, "
+                                       "'extrinsic' = the progress part of the flat score toward the "
+                                       "final goal (dense, as HIRO's high level)",
+                              choices=("paper", "progress", "extrinsic"))
     high_buffer_size: int = option(200_000, "high-level replay capacity (transitions)", min=1)
     goal_shaping: float = option(0.0, "potential-based shaping of the high-level reward: this times the "
                                       "decrease of the distance to the final goal over the segment "

@@ -72,7 +72,7 @@ class HDDPGAgent:
         self.high_copies = actor_copies(self.high.actor, n_envs)
         self.segments = [SegmentState() for _ in range(n_envs)]
         self.counts = [{"subgoals": 0, "subgoals_reached": 0} for _ in range(n_envs)]
-        self._progress_only = hc.high_reward == "progress"
+        self._high_mode = hc.high_reward
         self.links = EpisodeLinks(n_envs)
         self.high_links = EpisodeLinks(n_envs)
         self._since_adapt = 0
@@ -159,7 +159,7 @@ class HDDPGAgent:
                                         terminal=float(terminal), next=-1, remaining=-1)
             self.links.append(env, index)
         seg.low_indices.append(index)
-        seg.reward += r_low - (self.task.reach_reward if arrived and not collided and self._progress_only else 0.0)
+        seg.reward += self._high_part(r_low, arrived, collided, frame, nxt)
         self.counts[env]["subgoals_reached"] += int(arrived)
         if arrived or nxt.event is not None or len(seg.low_indices) >= self.task.subgoal_steps:
             if store:
@@ -172,6 +172,16 @@ class HDDPGAgent:
                 self.high_links.append(env, h)
             seg.needs_subgoal = True
         return r_low
+
+    def _high_part(self, r_low: float, arrived: bool, collided: bool, frame: Frame, nxt: Frame) -> float:
+        """What one step adds to the sum kappa weighs in R^h (``hierarchy.high_reward``)."""
+        if self._high_mode == "paper":
+            return r_low
+        if self._high_mode == "progress":
+            return r_low - (self.task.reach_reward if arrived and not collided else 0.0)
+        g = frame.goal
+        return progress_reward(distance(frame.odom.x, frame.odom.y, *g), distance(nxt.odom.x, nxt.odom.y, *g),
+                               collided=False, arrived=False, spec=self.task)
 
     def goal_shaping(self, state: np.ndarray, next_state: np.ndarray) -> float:
         """``hierarchy.goal_shaping`` times the decrease of the distance to the final goal

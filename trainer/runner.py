@@ -248,7 +248,8 @@ def _loop(cfg: TrainConfig, agent: Any, envs: list[MazeNavEnv | None], bridges: 
                 frames[i] = nxt
                 if terminated or truncated:
                     frames[i] = None
-                    _finish(cfg, agent, i, nxt.event, s, progress, episode_log, started)
+                    _finish(cfg, agent, i, nxt.event, s, progress, episode_log, started,
+                            envs[i].link.namespace)
                     bar.update(1)
                     bar.set_postfix(_postfix(agent, progress), refresh=False)
                     if progress.episodes % cfg.run.checkpoint_every == 0:
@@ -289,7 +290,7 @@ def _wait_for_bridges(bridges: Bridges, envs: list) -> None:
 
 
 def _finish(cfg: TrainConfig, agent: Any, env: int, event: str | None, s: EpisodeStats,
-            progress: Progress, episode_log: EpisodeLog, started: float) -> None:
+            progress: Progress, episode_log: EpisodeLog, started: float, namespace: str) -> None:
     success, collision, timeout = event == GOAL, event == COLLISION, event == TIMEOUT
     progress.episodes += 1
     progress.successes += success
@@ -299,7 +300,8 @@ def _finish(cfg: TrainConfig, agent: Any, env: int, event: str | None, s: Episod
     agent.end_episode(env, True)
     sigma = agent.sigma()
     episode_log.write({
-        "episode": progress.episodes, "env": env, "steps": s.steps, "return": round(s.ret, 3),
+        "episode": progress.episodes, "env": env, "namespace": namespace, "steps": s.steps,
+        "return": round(s.ret, 3),
         "score": round(s.score, 3),
         "success": success, "collision": collision, "timeout": timeout,
         "train_sr": round(progress.successes / progress.episodes, 5),

@@ -1,0 +1,92 @@
+"""Scale-out: a router, several bridge processes announcing themselves by liveliness, a trainer
+that discovers them, survives one disappearing and takes it back when it returns."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from hddpg.zenoh_link import free_port, loopback
+from sim_bridge.process import BridgeProcess
+from trainer.checkpoint import read_episodes
+
+
+def _router(port: int) -> subprocess.Popen:
+    proc = subprocess.Popen([sys.executable, "-m", "hddpg", "router", "--listen", loopback(port), "--json"],
+                            stdout=subprocess.PIPE, text=True)
+    assert json.loads(proc.stdout.readline())["event"] == "ready"
+    return proc
+
+
+def _bridge(namespace: str, router: int) -> BridgeProcess:
+    return BridgeProcess(namespace=namespace, extra_args=("--connect", loopback(router))).start()
+
+
+def test_router_joins_sessions():
+    from hddpg.zenoh_link import make_config, open_session
+
+    port = free_port()
+    router = _router(port)
+    try:
+        a = open_session(make_config(mode="client", connect=[loopback(port)]))
+        b = open_session(make_config(mode="client", connect=[loopback(port)]))
+        got = []
+        sub = b.declare_subscriber("ping", lambda s: got.append(s.payload.to_bytes()))
+        time.sleep(0.3)
+        a.put("ping", b"hello")
+        time.sleep(0.3)
+        assert got == [b"hello"]
+        sub.undeclare()
+        a.close()
+        b.close()
+    finally:
+        router.terminate()
+        router.wait(10)
+
+
+@pytest.mark.slow
+def test_trainer_discovers_bridges_survives_one_vanishing_and_takes_it_back(tmp_path: Path):
+    port = free_port()
+    router = _router(port)
+    bridges = [_bridge("farm/a", port), _bridge("farm/b", port)]
+    out = tmp_path / "run"
+    trainer = subprocess.Popen(
+        [sys.executable, "-m", "hddpg", "train", "--algo", "hddpg", "--discover", "--namespace", "farm",
+         "--envs", "2", "--connect", loopback(port), "--episodes", "16", "--max-steps", "40",
+         "--set", "learn.batch_size=32", "--set", "bridge.step_timeout=2", "--set", "bridge.fault_timeout=30",
+         "--out", str(out), "--quiet", "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    log = out / "trial_0" / "episodes.jsonl"
+    try:
+        deadline = time.monotonic() + 180
+        while time.monotonic() < deadline and (not log.exists() or len(read_episodes(log)) < 4):
+            time.sleep(0.2)
+        assert {e["namespace"] for e in read_episodes(log)} == {"farm/a", "farm/b"}
+        bridges[1].kill()                      # one bridge vanishes mid-run
+        killed_at = len(read_episodes(log))
+        while time.monotonic() < deadline and len(read_episodes(log)) < killed_at + 4:
+            time.sleep(0.2)
+        during = read_episodes(log)[killed_at + 1:]
+        assert during and all(e["namespace"] == "farm/a" for e in during)
+        bridges[1] = _bridge("farm/b", port)   # and comes back
+        stdout, stderr = trainer.communicate(timeout=240)
+        assert trainer.returncode == 0, stderr[-3000:]
+    finally:
+        if trainer.poll() is None:
+            trainer.kill()
+        for b in bridges:
+            b.stop()
+        router.terminate()
+        router.wait(10)
+    episodes = read_episodes(log)
+    assert [e["episode"] for e in episodes] == list(range(1, 17))
+    assert all(e["steps"] <= 40 for e in episodes)
+    assert episodes[-1]["namespace"] in ("farm/a", "farm/b")
+    rejoined = [e for e in episodes[killed_at + len(during) + 1:] if e["namespace"] == "farm/b"]
+    assert rejoined, "the returning bridge was not used again"
+    summary = json.loads(stdout.strip().splitlines()[-1])["trials"][0]
+    assert summary["episodes"] == 16
