@@ -29,7 +29,8 @@ def actors_from_bundle(bundle: Path) -> dict[str, torch.nn.Module]:
     if "high" in manifest["models"]:
         high = HighActor(4, manifest["subgoal"]["radius"], manifest["workspace"],
                          layer_norm=cfg["learn"].get("layer_norm", False),
-                         min_distance=cfg["hierarchy"].get("min_subgoal_distance", 0.0))
+                         min_distance=cfg["hierarchy"].get("min_subgoal_distance", 0.0),
+                         goal_frame=cfg["hierarchy"].get("subgoal_frame", "world") == "goal")
         high.load_state_dict(_state_dict(bundle / manifest["models"]["high"]["file"]), strict=False)
         actors["high"] = high.eval()
     return actors

@@ -35,6 +35,7 @@ BENCHES: list[tuple[str, str, str]] = [
     ("train", "trainer.bench", "training steps per second with learning on, and where time goes"),
     ("serve", "policy_server.bench", "policy server latency, memory, start-up; ONNX against torch"),
     ("replay", "policy_server.replay_bench", "replay throughput and offline evaluation speed"),
+    ("paper", "trainer.paper_bench", "the paper's protocol: trials, evaluation, results.md and curves"),
 ]
 
 

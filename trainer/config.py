@@ -77,6 +77,10 @@ class NoiseConfig:
 class HierarchyConfig:
     subgoal_radius: float = option(1.0, "subgoals lie within this distance of the robot (m)", min=0.05)
     subgoal_steps: int = option(100, "a new subgoal after this many low-level steps", min=1)
+    subgoal_frame: str = option("world", "frame of the high actor's output: 'world' (an offset in x, y, as "
+                                         "in the paper) or 'goal' (polar, relative to the bearing of the "
+                                         "final goal: an untrained actor heads for the goal)",
+                                choices=("world", "goal"))
     min_subgoal_distance: float = option(0.0, "subgoals lie at least this far from the robot (m); "
                                               "0: anywhere in the radius, as in the paper", min=0.0)
     kappa: float = option(0.4, "weight of the low-level rewards in the high-level reward", min=0.0)

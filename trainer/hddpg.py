@@ -61,7 +61,7 @@ class HDDPGAgent:
         self.workspace = Workspace(*workspace)
         self.low = ActorCritic(*low_networks(cfg), lc.lr_actor, lc.lr_critic)
         high_actor = HighActor(HIGH_STATE_DIM, hc.subgoal_radius, workspace, layer_norm=lc.layer_norm,
-                               min_distance=hc.min_subgoal_distance)
+                               min_distance=hc.min_subgoal_distance, goal_frame=hc.subgoal_frame == "goal")
         self.high = ActorCritic(high_actor, HighCritic(HIGH_STATE_DIM), lc.lr_actor, lc.lr_critic)
         self.low_buffer = ReplayBuffer(lc.buffer_size, low_spec(cfg.obs.n_beams + 6))
         self.high_buffer = HighBuffer(hc.high_buffer_size, HIGH_STATE_DIM, hc.subgoal_steps)

@@ -11,6 +11,8 @@
 
 from __future__ import annotations
 
+import math
+
 import torch
 from torch import nn
 
@@ -82,19 +84,36 @@ class HighActor(nn.Module):
     """
 
     def __init__(self, state_dim: int, radius: float, workspace: list[float],
-                 layer_norm: bool = False, min_distance: float = 0.0) -> None:
+                 layer_norm: bool = False, min_distance: float = 0.0, goal_frame: bool = False) -> None:
         super().__init__()
         self.net = mlp(state_dim, 2, layer_norm=layer_norm)
         self.radius = float(radius)
         self.min_distance = float(min_distance)
+        self.goal_frame = goal_frame
         x_min, x_max, y_min, y_max = workspace
         self.register_buffer("low", torch.tensor([x_min, y_min], dtype=torch.float32))
         self.register_buffer("high", torch.tensor([x_max, y_max], dtype=torch.float32))
         xavier_init(self)
+        if goal_frame:  # start from "toward the goal": the polar outputs begin near zero
+            with torch.no_grad():
+                self.net[-1].weight.mul_(0.01)
+                self.net[-1].bias.zero_()
 
     def offset(self, state: torch.Tensor, u: torch.Tensor | None = None) -> torch.Tensor:
-        """The subgoal relative to the robot, in metres (before the workspace clamp)."""
-        t = torch.tanh(self.net(state) if u is None else u)
+        """The subgoal relative to the robot, in metres (before the workspace clamp).
+
+        In the goal frame (``goal_frame=True``) the outputs are polar: a direction relative to
+        the bearing of the final goal, ``pi * tanh(u0)``, and a length
+        ``min_distance + (radius - min_distance) * sigmoid(u1)``; an untrained actor then
+        proposes subgoals toward the goal.
+        """
+        u = self.net(state) if u is None else u
+        if self.goal_frame:
+            bearing = torch.atan2(state[..., 3] - state[..., 1], state[..., 2] - state[..., 0])
+            angle = bearing + math.pi * torch.tanh(u[..., 0])
+            length = self.min_distance + (self.radius - self.min_distance) * torch.sigmoid(u[..., 1])
+            return torch.stack([length * torch.cos(angle), length * torch.sin(angle)], dim=-1)
+        t = torch.tanh(u)
         norm = torch.linalg.vector_norm(t, dim=-1, keepdim=True)
         offset = self.radius * t / torch.clamp(norm, min=1.0)
         if self.min_distance <= 0.0:

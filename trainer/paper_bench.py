@@ -1,0 +1,129 @@
+"""The paper's protocol: trials of DDPG, D4PG and HDDPG on scenarios 1-3 with the paper's
+episode budgets (400, 700, 800 episodes of at most 500, 600, 1000 steps), each trial followed
+by 100 deterministic evaluation episodes; then ``results.md`` with the paper's tables and the
+learning curves.
+
+Interrupted runs resume where they stopped: finished trials are kept, a running one continues
+from its checkpoint.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+from hddpg.jsonout import emit
+
+log = logging.getLogger("trainer")
+
+PAPER = {  # train_sr (fraction) and AS, mean of 10 trials (SPEC section 3)
+    1: {"ddpg": (0.0075, -834.67), "d4pg": (0.3331, 304.53), "hddpg": (0.8990, 823.56)},
+    2: {"ddpg": (0.000045, -1579.00), "d4pg": (0.01116, -342.19), "hddpg": (0.8243, 658.88)},
+    3: {"ddpg": (0.0, -2885.79), "d4pg": (0.0, -1477.60), "hddpg": (0.7082, 568.17)},
+}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Flags of ``hddpg bench paper``."""
+    parser.add_argument("--scenarios", nargs="+", type=int, default=[1, 2, 3], help="scenarios")
+    parser.add_argument("--algos", nargs="+", default=["ddpg", "d4pg", "hddpg"], help="algorithms")
+    parser.add_argument("--trials", type=int, default=3, help="trials per algorithm and scenario")
+    parser.add_argument("--config", action="append", default=[], metavar="FILE",
+                        help="extra YAML config for every run (its name goes into the results)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override for every run")
+    parser.add_argument("--episodes", type=int, help="override the paper's episode budget (shorter runs)")
+    parser.add_argument("--eval-episodes", type=int, default=100, help="evaluation episodes per trial")
+    parser.add_argument("--out", type=Path, required=True, help="folder of the runs")
+    parser.add_argument("--results", type=Path, default=Path("docs/results.md"), help="results page to write")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+
+
+def _trial(args: argparse.Namespace, scenario: int, algo: str, trial: int) -> dict[str, Any]:
+    import yaml
+
+    from hddpg import config as cfgmod
+    from trainer.config import TrainConfig, config_file
+    from trainer.evaluate import evaluate
+    from trainer.runner import train_trial
+
+    folder = args.out / f"s{scenario}" / algo / f"trial_{trial}"
+    done = folder / "result.json"
+    if done.is_file():
+        return json.loads(done.read_text())
+    overrides = list(args.set) + [f"run.seed={trial}"]
+    if args.episodes:
+        overrides.append(f"run.episodes={args.episodes}")
+    cfg = cfgmod.load(TrainConfig, [config_file(algo, scenario), *args.config], overrides)
+    (folder.parent / "config.yaml").parent.mkdir(parents=True, exist_ok=True)
+    (folder.parent / "config.yaml").write_text(yaml.safe_dump(cfgmod.to_dict(cfg), sort_keys=False))
+    started = time.monotonic()
+    summary = train_trial(cfg, folder, 0, resume=(folder / "checkpoint.pt").is_file(), connect=[], listen=[],
+                          quiet=True)
+    ev = evaluate(folder / "checkpoint.pt", episodes=args.eval_episodes, seed=10_000 + trial)
+    result = {"scenario": scenario, "algo": algo, "trial": trial, "train_sr": summary["train_sr"],
+              "as": summary["as"], "episodes": summary["episodes"], "steps": summary["steps"],
+              "wall_time_s": summary["wall_time_s"], "eval_sr": ev["eval_sr"], "eval_as": ev["as"],
+              "mean_episode_length": ev["mean_episode_length"], "collisions": ev["collisions"],
+              "timeouts": ev["timeouts"], "session_s": round(time.monotonic() - started, 1)}
+    done.write_text(json.dumps(result, indent=2))
+    log.info("s%d %s trial %d: train_sr %.3f AS %.1f eval_sr %.2f (%.0f s)", scenario, algo, trial,
+             result["train_sr"], result["as"], result["eval_sr"], result["wall_time_s"])
+    return result
+
+
+def results_markdown(results: list[dict[str, Any]], args: argparse.Namespace) -> str:
+    """The results page: per scenario, the paper's table shape beside the paper's numbers."""
+    lines = ["# The paper's protocol, reproduced", "",
+             f"`hddpg bench paper --scenarios {' '.join(map(str, args.scenarios))} --algos "
+             f"{' '.join(args.algos)} --trials {args.trials}"
+             + "".join(f" --config {c}" for c in args.config) + "".join(f" --set {s}" for s in args.set)
+             + (f" --episodes {args.episodes}" if args.episodes else "") + f" --out {args.out}`", "",
+             "train_sr: successes over all training episodes of the trial (the paper's SR); AS: mean flat "
+             "score over them; eval_sr: the deterministic policy over "
+             f"{args.eval_episodes} episodes with jittered starts after training.", ""]
+    for s in args.scenarios:
+        rows = [r for r in results if r["scenario"] == s]
+        if not rows:
+            continue
+        trials = sorted({r["trial"] for r in rows})
+        lines += [f"## Scenario {s}", "", f"![curves](curves_s{s}.png)", "",
+                  "| algorithm | indicator | " + " | ".join(f"trial {t + 1}" for t in trials)
+                  + " | mean | paper (mean of 10) |",
+                  "|---|---|" + "---|" * len(trials) + "---|---|"]
+        for algo in args.algos:
+            mine = {r["trial"]: r for r in rows if r["algo"] == algo}
+            if not mine:
+                continue
+            paper = PAPER.get(s, {}).get(algo)
+            for key, label, fmt, ref in (("train_sr", "SR", "{:.1%}", paper[0] if paper else None),
+                                         ("as", "AS", "{:.1f}", paper[1] if paper else None),
+                                         ("eval_sr", "eval_sr", "{:.0%}", None),
+                                         ("mean_episode_length", "eval length", "{:.0f}", None),
+                                         ("wall_time_s", "wall time (s)", "{:.0f}", None)):
+                vals = [mine[t][key] for t in trials if t in mine]
+                cells = [fmt.format(mine[t][key]) if t in mine else "-" for t in trials]
+                mean = fmt.format(sum(vals) / len(vals)) if vals else "-"
+                lines.append(f"| {algo.upper()} | {label} | " + " | ".join(cells)
+                             + f" | {mean} | {fmt.format(ref) if ref is not None else ''} |")
+        lines.append("")
+    return "\n".join(lines) + "\n"
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run (or resume) the protocol and write the results page."""
+    from trainer.plot import plot
+
+    results = []
+    for s in args.scenarios:
+        for algo in args.algos:
+            for t in range(args.trials):
+                results.append(_trial(args, s, algo, t))
+        plot([args.out / f"s{s}"], args.results.parent / f"curves_s{s}.png")
+    args.results.parent.mkdir(parents=True, exist_ok=True)
+    args.results.write_text(results_markdown(results, args))
+    emit({"results": str(args.results), "trials": results}, args.json)
+    return 0
