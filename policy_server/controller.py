@@ -76,6 +76,8 @@ class NavigationController:
         self.last_refusal = ""
         self.score = 0.0
         self.scored_steps = 0
+        self.first_scan_stamp: int | None = None
+        self.last_scan_stamp: int | None = None
         self.lidar_collisions = 0
         self._in_collision = False
         self._score_from: tuple[float, float] | None = None
@@ -158,6 +160,9 @@ class NavigationController:
             return None
         self.scans += 1
         self.last_scan_at = now
+        if self.first_scan_stamp is None:
+            self.first_scan_stamp = scan.stamp_ns
+        self.last_scan_stamp = scan.stamp_ns
         self.filled["missing_beams"] += beams.missing
         self.filled["gap_beams"] += beams.gaps
         self.min_range = min_valid_range(scan.ranges)
@@ -248,6 +253,7 @@ class NavigationController:
             "min_range": None if math.isinf(self.min_range) else round(self.min_range, 3),
             "score": round(self.score, 3), "scored_steps": self.scored_steps,
             "lidar_collisions": self.lidar_collisions,
+            "first_scan_stamp_ns": self.first_scan_stamp, "last_scan_stamp_ns": self.last_scan_stamp,
             "last_latency_ms": round(lat[-1] * 1e3, 3) if lat.size else None,
             "latency_p50_ms": round(float(np.percentile(lat, 50)) * 1e3, 3) if lat.size else None,
             "latency_p99_ms": round(float(np.percentile(lat, 99)) * 1e3, 3) if lat.size else None,

@@ -45,8 +45,13 @@ def _corr(a: np.ndarray, b: np.ndarray) -> float | None:
 
 
 def evaluate_recording(path: str | Path, bundle_path: str | Path, *, goal: tuple[float, float] | None = None,
-                       plot: str | Path | None = None, config: ServeConfig | None = None) -> dict[str, Any]:
-    """Evaluate ``bundle_path`` on the recording at ``path``; returns the report."""
+                       plot: str | Path | None = None, config: ServeConfig | None = None,
+                       stamps: tuple[int, int] | None = None) -> dict[str, Any]:
+    """Evaluate ``bundle_path`` on the recording at ``path``; returns the report.
+
+    ``stamps`` limits the evaluation to scans whose header stamps lie in [first, last] (ns),
+    for instance the window a live server reported it processed.
+    """
     rec = open_recording(path)
     scan_topic = _topic(rec, (LASER_SCAN,), "scan")
     odom_topic = _topic(rec, (ODOMETRY,), "odom")
@@ -74,6 +79,8 @@ def evaluate_recording(path: str | Path, bundle_path: str | Path, *, goal: tuple
             if ctl.odom is not before:
                 trajectory.append((ctl.odom.x, ctl.odom.y))
         elif msg.topic == scan_topic:
+            if stamps is not None and not stamps[0] <= decode_scan(msg.data).stamp_ns <= stamps[1]:
+                continue
             cmd = ctl.on_scan_payload(msg.data, t)
             scan_times.append(t)
             if ctl.scans and math.isfinite(ctl.min_range):

@@ -64,15 +64,16 @@ def live_run(tmp_path_factory) -> dict[str, Any]:
             time.sleep(1.0)
         finally:
             server.send_signal(signal.SIGTERM)
-            _, err = server.communicate(timeout=20)
+            out, err = server.communicate(timeout=20)
             time.sleep(0.5)
             recorder.send_signal(signal.SIGINT)
             recorder.communicate(timeout=20)
             for sub in subs:
                 sub.undeclare()
             s.close()
-    live = [st for st in _drain(statuses) if st.get("state") != "stopped"]
-    return {"outcome": outcome, "status": live[-1], "recording": recording, "stderr": err}
+    final = json.loads(out.strip().splitlines()[-1])  # the server's status as it stopped
+    assert final["event"] == "stopped"
+    return {"outcome": outcome, "status": final, "recording": recording, "stderr": err}
 
 
 @pytest.mark.slow
@@ -86,8 +87,9 @@ def test_sim_and_server_reach_the_scenario_1_goal(live_run):
 def test_offline_evaluation_of_the_recording_agrees_with_the_live_run(live_run):
     from policy_server.offline import evaluate_recording
 
-    report = evaluate_recording(live_run["recording"], BUNDLE, goal=(-2.5, 2.5))
     live = live_run["status"]
+    report = evaluate_recording(live_run["recording"], BUNDLE, goal=(-2.5, 2.5),
+                                stamps=(live["first_scan_stamp_ns"], live["last_scan_stamp_ns"]))
     assert report["success"] is live["success"]
     assert report["score"] == pytest.approx(live["score"], abs=1e-6)
     assert report["scored_steps"] == live["scored_steps"]
