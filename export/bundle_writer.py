@@ -16,7 +16,6 @@ replay buffers.
 from __future__ import annotations
 
 import datetime as dt
-import hashlib
 import platform
 from pathlib import Path
 from typing import Any
@@ -27,7 +26,7 @@ import yaml
 
 import hddpg
 from hddpg.errors import HddpgError
-from policy_server.bundle import MANIFEST, MANIFEST_VERSION
+from policy_server.bundle import MANIFEST, MANIFEST_VERSION, sha256_of
 from trainer.checkpoint import load_checkpoint
 
 OPSET = 17
@@ -35,15 +34,6 @@ OPSET = 17
 
 class ExportError(HddpgError):
     """The export failed a check; the message says which model and why."""
-
-
-def sha256_of(path: Path) -> str:
-    """Hex sha256 of a file."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def _export(model: torch.nn.Module, inputs: tuple[torch.Tensor, ...], names: list[str], output: str,

@@ -4,20 +4,12 @@ from __future__ import annotations
 
 import argparse
 
-from hddpg.cli import BENCHES, _load
+from hddpg.cli import BENCHES, add_subcommands
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """One sub-subcommand per benchmark."""
-    sub = parser.add_subparsers(dest="bench", metavar="WHAT", required=True)
-    for name, module, help_text in BENCHES:
-        mod = _load(module)
-        if mod is None:
-            continue
-        p = sub.add_parser(name, help=help_text, description=(mod.__doc__ or help_text).strip(),
-                           formatter_class=argparse.RawDescriptionHelpFormatter)
-        mod.add_arguments(p)
-        p.set_defaults(_bench=mod.run)
+    add_subcommands(parser, BENCHES, dest="bench", metavar="WHAT", run_attr="_bench")
 
 
 def run(args: argparse.Namespace) -> int:

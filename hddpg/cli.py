@@ -48,6 +48,21 @@ def _load(module: str) -> ModuleType | None:
         raise
 
 
+def add_subcommands(parser: argparse.ArgumentParser, table: list[tuple[str, str, str]], *, dest: str,
+                    metavar: str, run_attr: str) -> None:
+    """One subparser per ``(name, module, help)`` row whose module imports; the module's
+    ``add_arguments`` fills it and its ``run`` is stored as ``run_attr``."""
+    sub = parser.add_subparsers(dest=dest, metavar=metavar, required=True)
+    for name, module, help_text in table:
+        mod = _load(module)
+        if mod is None:
+            continue
+        p = sub.add_parser(name, help=help_text, description=(mod.__doc__ or help_text).strip(),
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        mod.add_arguments(p)
+        p.set_defaults(**{run_attr: mod.run})
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The full parser, every subcommand included (only light imports happen here)."""
     parser = argparse.ArgumentParser(
@@ -56,15 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "serve, record and replay over Zenoh.")
     parser.add_argument("--version", action="version", version=f"hddpg {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    for name, module, help_text in SUBCOMMANDS:
-        mod = _load(module)
-        if mod is None:
-            continue
-        p = sub.add_parser(name, help=help_text, description=(mod.__doc__ or help_text).strip(),
-                           formatter_class=argparse.RawDescriptionHelpFormatter)
-        mod.add_arguments(p)
-        p.set_defaults(_run=mod.run)
+    add_subcommands(parser, SUBCOMMANDS, dest="command", metavar="COMMAND", run_attr="_run")
     return parser
 
 

@@ -26,7 +26,8 @@ class BundleError(HddpgError):
     """A bundle is missing, malformed or tampered with; the message names the file."""
 
 
-def _sha256(path: Path) -> str:
+def sha256_of(path: Path) -> str:
+    """Hex sha256 of a file."""
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for chunk in iter(lambda: f.read(1 << 20), b""):
@@ -68,7 +69,7 @@ class Bundle:
             file = root / model["file"]
             if not file.is_file():
                 raise BundleError(f"{file}: listed in {MANIFEST} but missing")
-            digest = _sha256(file)
+            digest = sha256_of(file)
             if digest != model.get("sha256"):
                 raise BundleError(f"{file}: sha256 {digest[:12]}... does not match the manifest's "
                                   f"{str(model.get('sha256'))[:12]}...; refusing a tampered or stale bundle")
