@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import REAL_BAGS, REPO, connect
+from conftest import REAL_BAGS, REPO
 from hddpg.messages import (decode_velocity, encode_goal, encode_odom, encode_scan, encode_twist)
 from hddpg.zenoh_link import free_port, loopback, make_config, open_session
 from policy_server.bundle import Bundle, BundleError

@@ -4,7 +4,6 @@ real recordings, and mcap-ros2-support as an independent decoder."""
 from __future__ import annotations
 
 import json
-import os
 import queue
 import signal
 import subprocess

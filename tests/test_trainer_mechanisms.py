@@ -11,7 +11,6 @@ import torch
 
 from hddpg.messages import Odom
 from hddpg.observation import Beams, ObservationSpec, low_observation
-from hddpg.task import TaskSpec
 from trainer.actor_critic import ActorCritic, UpdateSchedule, optimise
 from trainer.buffers import HighBuffer, ReplayBuffer, Segment, low_spec
 from trainer.config import TrainConfig
@@ -20,7 +19,7 @@ from trainer.d4pg import d4pg_target
 from trainer.ddpg import ddpg_update, low_networks
 from trainer.env import Frame
 from trainer.hddpg import HDDPGAgent
-from trainer.networks import Actor, Critic, HighActor, xavier_init
+from trainer.networks import Actor, Critic, HighActor
 from trainer.noise import OUNoise, ParameterNoise, perturbable
 
 SPEC = ObservationSpec()
