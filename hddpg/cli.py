@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import signal
 import sys
 from types import ModuleType
 
@@ -75,6 +76,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _terminate(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
 POINT_OPTIONS = ("--goal",)
 """Options whose value may start with a minus sign (``--goal -2.5,2.5``)."""
 
@@ -96,6 +101,10 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(_join_points(sys.argv[1:] if argv is None else argv))
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
                         format=f"hddpg {args.command}: %(message)s", stream=sys.stderr)
+    if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+        # SIGTERM unwinds like Ctrl-C, so every command closes Zenoh and its child processes;
+        # commands that serve install their own handlers.
+        signal.signal(signal.SIGTERM, _terminate)
     try:
         return int(args._run(args) or 0)
     except HddpgError as err:

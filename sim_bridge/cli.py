@@ -48,6 +48,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--check", action="store_true", help="check the maze against SPEC section 2, then exit")
     parser.add_argument("--export-mjcf", metavar="DIR", help="write scene.xml and the robot MJCF, then exit")
     parser.add_argument("--json", action="store_true", help="machine-readable output")
+    parser.add_argument("--exit-with-parent", action="store_true",
+                        help="stop when the process that started this one exits (for embedded bridges)")
     add_zenoh_arguments(parser, default_namespace="sim", serves=True)
 
 
@@ -100,6 +102,21 @@ def _show(maze: object, sim_config: object, args: argparse.Namespace) -> int:
     return 0
 
 
+def _watch_parent(stop: threading.Event) -> None:
+    """Set ``stop`` once the parent process is gone (its child is re-parented)."""
+    import os
+
+    parent = os.getppid()
+
+    def watch() -> None:
+        while not stop.wait(0.5):
+            if os.getppid() != parent:
+                log.warning("parent process %d exited; stopping", parent)
+                stop.set()
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
+
+
 def _serve(maze: object, sim_config: object, args: argparse.Namespace) -> int:
     from hddpg import keys
     from hddpg.zenoh_link import config_from_args, open_session
@@ -113,6 +130,8 @@ def _serve(maze: object, sim_config: object, args: argparse.Namespace) -> int:
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    if args.exit_with_parent:
+        _watch_parent(stop)
     session = open_session(conf)
     try:
         bridge = SimBridge(session, maze, sim_config, namespaces=namespaces, mode=args.mode,  # type: ignore[arg-type]

@@ -35,7 +35,8 @@ class BridgeProcess:
         self.namespace = namespace
         self.args = [sys.executable, "-m", "hddpg", "sim", "--json", "--listen", self.endpoint,
                      "--namespace", namespace, "--envs", str(envs), "--mode", mode,
-                     "--speed", str(speed), "--maze", maze, "--scenario", str(scenario), *extra_args]
+                     "--speed", str(speed), "--maze", maze, "--scenario", str(scenario), "--exit-with-parent",
+                     *extra_args]
         if log_path is None:
             fd, log_path = tempfile.mkstemp(prefix="hddpg-sim-", suffix=".log")
             os.close(fd)

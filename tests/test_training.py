@@ -173,3 +173,35 @@ def test_plot_writes_curves(tmp_path: Path):
     r = _hddpg("plot", str(tmp_path / "run"), "--out", str(tmp_path / "c.png"), "--json", timeout=60)
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "c.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def _children(pid: int) -> list[int]:
+    out = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True)
+    return [int(p) for p in out.stdout.split()]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return Path(f"/proc/{pid}").exists() and "Z" not in Path(f"/proc/{pid}/stat").read_text().split()[2]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
+def test_a_stopped_trainer_leaves_no_bridge_behind(tmp_path: Path, sig):
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "hddpg", "train", "--episodes", "50", "--max-steps", "30",
+                             "--out", str(out), "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    log = out / "trial_0" / "episodes.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (log.exists() and read_episodes(log)):
+        time.sleep(0.2)
+    bridges = _children(proc.pid)
+    assert bridges, "the trainer started no bridge"
+    proc.send_signal(sig)
+    proc.wait(30)
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(_alive(b) for b in bridges):
+        time.sleep(0.2)
+    assert not any(_alive(b) for b in bridges)
