@@ -146,3 +146,35 @@ def export_bundle(checkpoint: Path, out: Path, *, samples: int = 10_000, seed: i
     (out / MANIFEST).write_text(yaml.safe_dump(manifest, sort_keys=False))
     return {"bundle": str(out), "kind": kind, "samples": samples,
             "max_abs_diff": diffs, "models": {k: m["sha256"] for k, m in models.items()}}
+
+
+def model_card(bundle: Path, command: str = "") -> Path:
+    """Write ``MODEL_CARD.md`` beside a bundle's manifest: how it was trained, its figures,
+    the command that reproduces it."""
+    m = yaml.safe_load((bundle / MANIFEST).read_text())
+    cfg = m["training"]["config"]
+    metrics = m.get("metrics") or {}
+    lines = [f"# {bundle.name}", "",
+             f"{m['algo'].upper()} policy for maze `{m.get('maze')}`, goal {m['goal']}, "
+             f"exported {m['created']}.", "",
+             "## Training", "",
+             f"- scenario {cfg['run']['scenario']}, {m['training']['episodes']} episodes, "
+             f"{m['training']['steps']} steps, seed {cfg['run']['seed']}",
+             f"- train_sr {metrics.get('train_sr', 'n/a')}, AS {metrics.get('as', 'n/a')}",
+             "- config: the `training.config` section of `policy.yaml`"]
+    if command:
+        lines += ["", "Reproduce:", "", "```sh", command, "```"]
+    lines += ["", "## Evaluation", ""]
+    if "eval_sr" in metrics:
+        lines += [f"- eval_sr {metrics['eval_sr']} over {metrics.get('episodes')} deterministic episodes "
+                  f"(start jittered by 0.1 m, yaw in [-pi/4, pi/4], seed {metrics.get('seed')})",
+                  f"- AS {metrics.get('as_eval', metrics.get('as'))}, mean episode length "
+                  f"{metrics.get('mean_episode_length')}, collisions {metrics.get('collisions')}, "
+                  f"time-outs {metrics.get('timeouts')}"]
+    else:
+        lines.append("- not evaluated")
+    lines += ["", "## Files", ""] + [f"- `{v['file']}` sha256 `{v['sha256']}`" for v in m["models"].values()]
+    lines += ["", "Serve it: `hddpg serve --bundle " + str(bundle) + f" --goal {m['goal'][0]},{m['goal'][1]}`", ""]
+    out = bundle / "MODEL_CARD.md"
+    out.write_text("\n".join(lines))
+    return out

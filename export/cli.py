@@ -22,6 +22,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="bundle folder to write")
     parser.add_argument("--samples", type=int, default=10_000, help="observations compared (default 10 000)")
     parser.add_argument("--metrics", type=Path, help="a JSON file of evaluation metrics to record in the manifest")
+    parser.add_argument("--card", metavar="COMMAND", nargs="?", const="",
+                        help="also write MODEL_CARD.md (optionally with the command that trained it)")
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
 
 
@@ -31,5 +33,9 @@ def run(args: argparse.Namespace) -> int:
 
     metrics = json.loads(args.metrics.read_text()) if args.metrics else None
     report = export_bundle(args.checkpoint, args.out, samples=args.samples, metrics=metrics)
+    if args.card is not None:
+        from export.bundle_writer import model_card
+
+        report["model_card"] = str(model_card(args.out, args.card))
     emit(report, args.json)
     return 0

@@ -1,0 +1,93 @@
+"""Export: ONNX bundles from a real (short) training run, checked against torch."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("train") / "run"
+    r = subprocess.run([sys.executable, "-m", "hddpg", "train", "--episodes", "2", "--max-steps", "60",
+                        "--set", "learn.batch_size=32", "--set", "hierarchy.subgoal_frame=goal",
+                        "--out", str(out), "--quiet"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    return out / "trial_0" / "checkpoint.pt"
+
+
+@pytest.fixture(scope="module")
+def bundle(checkpoint: Path, tmp_path_factory) -> tuple[Path, dict]:
+    out = tmp_path_factory.mktemp("bundle") / "b"
+    r = subprocess.run([sys.executable, "-m", "hddpg", "export", "--checkpoint", str(checkpoint), "--out",
+                        str(out), "--card", "hddpg train --episodes 2", "--json"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    return out, json.loads(r.stdout)
+
+
+def test_onnx_matches_torch_on_10000_observations(bundle):
+    _, report = bundle
+    assert report["samples"] == 10_000 and report["kind"] == "hierarchical"
+    assert set(report["max_abs_diff"]) == {"low", "high"}
+    assert all(d <= 1e-5 for d in report["max_abs_diff"].values())
+
+
+def test_models_pass_the_checker_and_take_any_batch(bundle):
+    import onnx
+    import onnxruntime as ort
+
+    path, _ = bundle
+    for name, inputs in (("low", {"state": (16,), "goal": (2,)}), ("high", {"state": (4,)})):
+        onnx.checker.check_model(onnx.load(str(path / f"{name}.onnx")), full_check=True)
+        session = ort.InferenceSession(str(path / f"{name}.onnx"), providers=["CPUExecutionProvider"])
+        for batch in (1, 7, 300):
+            feeds = {k: np.random.rand(batch, *shape).astype(np.float32) for k, shape in inputs.items()}
+            assert session.run(None, feeds)[0].shape == (batch, 2)
+
+
+def test_manifest_describes_the_policy(bundle):
+    from policy_server.bundle import sha256_of
+
+    path, report = bundle
+    m = yaml.safe_load((path / "policy.yaml").read_text())
+    assert m["format"] == 1 and m["algo"] == "hddpg"
+    assert m["observation"]["low"]["n_beams"] == 10 and m["observation"]["low"]["range_max"] == 3.5
+    assert m["action"] == {"v": [0.0, 0.22], "w": [-1.0, 1.0]}
+    assert m["subgoal"]["radius"] == 1.0 and m["subgoal"]["steps"] == 100
+    assert m["thresholds"] == {"reach_radius": 0.2, "collision_range": 0.13}
+    assert m["workspace"] == [-4.7, 4.7, -4.7, 4.7] and m["goal"] == [-2.5, 2.5]
+    assert m["training"]["config"]["hierarchy"]["subgoal_frame"] == "goal"
+    for key in ("torch", "onnx", "onnxruntime", "opset"):
+        assert key in m["versions"]
+    for name, model in m["models"].items():
+        assert model["sha256"] == sha256_of(path / model["file"]) == report["models"][name]
+    card = (path / "MODEL_CARD.md").read_text()
+    assert "hddpg train --episodes 2" in card and m["models"]["low"]["sha256"] in card
+
+
+def test_torch_actors_rebuilt_from_onnx_weights_agree(bundle):
+    import torch
+
+    from export.torch_from_onnx import actors_from_bundle
+    from policy_server.bundle import Bundle
+
+    path, _ = bundle
+    actors, b = actors_from_bundle(path), Bundle.load(path)
+    s, g = np.random.rand(50, 16).astype(np.float32), np.random.rand(50, 2).astype(np.float32)
+    with torch.no_grad():
+        assert np.abs(actors["low"](torch.from_numpy(s), torch.from_numpy(g)).numpy() - b.low(s, g)).max() < 1e-5
+        h = (np.random.rand(50, 4).astype(np.float32) - 0.5) * 8
+        assert np.abs(actors["high"](torch.from_numpy(h)).numpy() - b.high(h)).max() < 1e-5
+
+
+def test_a_missing_checkpoint_is_named(tmp_path: Path):
+    r = subprocess.run([sys.executable, "-m", "hddpg", "export", "--checkpoint", str(tmp_path / "none.pt"),
+                        "--out", str(tmp_path / "b")], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "none.pt: no such checkpoint" in r.stderr
