@@ -126,7 +126,9 @@ def export_bundle(checkpoint: Path, out: Path, *, samples: int = 10_000, seed: i
             "low": {"layout": ["beams / range_max"] * cfg.obs.n_beams
                     + ["prev_v", "prev_w", "heading_to_subgoal", "distance_to_subgoal", "goal_x", "goal_y"],
                     "n_beams": cfg.obs.n_beams, "fov_deg": [-90.0, 90.0], "range_max": cfg.obs.range_max,
-                    "beam_pick": "nearest beam to each angle; inf, nan and <= 0 read as range_max"},
+                    "beam_mode": cfg.obs.beam_mode,
+                    "beam_pick": "inf, nan and <= 0 read as range_max; 'nearest': the beam nearest each "
+                                 "angle; 'sector_min': the smallest range within half the spacing"},
             "high": {"layout": ["x", "y", "goal_x", "goal_y"]},
         },
         "action": {"v": [0.0, cfg.task.v_max], "w": [-cfg.task.w_max, cfg.task.w_max]},

@@ -83,7 +83,8 @@ class Bundle:
     @property
     def obs_spec(self) -> ObservationSpec:
         low = self.manifest["observation"]["low"]
-        return ObservationSpec(n_beams=int(low["n_beams"]), range_max=float(low["range_max"]))
+        return ObservationSpec(n_beams=int(low["n_beams"]), range_max=float(low["range_max"]),
+                               beam_mode=str(low.get("beam_mode", "nearest")))
 
     @property
     def task(self) -> TaskSpec:

@@ -120,6 +120,9 @@ class TaskConfig:
 class ObsConfig:
     n_beams: int = option(10, "lidar beams in the observation, from -90 to +90 degrees", min=1)
     range_max: float = option(3.5, "ranges are clipped to and divided by this (m)", min=0.1)
+    beam_mode: str = option("nearest", "each of the beams: 'nearest' range to its angle (the paper) or "
+                                       "'sector_min', the smallest within half the spacing around it",
+                            choices=("nearest", "sector_min"))
 
 
 @dataclass

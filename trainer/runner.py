@@ -88,7 +88,7 @@ class Progress:
 
 def make_env(cfg: TrainConfig, link: Any, *, jitter: tuple[float, float]) -> MazeNavEnv:
     """The flat-task environment of a link, with the run's scenario (or goal) and limits."""
-    spec = ObservationSpec(n_beams=cfg.obs.n_beams, range_max=cfg.obs.range_max)
+    spec = ObservationSpec(n_beams=cfg.obs.n_beams, range_max=cfg.obs.range_max, beam_mode=cfg.obs.beam_mode)
     task = TaskSpec(v_max=cfg.task.v_max, w_max=cfg.task.w_max, reach_radius=cfg.task.reach_radius)
     goal = {"goal": list(cfg.run.goal)} if cfg.run.goal else None
     return MazeNavEnv(link, scenario=cfg.run.scenario, max_steps=cfg.run.max_steps, spec=spec,
