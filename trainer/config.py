@@ -95,6 +95,10 @@ class HierarchyConfig:
                                       "(0: none, as in the paper; it leaves the optimal policy unchanged)", min=0.0)
     random_subgoal_steps: int = option(0, "for the first this many steps, subgoals are drawn uniformly in the "
                                           "subgoal region (HIRO's warm-up; 0: the high actor from the start)", min=0)
+    hindsight_window: int = option(0, "at each episode's end, also store high-level transitions for "
+                                      "windows of this many steps with the position reached as the "
+                                      "subgoal (HAC's hindsight actions; 0: none)", min=0)
+    hindsight_stride: int = option(5, "steps between the starts of those windows", min=1)
     random_subgoal_prob: float = option(0.0, "while training, each new subgoal is drawn uniformly in the "
                                              "subgoal region with this probability (0: never)", min=0.0, max=1.0)
     high_warmup: int = option(0, "high-level transitions before the high level learns (0: one batch, as in "

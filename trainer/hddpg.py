@@ -197,10 +197,41 @@ class HDDPGAgent:
     def end_episode(self, env: int, completed: bool) -> None:
         """Adapt both sigmas from this environment's perturbed actors (completed episodes only,
         unless ``noise.adapt_interval`` adapts them every so many steps instead)."""
+        if self.cfg.hierarchy.hindsight_window:
+            self._hindsight_windows(self.links.running[env])
         self.links.close(env, self.low_buffer)
         self.high_links.close(env, self.high_buffer)
         if completed and self.cfg.noise.adapt_interval == 0:
             self._adapt(env)
+
+    def _hindsight_windows(self, episode: list[int]) -> None:
+        """High-level transitions "as if the subgoal had been where the robot got to" for windows
+        of the episode (Levy et al. 2019, https://arxiv.org/abs/1712.00948): every stretch of
+        driving tells the high level what a subgoal there leads to."""
+        hc, d = self.cfg.hierarchy, self.low_buffer.data
+        idx = np.asarray(episode, dtype=np.int64)
+        if idx.size == 0 or not self.low_buffer.resident(idx[0]):
+            return
+        pos = idx % self.low_buffer.capacity
+        for start in range(0, len(pos), hc.hindsight_stride):
+            window = pos[start:start + hc.hindsight_window]
+            first, last = window[0], window[-1]
+            goal = d["obs"][first, -2:].astype(np.float64)
+            p0, p1 = d["pose"][window, :2].astype(np.float64), d["next_pose"][window, :2].astype(np.float64)
+            dec = np.hypot(*(p0 - goal).T) - np.hypot(*(p1 - goal).T)
+            steps = np.where(dec > self.task.progress_epsilon, self.task.progress_gain * dec, self.task.regress_reward)
+            ends_episode = last == pos[-1]
+            collided = bool(ends_episode and d["collided"][last] > 0)
+            reached_goal = bool(ends_episode and d["terminal"][last] > 0 and not collided)
+            low_part = self.task.kappa * float(steps.sum())
+            state = np.array([*p0[0], *goal], np.float32)
+            next_state = np.array([*p1[-1], *goal], np.float32)
+            reward = (low_part + (self.task.high_collision_reward if collided else 0.0)
+                      + (self.task.high_goal_reward if reached_goal else 0.0) + self.goal_shaping(state, next_state))
+            self.high_buffer.add_transition(self.low_buffer, list(idx[start:start + hc.hindsight_window]),
+                                            state=state, subgoal=p1[-1].astype(np.float32), reward=reward,
+                                            next_state=next_state, done=float(collided or reached_goal),
+                                            low_part=low_part, collided=float(collided))
 
     def episode_stats(self, env: int) -> dict[str, float]:
         """Subgoals chosen and reached in this environment's episode."""

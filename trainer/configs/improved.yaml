@@ -1,9 +1,10 @@
-# The named improvements over the paper-faithful HDDPG (docs/training.md says why each exists
-# and what it changed). Use on top of a scenario's config:
+# The named improvements over the paper-faithful HDDPG that make scenario 1 learnable here
+# (docs/training.md says why each exists and what it changed). On top of a scenario's config:
 #   hddpg train --algo hddpg --scenario 1 --config trainer/configs/improved.yaml --out runs/x
 learn:
   preact_penalty: 0.01        # keep the actors' sigmoid/tanh heads out of saturation
   her_ratio: 0.8              # hindsight relabelling of low-level transitions
+  high_updates_per_step: 0.05 # about one high-level update per high-level transition
 noise:
   adapt_interval: 50          # adapt the parameter-noise sigma every 50 steps, not per episode
 hierarchy:
