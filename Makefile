@@ -17,9 +17,12 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
-## The main job: HDDPG on scenario 1 against its own embedded sim bridge (no router).
+## The main job: HDDPG on scenario 1 (the improved configuration) against its own embedded sim
+## bridge (an in-process Zenoh peer link, no router), then its deterministic evaluation.
 train: $(STAMP)
-	$(BIN)/hddpg train --algo hddpg --scenario 1 --out runs/hddpg_s1 $(ARGS)
+	$(BIN)/hddpg train --algo hddpg --scenario 1 --config trainer/configs/improved.yaml --seed 1 \
+		--out runs/hddpg_s1 $(ARGS)
+	$(BIN)/hddpg evaluate --checkpoint runs/hddpg_s1/trial_0/checkpoint.pt --episodes 100 --seed 1
 
 ## The whole test suite.
 test: $(STAMP)

@@ -49,6 +49,10 @@ def test_router_joins_sessions():
         router.wait(10)
 
 
+# Enough episodes that the trainer is still running when the vanished bridge has restarted.
+EPISODES = 60
+
+
 @pytest.mark.slow
 def test_trainer_discovers_bridges_survives_one_vanishing_and_takes_it_back(tmp_path: Path):
     port = free_port()
@@ -57,7 +61,7 @@ def test_trainer_discovers_bridges_survives_one_vanishing_and_takes_it_back(tmp_
     out = tmp_path / "run"
     trainer = subprocess.Popen(
         [sys.executable, "-m", "hddpg", "train", "--algo", "hddpg", "--discover", "--namespace", "farm",
-         "--envs", "2", "--connect", loopback(port), "--episodes", "16", "--max-steps", "40",
+         "--envs", "2", "--connect", loopback(port), "--episodes", str(EPISODES), "--max-steps", "30",
          "--set", "learn.batch_size=32", "--set", "bridge.step_timeout=2", "--set", "bridge.fault_timeout=30",
          "--out", str(out), "--quiet", "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     log = out / "trial_0" / "episodes.jsonl"
@@ -73,6 +77,7 @@ def test_trainer_discovers_bridges_survives_one_vanishing_and_takes_it_back(tmp_
         during = read_episodes(log)[killed_at + 1:]
         assert during and all(e["namespace"] == "farm/a" for e in during)
         bridges[1] = _bridge("farm/b", port)   # and comes back
+        back_from = killed_at + len(during) + 1
         stdout, stderr = trainer.communicate(timeout=240)
         assert trainer.returncode == 0, stderr[-3000:]
     finally:
@@ -83,10 +88,10 @@ def test_trainer_discovers_bridges_survives_one_vanishing_and_takes_it_back(tmp_
         router.terminate()
         router.wait(10)
     episodes = read_episodes(log)
-    assert [e["episode"] for e in episodes] == list(range(1, 17))
-    assert all(e["steps"] <= 40 for e in episodes)
+    assert [e["episode"] for e in episodes] == list(range(1, EPISODES + 1))
+    assert all(e["steps"] <= 30 for e in episodes)
     assert episodes[-1]["namespace"] in ("farm/a", "farm/b")
-    rejoined = [e for e in episodes[killed_at + len(during) + 1:] if e["namespace"] == "farm/b"]
+    rejoined = [e for e in episodes[back_from:] if e["namespace"] == "farm/b"]
     assert rejoined, "the returning bridge was not used again"
     summary = json.loads(stdout.strip().splitlines()[-1])["trials"][0]
-    assert summary["episodes"] == 16
+    assert summary["episodes"] == EPISODES
