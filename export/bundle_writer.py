@@ -138,8 +138,7 @@ def export_bundle(checkpoint: Path, out: Path, *, samples: int = 10_000, seed: i
         "workspace": list(state["workspace"]),
         "goal": list(state["goal"]),
         "maze": state.get("maze"),
-        "training": {"checkpoint": str(checkpoint), "episodes": state["progress"]["episodes"],
-                     "steps": state["progress"]["steps"], "config": raw_cfg},
+        "training": _training_record(checkpoint, state["progress"], raw_cfg),
         "metrics": metrics or {},
         "versions": {"hddpg": hddpg.__version__, "torch": str(torch.__version__), "onnx": onnx.__version__,
                      "onnxruntime": onnxruntime.__version__, "opset": OPSET,
@@ -150,19 +149,29 @@ def export_bundle(checkpoint: Path, out: Path, *, samples: int = 10_000, seed: i
             "max_abs_diff": diffs, "models": {k: m["sha256"] for k, m in models.items()}}
 
 
+def _training_record(checkpoint: Path, progress: dict[str, Any], raw_cfg: dict[str, Any]) -> dict[str, Any]:
+    """What the manifest says about the run: size, training-time SR and AS, wall time, config."""
+    episodes = max(progress["episodes"], 1)
+    return {"checkpoint": str(checkpoint), "episodes": progress["episodes"], "steps": progress["steps"],
+            "train_sr": round(progress["successes"] / episodes, 4),
+            "as": round(progress["score_sum"] / episodes, 2),
+            "wall_s": round(progress["wall"], 1), "config": raw_cfg}
+
+
 def model_card(bundle: Path, command: str = "") -> Path:
     """Write ``MODEL_CARD.md`` beside a bundle's manifest: how it was trained, its figures,
     the command that reproduces it."""
     m = yaml.safe_load((bundle / MANIFEST).read_text())
     cfg = m["training"]["config"]
-    metrics = m.get("metrics") or {}
+    metrics, t = m.get("metrics") or {}, m["training"]
     lines = [f"# {bundle.name}", "",
              f"{m['algo'].upper()} policy for maze `{m.get('maze')}`, goal {m['goal']}, "
              f"exported {m['created']}.", "",
              "## Training", "",
              f"- scenario {cfg['run']['scenario']}, {m['training']['episodes']} episodes, "
              f"{m['training']['steps']} steps, seed {cfg['run']['seed']}",
-             f"- train_sr {metrics.get('train_sr', 'n/a')}, AS {metrics.get('as', 'n/a')}",
+             f"- with exploration noise: train_sr {t.get('train_sr', 'n/a')}, AS {t.get('as', 'n/a')}, "
+             f"{t.get('wall_s', 'n/a')} s of wall time",
              "- config: the `training.config` section of `policy.yaml`"]
     if command:
         lines += ["", "Reproduce:", "", "```sh", command, "```"]
@@ -170,7 +179,7 @@ def model_card(bundle: Path, command: str = "") -> Path:
     if "eval_sr" in metrics:
         lines += [f"- eval_sr {metrics['eval_sr']} over {metrics.get('episodes')} deterministic episodes "
                   f"(start jittered by 0.1 m, yaw in [-pi/4, pi/4], seed {metrics.get('seed')})",
-                  f"- AS {metrics.get('as_eval', metrics.get('as'))}, mean episode length "
+                  f"- AS {round(metrics['as'], 2) if 'as' in metrics else 'n/a'}, mean episode length "
                   f"{metrics.get('mean_episode_length')}, collisions {metrics.get('collisions')}, "
                   f"time-outs {metrics.get('timeouts')}"]
     else:

@@ -68,6 +68,7 @@ class NavigationController:
         self.last_odom_at = -math.inf
         self.estop = False
         self.state = WAITING
+        self.arrived = False  # the current goal was reached (stays true through later stops)
         self.scans = 0
         self.steps = 0
         self.high_runs = 0
@@ -99,6 +100,7 @@ class NavigationController:
         self.subgoal = None
         self.steps_on_subgoal = 0
         self.score, self.scored_steps, self._score_from, self._score_done = 0.0, 0, None, False
+        self.arrived = False
         if self.state in (GOAL_REACHED, NO_GOAL):
             self.state = RUNNING
         self.last_refusal = ""
@@ -198,6 +200,7 @@ class NavigationController:
         if self.goal is None:
             return self._stop(NO_GOAL)
         if self.state == GOAL_REACHED or reached(odom.x, odom.y, *self.goal, self.task):
+            self.arrived = True
             return self._stop(GOAL_REACHED)
         self.state = RUNNING
         high_ran = False
@@ -248,7 +251,7 @@ class NavigationController:
         return {
             "state": self.state, "goal": list(self.goal) if self.goal else None,
             "subgoal": list(self.subgoal) if self.subgoal else None, "pose": pose,
-            "success": self.state == GOAL_REACHED, "estop": self.estop,
+            "success": self.arrived, "estop": self.estop,
             "scans": self.scans, "steps": self.steps, "high_runs": self.high_runs,
             "min_range": None if math.isinf(self.min_range) else round(self.min_range, 3),
             "score": round(self.score, 3), "scored_steps": self.scored_steps,

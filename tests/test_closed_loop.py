@@ -79,7 +79,7 @@ def live_run(tmp_path_factory) -> dict[str, Any]:
 def test_sim_and_server_reach_the_scenario_1_goal(live_run):
     outcome = live_run["outcome"]
     assert outcome is not None and outcome["event"] == "goal", (outcome, live_run["stderr"][-2000:])
-    assert live_run["status"]["success"] is True
+    assert live_run["status"]["success"] is True, json.dumps([outcome, live_run["status"]])
 
 
 @pytest.mark.slow

@@ -64,6 +64,8 @@ def test_manifest_describes_the_policy(bundle):
     assert m["thresholds"] == {"reach_radius": 0.2, "collision_range": 0.13}
     assert m["workspace"] == [-4.7, 4.7, -4.7, 4.7] and m["goal"] == [-2.5, 2.5]
     assert m["training"]["config"]["hierarchy"]["subgoal_frame"] == "goal"
+    assert m["training"]["episodes"] == 2 and 0.0 <= m["training"]["train_sr"] <= 1.0
+    assert isinstance(m["training"]["as"], float) and m["training"]["wall_s"] > 0
     for key in ("torch", "onnx", "onnxruntime", "opset"):
         assert key in m["versions"]
     for name, model in m["models"].items():

@@ -140,8 +140,10 @@ def test_at_the_goal_the_robot_stops_and_reports_success(bundle):
     assert (cmd.v, cmd.w, cmd.reason) == (0.0, 0.0, GOAL_REACHED)
     assert ctl.status()["success"] is True
     assert _feed(ctl, 0.1, x=0.52).reason == GOAL_REACHED  # stays stopped
+    assert ctl.watchdog(1.0).reason == STALE and ctl.status()["success"] is True  # still arrived
     ctl.set_goal(-2.5, 2.5)
-    assert _feed(ctl, 0.2, x=0.52).reason == RUNNING
+    assert ctl.status()["success"] is False
+    assert _feed(ctl, 1.2, x=0.52).reason == RUNNING
 
 
 def test_server_and_trainer_build_bit_identical_observations(bundle):
