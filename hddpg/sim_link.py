@@ -20,6 +20,7 @@ import zenoh
 from hddpg import keys
 from hddpg.errors import HddpgError
 from hddpg.messages import Odom, Scan, decode_odom, decode_scan, encode_twist
+from hddpg.zenoh_link import direct
 
 
 class LinkError(HddpgError):
@@ -69,7 +70,7 @@ class SimLink:
 
         # One subscription for every key of the environment: Zenoh keeps the order of samples
         # within a subscription, not across subscriptions, and a step's events come first.
-        self._subscribers = [session.declare_subscriber(keys.join(namespace, "**"), on_sample)]
+        self._subscribers = [session.declare_subscriber(keys.join(namespace, "**"), direct(on_sample))]
         self._cmd = session.declare_publisher(keys.join(namespace, "cmd_vel"), express=False,
                                               allowed_destination=zenoh.Locality.REMOTE,
                                               congestion_control=zenoh.CongestionControl.BLOCK)

@@ -12,6 +12,7 @@ import json
 import logging
 import socket
 from pathlib import Path
+from typing import Any, Callable
 
 import zenoh
 
@@ -85,6 +86,13 @@ def open_session(conf: zenoh.Config) -> zenoh.Session:
         return zenoh.open(conf)
     except zenoh.ZError as err:
         raise ConfigError(f"cannot open zenoh session: {err}") from err
+
+
+def direct(callback: Callable[[Any], None]) -> zenoh.handlers.Callback:
+    """A subscriber callback run on Zenoh's own receiving thread instead of a Python thread of
+    its own: one thread hand-off less per sample. Only for callbacks that just enqueue (they
+    must never block nor call Zenoh)."""
+    return zenoh.handlers.Callback(callback, indirect=False)
 
 
 def free_port() -> int:

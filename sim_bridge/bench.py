@@ -5,13 +5,20 @@ second process over loopback (cmd_vel out, scan and odom back); with ``--envs N`
 the bridge serves N environments and the driver keeps each one busy: an environment's next
 command leaves as soon as its previous step arrived. ``env_steps_per_s_zenoh_1env`` is the same
 with a single environment, bound by the loopback round trip.
+
+On a 2-core machine the rates drift by 10-20 % from second to second (CPU frequency, the other
+core's load), so the in-process and Zenoh measurements alternate over ``--rounds`` rounds and the
+figures are the medians; ``zenoh_to_inproc_ratio`` is the median of the per-round ratios, with
+their range beside it.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import statistics
 import time
+from typing import Any
 
 from hddpg.jsonout import emit
 
@@ -19,6 +26,7 @@ from hddpg.jsonout import emit
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of ``hddpg bench sim``."""
     parser.add_argument("--steps", type=int, default=3000, help="environment steps per measurement")
+    parser.add_argument("--rounds", type=int, default=5, help="alternating measurement rounds (median)")
     parser.add_argument("--envs", type=int, default=4, help="environments driven over Zenoh (default: 4)")
     parser.add_argument("--maze", default="paper", help="maze name or file")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -51,6 +59,18 @@ def _drive(links: list, steps: int) -> int:
     return sum(counts)
 
 
+def _inproc_rate(sim: Any, goal: tuple[float, float], steps: int) -> tuple[float, int]:
+    """Full environment steps per second in process (lidar included), and the resets done."""
+    sim.reset(goal=goal)
+    resets = 0
+    t0 = time.perf_counter()
+    for k in range(steps):
+        if sim.step(*_command(k)).event:
+            sim.reset(goal=goal)
+            resets += 1
+    return steps / (time.perf_counter() - t0), resets
+
+
 def run(args: argparse.Namespace) -> int:
     """Measure and print the figures."""
     import mujoco
@@ -72,23 +92,21 @@ def run(args: argparse.Namespace) -> int:
     mujoco.mj_step(sim.model, sim.data, n_phys)
     physics = n_phys / (time.perf_counter() - t0)
 
-    sim.reset(goal=goal)
-    resets = 0
-    t0 = time.perf_counter()
-    for k in range(args.steps):
-        if sim.step(*_command(k)).event:
-            sim.reset(goal=goal)
-            resets += 1
-    inproc = args.steps / (time.perf_counter() - t0)
-
     bridge = BridgeProcess(envs=args.envs, maze=args.maze).start()
     session = open_session(make_config(connect=[bridge.endpoint]))
+    inproc, zenoh_rates, ratios, resets = [], [], [], 0
     try:
         links = [SimLink(session, ns) for ns in keys.env_namespaces("sim", args.envs)]
         _drive(links, 50)  # warm-up: connections, caches
-        t0 = time.perf_counter()
-        done = _drive(links, args.steps)
-        zenoh_rate = done / (time.perf_counter() - t0)
+        for _ in range(args.rounds):
+            rate, n_resets = _inproc_rate(sim, goal, args.steps)
+            resets += n_resets
+            t0 = time.perf_counter()
+            done = _drive(links, args.steps)
+            zenoh_rate = done / (time.perf_counter() - t0)
+            inproc.append(rate)
+            zenoh_rates.append(zenoh_rate)
+            ratios.append(zenoh_rate / rate)
         t0 = time.perf_counter()
         single = _drive(links[:1], args.steps // 2)
         zenoh_single = single / (time.perf_counter() - t0)
@@ -99,13 +117,15 @@ def run(args: argparse.Namespace) -> int:
         bridge.stop()
     result = {
         "physics_steps_per_s": round(physics),
-        "env_steps_per_s_inproc": round(inproc),
-        "env_steps_per_s_zenoh": round(zenoh_rate),
-        "zenoh_to_inproc_ratio": round(zenoh_rate / inproc, 3),
-        "realtime_factor_inproc": round(inproc * sim.config.physics.control_period),
+        "env_steps_per_s_inproc": round(statistics.median(inproc)),
+        "env_steps_per_s_zenoh": round(statistics.median(zenoh_rates)),
+        "zenoh_to_inproc_ratio": round(statistics.median(ratios), 3),
+        "zenoh_to_inproc_ratio_range": [round(min(ratios), 3), round(max(ratios), 3)],
+        "realtime_factor_inproc": round(statistics.median(inproc) * sim.config.physics.control_period),
         "envs_over_zenoh": args.envs,
         "env_steps_per_s_zenoh_1env": round(zenoh_single),
         "steps": args.steps,
+        "rounds": args.rounds,
         "physics_timestep_s": sim.model.opt.timestep,
         "control_period_s": sim.config.physics.control_period,
         "resets_inproc": resets,

@@ -100,7 +100,7 @@ class SimBridge:
             slot.scan_fields = slot.sim.scan_message_fields()
             for topic in ("scan", "odom", "clock"):
                 slot.publishers[topic] = session.declare_publisher(
-                    keys.join(slot.namespace, topic), congestion_control=congestion, express=False)
+                    keys.join(slot.namespace, topic), congestion_control=congestion, express=topic == "scan")
             slot.publishers["events"] = session.declare_publisher(
                 keys.join(slot.namespace, keys.SIM_EVENTS), congestion_control=congestion, express=False)
             self._declare(slot)
