@@ -205,3 +205,23 @@ def test_a_stopped_trainer_leaves_no_bridge_behind(tmp_path: Path, sig):
     while time.monotonic() < deadline and any(_alive(b) for b in bridges):
         time.sleep(0.2)
     assert not any(_alive(b) for b in bridges)
+
+
+@pytest.mark.slow
+def test_bench_paper_writes_the_tables_and_curves_and_keeps_finished_trials(tmp_path: Path):
+    cmd = [sys.executable, "-m", "hddpg", "bench", "paper", "--scenarios", "1", "--algos", "ddpg", "hddpg",
+           "--trials", "1", "--episodes", "2", "--set", "run.max_steps=20", "--eval-episodes", "2",
+           "--out", str(tmp_path / "runs"), "--results", str(tmp_path / "docs" / "results.md"), "--json"]
+    first = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert first.returncode == 0, first.stderr[-2000:]
+    page = (tmp_path / "docs" / "results.md").read_text()
+    assert "## Scenario 1" in page and "| DDPG | SR |" in page and "| HDDPG | eval_sr |" in page
+    assert "89.9%" in page  # the paper's own HDDPG SR beside ours
+    assert (tmp_path / "docs" / "curves_s1.png").stat().st_size > 10_000
+    trials = json.loads(first.stdout)["trials"]
+    assert [(t["algo"], t["episodes"]) for t in trials] == [("ddpg", 2), ("hddpg", 2)]
+    done = tmp_path / "runs" / "s1" / "hddpg" / "trial_0" / "result.json"
+    stamp = done.stat().st_mtime_ns
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0 and json.loads(again.stdout)["trials"] == trials
+    assert done.stat().st_mtime_ns == stamp  # finished trials are kept, not run again

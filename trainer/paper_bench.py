@@ -110,6 +110,9 @@ def results_markdown(results: list[dict[str, Any]], args: argparse.Namespace) ->
                 lines.append(f"| {algo.upper()} | {label} | " + " | ".join(cells)
                              + f" | {mean} | {fmt.format(ref) if ref is not None else ''} |")
         lines.append("")
+    total = sum(r["session_s"] for r in results)
+    lines.append(f"Time: {total / 3600:.2f} h for the {len(results)} trials with their evaluations "
+                 "(as first run; a resumed trial counts its last session only).")
     return "\n".join(lines) + "\n"
 
 

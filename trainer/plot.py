@@ -16,12 +16,15 @@ COLOURS = {"ddpg": "tab:blue", "d4pg": "tab:orange", "hddpg": "tab:green"}
 
 
 def find_trials(paths: list[Path]) -> list[Path]:
-    """Trial folders (holding an episode log) under each path, the path itself included."""
+    """Trial folders (holding an episode log) under each path, the path itself included: a run
+    folder (``run/trial_k``) or a folder of runs (``s1/<algo>/trial_k``, as ``hddpg bench paper``
+    writes them)."""
     found = []
     for p in paths:
         if (p / EPISODES).is_file():
             found.append(p)
         found += sorted(q.parent for q in p.glob(f"*/{EPISODES}"))
+        found += sorted(q.parent for q in p.glob(f"*/*/{EPISODES}"))
     if not found:
         raise HddpgError(f"no {EPISODES} under {', '.join(str(p) for p in paths)}")
     return found
