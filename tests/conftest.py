@@ -5,6 +5,7 @@ Every bridge listens on a port of its own and every session has multicast scouti
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 from typing import Iterator
@@ -18,7 +19,9 @@ from hddpg.zenoh_link import make_config, open_session  # noqa: E402
 from sim_bridge.process import BridgeProcess  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
-REAL_BAGS = REPO.parent / "shared" / "data" / "real_tb3"
+# The real TurtleBot3 recordings live beside the checkout; HDDPG_REAL_TB3 points elsewhere.
+REAL_BAGS = Path(os.environ.get("HDDPG_REAL_TB3", REPO.parent / "shared" / "data" / "real_tb3"))
+REAL_BAG_DIRS = sorted(REAL_BAGS.glob("sesasr_*"))
 
 
 @pytest.fixture(scope="module")

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import REAL_BAGS, REPO
+from conftest import REAL_BAG_DIRS, REPO
 from hddpg.messages import (decode_velocity, encode_goal, encode_odom, encode_scan, encode_twist)
 from hddpg.zenoh_link import free_port, loopback, make_config, open_session
 from policy_server.bundle import Bundle, BundleError
@@ -186,7 +186,7 @@ def _real_scans(bag: Path):
             yield raw
 
 
-@pytest.mark.parametrize("bag", sorted(REAL_BAGS.glob("sesasr_*")), ids=lambda p: p.name[-8:])
+@pytest.mark.parametrize("bag", REAL_BAG_DIRS, ids=lambda p: p.name[-8:])
 def test_real_recordings_scans_go_through_the_adapter(bundle, bag):
     from hddpg.messages import decode_scan
     from hddpg.observation import pick_beams

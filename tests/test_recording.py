@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import yaml
 
-from conftest import REAL_BAGS, REPO, connect
+from conftest import REAL_BAG_DIRS, REAL_BAGS, REPO, connect
 from hddpg.sim_link import SimLink
 from hddpg.zenoh_link import free_port, loopback, make_config, open_session
 from policy_server.recording import (JSON, McapRecorder, RecordingError, open_recording, parse_key_types,
@@ -23,7 +23,12 @@ from policy_server.recording import (JSON, McapRecorder, RecordingError, open_re
 from policy_server.replay import key_of, parse_remaps, replay
 
 BUNDLE = REPO / "models" / "hddpg_s1"
-BAGS = sorted(REAL_BAGS.glob("sesasr_*"))
+BAGS = REAL_BAG_DIRS
+
+
+def test_the_real_recordings_are_there():
+    assert len(BAGS) == 2, (f"expected the two real TurtleBot3 bags (sesasr_*) in {REAL_BAGS}; "
+                            "set HDDPG_REAL_TB3 to their folder")
 
 
 def _hddpg(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
