@@ -1,7 +1,7 @@
 """Simulator speed: physics alone, full environment steps in process, and lockstep over Zenoh.
 
 All figures come from one run on this machine. ``env_steps_per_s_zenoh`` drives a bridge in a
-second process over loopback (cmd_vel out, scan and odom back); with ``--envs N`` (default 4)
+second process over loopback (cmd_vel out, scan and odom back); with ``--envs N`` (default 8)
 the bridge serves N environments and the driver keeps each one busy: an environment's next
 command leaves as soon as its previous step arrived. ``env_steps_per_s_zenoh_1env`` is the same
 with a single environment, bound by the loopback round trip.
@@ -27,7 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of ``hddpg bench sim``."""
     parser.add_argument("--steps", type=int, default=3000, help="environment steps per measurement")
     parser.add_argument("--rounds", type=int, default=5, help="alternating measurement rounds (median)")
-    parser.add_argument("--envs", type=int, default=4, help="environments driven over Zenoh (default: 4)")
+    parser.add_argument("--envs", type=int, default=8, help="environments driven over Zenoh (default: 8)")
     parser.add_argument("--maze", default="paper", help="maze name or file")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
