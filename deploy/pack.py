@@ -21,6 +21,7 @@ import subprocess
 import sys
 import tarfile
 import tempfile
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +32,7 @@ from hddpg.errors import HddpgError
 from policy_server.bundle import Bundle
 
 TEMPLATES = Path(__file__).parent / "templates"
-SERVE_DEFAULTS = Path(policy_server.__file__).parent / "configs" / "default.yaml"
+SERVE_DEFAULTS = resources.files(policy_server) / "configs" / "default.yaml"
 MANIFEST = "MANIFEST.json"
 
 
