@@ -115,6 +115,15 @@ def test_bad_config_fails_at_start_naming_key_value_and_allowed(tmp_path: Path):
     assert "must be one of 'hddpg', 'ddpg', 'd4pg'" in r.stderr
 
 
+def test_an_existing_run_is_never_overwritten(tmp_path: Path):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.yaml").write_text("run: {algo: hddpg}\n")
+    r = _hddpg("train", "--episodes", "1", "--out", str(run), timeout=60)
+    assert r.returncode == 2 and f"--resume {run}" in r.stderr
+    assert (run / "config.yaml").read_text() == "run: {algo: hddpg}\n"
+
+
 def test_bridge_fault_is_reported_and_the_embedded_bridge_restarted(tmp_path: Path):
     from trainer.bridges import Bridges
     from trainer.config import TrainConfig

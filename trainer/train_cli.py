@@ -88,6 +88,9 @@ def run(args: argparse.Namespace) -> int:
         if args.out is None:
             raise ConfigError("--out DIR is required (or --resume DIR)")
         out = args.out
+        if (out / "config.yaml").is_file():
+            raise ConfigError(f"--out {out}: a run is already there (config.yaml); continue it with "
+                              f"--resume {out}, or choose another folder")
         out.mkdir(parents=True, exist_ok=True)
         (out / "config.yaml").write_text(yaml.safe_dump(cfgmod.to_dict(cfg), sort_keys=False))
     summaries = []
@@ -96,6 +99,7 @@ def run(args: argparse.Namespace) -> int:
         done = folder / "summary.json"
         if args.resume and done.is_file():
             summaries.append(yaml.safe_load(done.read_text()))
+            log.info("trial %d: already finished (%s)", trial, done)
             continue
         connect = list(args.connect)
         if cfg.bridge.discover and not connect and not args.listen:
