@@ -9,6 +9,7 @@ what is allowed.
 from __future__ import annotations
 
 import dataclasses
+import json
 import types
 import typing
 from pathlib import Path
@@ -163,6 +164,17 @@ def load(cls: type[C], files: list[str | Path] | None = None, overrides: list[st
     except ConfigError as err:
         source = ", ".join(str(f) for f in files or []) or "defaults"
         raise ConfigError(f"{err} (from {source}{' and --set' if overrides else ''})") from None
+
+
+def reference_table(cls: type) -> str:
+    """The markdown table of a config class's keys, defaults and meanings, as in
+    ``docs/configuration.md``."""
+    def shown(value: Any) -> str:
+        return json.dumps(list(value)) if isinstance(value, (tuple, list)) else str(value)
+
+    rows = ["| key | default | meaning |", "|---|---|---|"]
+    rows += [f"| `{key}` | `{shown(default)}` | {meaning} |" for key, default, meaning in describe(cls)]
+    return "\n".join(rows)
 
 
 def describe(cls: type, prefix: str = "") -> list[tuple[str, Any, str]]:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -134,3 +135,14 @@ def test_bad_maze_exits_2_with_one_clear_line(tmp_path):
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 2
     assert f"hddpg sim: error: {bad}:1: missing key 'start'" in out.stderr
+
+
+def test_the_configuration_reference_lists_every_key_with_its_default():
+    from hddpg.config import reference_table
+    from policy_server.config import ServeConfig
+    from sim_bridge.config import SimConfig
+    from trainer.config import TrainConfig
+
+    doc = (Path(__file__).parent.parent / "docs" / "configuration.md").read_text()
+    for cls in (TrainConfig, SimConfig, ServeConfig):
+        assert reference_table(cls) in doc, f"docs/configuration.md is out of date for {cls.__name__}"
