@@ -172,8 +172,11 @@ def reference_table(cls: type) -> str:
     def shown(value: Any) -> str:
         return json.dumps(list(value)) if isinstance(value, (tuple, list)) else str(value)
 
+    def cell(text: str) -> str:
+        return text.replace("|", r"\|")
+
     rows = ["| key | default | meaning |", "|---|---|---|"]
-    rows += [f"| `{key}` | `{shown(default)}` | {meaning} |" for key, default, meaning in describe(cls)]
+    rows += [f"| `{key}` | `{shown(default)}` | {cell(meaning)} |" for key, default, meaning in describe(cls)]
     return "\n".join(rows)
 
 

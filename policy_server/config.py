@@ -16,7 +16,7 @@ class ServeConfig:
     watchdog_period: float = option(0.05, "how often the watchdog checks freshness (s)", min=0.001)
     status_period: float = option(0.5, "status is published at least this often (s)", min=0.01)
     spike_speed: float = option(1.5, "odometry implying a faster motion (m/s) is a spike: skipped", min=0.0)
-    spike_rate: float = option(10.0, "odometry with |twist| above this (rad/s or m/s) is a spike: skipped",
+    spike_rate: float = option(10.0, "odometry whose twist magnitude exceeds this (rad/s or m/s) is a spike: skipped",
                                min=0.0)
     workspace: list[float] = option([], "goals must lie in [x_min, x_max, y_min, y_max] "
                                         "(empty: the bundle's training workspace)")

@@ -20,9 +20,9 @@ class PhysicsConfig:
 class RobotConfig:
     wheel_radius: float = option(0.033, "wheel radius (m)", min=0.01, max=0.2)
     wheel_separation: float = option(0.287, "distance between the wheels (m)", min=0.05, max=1.0)
-    v_limit: float = option(0.26, "hardware limit of |forward speed| (m/s); commands are clipped",
+    v_limit: float = option(0.26, "hardware limit of the forward speed magnitude (m/s); commands are clipped",
                             min=0.01, max=2.0)
-    w_limit: float = option(1.82, "hardware limit of |yaw rate| (rad/s); commands are clipped",
+    w_limit: float = option(1.82, "hardware limit of the yaw rate magnitude (rad/s); commands are clipped",
                             min=0.01, max=10.0)
 
 

@@ -121,6 +121,8 @@ def test_an_existing_run_is_never_overwritten(tmp_path: Path):
     (run / "config.yaml").write_text("run: {algo: hddpg}\n")
     r = _hddpg("train", "--episodes", "1", "--out", str(run), timeout=60)
     assert r.returncode == 2 and f"--resume {run}" in r.stderr
+    r = _hddpg("train", "--resume", str(run), "--episodes", "5", timeout=60)
+    assert r.returncode == 2 and "--episodes cannot change it" in r.stderr
     assert (run / "config.yaml").read_text() == "run: {algo: hddpg}\n"
 
 

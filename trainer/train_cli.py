@@ -77,6 +77,11 @@ def run(args: argparse.Namespace) -> int:
 
     if args.resume:
         out = args.resume
+        given = [f"--{name.replace('_', '-')}" for name in ("config", "set", "trials", "seed", "episodes",
+                                                           "max_steps", "envs", "out") if getattr(args, name)]
+        if given:
+            raise ConfigError(f"--resume {out} continues the run with its own config.yaml; "
+                              f"{', '.join(given)} cannot change it (start a new run with --out)")
         if not (out / "config.yaml").is_file():
             raise ConfigError(f"--resume {out}: no config.yaml there (not a run folder)")
         cfg = cfgmod.load(TrainConfig, [out / "config.yaml"])
