@@ -173,6 +173,7 @@ def test_evaluate_reports_the_metrics(tmp_path: Path):
     for key in ("as", "mean_episode_length", "collisions", "timeouts"):
         assert key in result
     assert result["collisions"] + result["timeouts"] + round(result["eval_sr"] * 3) == 3
+    assert "3/3" in r.stderr  # the progress bar went to stderr, the JSON alone to stdout
 
 
 def test_plot_writes_curves(tmp_path: Path):

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from tqdm import tqdm
 
 from hddpg.config import from_dict
 from trainer.bridges import Bridges
@@ -33,8 +34,9 @@ def load_agent(checkpoint: Path, n_envs: int) -> tuple[Any, TrainConfig]:
 
 def evaluate(checkpoint: Path, *, episodes: int | None = None, seed: int | None = None,
              envs: int = 1, connect: list[str] | None = None, listen: list[str] | None = None,
-             scenario: int | None = None) -> dict[str, Any]:
-    """Run the checkpoint's deterministic policy for ``episodes`` episodes; the metrics."""
+             scenario: int | None = None, quiet: bool = False) -> dict[str, Any]:
+    """Run the checkpoint's deterministic policy for ``episodes`` episodes; the metrics (a
+    progress bar on stderr unless ``quiet``)."""
     agent, cfg = load_agent(checkpoint, envs)
     if scenario is not None:
         cfg.run.scenario = scenario
@@ -44,7 +46,8 @@ def evaluate(checkpoint: Path, *, episodes: int | None = None, seed: int | None 
     bridges = Bridges(cfg, n_envs=envs, connect=connect or [], listen=listen or [])
     try:
         run_envs = make_envs(cfg, bridges.open(), jitter=(ec.jitter_xy, ec.jitter_yaw))
-        records = _episodes(agent, run_envs, episodes, seed)
+        with tqdm(total=episodes, disable=quiet, unit="ep", desc="evaluate", dynamic_ncols=True) as bar:
+            records = _episodes(agent, run_envs, episodes, seed, bar)
     finally:
         bridges.close()
     return summarise(records, checkpoint=str(checkpoint), seed=seed, algo=cfg.run.algo,
@@ -52,7 +55,7 @@ def evaluate(checkpoint: Path, *, episodes: int | None = None, seed: int | None 
 
 
 @torch.no_grad()
-def _episodes(agent: Any, envs: list, episodes: int, seed: int) -> list[dict[str, Any]]:
+def _episodes(agent: Any, envs: list, episodes: int, seed: int, bar: tqdm) -> list[dict[str, Any]]:
     records: list[dict[str, Any]] = []
     frames: list[Any] = [None] * len(envs)
     stats: list[dict[str, Any]] = [{} for _ in envs]
@@ -80,6 +83,8 @@ def _episodes(agent: Any, envs: list, episodes: int, seed: int) -> list[dict[str
             if terminated or truncated:
                 records.append({**s, "event": nxt.event})
                 frames[i] = None
+                bar.update(1)
+                bar.set_postfix(SR=f"{sum(r['event'] == GOAL for r in records) / len(records):.0%}", refresh=False)
     return records[:episodes]
 
 

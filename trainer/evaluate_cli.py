@@ -36,6 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, help="seed of the first episode's start jitter")
     parser.add_argument("--scenario", type=int, choices=(1, 2, 3), help="scenario (default: the checkpoint's)")
     parser.add_argument("--envs", type=int, default=1, help="environments evaluated at once")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     add_zenoh_arguments(parser, default_namespace="sim")
 
@@ -59,6 +60,6 @@ def run(args: argparse.Namespace) -> int:
     from trainer.evaluate import evaluate
 
     result = evaluate(args.checkpoint, episodes=args.episodes, seed=args.seed, envs=args.envs,
-                      connect=args.connect, listen=args.listen, scenario=args.scenario)
+                      connect=args.connect, listen=args.listen, scenario=args.scenario, quiet=args.quiet)
     emit(result, args.json)
     return 0

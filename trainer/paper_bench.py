@@ -39,6 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--eval-episodes", type=int, default=100, help="evaluation episodes per trial")
     parser.add_argument("--out", type=Path, required=True, help="folder of the runs")
     parser.add_argument("--results", type=Path, default=Path("docs/results.md"), help="results page to write")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
 
 
@@ -62,8 +63,8 @@ def _trial(args: argparse.Namespace, scenario: int, algo: str, trial: int) -> di
     (folder.parent / "config.yaml").write_text(yaml.safe_dump(cfgmod.to_dict(cfg), sort_keys=False))
     started = time.monotonic()
     summary = train_trial(cfg, folder, 0, resume=(folder / "checkpoint.pt").is_file(), connect=[], listen=[],
-                          quiet=True)
-    ev = evaluate(folder / "checkpoint.pt", episodes=args.eval_episodes, seed=10_000 + trial)
+                          quiet=args.quiet)
+    ev = evaluate(folder / "checkpoint.pt", episodes=args.eval_episodes, seed=10_000 + trial, quiet=args.quiet)
     result = {"scenario": scenario, "algo": algo, "trial": trial, "train_sr": summary["train_sr"],
               "as": summary["as"], "episodes": summary["episodes"], "steps": summary["steps"],
               "wall_time_s": summary["wall_time_s"], "eval_sr": ev["eval_sr"], "eval_as": ev["as"],
