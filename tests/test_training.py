@@ -237,3 +237,9 @@ def test_bench_paper_writes_the_tables_and_curves_and_keeps_finished_trials(tmp_
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert again.returncode == 0 and json.loads(again.stdout)["trials"] == trials
     assert done.stat().st_mtime_ns == stamp  # finished trials are kept, not run again
+    report = subprocess.run(cmd[:cmd.index("--trials") + 1] + ["2"] + cmd[cmd.index("--trials") + 2:]
+                            + ["--report-only"], capture_output=True, text=True, timeout=120)
+    assert report.returncode == 0, report.stderr[-2000:]
+    assert json.loads(report.stdout)["missing"] == ["s1 ddpg trial 2", "s1 hddpg trial 2"]
+    assert not (tmp_path / "runs" / "s1" / "ddpg" / "trial_1").exists()  # nothing was trained
+    assert "Not run yet: s1 ddpg trial 2, s1 hddpg trial 2." in (tmp_path / "docs" / "results.md").read_text()

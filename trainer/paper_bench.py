@@ -39,6 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--eval-episodes", type=int, default=100, help="evaluation episodes per trial")
     parser.add_argument("--out", type=Path, required=True, help="folder of the runs")
     parser.add_argument("--results", type=Path, default=Path("docs/results.md"), help="results page to write")
+    parser.add_argument("--report-only", action="store_true",
+                        help="train nothing: write the page from the trials finished so far")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
 
@@ -121,13 +123,22 @@ def run(args: argparse.Namespace) -> int:
     """Run (or resume) the protocol and write the results page."""
     from trainer.plot import plot
 
-    results = []
+    results, missing = [], []
     for s in args.scenarios:
         for algo in args.algos:
             for t in range(args.trials):
+                folder = args.out / f"s{s}" / algo / f"trial_{t}"
+                if args.report_only and not (folder / "result.json").is_file():
+                    missing.append(f"s{s} {algo} trial {t + 1}")
+                    continue
                 results.append(_trial(args, s, algo, t))
-        plot([args.out / f"s{s}"], args.results.parent / f"curves_s{s}.png")
+        finished = [args.out / f"s{s}" / r["algo"] / f"trial_{r['trial']}" for r in results if r["scenario"] == s]
+        if finished:
+            plot(finished, args.results.parent / f"curves_s{s}.png")
     args.results.parent.mkdir(parents=True, exist_ok=True)
-    args.results.write_text(results_markdown(results, args))
-    emit({"results": str(args.results), "trials": results}, args.json)
+    page = results_markdown(results, args)
+    if missing:
+        page += f"\nNot run yet: {', '.join(missing)}.\n"
+    args.results.write_text(page)
+    emit({"results": str(args.results), "trials": results, "missing": missing}, args.json)
     return 0
