@@ -40,7 +40,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="folder of the runs")
     parser.add_argument("--results", type=Path, default=Path("docs/results.md"), help="results page to write")
     parser.add_argument("--report-only", action="store_true",
-                        help="train nothing: write the page from the trials finished so far")
+                        help="train nothing: write the page from the trials whose training finished "
+                             "(evaluating those not evaluated yet)")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
 
@@ -128,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
         for algo in args.algos:
             for t in range(args.trials):
                 folder = args.out / f"s{s}" / algo / f"trial_{t}"
-                if args.report_only and not (folder / "result.json").is_file():
+                if args.report_only and not any((folder / f).is_file() for f in ("result.json", "summary.json")):
                     missing.append(f"s{s} {algo} trial {t + 1}")
                     continue
                 results.append(_trial(args, s, algo, t))
