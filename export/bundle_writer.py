@@ -162,14 +162,14 @@ def model_card(bundle: Path, command: str = "") -> Path:
     """Write ``MODEL_CARD.md`` beside a bundle's manifest: how it was trained, its figures,
     the command that reproduces it."""
     m = yaml.safe_load((bundle / MANIFEST).read_text())
-    cfg = m["training"]["config"]
     metrics, t = m.get("metrics") or {}, m["training"]
+    cfg = t["config"]
     lines = [f"# {bundle.name}", "",
              f"{m['algo'].upper()} policy for maze `{m.get('maze')}`, goal {m['goal']}, "
              f"exported {m['created']}.", "",
              "## Training", "",
-             f"- scenario {cfg['run']['scenario']}, {m['training']['episodes']} episodes, "
-             f"{m['training']['steps']} steps, seed {cfg['run']['seed']}",
+             f"- scenario {cfg['run']['scenario']}, {t['episodes']} episodes, "
+             f"{t['steps']} steps, seed {cfg['run']['seed']}",
              f"- with exploration noise: train_sr {t.get('train_sr', 'n/a')}, AS {t.get('as', 'n/a')}, "
              f"{t.get('wall_s', 'n/a')} s of wall time",
              "- config: the `training.config` section of `policy.yaml`"]

@@ -22,13 +22,6 @@ BUNDLE = REPO / "models" / "hddpg_s1"
 SPEED = 4.0
 
 
-def _drain(q: queue.SimpleQueue) -> list[Any]:
-    out = []
-    while not q.empty():
-        out.append(q.get())
-    return out
-
-
 @pytest.fixture(scope="module")
 def live_run(tmp_path_factory) -> dict[str, Any]:
     """One live closed-loop episode of scenario 1, recorded."""
@@ -36,9 +29,7 @@ def live_run(tmp_path_factory) -> dict[str, Any]:
     with BridgeProcess(mode="realtime", speed=SPEED, namespace="sim") as sim:
         s = connect(sim.endpoint)
         events: queue.SimpleQueue = queue.SimpleQueue()
-        statuses: queue.SimpleQueue = queue.SimpleQueue()
-        subs = [s.declare_subscriber("sim/sim/events", lambda smp: events.put(json.loads(smp.payload.to_bytes()))),
-                s.declare_subscriber("sim/policy/status", lambda smp: statuses.put(json.loads(smp.payload.to_bytes())))]
+        events_sub = s.declare_subscriber("sim/sim/events", lambda smp: events.put(json.loads(smp.payload.to_bytes())))
         # one wildcard subscription keeps the order in which the sim published scan and odom
         recorder = subprocess.Popen([sys.executable, "-m", "hddpg", "record", "--keys", "sim/**", "--out",
                                      str(recording), "--connect", sim.endpoint, "--json"],
@@ -67,8 +58,7 @@ def live_run(tmp_path_factory) -> dict[str, Any]:
             time.sleep(0.5)
             recorder.send_signal(signal.SIGINT)
             recorder.communicate(timeout=20)
-            for sub in subs:
-                sub.undeclare()
+            events_sub.undeclare()
             s.close()
     final = json.loads(out.strip().splitlines()[-1])  # the server's status as it stopped
     assert final["event"] == "stopped"

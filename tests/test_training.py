@@ -221,9 +221,13 @@ def test_a_stopped_trainer_leaves_no_bridge_behind(tmp_path: Path, sig):
 
 @pytest.mark.slow
 def test_bench_paper_writes_the_tables_and_curves_and_keeps_finished_trials(tmp_path: Path):
-    cmd = [sys.executable, "-m", "hddpg", "bench", "paper", "--scenarios", "1", "--algos", "ddpg", "hddpg",
-           "--trials", "1", "--episodes", "2", "--set", "run.max_steps=20", "--eval-episodes", "2",
-           "--out", str(tmp_path / "runs"), "--results", str(tmp_path / "docs" / "results.md"), "--json"]
+    def paper(trials: int, *extra: str) -> list[str]:
+        return [sys.executable, "-m", "hddpg", "bench", "paper", "--scenarios", "1", "--algos", "ddpg", "hddpg",
+                "--trials", str(trials), "--episodes", "2", "--set", "run.max_steps=20", "--eval-episodes", "2",
+                "--out", str(tmp_path / "runs"), "--results", str(tmp_path / "docs" / "results.md"), "--json",
+                *extra]
+
+    cmd = paper(1)
     first = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert first.returncode == 0, first.stderr[-2000:]
     page = (tmp_path / "docs" / "results.md").read_text()
@@ -237,8 +241,7 @@ def test_bench_paper_writes_the_tables_and_curves_and_keeps_finished_trials(tmp_
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert again.returncode == 0 and json.loads(again.stdout)["trials"] == trials
     assert done.stat().st_mtime_ns == stamp  # finished trials are kept, not run again
-    report = subprocess.run(cmd[:cmd.index("--trials") + 1] + ["2"] + cmd[cmd.index("--trials") + 2:]
-                            + ["--report-only"], capture_output=True, text=True, timeout=120)
+    report = subprocess.run(paper(2, "--report-only"), capture_output=True, text=True, timeout=120)
     assert report.returncode == 0, report.stderr[-2000:]
     assert json.loads(report.stdout)["missing"] == ["s1 ddpg trial 2", "s1 hddpg trial 2"]
     assert not (tmp_path / "runs" / "s1" / "ddpg" / "trial_1").exists()  # nothing was trained

@@ -71,8 +71,8 @@ class Bridges:
         self.session = open_session(make_config(connect=endpoints, listen=self.listen))
         namespaces = keys.env_namespaces(self.cfg.bridge.namespace, self.n_envs)
         self.links = [SimLink(self.session, ns, timeout=self.cfg.bridge.step_timeout) for ns in namespaces]
-        self.maze = self._wait_answering(self.cfg.bridge.fault_timeout or 30.0)
         self.slots = list(self.links)
+        self.maze = self._wait_answering(self.cfg.bridge.fault_timeout or 30.0)
         return self.slots
 
     def _open_discovered(self) -> list[SimLink | None]:
@@ -100,20 +100,17 @@ class Bridges:
         that vanished. Returns (filled slots, emptied slots)."""
         if not self.discover:
             return [], []
-        came, went = self.directory.changes()
+        _, went = self.directory.changes()  # what came is in ``alive`` now
         emptied = [i for i, link in enumerate(self.slots) if link is not None and link.namespace in went]
         for i in emptied:
             self.drop(i, "its liveliness token vanished")
         filled = []
-        taken = {link.namespace for link in self.slots if link is not None}
-        for ns in sorted(came | (self.directory.alive - taken)):
-            if ns in taken:
-                continue
+        taken = {link.namespace for link in self.live_links}
+        for ns in sorted(self.directory.alive - taken):
             free = [i for i, link in enumerate(self.slots) if link is None]
             if not free:
                 break
             self.slots[free[0]] = SimLink(self.session, ns, timeout=self.cfg.bridge.step_timeout)
-            taken.add(ns)
             filled.append(free[0])
             log.info("bridge %s joined (slot %d)", ns, free[0])
         return filled, emptied
@@ -170,10 +167,15 @@ class Bridges:
             link.drain()
         log.warning("sim bridge back; in-flight episodes are dropped and restarted")
 
+    @property
+    def live_links(self) -> list[SimLink]:
+        """The links in use: every fixed one, or those of the slots discovered bridges fill."""
+        return [link for link in self.slots if link is not None]
+
     def stats(self) -> dict[str, float]:
         """Simulation and publication seconds the bridges report, summed over environments."""
         total = {"sim_seconds": 0.0, "publish_seconds": 0.0}
-        for link in self.links or [lk for lk in self.slots if lk is not None]:
+        for link in self.live_links:
             try:
                 s = link.query(keys.SIM_STATS)
             except LinkError:
@@ -184,7 +186,7 @@ class Bridges:
 
     def close(self) -> None:
         """Close links, the session and the embedded child."""
-        for link in self.links or [lk for lk in self.slots if lk is not None]:
+        for link in self.live_links:
             link.close()
         if self.directory is not None:
             self.directory.close()

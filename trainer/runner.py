@@ -204,7 +204,7 @@ def _loop(cfg: TrainConfig, agent: Any, envs: list[MazeNavEnv | None], bridges: 
                         agent.start_episode(i, frames[i])
                 active = [i for i in range(n) if frames[i] is not None]
                 if not active:
-                    _wait_for_bridges(bridges, envs)
+                    _wait_for_bridges(bridges)
                     continue
                 t0 = time.perf_counter()
                 actions = {i: agent.act(i, frames[i]) for i in active}
@@ -273,7 +273,7 @@ def _abandon(slot: int, envs: list, frames: list, progress: Progress) -> int:
     return int(running)
 
 
-def _wait_for_bridges(bridges: Bridges, envs: list) -> None:
+def _wait_for_bridges(bridges: Bridges) -> None:
     """Discovery mode with every slot empty: wait for a bridge, at most the fault timeout."""
     deadline = time.monotonic() + bridges.cfg.bridge.fault_timeout
     log.warning("no sim bridge left; waiting up to %.0f s for one to announce itself",
