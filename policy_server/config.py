@@ -18,6 +18,14 @@ class ServeConfig:
     spike_speed: float = option(1.5, "odometry implying a faster motion (m/s) is a spike: skipped", min=0.0)
     spike_rate: float = option(10.0, "odometry whose twist magnitude exceeds this (rad/s or m/s) is a spike: skipped",
                                min=0.0)
+    odom_confirm: int = option(3, "consecutive consistent odometry messages that make a jump a new origin "
+                                  "(a reset or a restart): the pose is re-acquired", min=2)
+    odom_max_gap: float = option(1.0, "odometry whose stamp advanced this much more (s) than its arrival time "
+                                      "did is a jump", min=0.01)
+    max_v: float = option(0.26, "the robot's hardware limit on |v| (m/s): every command is clamped to it, "
+                                "whatever the bundle says (TurtleBot3 Waffle: 0.26)", min=0.0)
+    max_w: float = option(1.82, "the robot's hardware limit on |w| (rad/s): every command is clamped to it "
+                                "(TurtleBot3 Waffle: 1.82)", min=0.0)
     workspace: list[float] = option([], "goals must lie in [x_min, x_max, y_min, y_max] "
                                         "(empty: the bundle's training workspace)")
     latency_window: int = option(10_000, "scans over which latency percentiles are reported", min=1)

@@ -6,8 +6,11 @@ wire codecs, builds observations with the shared observation builder, and runs t
 policies. The high level runs when there is no subgoal, when the subgoal is reached, or after
 ``subgoal.steps`` low-level steps; the low level runs on every usable scan.
 
-Safety: commands are always within the bundle's limits (NaN from a model is a stop); bad
-payloads, NaN poses and odometry spikes are counted and skipped; without fresh scan and
+Safety: commands are always within the bundle's limits and the robot's own hardware limits
+(NaN from a model is a stop); bad payloads, NaN poses and odometry spikes are counted and
+skipped; the policy runs only on a pose the odometry filter accepted: while the newest odometry
+was rejected the robot stops (state ``reacquiring``) until the filter accepts one again or adopts
+a jumped stream as a new origin (counted, and reported in the status); without fresh scan and
 odometry the watchdog commands a stop (state ``stale``); an emergency stop latches zero until
 cleared; at the goal the robot stops and the state becomes ``goal_reached``.
 """
@@ -28,9 +31,10 @@ from hddpg.observation import (Beams, ScanError, high_observation, low_observati
 from hddpg.task import Workspace, clip_subgoal, distance, progress_reward, reached
 from policy_server.bundle import Bundle
 from policy_server.config import ServeConfig
+from policy_server.odometry_filter import FilterLimits, OdometryFilter, Verdict, finite
 
-WAITING, RUNNING, STALE, ESTOP, GOAL_REACHED, NO_GOAL = (
-    "waiting", "running", "stale", "estop", "goal_reached", "no_goal")
+WAITING, RUNNING, STALE, ESTOP, GOAL_REACHED, NO_GOAL, REACQUIRING = (
+    "waiting", "running", "stale", "estop", "goal_reached", "no_goal", "reacquiring")
 
 
 @dataclass(frozen=True)
@@ -44,7 +48,7 @@ class Command:
     high_ran: bool = False
 
 
-STOP = {reason: Command(0.0, 0.0, reason) for reason in (STALE, ESTOP, GOAL_REACHED, NO_GOAL)}
+STOP = {reason: Command(0.0, 0.0, reason) for reason in (STALE, ESTOP, GOAL_REACHED, NO_GOAL, REACQUIRING)}
 
 
 class NavigationController:
@@ -57,6 +61,14 @@ class NavigationController:
         self.spec = bundle.obs_spec
         self.task = bundle.task
         self.workspace = Workspace(*self.config.workspace) if self.config.workspace else bundle.workspace
+        self.v_max = min(self.task.v_max, self.config.max_v)
+        self.w_max = min(self.task.w_max, self.config.max_w)
+        c = self.config
+        self.odometry = OdometryFilter(FilterLimits(spike_speed=c.spike_speed, spike_rate=c.spike_rate,
+                                                    max_gap=c.odom_max_gap, confirm=c.odom_confirm))
+        self.reacquisitions = 0
+        self.last_reacquisition: dict[str, Any] | None = None
+        self._jump_at: float | None = None
         self.dropped: Counter[str] = Counter()
         self.filled = Counter({"missing_beams": 0, "gap_beams": 0})
         self.goal: tuple[float, float] | None = None
@@ -99,7 +111,7 @@ class NavigationController:
         self.goal = (float(x), float(y))
         self.subgoal = None
         self.steps_on_subgoal = 0
-        self.score, self.scored_steps, self._score_from, self._score_done = 0.0, 0, None, False
+        self._restart_score()
         self.arrived = False
         if self.state in (GOAL_REACHED, NO_GOAL):
             self.state = RUNNING
@@ -125,28 +137,45 @@ class NavigationController:
         self.estop = on
 
     def on_odom_payload(self, payload: bytes, now: float) -> None:
-        """Take an odometry message unless it is malformed, NaN or a spike."""
+        """Offer an odometry message to the filter (see :mod:`policy_server.odometry_filter`)."""
         try:
             odom = decode_odom(payload)
         except DecodeError:
             self.dropped["odom_malformed"] += 1
             return
-        if not all(math.isfinite(v) for v in (odom.x, odom.y, odom.yaw, odom.v, odom.w)):
+        if not finite(odom):
             self.dropped["odom_nan"] += 1
             return
-        c = self.config
-        if abs(odom.v) > c.spike_rate or abs(odom.w) > c.spike_rate:
+        verdict = self.odometry.offer(odom, now)
+        if verdict in (Verdict.BAD_TWIST, Verdict.REJECTED):
             self.dropped["odom_spike"] += 1
+            if verdict is Verdict.REJECTED and self._jump_at is None:
+                self._jump_at = now
             return
-        prev = self.odom
-        if prev is not None:
-            dt = (odom.stamp_ns - prev.stamp_ns) * 1e-9
-            jump = distance(prev.x, prev.y, odom.x, odom.y)
-            if jump > c.spike_speed * max(dt, 0.1):
-                self.dropped["odom_spike"] += 1
-                return
+        if verdict is Verdict.REACQUIRED:
+            self._new_origin(odom, now)
+        self._jump_at = None
         self.odom = odom
         self.last_odom_at = now
+
+    def _new_origin(self, odom: Odom, now: float) -> None:
+        """Adopt a jumped odometry stream: the episode toward the goal starts afresh from it."""
+        old = self.odom
+        self.reacquisitions += 1
+        self.last_reacquisition = {
+            "from": None if old is None else [round(old.x, 3), round(old.y, 3)],
+            "to": [round(odom.x, 3), round(odom.y, 3)], "stamp_ns": odom.stamp_ns,
+            "after_s": round(now - self._jump_at, 4) if self._jump_at is not None else 0.0}
+        self.subgoal = None
+        self.steps_on_subgoal = 0
+        self.prev_action = (0.0, 0.0)
+        self._restart_score()
+        if self.arrived or self.state == GOAL_REACHED:
+            self.arrived = False
+            self.state = RUNNING
+
+    def _restart_score(self) -> None:
+        self.score, self.scored_steps, self._score_from, self._score_done = 0.0, 0, None, False
 
     def on_scan_payload(self, payload: bytes, now: float) -> Command | None:
         """Decode a LaserScan and run the policy on it; None when nothing should be published."""
@@ -171,11 +200,14 @@ class NavigationController:
         collided = self.min_range < self.task.collision_range
         self.lidar_collisions += int(collided and not self._in_collision)
         self._in_collision = collided
-        if self.odom is not None:
+        if self.odom is not None and not self.odometry.suspect:
             self._score(self.odom, collided)
         if self.odom is None or now - self.last_odom_at > self.config.stale_after:
             self.dropped["scan_without_odom"] += 1
             return self._stop(STALE) if self.odom is not None else None
+        if self.odometry.suspect:
+            self.dropped["scan_on_rejected_odom"] += 1
+            return self._stop(ESTOP if self.estop else REACQUIRING)
         return self.decide(beams, self.odom)
 
     def _score(self, odom: Odom, collided: bool) -> None:
@@ -221,8 +253,8 @@ class NavigationController:
             self.dropped["policy_nan"] += 1
             v = w = 0.0
         else:
-            v = min(max(float(action[0]), 0.0), self.task.v_max)
-            w = min(max(float(action[1]), -self.task.w_max), self.task.w_max)
+            v = min(max(float(action[0]), 0.0), self.v_max)
+            w = min(max(float(action[1]), -self.w_max), self.w_max)
         self.prev_action = (v, w)
         self.steps += 1
         self.steps_on_subgoal += 1
@@ -261,5 +293,7 @@ class NavigationController:
             "latency_p50_ms": round(float(np.percentile(lat, 50)) * 1e3, 3) if lat.size else None,
             "latency_p99_ms": round(float(np.percentile(lat, 99)) * 1e3, 3) if lat.size else None,
             "dropped": dict(self.dropped), "filled": dict(self.filled),
+            "reacquisitions": self.reacquisitions, "last_reacquisition": self.last_reacquisition,
+            "limits": {"v": self.v_max, "w": self.w_max},
             "last_refusal": self.last_refusal or None,
         }

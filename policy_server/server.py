@@ -1,16 +1,21 @@
 """The policy server on Zenoh: subscribe to a TurtleBot's scan, odometry and goals, publish
 ``cmd_vel``, status JSON and a liveliness token.
 
-Zenoh callbacks only put ``(kind, payload, arrival time)`` on a queue; one loop decodes,
-decides, publishes, runs the watchdog and the status timer. Latency is measured from a scan's
-arrival in its callback to the publication of the command it causes.
+Zenoh callbacks only put ``(kind, payload, arrival time)`` in a bounded :class:`Inbox` (the
+newest scan only; a flood is superseded, not queued); one loop decodes, decides, publishes, runs
+the watchdog and the status timer. Latency is measured from a scan's arrival in its callback to
+the publication of the command it causes.
+
+E-stop: ``true``/``1``/``stop``/``{"estop": true}`` latch it; only an explicit clear
+(``false``, ``0``, ``clear``, ``off``, ``{"estop": false}``) clears it. Anything else on the key
+(empty, whitespace, ``""``, garbage, a Zenoh delete) latches it too and is counted: an e-stop
+fails safe.
 """
 
 from __future__ import annotations
 
 import json
 import logging
-import queue
 import threading
 import time
 from typing import Any
@@ -20,27 +25,32 @@ import zenoh
 from hddpg.messages import encode_twist
 from policy_server.controller import Command, NavigationController
 from policy_server.feeds import Feed, RmwAttachment
+from policy_server.inbox import Inbox
 
 log = logging.getLogger("policy_server")
 
-_TRUE = {"1", "true", "on", "stop", "yes"}
-_FALSE = {"0", "false", "off", "clear", "no", ""}
+_ENGAGE = {"1", "true", "on", "stop"}
+_CLEAR = {"0", "false", "off", "clear"}
 
 
 def parse_estop(payload: bytes) -> bool | None:
-    """An e-stop payload: JSON true/false or one of the words 1/0, true/false, stop/clear."""
-    text = payload.decode(errors="replace").strip().strip('"').lower()
-    if text in _TRUE:
+    """True (latch) or False (clear) for an explicit e-stop payload: one of the words
+    1/true/on/stop or 0/false/off/clear (case-insensitive, optionally JSON-quoted), or JSON
+    ``{"estop": true|false}``; None for anything else (which the server treats as a latch)."""
+    text = payload.decode(errors="replace").strip().lower()
+    if len(text) > 2 and text[0] == text[-1] == '"':
+        text = text[1:-1]
+    if text in _ENGAGE:
         return True
-    if text in _FALSE:
+    if text in _CLEAR:
         return False
     try:
         value = json.loads(payload)
-    except ValueError:
+    except (ValueError, RecursionError):
         return None
-    if isinstance(value, dict):
-        value = value.get("estop")
-    return value if isinstance(value, bool) else None
+    if isinstance(value, dict) and set(value) == {"estop"} and isinstance(value["estop"], bool):
+        return value["estop"]
+    return None
 
 
 class PolicyServer:
@@ -52,7 +62,7 @@ class PolicyServer:
         self.controller = controller
         self.feed = feed
         self.name = name
-        self._inbox: queue.SimpleQueue[tuple[str, bytes, float]] = queue.SimpleQueue()
+        self._inbox = Inbox()
         self._attachment = RmwAttachment() if feed.attach else None
         put = self._inbox.put
         now = time.perf_counter
@@ -66,14 +76,18 @@ class PolicyServer:
             def on_sample(sample: zenoh.Sample) -> None:
                 kind = by_key.get(str(sample.key_expr))
                 if kind is not None:
-                    put((kind, sample.payload.to_bytes(), now()))
+                    put(kind, sample.payload.to_bytes(), now())
 
             self._subs = [session.declare_subscriber(f"{parent}/*" if parent else "*", on_sample)]
         else:
-            self._subs = [session.declare_subscriber(key, lambda s, k=kind: put((k, s.payload.to_bytes(), now())))
+            self._subs = [session.declare_subscriber(key, lambda s, k=kind: put(k, s.payload.to_bytes(), now()))
                           for kind, key in inputs.items()]
-        self._subs.append(session.declare_subscriber(
-            feed.estop, lambda s: put(("estop", s.payload.to_bytes(), now()))))
+
+        def on_estop(sample: zenoh.Sample) -> None:
+            deleted = sample.kind == zenoh.SampleKind.DELETE
+            put("estop", None if deleted else sample.payload.to_bytes(), now())
+
+        self._subs.append(session.declare_subscriber(feed.estop, on_estop))
         self._cmd = session.declare_publisher(feed.cmd_vel, express=True,
                                               allowed_destination=zenoh.Locality.REMOTE)
         self._status = session.declare_publisher(feed.status)
@@ -94,15 +108,17 @@ class PolicyServer:
             self.controller.latencies.append(time.perf_counter() - arrival)
 
     def status(self) -> dict[str, Any]:
-        return {"name": self.name, "feed": self.feed.kind, "commands": self.commands,
-                **self.controller.status()}
+        st = {"name": self.name, "feed": self.feed.kind, "commands": self.commands, **self.controller.status()}
+        st["dropped"] = {**st["dropped"], **self._inbox.superseded}
+        return st
 
     def publish_status(self) -> None:
         self._status.put(json.dumps(self.status()).encode())
         self._last_status = time.perf_counter()
         self._last_state = self.controller.state
 
-    def handle(self, kind: str, payload: bytes, arrival: float) -> None:
+    def handle(self, kind: str, payload: bytes | None, arrival: float) -> None:
+        """Act on one input (``payload`` None: a Zenoh delete)."""
         c = self.controller
         if kind == "scan":
             cmd = c.on_scan_payload(payload, arrival)
@@ -115,12 +131,14 @@ class PolicyServer:
             (log.info if ok else log.warning)("goal_pose: %s", reason)
             self.publish_status()
         elif kind == "estop":
-            on = parse_estop(payload)
+            on = None if payload is None else parse_estop(payload)
             if on is None:
-                c.dropped["estop_malformed"] += 1
-                return
+                c.dropped["estop_malformed" if payload is not None else "estop_delete"] += 1
+                on = True
+            was = c.estop
             c.set_estop(on)
-            log.warning("emergency stop %s", "LATCHED" if on else "cleared")
+            if on != was:
+                log.warning("emergency stop %s", "LATCHED" if on else "cleared")
             if on:
                 self.publish(c.watchdog(time.perf_counter()) or Command(0.0, 0.0, "estop"))
             self.publish_status()
@@ -131,11 +149,8 @@ class PolicyServer:
         next_watch = time.perf_counter()
         try:
             while not stop.is_set():
-                timeout = max(0.0, next_watch - time.perf_counter())
-                try:
-                    self.handle(*self._inbox.get(timeout=timeout))
-                except queue.Empty:
-                    pass
+                for item in self._inbox.take(timeout=max(0.0, next_watch - time.perf_counter())):
+                    self.handle(*item)
                 now = time.perf_counter()
                 if now >= next_watch:
                     next_watch = now + cfg.watchdog_period
