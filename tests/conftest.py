@@ -19,8 +19,10 @@ from hddpg.zenoh_link import make_config, open_session  # noqa: E402
 from sim_bridge.process import BridgeProcess  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
-# The real TurtleBot3 recordings live beside the checkout; HDDPG_REAL_TB3 points elsewhere.
-REAL_BAGS = Path(os.environ.get("HDDPG_REAL_TB3", REPO.parent / "shared" / "data" / "real_tb3"))
+# The real TurtleBot3 recordings ship in the project (their licence and origin are in
+# tests/data/real_tb3/PROVENANCE.md); a non-empty HDDPG_REAL_TB3 points at another copy.
+SHIPPED_BAGS = REPO / "tests" / "data" / "real_tb3"
+REAL_BAGS = Path(os.environ.get("HDDPG_REAL_TB3") or SHIPPED_BAGS)
 REAL_BAG_DIRS = sorted(REAL_BAGS.glob("sesasr_*"))
 
 
