@@ -3,32 +3,52 @@ real recordings, and mcap-ros2-support as an independent decoder."""
 
 from __future__ import annotations
 
+import hashlib
 import json
+import os
 import queue
 import signal
 import subprocess
 import sys
+import threading
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
-from conftest import REAL_BAG_DIRS, REAL_BAGS, REPO, connect
+from conftest import REAL_BAG_DIRS, REAL_BAGS, REPO, SHIPPED_BAGS, connect
 from hddpg.sim_link import SimLink
 from hddpg.zenoh_link import free_port, loopback, make_config, open_session
 from policy_server.recording import (JSON, McapRecorder, RecordingError, open_recording, parse_key_types,
                                      recover, topic_of, type_of)
 from policy_server.replay import key_of, parse_remaps, replay
+from waiting import flushed_messages, wait_for_route, wait_for_subscriber, wait_until
 
 BUNDLE = REPO / "models" / "hddpg_s1"
 BAGS = REAL_BAG_DIRS
 
 
 def test_the_real_recordings_are_there():
-    assert len(BAGS) == 2, (f"expected the two real TurtleBot3 bags (sesasr_*) in {REAL_BAGS}; "
-                            "set HDDPG_REAL_TB3 to their folder")
+    assert len(BAGS) == 2, (f"expected the two real TurtleBot3 bags (sesasr_*) in {REAL_BAGS}; they ship in "
+                            f"{SHIPPED_BAGS} (HDDPG_REAL_TB3 points at another copy)")
+
+
+def test_the_shipped_recordings_are_complete_and_used_by_default():
+    """A fresh clone tests against its own copy of the bags: every file there, byte for byte as
+    SHA256SUMS lists it, with the licence and origin beside them."""
+    listed = dict(reversed(line.split(maxsplit=1)) for line in (SHIPPED_BAGS / "SHA256SUMS").read_text().splitlines())
+    present = {str(f.relative_to(SHIPPED_BAGS)): f for f in SHIPPED_BAGS.glob("sesasr_*/*")}
+    assert sorted(listed) == sorted(present) and len(present) == 4
+    for name, f in present.items():
+        assert hashlib.sha256(f.read_bytes()).hexdigest() == listed[name], f"{f} differs from SHA256SUMS"
+    assert "Apache License" in (SHIPPED_BAGS / "LICENSE").read_text()
+    assert "yousefh112/SESASR_labs" in (SHIPPED_BAGS / "NOTICE").read_text()
+    assert "Apache" in (SHIPPED_BAGS / "PROVENANCE.md").read_text()
+    if not os.environ.get("HDDPG_REAL_TB3"):
+        assert REAL_BAGS == SHIPPED_BAGS and [b.parent for b in BAGS] == [SHIPPED_BAGS] * 2
 
 
 def _hddpg(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
@@ -52,12 +72,17 @@ def _record(endpoint: str, out: Path, keys: list[str], *extra: str) -> subproces
                              "--connect", endpoint, "--json", *extra], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     assert json.loads(proc.stdout.readline())["event"] == "ready", proc.stderr.read()
-    time.sleep(0.5)
+    for key in keys:  # what the bridge publishes reaches the recorder
+        wait_for_route(endpoint, key)
     return proc
 
 
-def _drive(endpoint: str, steps: int) -> None:
+def _drive(endpoint: str, steps: int, recorded: list[str]) -> None:
+    """Reset and drive the bridge's robot ``steps`` steps from a session of its own, once that
+    session knows the recorder (peers link directly: what it publishes, the recorder records)."""
     s = connect(endpoint)
+    for key in recorded:
+        wait_for_subscriber(s, key)
     link = SimLink(s, "sim")
     try:
         link.reset({})
@@ -69,11 +94,39 @@ def _drive(endpoint: str, steps: int) -> None:
         s.close()
 
 
+def _wait_flushed(out: Path, at_least: dict[str, int]) -> None:
+    """Wait until the running recorder has flushed at least so many messages of each topic."""
+    def enough() -> bool:
+        topics = [topic for topic, _ in flushed_messages(out)]
+        return all(topics.count(topic) >= n for topic, n in at_least.items())
+    wait_until(enough, f"{at_least} messages in {out}")
+
+
+def _replay_to_a_subscriber(recording, namespace: str) -> tuple[dict, list[tuple[str, bytes]]]:
+    """Replay ``recording`` as fast as possible under ``namespace`` from one session to a
+    subscriber on another: the replay's report and the (key, payload) of each message received."""
+    port = free_port()
+    pub = open_session(make_config(listen=[loopback(port)]))
+    sub = open_session(make_config(connect=[loopback(port)]))
+    got: queue.SimpleQueue = queue.SimpleQueue()
+    s = sub.declare_subscriber(f"{namespace}/**", lambda smp: got.put((str(smp.key_expr), smp.payload.to_bytes())))
+    try:
+        wait_for_subscriber(pub, f"{namespace}/**")
+        result = replay(pub, recording, namespace=namespace, rate=None)
+        wait_until(lambda: got.qsize() >= result["messages"], f"the {result['messages']} replayed messages")
+    finally:
+        s.undeclare()
+        sub.close()
+        pub.close()
+    return result, [got.get() for _ in range(got.qsize())]
+
+
 def test_sim_record_replay_gives_the_same_messages_byte_for_byte(bridge, tmp_path: Path):
     out = tmp_path / "sim.mcap"
-    rec = _record(bridge.endpoint, out, ["sim/scan", "sim/odom", "sim/cmd_vel", "sim/sim/events"])
-    _drive(bridge.endpoint, 40)
-    time.sleep(0.5)
+    keys = ["sim/scan", "sim/odom", "sim/cmd_vel", "sim/sim/events"]
+    rec = _record(bridge.endpoint, out, keys)
+    _drive(bridge.endpoint, 40, keys)
+    _wait_flushed(out, {"/sim/scan": 41, "/sim/cmd_vel": 40})
     rec.send_signal(signal.SIGINT)
     stdout, _ = rec.communicate(timeout=20)
     summary = json.loads(stdout.strip().splitlines()[-1])
@@ -81,22 +134,7 @@ def test_sim_record_replay_gives_the_same_messages_byte_for_byte(bridge, tmp_pat
     recording = open_recording(out)
     original = [(m.topic, m.data) for m in recording.messages()]
     # replay onto a fresh peer and record what comes out: same bytes, same order per topic
-    port = free_port()
-    pub = open_session(make_config(listen=[loopback(port)]))
-    sub = open_session(make_config(connect=[loopback(port)]))
-    got: queue.SimpleQueue = queue.SimpleQueue()
-    s = sub.declare_subscriber("again/**", lambda smp: got.put((str(smp.key_expr), smp.payload.to_bytes())))
-    time.sleep(0.5)
-    try:
-        result = replay(pub, recording, namespace="again", rate=None)
-        time.sleep(0.5)
-    finally:
-        s.undeclare()
-        sub.close()
-        pub.close()
-    replayed = []
-    while not got.empty():
-        replayed.append(got.get())
+    result, replayed = _replay_to_a_subscriber(recording, "again")
     assert result["messages"] == len(original) == len(replayed)
     assert [(key_of(t, "again"), d) for t, d in original] == replayed
 
@@ -130,9 +168,10 @@ def test_mcap_reads_back_with_the_independent_ros2_decoder(tmp_path: Path):
 
 def test_a_killed_recorder_file_is_readable_and_recovered(bridge, tmp_path: Path):
     out = tmp_path / "killed.mcap"
-    rec = _record(bridge.endpoint, out, ["sim/scan", "sim/odom"])
-    _drive(bridge.endpoint, 30)
-    time.sleep(1.6)  # past one flush interval
+    keys = ["sim/scan", "sim/odom"]
+    rec = _record(bridge.endpoint, out, keys)
+    _drive(bridge.endpoint, 30, keys)
+    _wait_flushed(out, {"/sim/scan": 30, "/sim/odom": 30})  # on disk, as a hard kill leaves it
     rec.send_signal(signal.SIGKILL)
     rec.wait()
     with pytest.raises(RecordingError, match="damaged MCAP|hddpg record --recover"):
@@ -147,8 +186,11 @@ def test_a_killed_recorder_file_is_readable_and_recovered(bridge, tmp_path: Path
 
 def test_rosbag2_output_opens_with_rosbags(bridge, tmp_path: Path):
     out = tmp_path / "bag"
-    rec = _record(bridge.endpoint, out, ["sim/scan", "sim/odom", "sim/sim/events"], "--format", "rosbag2")
-    _drive(bridge.endpoint, 10)
+    keys = ["sim/scan", "sim/odom", "sim/sim/events"]
+    rec = _record(bridge.endpoint, out, keys, "--format", "rosbag2")
+    _drive(bridge.endpoint, 10, keys)
+    # A bag being written shows nothing (one sqlite transaction until close) and a stopping
+    # recorder drops what it has not written yet: give the last step's messages time to land.
     time.sleep(0.5)
     rec.send_signal(signal.SIGTERM)
     rec.communicate(timeout=20)
@@ -163,42 +205,37 @@ def test_rosbag2_output_opens_with_rosbags(bridge, tmp_path: Path):
 def test_real_bags_replay_with_counts_that_match_their_metadata(bag: Path):
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     expected = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
-    port = free_port()
-    pub = open_session(make_config(listen=[loopback(port)]))
-    sub = open_session(make_config(connect=[loopback(port)]))
-    got: dict[str, int] = {}
-    s = sub.declare_subscriber("real/**", lambda smp: got.__setitem__(str(smp.key_expr),
-                                                                     got.get(str(smp.key_expr), 0) + 1))
-    time.sleep(0.5)
-    try:
-        result = replay(pub, open_recording(bag), namespace="real", rate=None)
-        time.sleep(0.5)
-    finally:
-        s.undeclare()
-        sub.close()
-        pub.close()
+    result, received = _replay_to_a_subscriber(open_recording(bag), "real")
+    got = Counter(key for key, _ in received)
     assert result["skipped_topics"] == ["/camera/landmarks"]
     for topic in ("/scan", "/odom", "/cmd_vel"):
         assert result["topics"][topic] == expected[topic] == got[key_of(topic, "real")]
 
 
 def test_replay_keeps_the_original_timing():
-    bag = BAGS[0]
+    """At rate 10 each message goes out a tenth of its bag offset after the first: checked against
+    the bag time the published messages span, not a wall-clock window, so a busy machine (a late
+    stop, a late wake-up) does not fail it."""
+    rec = open_recording(BAGS[0])
     port = free_port()
     pub = open_session(make_config(listen=[loopback(port)]))
     try:
-        rec = open_recording(bag)
-        t0 = time.perf_counter()
-        import threading
         stop = threading.Event()
         threading.Timer(2.0, stop.set).start()
+        t0 = time.perf_counter()
         result = replay(pub, rec, rate=10.0, stop=stop)
         elapsed = time.perf_counter() - t0
     finally:
         pub.close()
-    # 2 s at 10x covers 20 s of the 48.7 s bag: about 20/48.7 of its 2197 known messages
-    assert 1.9 < elapsed < 2.6
-    assert 0.3 * 2197 < result["messages"] < 0.55 * 2197
+    sent = [m.log_time for m in rec.messages() if m.topic in result["topics"]][:result["messages"]]
+    # when the last but one was due, after the first (the stop cuts the last one's wait short and
+    # replay sends it at once)
+    due = (sent[-2] - sent[0]) * 1e-9 / 10.0
+    assert result["messages"] < 2197  # stopped part-way through the bag's known messages
+    assert due <= elapsed  # never ahead of the bag's timing
+    # nor behind it: the schedule is absolute, so lateness does not add up; 25 % is room for one
+    # late wake-up on a loaded machine
+    assert due >= 0.75 * elapsed
 
 
 def test_remap_and_cli_errors():
