@@ -3,8 +3,12 @@
 Feeds: 'bridge' (default) uses the zenoh-bridge-ros2dds key layout ([NS/]scan, [NS/]odom,
 [NS/]cmd_vel), as the simulator does; 'rmw' uses rmw_zenoh keys (<domain>/<topic>/<type>/<hash>)
 and attaches rmw_zenoh's metadata to every command. A new goal can come at run time on
-[NS/]goal_pose (PoseStamped); goals outside the workspace are refused (see the status).
-Publishing 'true' on [NS/]policy/estop latches zero velocity until 'false' clears it.
+[NS/]goal_pose (PoseStamped in the odometry's frame, 'odom' by default; other frames and goals
+outside the workspace are refused, see the console and the status).
+Publishing 'true' on [NS/]policy/estop latches zero velocity; only an explicit 'false', '0' or
+'clear' clears it (anything else, an empty payload or a delete included, latches it).
+Every state change is logged; no scan for a few seconds is a warning naming the key. Against a
+lockstep sim (hddpg sim), the server's first zero command makes the sim take its first step.
 Status JSON is published on [NS/]policy/status; a liveliness token on [NS/]policy/alive.
 
 examples:
@@ -42,6 +46,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="goal in the odom frame, e.g. --goal -2.5,2.5 (else wait for goal_pose)")
     parser.add_argument("--feed", choices=("bridge", "rmw"), default="bridge", help="key layout (default: bridge)")
     parser.add_argument("--domain", type=int, default=0, help="ROS domain id of the rmw feed")
+    parser.add_argument("--twist-stamped", action="store_true",
+                        help="publish geometry_msgs/msg/TwistStamped on cmd_vel (ROS 2 Jazzy robots; "
+                             "= --set cmd_type=twist_stamped)")
     parser.add_argument("--config", action="append", default=[], metavar="FILE",
                         help="YAML serve config (see policy_server/configs/default.yaml)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -68,7 +75,9 @@ def run(args: argparse.Namespace) -> int:
         controller = NavigationController(bundle, serve_cfg, goal=args.goal)
     except ValueError as err:
         raise ConfigError(f"--goal: {err}") from None
-    feed = make_feed(args.feed, args.namespace, args.domain)
+    if args.twist_stamped:
+        serve_cfg.cmd_type = "twist_stamped"
+    feed = make_feed(args.feed, args.namespace, args.domain, stamped=serve_cfg.cmd_type == "twist_stamped")
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())

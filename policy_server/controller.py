@@ -124,12 +124,17 @@ class NavigationController:
         return False, reason
 
     def on_goal_payload(self, payload: bytes) -> tuple[bool, str]:
-        """A ``geometry_msgs/msg/PoseStamped`` goal."""
+        """A ``geometry_msgs/msg/PoseStamped`` goal, taken only in the configured frame (the
+        odometry's): the server has no transform from any other."""
         try:
             g = decode_goal(payload)
         except DecodeError as err:
             self.dropped["goal_malformed"] += 1
             return False, str(err)
+        frame = self.config.goal_frame
+        if g.frame_id != frame:
+            return self._refuse(f"goal ({g.x:.2f}, {g.y:.2f}) is in frame '{g.frame_id}', expected '{frame}' "
+                                f"(the frame of the robot's odometry; the server does not transform goals)")
         return self.set_goal(g.x, g.y)
 
     def set_estop(self, on: bool) -> None:

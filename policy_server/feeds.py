@@ -16,7 +16,7 @@ import time
 from dataclasses import dataclass
 
 from hddpg import keys
-from hddpg.messages import LASER_SCAN, ODOMETRY, POSE_STAMPED, TWIST, TYPESTORE
+from hddpg.messages import LASER_SCAN, ODOMETRY, POSE_STAMPED, TWIST, TWIST_STAMPED, TYPESTORE
 
 BRIDGE, RMW = "bridge", "rmw"
 
@@ -26,6 +26,7 @@ class Feed:
     """The keys one server subscribes and publishes."""
 
     kind: str
+    stamped: bool  # cmd_vel carries geometry_msgs/msg/TwistStamped instead of Twist
     scan: str
     odom: str
     goal: str
@@ -40,8 +41,9 @@ class Feed:
         return self.kind == RMW
 
 
-def make_feed(kind: str, namespace: str = "", domain: int = 0) -> Feed:
-    """The keys of a feed layout under ``namespace`` (and ROS domain, for rmw)."""
+def make_feed(kind: str, namespace: str = "", domain: int = 0, *, stamped: bool = False) -> Feed:
+    """The keys of a feed layout under ``namespace`` (and ROS domain, for rmw); ``stamped``
+    publishes TwistStamped commands."""
     ours = {n: keys.join(namespace, f"policy/{n}") for n in ("status", "estop", "alive")}
     if kind == BRIDGE:
         topic = {t: keys.join(namespace, t) for t in ("scan", "odom", "goal_pose", "cmd_vel")}
@@ -51,10 +53,10 @@ def make_feed(kind: str, namespace: str = "", domain: int = 0) -> Feed:
             return keys.rmw_key(domain, keys.join(namespace, t), typename, h)
 
         topic = {"scan": rmw("scan", LASER_SCAN, False), "odom": rmw("odom", ODOMETRY, False),
-                 "goal_pose": rmw("goal_pose", POSE_STAMPED, False), "cmd_vel": rmw("cmd_vel", TWIST, True)}
+                 "goal_pose": rmw("goal_pose", POSE_STAMPED, False), "cmd_vel": rmw("cmd_vel", TWIST_STAMPED if stamped else TWIST, True)}
     else:
         raise ValueError(f"feed must be '{BRIDGE}' or '{RMW}', got {kind!r}")
-    return Feed(kind, topic["scan"], topic["odom"], topic["goal_pose"], topic["cmd_vel"],
+    return Feed(kind, stamped, topic["scan"], topic["odom"], topic["goal_pose"], topic["cmd_vel"],
                 ours["status"], ours["estop"], ours["alive"])
 
 

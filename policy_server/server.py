@@ -6,6 +6,11 @@ newest scan only; a flood is superseded, not queued); one loop decodes, decides,
 the watchdog and the status timer. Latency is measured from a scan's arrival in its callback to
 the publication of the command it causes.
 
+On the console it logs every state change (running, stale, goal reached, e-stop, odometry
+re-acquired) and warns when no scan has come for ``quiet_warning`` seconds, naming the key. It
+sends one zero command when it starts and with each such warning: harmless on a robot, and what
+wakes a lockstep sim, which steps only when a command comes.
+
 E-stop: ``true``/``1``/``stop``/``{"estop": true}`` latch it; only an explicit clear
 (``false``, ``0``, ``clear``, ``off``, ``{"estop": false}``) clears it. Anything else on the key
 (empty, whitespace, ``""``, garbage, a Zenoh delete) latches it too and is counted: an e-stop
@@ -22,7 +27,7 @@ from typing import Any
 
 import zenoh
 
-from hddpg.messages import encode_twist
+from hddpg.messages import encode_twist, encode_twist_stamped
 from policy_server.controller import Command, NavigationController
 from policy_server.feeds import Feed, RmwAttachment
 from policy_server.inbox import Inbox
@@ -95,10 +100,12 @@ class PolicyServer:
         self.commands = 0
         self._last_status = 0.0
         self._last_state = ""
+        self._reported: tuple[str, int] = ("", 0)  # the state and re-acquisitions last logged
 
     def publish(self, cmd: Command, arrival: float | None = None) -> None:
         """Publish a command (with the rmw attachment when the feed needs it)."""
-        payload = encode_twist(cmd.v, cmd.w)
+        payload = (encode_twist_stamped(time.time_ns(), cmd.v, cmd.w) if self.feed.stamped
+                   else encode_twist(cmd.v, cmd.w))
         if self._attachment is not None:
             self._cmd.put(payload, attachment=self._attachment.next())
         else:
@@ -116,6 +123,29 @@ class PolicyServer:
         self._status.put(json.dumps(self.status()).encode())
         self._last_status = time.perf_counter()
         self._last_state = self.controller.state
+        self.report()
+
+    def report(self) -> None:
+        """Log a state change or a re-acquisition on the console, once each."""
+        c = self.controller
+        state, reacquired = c.state, c.reacquisitions
+        before, seen = self._reported
+        self._reported = (state, reacquired)
+        if reacquired != seen and c.last_reacquisition:
+            r = c.last_reacquisition
+            log.warning("odometry jumped from %s to %s: re-acquired as a new origin after %.2f s",
+                        r["from"], r["to"], r["after_s"])
+        if state == before:
+            return
+        pose = "no pose yet" if c.odom is None else f"at ({c.odom.x:.2f}, {c.odom.y:.2f})"
+        detail = {"running": f"driving to {c.goal} {pose}", "goal_reached": f"goal {c.goal} reached {pose}",
+                  "stale": f"no fresh scan or odometry for {c.config.stale_after} s: stopped",
+                  "estop": "emergency stop latched: stopped until an explicit clear",
+                  "no_goal": "no goal: stopped until one comes on goal_pose",
+                  "reacquiring": "odometry jumped: stopped until it is consistent again",
+                  "waiting": "waiting for the first scan and odometry", "stopped": "shut down"}.get(state, "")
+        (log.warning if state in ("stale", "estop", "reacquiring") else log.info)("%s -> %s: %s", before or "start",
+                                                                                  state, detail)
 
     def handle(self, kind: str, payload: bytes | None, arrival: float) -> None:
         """Act on one input (``payload`` None: a Zenoh delete)."""
@@ -147,6 +177,8 @@ class PolicyServer:
         """Serve until ``stop`` is set, then publish a final zero command."""
         cfg = self.controller.config
         next_watch = time.perf_counter()
+        self.publish(Command(0.0, 0.0, "hold"))
+        quiet_since, warned, scans = next_watch, False, 0
         try:
             while not stop.is_set():
                 for item in self._inbox.take(timeout=max(0.0, next_watch - time.perf_counter())):
@@ -157,12 +189,24 @@ class PolicyServer:
                     stop_cmd = self.controller.watchdog(now)
                     if stop_cmd is not None:
                         self.publish(stop_cmd)
+                    if self.controller.scans != scans:
+                        quiet_since, warned, scans = now, False, self.controller.scans
+                    elif not warned and now - quiet_since >= cfg.quiet_warning:
+                        warned = True
+                        self.warn_quiet(now - quiet_since)
                 if now - self._last_status >= cfg.status_period or self.controller.state != self._last_state:
                     self.publish_status()
         finally:
             self.publish(Command(0.0, 0.0, "shutdown"))
             self.controller.state = "stopped"
             self.publish_status()
+
+    def warn_quiet(self, seconds: float) -> None:
+        """Say that no scan comes, where it was expected and why that may be; nudge a lockstep sim."""
+        log.warning("no usable LaserScan on '%s' for %.0f s: is the robot or sim publishing there (namespace, "
+                    "--feed %s) and does this server reach it (--connect ENDPOINT)? A lockstep sim steps only "
+                    "on a command: sending a zero command to wake it", self.feed.scan, seconds, self.feed.kind)
+        self.publish(Command(0.0, 0.0, "hold"))
 
     def close(self) -> None:
         """Undeclare everything (the session stays open)."""

@@ -8,19 +8,14 @@ import copy
 import json
 import math
 import queue
-import signal
-import subprocess
-import sys
-import time
-from typing import Any, Callable
 
 import numpy as np
 import pytest
-import zenoh
 
 from conftest import REPO, connect
+from serving import Server
+from waiting import wait_until
 from hddpg.messages import decode_velocity, encode_odom, encode_scan
-from hddpg.zenoh_link import free_port, loopback, make_config, open_session
 from policy_server.bundle import Bundle
 from policy_server.config import ServeConfig
 from policy_server.controller import ESTOP, GOAL_REACHED, REACQUIRING, RUNNING, NavigationController
@@ -147,68 +142,6 @@ def test_the_inbox_keeps_the_newest_scan_and_the_arrival_order():
 
 
 # ---------------------------------------------------------------- over Zenoh
-def wait_for(check: Callable[[], Any], what: str, timeout: float = 30.0) -> Any:
-    """Poll ``check`` until it returns something truthy; fail naming ``what``."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = check()
-        if value:
-            return value
-        time.sleep(0.02)
-    raise AssertionError(f"timed out waiting for {what}")
-
-
-class Server:
-    """``hddpg serve`` in a child process, listening on a port of its own, and a peer session."""
-
-    def __init__(self, *args: str, namespace: str = "", connect_to: str | None = None) -> None:
-        self.namespace = namespace
-        self.port = free_port()
-        where = ["--connect", connect_to] if connect_to else ["--listen", loopback(self.port)]
-        self.proc = subprocess.Popen([sys.executable, "-m", "hddpg", "serve", "--bundle", str(BUNDLE),
-                                      *where, "--namespace", namespace, "--json", *args],
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        line = self.proc.stdout.readline()
-        assert line and json.loads(line)["event"] == "ready", self.proc.stderr.read()
-        self.session = open_session(make_config(connect=[connect_to or loopback(self.port)]))
-        self.statuses: queue.SimpleQueue = queue.SimpleQueue()
-        self.latest: dict[str, Any] = {}
-        self._subs = [self.session.declare_subscriber(
-            self.key("policy/status"), lambda s: self._on_status(json.loads(s.payload.to_bytes())))]
-        alive = self.key("policy/alive")
-        wait_for(lambda: any(r.ok for r in self.session.liveliness().get(alive, timeout=1)),
-                 "the server's liveliness token")
-
-    def key(self, topic: str) -> str:
-        return f"{self.namespace}/{topic}" if self.namespace else topic
-
-    def _on_status(self, st: dict[str, Any]) -> None:
-        self.latest = st
-        self.statuses.put(st)
-
-    def publisher(self, topic: str):
-        """A publisher whose samples all reach the server (blocking, not dropping, when congested)."""
-        pub = self.session.declare_publisher(self.key(topic), congestion_control=zenoh.CongestionControl.BLOCK)
-        wait_for(lambda: pub.matching_status.matching, f"a subscriber on {topic}")
-        return pub
-
-    def collect(self, topic: str) -> queue.SimpleQueue:
-        q: queue.SimpleQueue = queue.SimpleQueue()
-        self._subs.append(self.session.declare_subscriber(self.key(topic), lambda s: q.put(s.payload.to_bytes())))
-        return q
-
-    def wait_status(self, check: Callable[[dict[str, Any]], bool], what: str) -> dict[str, Any]:
-        return wait_for(lambda: self.latest if self.latest and check(self.latest) else None, what)
-
-    def stop(self) -> tuple[int, str, str]:
-        self.proc.send_signal(signal.SIGTERM)
-        out, err = self.proc.communicate(timeout=30)
-        for sub in self._subs:
-            sub.undeclare()
-        self.session.close()
-        return self.proc.returncode, out, err
-
-
 def test_no_payload_nor_a_delete_clears_a_latched_estop():
     srv = Server("--goal", "-2.5,2.5")
     try:
@@ -240,11 +173,10 @@ def test_a_scan_flood_is_superseded_not_queued():
         st = srv.wait_status(lambda st: st["last_scan_stamp_ns"] == 1, "the flood's last scan to be handled")
         assert st["dropped"]["scan_superseded"] > 0
         assert st["scans"] + st["dropped"]["scan_superseded"] == 20_001
-        assert st["commands"] == st["scans"]  # one command per handled scan, none for the superseded
-        got = []
-        wait_for(lambda: (got.append(cmds.get()) if not cmds.empty() else None) or len(got) == st["commands"],
-                 "every command of the handled scans")
-        assert all(decode_velocity(c).v >= 0 for c in got)
+        # one command per handled scan (and the hold command the server sent when it started)
+        assert st["commands"] == st["scans"] + 1
+        wait_until(lambda: len(cmds) >= st["scans"], "every command of the handled scans")
+        assert all(decode_velocity(c).v >= 0 for c in cmds)
     finally:
         srv.stop()
 
