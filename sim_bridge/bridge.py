@@ -19,6 +19,10 @@ odom, clock and scan are published, in that order) and ``realtime`` (the simulat
 ``speed`` times wall-clock rate; the last command holds, and one older than
 ``command_timeout`` seconds of simulated time counts as zero).
 
+No client input ends the process: a bad reset gets a JSON error naming the field
+(:mod:`sim_bridge.reset`), a bad command is counted (:mod:`sim_bridge.commands`), a wildcard query
+never resets, and anything unforeseen is logged and, for a query, answered with an error.
+
 Zenoh callbacks only put work on one queue; the simulation, every publication and every query
 reply happen on the thread that calls :meth:`SimBridge.run`, in the order requests arrived.
 (Per-environment threads were measured too: on 2 cores their GIL hand-offs cost more than the
@@ -49,6 +53,7 @@ log = logging.getLogger("sim_bridge")
 
 LOCKSTEP = "lockstep"
 REALTIME = "realtime"
+QUERY_KEYS = {"reset": keys.SIM_RESET, "maze": keys.SIM_MAZE, "stats": keys.SIM_STATS}
 
 
 @dataclass
@@ -176,10 +181,17 @@ class SimBridge:
             self._publish(slot, sim.observe_odom(), with_scan=False)
 
     def _handle(self, slot: EnvSlot, kind: str, payload: Any, *, lockstep: bool) -> None:
-        if kind == "cmd":
-            cmd = slot.filter.accept(payload)
-            if cmd is None:
-                return
+        if kind != "cmd":
+            self._answer(kind, slot, payload)
+            return
+        try:
+            self._command(slot, payload, lockstep=lockstep)
+        except Exception:  # last line of defence: no command ends the bridge
+            log.exception("%s: cmd_vel failed; the bridge carries on", slot.namespace)
+
+    def _command(self, slot: EnvSlot, payload: bytes, *, lockstep: bool) -> None:
+        cmd = slot.filter.accept(payload)
+        if cmd is not None:
             slot.commands += 1
             if lockstep:
                 slot.steps += 1
@@ -191,18 +203,23 @@ class SimBridge:
                 slot.publish_seconds += time.perf_counter() - t1
             else:
                 slot.command, slot.command_time = cmd, slot.sim.time
-        else:
-            self._answer(kind, slot, payload)
 
     def _answer(self, kind: str, slot: EnvSlot, query: zenoh.Query) -> None:
-        """Reply to a query, then drop it at once: zenoh finishes a query only when it is dropped."""
+        """Reply to a query on the queryable's own key, then drop it at once: zenoh finishes a
+        query only when it is dropped. A reset answers only a query for its exact key."""
+        key = keys.join(slot.namespace, QUERY_KEYS[kind])
         try:
-            if kind == "reset":
+            if kind == "reset" and str(query.key_expr) != key:
+                _reply_error(query, f"a reset needs the exact key {key}, not {query.key_expr}")
+            elif kind == "reset":
                 self._reset(slot, query.payload.to_bytes() if query.payload else b"", reply=query)
             elif kind == "maze":
-                query.reply(query.key_expr, self._maze_json)
-            elif kind == "stats":
-                query.reply(query.key_expr, json.dumps(self.stats(slot)).encode())
+                query.reply(key, self._maze_json)
+            else:
+                query.reply(key, json.dumps(self.stats(slot)).encode())
+        except Exception as err:  # last line of defence: no request ends the bridge
+            log.exception("%s: %s query failed; the bridge carries on", slot.namespace, kind)
+            _reply_error(query, f"{kind} failed: {type(err).__name__}: {err}")
         finally:
             query.drop()
 
@@ -214,7 +231,7 @@ class SimBridge:
                                   jitter_xy=req.jitter_xy, jitter_yaw=req.jitter_yaw)
         except (ResetError, StartPoseError) as err:
             if reply is not None:
-                reply.reply_err(json.dumps({"ok": False, "error": str(err)}).encode())
+                _reply_error(reply, str(err))
             log.warning("%s: reset refused: %s", slot.namespace, err)
             return
         slot.resets += 1
@@ -224,7 +241,7 @@ class SimBridge:
                 "max_steps": req.max_steps, "episode": slot.sim.episode, "stamp_ns": slot.sim.time_ns,
                 "seed": seed}
         if reply is not None:
-            reply.reply(reply.key_expr, json.dumps(info).encode())
+            reply.reply(keys.join(slot.namespace, keys.SIM_RESET), json.dumps(info).encode())
         slot.publishers["events"].put(json.dumps(info).encode())
         self._publish(slot, slot.sim.observe(), with_scan=True)
 
@@ -258,3 +275,11 @@ class SimBridge:
             for pub in slot.publishers.values():
                 pub.undeclare()
         self._entities.clear()
+
+
+def _reply_error(query: zenoh.Query, error: str) -> None:
+    """Answer ``query`` with ``{"ok": false, "error": ...}``; a query zenoh no longer takes is logged."""
+    try:
+        query.reply_err(json.dumps({"ok": False, "error": error}).encode())
+    except zenoh.ZError as err:
+        log.warning("could not send the error reply (%s): %s", err, error)

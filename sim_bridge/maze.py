@@ -152,6 +152,10 @@ class Maze:
                 segments.append((x0 + i * c, y0 + start * c, x0 + i * c, y0 + stop * c))
         return segments
 
+    def crosses_wall(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
+        """True when the straight line from ``a`` to ``b`` meets the centre line of a wall."""
+        return any(_segments_meet(a, b, (x0, y0), (x1, y1)) for x0, y0, x1, y1 in self.wall_segments())
+
     def scenario_goal(self, scenario: int) -> tuple[float, float]:
         """The target position of a scenario number, or a MazeError listing the known ones."""
         if scenario not in self.scenarios:
@@ -177,6 +181,15 @@ class Maze:
             "walls": [list(s) for s in self.wall_segments()],
             "layout": self.layout,
         }
+
+
+def _segments_meet(p: tuple[float, float], q: tuple[float, float], r: tuple[float, float],
+                   s: tuple[float, float]) -> bool:
+    """True when segments pq and rs share a point (touching counts)."""
+    def side(a: tuple[float, float], b: tuple[float, float], c: tuple[float, float]) -> float:
+        return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+
+    return side(r, s, p) * side(r, s, q) <= 0 and side(p, q, r) * side(p, q, s) <= 0
 
 
 def _runs(flags: np.ndarray) -> list[tuple[int, int]]:

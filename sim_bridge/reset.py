@@ -5,10 +5,13 @@ Fields (all optional; an empty request resets to the bridge's scenario at the ma
 - ``scenario``: scenario number of the maze (sets goal and max_steps), or
 - ``goal``: ``[x, y]`` inside the maze;
 - ``start``: ``[x, y, yaw]`` (default: the maze's start pose);
-- ``seed``: integer seeding start jitter and sensor noise;
-- ``max_steps``: integer episode length before a time-out;
-- ``jitter_xy``: start drawn uniformly within this radius (m); ``jitter_yaw``: yaw offset drawn
-  uniformly in [-jitter_yaw, jitter_yaw] (rad).
+- ``seed``: integer in [0, 2**63) seeding start jitter and sensor noise;
+- ``max_steps``: integer episode length before a time-out, in [1, 100000];
+- ``jitter_xy``: start drawn uniformly within this radius (m), at most half a cell;
+  ``jitter_yaw``: yaw offset drawn uniformly in [-jitter_yaw, jitter_yaw] (rad), at most pi.
+
+A request longer than :data:`MAX_REQUEST_BYTES` is refused before it is parsed; integers of more
+than 20 digits are never converted (Python refuses 4300 digits and more with a ValueError).
 """
 
 from __future__ import annotations
@@ -22,6 +25,26 @@ from hddpg.errors import HddpgError
 from sim_bridge.maze import Maze
 
 FIELDS = ("scenario", "goal", "start", "seed", "max_steps", "jitter_xy", "jitter_yaw")
+MAX_REQUEST_BYTES = 16384
+"""A reset request is a small flat object; anything longer is refused unparsed."""
+MAX_SEED = 2**63
+MAX_STEPS = 100_000
+MAX_INT_DIGITS = 20
+
+
+class HugeInt:
+    """A JSON integer of more digits than any field accepts, kept unconverted."""
+
+    def __init__(self, digits: int) -> None:
+        self.digits = digits
+
+    def __repr__(self) -> str:
+        return f"an integer of {self.digits} digits"
+
+
+def _parse_int(text: str) -> int | HugeInt:
+    digits = len(text.lstrip("-"))
+    return int(text) if digits <= MAX_INT_DIGITS else HugeInt(digits)
 
 
 class ResetError(HddpgError):
@@ -47,12 +70,36 @@ def _finite(value: Any, name: str) -> float:
     return float(value)
 
 
+def _integer(value: Any, name: str, low: int, high: int, what: str) -> int:
+    """``value`` as an integer in [low, high], or a ResetError naming the field and ``what`` it must be."""
+    if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+        raise ResetError(f"'{name}' must be {what}, got {value!r}")
+    return value
+
+
+def _bounded(data: dict[str, Any], name: str, high: float, unit: str) -> float:
+    """The optional number ``data[name]`` (default 0) in [0, high], or a ResetError naming it."""
+    value = _finite(data.get(name, 0.0), name)
+    if not 0.0 <= value <= high:
+        raise ResetError(f"'{name}' must be in [0, {high:g}] {unit}, got {value!r}")
+    return value
+
+
+def _load(payload: bytes) -> Any:
+    """The JSON value of a request, refused (never crashing) when too long, too deep or not JSON."""
+    if len(payload) > MAX_REQUEST_BYTES:
+        raise ResetError(f"request is {len(payload)} bytes; at most {MAX_REQUEST_BYTES} are accepted")
+    try:
+        return json.loads(payload.decode() or "{}", parse_int=_parse_int) if payload else {}
+    except RecursionError as err:
+        raise ResetError("request nests too deeply (a reset request is a flat JSON object)") from err
+    except (UnicodeDecodeError, ValueError) as err:
+        raise ResetError(f"request is not JSON ({err})") from err
+
+
 def parse_reset(payload: bytes, maze: Maze, default_scenario: int) -> ResetRequest:
     """Validate a reset request's JSON bytes against ``maze``."""
-    try:
-        data = json.loads(payload.decode() or "{}") if payload else {}
-    except (UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise ResetError(f"request is not JSON ({err})") from err
+    data = _load(payload)
     if not isinstance(data, dict):
         raise ResetError(f"request must be a JSON object, got {type(data).__name__}")
     unknown = sorted(set(data) - set(FIELDS))
@@ -76,10 +123,8 @@ def parse_reset(payload: bytes, maze: Maze, default_scenario: int) -> ResetReque
             raise ResetError(f"'goal' {list(goal)} lies outside the maze bounds {list(maze.bounds)}")
         max_steps = 500
     if "max_steps" in data:
-        m = data["max_steps"]
-        if isinstance(m, bool) or not isinstance(m, int) or m < 1:
-            raise ResetError(f"'max_steps' must be a positive integer, got {m!r}")
-        max_steps = m
+        max_steps = _integer(data["max_steps"], "max_steps", 1, MAX_STEPS,
+                             f"a positive integer up to {MAX_STEPS}")
     start = maze.start
     if "start" in data:
         s = data["start"]
@@ -90,10 +135,8 @@ def parse_reset(payload: bytes, maze: Maze, default_scenario: int) -> ResetReque
         if not maze.inside(start[0], start[1]):
             raise ResetError(f"'start' {s} lies outside the maze bounds {list(maze.bounds)}")
     seed = data.get("seed")
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed < 0):
-        raise ResetError(f"'seed' must be a non-negative integer, got {seed!r}")
-    jitter_xy = _finite(data.get("jitter_xy", 0.0), "jitter_xy")
-    jitter_yaw = _finite(data.get("jitter_yaw", 0.0), "jitter_yaw")
-    if jitter_xy < 0 or jitter_yaw < 0:
-        raise ResetError("'jitter_xy' and 'jitter_yaw' must be >= 0")
+    if seed is not None:
+        seed = _integer(seed, "seed", 0, MAX_SEED - 1, "a non-negative integer below 2**63")
+    jitter_xy = _bounded(data, "jitter_xy", maze.cell_size / 2, "m (half a cell)")
+    jitter_yaw = _bounded(data, "jitter_yaw", math.pi, "rad")
     return ResetRequest(scenario, goal, start, seed, max_steps, jitter_xy, jitter_yaw)

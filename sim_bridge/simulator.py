@@ -120,15 +120,21 @@ class MazeSim:
 
         ``jitter_xy`` draws the start uniformly in a disc of that radius around ``start`` and
         ``jitter_yaw`` adds a uniform yaw in [-jitter_yaw, jitter_yaw]; both use ``seed``, which
-        also seeds the sensor noise. A start pose whose chassis touches a wall raises
-        :class:`StartPoseError` and leaves the simulator as it was.
+        also seeds the sensor noise. A start pose whose chassis touches a wall, or a jittered one
+        outside the maze or across a wall from ``start``, raises :class:`StartPoseError` and
+        leaves the simulator as it was.
         """
         rng = np.random.default_rng(seed)
         x, y, yaw = start if start is not None else self.maze.start
         if jitter_xy > 0:
             r = jitter_xy * math.sqrt(rng.uniform())
             a = rng.uniform(-math.pi, math.pi)
+            x0, y0 = x, y
             x, y = x + r * math.cos(a), y + r * math.sin(a)
+            if not self.maze.inside(x, y) or self.maze.crosses_wall((x0, y0), (x, y)):
+                raise StartPoseError(f"'jitter_xy' {jitter_xy} drew the start ({x:.3f}, {y:.3f}) outside "
+                                     f"the maze or across a wall from ({x0:.3f}, {y0:.3f}); use a smaller "
+                                     "jitter_xy or another seed")
         if jitter_yaw > 0:
             yaw = yaw + rng.uniform(-jitter_yaw, jitter_yaw)
         yaw = wrap_angle(yaw)
