@@ -14,9 +14,10 @@ import pytest
 from cdr_types import Clock, LaserScan, Odometry, Twist, Vector3
 from conftest import connect
 from hddpg import keys
-from hddpg.messages import decode_scan, encode_goal, encode_scan, encode_twist, encode_twist_stamped
+from hddpg.messages import decode_odom, decode_scan, encode_goal, encode_scan, encode_twist, encode_twist_stamped
 from hddpg.sim_link import LinkError, SimLink
 from sim_bridge.process import BridgeProcess
+from waiting import wait_for_route, wait_for_subscriber, wait_until
 
 
 @pytest.fixture()
@@ -32,9 +33,10 @@ def _subscribe(session, key):
     return sub, q
 
 
-def test_published_messages_decode_with_pycdr2(session, link):
+def test_published_messages_decode_with_pycdr2(bridge, session, link):
     subs = {t: _subscribe(session, keys.join("sim", t)) for t in ("scan", "odom", "clock")}
-    time.sleep(0.3)
+    for t in subs:
+        wait_for_route(bridge.endpoint, keys.join("sim", t))
     link.reset({})
     link.step(0.1, 0.0)
     scan = LaserScan.deserialize(subs["scan"][1].get(timeout=5))
@@ -124,7 +126,7 @@ def test_malformed_commands_do_not_stop_the_bridge(session, link):
     link.reset({})
     before = link.query(keys.SIM_STATS)
     pub = session.declare_publisher("sim/cmd_vel")
-    time.sleep(0.2)
+    wait_for_subscriber(session, "sim/cmd_vel")
     bad = [b"", b"\x00\x01", b"garbage!" * 3, encode_twist(0.1, 0.0)[:30],
            encode_scan(0, np.ones(5, np.float32), angle_min=0, angle_increment=0.1, range_min=0,
                        range_max=1, scan_time=0.1),
@@ -134,7 +136,9 @@ def test_malformed_commands_do_not_stop_the_bridge(session, link):
     pub.put(encode_twist(float("nan"), 0.0))
     pub.put(encode_twist(0.1, float("inf")))
     pub.put(encode_twist(9.0, -9.0))
-    time.sleep(0.5)
+    # the bridge answers in order: with this reply in, it has handled the commands above and the
+    # scans of those it took have arrived, to be dropped
+    link.query(keys.SIM_STATS)
     link.drain()
     msg = link.step(0.2, 0.0)  # still serving
     assert msg.scan.stamp_ns > 0
@@ -148,7 +152,7 @@ def test_malformed_commands_do_not_stop_the_bridge(session, link):
 def test_twist_stamped_is_accepted(session, link):
     link.reset({})
     pub = session.declare_publisher("sim/cmd_vel")
-    time.sleep(0.2)
+    wait_for_subscriber(session, "sim/cmd_vel")
     x0 = link.step(0.2, 0.0).odom.x
     pub.put(encode_twist_stamped(1, 0.2, 0.0))
     x1 = link.receive().odom.x
@@ -159,7 +163,7 @@ def test_twist_stamped_is_accepted(session, link):
 def test_pycdr2_encoded_twist_drives_the_robot(session, link):
     link.reset({})
     pub = session.declare_publisher("sim/cmd_vel")
-    time.sleep(0.2)
+    wait_for_subscriber(session, "sim/cmd_vel")
     x0 = link.step(0.2, 0.0).odom.x
     pub.put(Twist(Vector3(0.2, 0.0, 0.0), Vector3(0.0, 0.0, 0.0)).serialize())
     assert link.receive().odom.x - x0 == pytest.approx(0.04, abs=1e-3)
@@ -193,40 +197,48 @@ def test_several_environments_in_one_process():
 
 
 def test_realtime_mode_runs_on_the_clock_and_stale_commands_count_as_zero():
-    with BridgeProcess(mode="realtime", speed=10.0, namespace="rt") as proc:
+    """Realtime at speed 10: odometry every 0.05 s and a scan every 0.2 s of sim time, sim time
+    ten times as fast as the wall clock, and a command that holds for 0.5 s of sim time, then
+    counts as zero.
+
+    Checked on stamps (sim time) and order, which load cannot change. The one wall-clock claim,
+    the speed, is a ratio over 30 s of sim time (3 s of wall time) with a bound of +-30 %: a busy
+    machine delivers late and then in bursts, which over that window moves the ratio a few percent;
+    a bridge that ignored the clock would be off by far more."""
+    speed = 10.0
+    with BridgeProcess(mode="realtime", speed=speed, namespace="rt") as proc:
         s = connect(proc.endpoint)
         try:
-            scans: queue.SimpleQueue = queue.SimpleQueue()
-            sub = s.declare_subscriber("rt/scan", lambda smp: scans.put(decode_scan(smp.payload.to_bytes())))
-            odoms: queue.SimpleQueue = queue.SimpleQueue()
-            sub2 = s.declare_subscriber("rt/odom", lambda smp: odoms.put(smp.payload.to_bytes()))
-            pub = s.declare_publisher("rt/cmd_vel")
-            time.sleep(0.5)
-            for q in (scans, odoms):
-                while not q.empty():
-                    q.get()
-            time.sleep(1.0)  # 10 s of sim time at speed 10: 50 scans at 5 Hz, 200 odometry at 20 Hz
-            n_scans, n_odoms = scans.qsize(), odoms.qsize()
-            assert 35 <= n_scans <= 60
-            assert n_odoms == pytest.approx(4 * n_scans, abs=8)
-            stamps = [scans.get().stamp_ns for _ in range(n_scans)]
+            odoms: list = []
+            scans: list[tuple[float, int]] = []  # (wall time received, stamp)
+            subs = [s.declare_subscriber("rt/odom", lambda smp: odoms.append(decode_odom(smp.payload.to_bytes()))),
+                    s.declare_subscriber("rt/scan", lambda smp: scans.append(
+                        (time.monotonic(), decode_scan(smp.payload.to_bytes()).stamp_ns)))]
+            wait_until(lambda: len(scans) > 150, "150 scans (30 s of sim time)")
+            received, odom_stamps = list(scans), [o.stamp_ns for o in odoms]
+            stamps = [stamp for _, stamp in received]
             assert set(np.diff(stamps)) == {200_000_000}
+            assert set(np.diff(odom_stamps)) == {50_000_000} and set(stamps) <= set(odom_stamps)
+            (wall0, sim0), (wall1, sim1) = received[0], received[-1]
+            assert (sim1 - sim0) * 1e-9 / (wall1 - wall0) == pytest.approx(speed, rel=0.3)
+
             link = SimLink(s, "rt")
-            start = link.query(keys.SIM_STATS)["time_ns"]
-            for _ in range(10):  # 1 s of sim time of commands at 10x
-                pub.put(encode_twist(0.2, 0.0))
-                time.sleep(0.01)
-            from hddpg.messages import decode_odom
-            time.sleep(0.5)  # 5 s of sim time: the command went stale after 0.5 s
-            while not odoms.empty():
-                last = decode_odom(odoms.get())
-            assert last.x - 0.5 == pytest.approx(0.2 * 1.5, abs=0.06)  # ~1 s of commands + 0.5 s hold
-            assert last.v == pytest.approx(0.0, abs=1e-3)
-            assert link.query(keys.SIM_STATS)["time_ns"] > start
+            wait_for_subscriber(s, "rt/cmd_vel")
+            link.send(0.2, 0.0)
+            # the bridge answers in order: the command was handled at or before this sim time
+            handled = link.query(keys.SIM_STATS)["time_ns"]
+            wait_until(lambda: odoms[-1].stamp_ns > handled + 2_000_000_000, "2 s of sim time after the command")
+            after = [o for o in list(odoms) if o.stamp_ns > handled - 1_000_000_000]
+            moving = [o for o in after if o.v > 0.1]
+            assert moving and moving[-1].stamp_ns <= handled + 600_000_000
+            # driven for the command's 0.5 s of sim time, then stopped: the 11 ticks of 0.05 s that
+            # start within those 0.5 s
+            assert (moving[-1].stamp_ns - moving[0].stamp_ns) * 1e-9 == pytest.approx(0.5, abs=0.05)
+            assert after[-1].x - after[0].x == pytest.approx(0.2 * 0.55, abs=0.015)
+            assert after[-1].v == pytest.approx(0.0, abs=1e-3)
             link.close()
-            sub.undeclare()
-            sub2.undeclare()
-            pub.undeclare()
+            for sub in subs:
+                sub.undeclare()
         finally:
             s.close()
 

@@ -4,7 +4,8 @@ A fixed ``time.sleep`` is either too long (a slow suite) or, on a busy machine, 
 one). These helpers wait for the thing itself, up to a deadline, and fail naming what never came:
 
 - :func:`wait_until`: any condition;
-- :func:`wait_for_subscriber`: the session that will publish on a key knows a subscriber on it;
+- :func:`wait_for_subscriber`: the session that will publish on a key knows a subscriber of
+  another session on it;
 - :func:`wait_for_route`: the process listening at an endpoint (a sim bridge, a policy server)
   knows a subscriber on a key, so what it publishes there reaches that subscriber;
 - :func:`flushed_messages`: what a running recorder has written so far, to wait on.
@@ -40,9 +41,9 @@ def wait_until(condition: Callable[[], T], what: str, timeout: float = TIMEOUT, 
 
 
 def wait_for_subscriber(session: zenoh.Session, key: str, timeout: float = TIMEOUT) -> None:
-    """Wait until ``session`` knows a subscriber matching ``key``, so that what it publishes there
-    is delivered. Subscribers of ``session`` itself count too: probe before declaring any."""
-    probe = session.declare_publisher(key)
+    """Wait until ``session`` knows a subscriber matching ``key`` in another session, so that what
+    it publishes there is delivered (its own subscribers do not count)."""
+    probe = session.declare_publisher(key, allowed_destination=zenoh.Locality.REMOTE)
     try:
         wait_until(lambda: probe.matching_status.matching, f"a subscriber on '{key}'", timeout)
     finally:
