@@ -57,8 +57,9 @@ def evaluate_recording(path: str | Path, bundle_path: str | Path, *, goal: tuple
     odom_topic = _topic(rec, (ODOMETRY,), "odom")
     cmd_topic = _topic(rec, (TWIST, TWIST_STAMPED), "cmd_vel")
     if scan_topic is None or odom_topic is None:
+        held = ", ".join(f"{t} ({typ})" for t, (typ, _) in rec.topics.items())
         raise OfflineError(f"{path}: needs a LaserScan and an Odometry topic; it has "
-                           f"{', '.join(f'{t} ({typ})' for t, (typ, _) in rec.topics.items())}")
+                           f"{held or 'no messages'}")
     opened = time.perf_counter()
     bundle = Bundle.load(bundle_path)
     goal = goal or tuple(bundle.manifest["goal"])  # type: ignore[assignment]
@@ -149,7 +150,10 @@ def _compare(actions: list[tuple[float, float, float]], recorded: list[tuple[flo
 
 
 def _points(data: bytes, odom: Any) -> np.ndarray:
-    scan = decode_scan(data)
+    try:
+        scan = decode_scan(data)
+    except HddpgError:  # a malformed scan (the controller counted it) has no points to draw
+        return np.zeros((0, 2))
     r = scan.ranges.astype(np.float64)
     a = scan.angle_min + scan.angle_increment * np.arange(len(r)) + odom.yaw
     ok = np.isfinite(r) & (r > 0) & (r < 3.5)

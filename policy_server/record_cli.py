@@ -5,13 +5,16 @@ standard names (scan, odom, cmd_vel, goal_pose, clock); our JSON keys (sim/event
 policy/status) are recorded as JSON channels. Keys may hold wildcards (sim/**): each concrete
 key becomes its own channel; keys of unknown type are skipped with one warning each.
 Ctrl-C or SIGTERM finishes the file. The file is flushed at least every second; after a hard
-kill, 'hddpg record --recover FILE' rewrites it into a complete file.
+kill, 'hddpg record --recover FILE' writes its messages into a new, complete file beside it
+(FILE.recovered.mcap, or --out), leaving FILE as it was. An existing --out is never replaced
+without --force. When nothing arrives in the first seconds, the recorder says so (wrong
+endpoint or namespace?) and keeps listening.
 
 examples:
   hddpg record --keys sim/scan sim/odom sim/cmd_vel sim/sim/events --out run.mcap
   hddpg record --keys 'tb3_0/**' --out lab.mcap --connect tcp/192.168.1.20:7447
   hddpg record --keys scan odom my/pose:geometry_msgs/msg/PoseStamped --format rosbag2 --out bag
-  hddpg record --recover run.mcap
+  hddpg record --recover run.mcap                      # writes run.recovered.mcap
 """
 
 from __future__ import annotations
@@ -29,14 +32,20 @@ from hddpg.zenoh_link import add_zenoh_arguments
 
 log = logging.getLogger("recording")
 
+QUIET_WARNING_S = 3.0
+"""Seconds without any message after which the recorder warns that it receives nothing."""
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of ``hddpg record``."""
     parser.add_argument("--keys", nargs="+", default=[], metavar="KEY[:TYPE]", help="Zenoh keys to record")
-    parser.add_argument("--out", type=Path, help="output .mcap file (or folder with --format rosbag2)")
+    parser.add_argument("--out", type=Path, help="output .mcap file (or folder with --format rosbag2); "
+                                                 "with --recover, the recovered file")
     parser.add_argument("--format", choices=("mcap", "rosbag2"), default="mcap", help="container (default mcap)")
     parser.add_argument("--duration", type=float, help="stop after this many seconds")
-    parser.add_argument("--recover", type=Path, metavar="FILE", help="rewrite a killed recorder's MCAP file")
+    parser.add_argument("--recover", type=Path, metavar="FILE",
+                        help="write a killed recorder's MCAP file into a new, complete one")
+    parser.add_argument("--force", action="store_true", help="replace an existing --out")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     add_zenoh_arguments(parser, default_namespace="")
 
@@ -49,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
                                          summary, topic_of, type_of)
 
     if args.recover:
-        emit(recover(args.recover), args.json)
+        emit(recover(args.recover, args.out, force=args.force), args.json)
         return 0
     if not args.keys or args.out is None:
         raise ConfigError("--keys KEY... and --out FILE are required (or --recover FILE)")
@@ -58,7 +67,8 @@ def run(args: argparse.Namespace) -> int:
 
     key_list = [keymod.join(args.namespace, k) for k in key_list]
     explicit = {keymod.join(args.namespace, k): t for k, t in explicit.items()}
-    recorder = McapRecorder(args.out) if args.format == "mcap" else Rosbag2Recorder(args.out)
+    recorder = (McapRecorder(args.out, replace=args.force) if args.format == "mcap"
+                else Rosbag2Recorder(args.out, replace=args.force))
     inbox: queue.SimpleQueue = queue.SimpleQueue()
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
@@ -71,13 +81,21 @@ def run(args: argparse.Namespace) -> int:
         log.info("recording %s to %s", ", ".join(key_list), args.out)
         if args.json:
             print('{"event": "ready"}', flush=True)
-        deadline = time.monotonic() + args.duration if args.duration else None
+        started = time.monotonic()
+        deadline = started + args.duration if args.duration else None
+        silence_checked = False  # a message came, or the warning was given
         while not stop.is_set() and (deadline is None or time.monotonic() < deadline):
             try:
                 key, data, log_time = inbox.get(timeout=0.2)
             except queue.Empty:
                 recorder.maybe_flush()
+                if not silence_checked and time.monotonic() - started >= QUIET_WARNING_S:
+                    silence_checked = True
+                    log.warning("nothing received on %s from %s in %.0f s: wrong --connect endpoint or "
+                                "--namespace? (still recording)", ", ".join(key_list), _endpoints(args),
+                                QUIET_WARNING_S)
                 continue
+            silence_checked = True
             typename = type_of(key, explicit)
             if typename is None:
                 if key not in skipped:
@@ -94,6 +112,16 @@ def run(args: argparse.Namespace) -> int:
     result["skipped_keys"] = sorted(skipped)
     emit(result, args.json)
     return 0
+
+
+def _endpoints(args: argparse.Namespace) -> str:
+    """The endpoints the recorder's session uses, as the user would name them."""
+    from hddpg.zenoh_link import DEFAULT_ENDPOINT
+
+    named = [f"connect {e}" for e in args.connect] + [f"listen {e}" for e in args.listen]
+    if args.zenoh_config:
+        named.append(f"config {args.zenoh_config}")
+    return ", ".join(named) or f"connect {DEFAULT_ENDPOINT} (the default)"
 
 
 def _publish_time(data: bytes, typename: str, log_time: int) -> int:

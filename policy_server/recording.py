@@ -3,14 +3,16 @@ and one reader for MCAP files and ROS 2 bags (sqlite3 or MCAP storage).
 
 The container formats come from well-kept libraries (``mcap``, ``rosbags``); nothing here
 invents a format. MCAP files are written without chunks and flushed at least every second, so
-after a hard kill everything up to the last flush is still readable; :func:`recover` rewrites
-such a file into a complete one (summary, statistics, footer).
+after a hard kill everything up to the last flush is still readable; :func:`recover` writes
+such a file's messages into a new, complete one (summary, statistics, footer) and never touches
+the input. A file is read as MCAP only when it starts with the MCAP magic bytes.
 """
 
 from __future__ import annotations
 
 import logging
 import os
+import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +21,7 @@ from typing import Any, BinaryIO, Iterator
 from hddpg import keys
 from hddpg.errors import HddpgError
 from hddpg.messages import TYPESTORE, encode
+from hddpg.overwrite import atomic_output, refuse_existing
 
 log = logging.getLogger("recording")
 
@@ -26,6 +29,10 @@ JSON = "json"
 """The pseudo-type of our own JSON keys (sim events, policy status)."""
 JSON_KEYS = (keys.SIM_EVENTS, "policy/status")
 STRING = "std_msgs/msg/String"
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+OTHER_FORMATS = {b"#ROSBAG V2.0": "a ROS 1 bag; convert it to rosbag2 with rosbags-convert",
+                 b"SQLite format 3\0": "an SQLite file; give the rosbag2 folder that holds it"}
+"""What the first bytes of a file that is not MCAP say it is."""
 
 
 class RecordingError(HddpgError):
@@ -68,14 +75,34 @@ def parse_key_types(specs: list[str]) -> tuple[list[str], dict[str, str]]:
     return out_keys, explicit
 
 
+def require_mcap(path: Path) -> None:
+    """Raise a RecordingError unless ``path`` is a file that starts with the MCAP magic bytes."""
+    if not path.exists():
+        raise RecordingError(f"{path}: no such file")
+    if not path.is_file():
+        raise RecordingError(f"{path}: not a file (expected an MCAP file)")
+    with open(path, "rb") as f:
+        head = f.read(16)
+    if head.startswith(MCAP_MAGIC):
+        return
+    what = next((name for magic, name in OTHER_FORMATS.items() if head.startswith(magic)),
+                f"it starts with {head[:8]!r}" if head else "it is empty")
+    raise RecordingError(f"{path}: not an MCAP file ({what}); an MCAP file starts with {MCAP_MAGIC!r}")
+
+
 class McapRecorder:
     """Write messages to an MCAP file: one channel per topic, log and publish times."""
 
-    def __init__(self, path: Path, flush_interval: float = 1.0) -> None:
+    def __init__(self, path: Path, flush_interval: float = 1.0, *, replace: bool = False) -> None:
+        """Write a new MCAP file at ``path``; an existing one is replaced only with ``replace``."""
         from mcap.writer import CompressionType, Writer
 
+        refuse_existing(path, replace, "recording")
         self.path = path
-        self._file: BinaryIO = open(path, "wb")
+        try:
+            self._file: BinaryIO = open(path, "wb")
+        except OSError as err:
+            raise RecordingError(f"{path}: cannot write the recording ({err.strerror})") from err
         self._writer = Writer(self._file, use_chunking=False, compression=CompressionType.NONE)
         self._writer.start(profile="ros2", library="hddpg-tb3")
         self._schemas: dict[str, int] = {}
@@ -123,11 +150,17 @@ class McapRecorder:
 class Rosbag2Recorder:
     """Write messages to a rosbag2 folder (sqlite3 storage); JSON keys as std_msgs/msg/String."""
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, *, replace: bool = False) -> None:
+        """Write a new bag folder at ``path``; ``replace`` first removes an existing rosbag2 folder
+        there (a folder with metadata.yaml; anything else is refused)."""
         from rosbags.rosbag2 import Writer
 
+        refuse_existing(path, replace, "recording")
         if path.exists():
-            raise RecordingError(f"{path}: already exists (rosbag2 writes a new folder)")
+            if not (path / "metadata.yaml").is_file():
+                raise RecordingError(f"{path}: exists and is not a rosbag2 folder (no metadata.yaml); "
+                                     "not replaced, even with --force")
+            shutil.rmtree(path)
         self.path = path
         self._writer = Writer(path, version=9)
         self._writer.open()
@@ -179,7 +212,10 @@ class Recording:
 def open_recording(path: str | Path) -> Recording:
     """Open an MCAP file or a rosbag2 folder (sqlite3 or MCAP storage)."""
     p = Path(path)
-    if p.is_file() and p.suffix == ".mcap":
+    if not p.exists():
+        raise RecordingError(f"{p}: no such file or folder")
+    if p.is_file():
+        require_mcap(p)
         topics: dict[str, tuple[str, int]] = {}
         for m in _mcap_messages(p):
             typ, n = topics.get(m.topic, (m.typename, 0))
@@ -201,9 +237,8 @@ def _mcap_messages(path: Path) -> Iterator[Recorded]:
     from mcap.reader import make_reader
 
     with open(path, "rb") as f:
-        reader = make_reader(f)
         try:
-            for schema, channel, message in reader.iter_messages(log_time_order=True):
+            for schema, channel, message in make_reader(f).iter_messages(log_time_order=True):
                 typename = schema.name if schema is not None and schema.id else JSON
                 yield Recorded(channel.topic, typename, message.log_time, message.data)
         except Exception as err:  # mcap raises its own and struct errors on damage
@@ -213,20 +248,35 @@ def _mcap_messages(path: Path) -> Iterator[Recorded]:
 def _bag_messages(path: Path, topics: set[str]) -> Iterator[Recorded]:
     from rosbags.highlevel import AnyReader
 
-    with AnyReader([path], default_typestore=TYPESTORE) as reader:
-        conns = [c for c in reader.connections if c.topic in topics]
-        for conn, stamp, raw in reader.messages(connections=conns):
-            yield Recorded(conn.topic, conn.msgtype, stamp, bytes(raw))
+    try:
+        with AnyReader([path], default_typestore=TYPESTORE) as reader:
+            conns = [c for c in reader.connections if c.topic in topics]
+            for conn, stamp, raw in reader.messages(connections=conns):
+                yield Recorded(conn.topic, conn.msgtype, stamp, bytes(raw))
+    except Exception as err:  # rosbags and sqlite raise their own on damage
+        raise RecordingError(f"{path}: damaged bag ({err})") from err
 
 
-def recover(path: Path) -> dict[str, Any]:
-    """Rewrite a truncated MCAP file (a killed recorder's) into a complete one, in place.
+def recovered_path(path: Path) -> Path:
+    """Where :func:`recover` writes by default: ``run.mcap`` -> ``run.recovered.mcap`` beside it."""
+    return path.with_name(f"{path.stem}.recovered{path.suffix or '.mcap'}")
 
-    Every message up to the damage is kept; the file is replaced atomically.
+
+def recover(path: Path, out: Path | None = None, *, force: bool = False) -> dict[str, Any]:
+    """Write the messages of a truncated MCAP file (a killed recorder's) into a new, complete one.
+
+    The input is only read. ``out`` defaults to :func:`recovered_path`; an existing output is
+    replaced only with ``force``, atomically. Every message up to the damage is kept.
     """
     from mcap.records import Channel, Message, Schema
     from mcap.stream_reader import StreamReader
+    from mcap.writer import CompressionType, Writer
 
+    require_mcap(path)
+    out = out or recovered_path(path)
+    if out.resolve() == path.resolve():
+        raise RecordingError(f"{out}: is the input; recovery writes a new file (choose another --out)")
+    refuse_existing(out, force, "recovered recording")
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     messages: list[Message] = []
@@ -238,14 +288,13 @@ def recover(path: Path) -> dict[str, Any]:
                     schemas[record.id] = record
                 elif isinstance(record, Channel):
                     channels[record.id] = record
-                elif isinstance(record, Message):
+                elif isinstance(record, Message) and record.channel_id in channels:
                     messages.append(record)
         except Exception as err:  # the truncated tail
             damaged = str(err) or type(err).__name__
-    tmp = path.with_name(f".{path.name}.recovering")
-    from mcap.writer import CompressionType, Writer
-
-    with open(tmp, "wb") as f:
+    if damaged and not messages:
+        raise RecordingError(f"{path}: no message could be recovered ({damaged}); nothing written")
+    with atomic_output(out) as tmp, open(tmp, "wb") as f:
         w = Writer(f, compression=CompressionType.NONE, use_chunking=False)
         w.start(profile="ros2", library="hddpg-tb3 (recovered)")
         schema_ids = {sid: w.register_schema(s.name, s.encoding, s.data) for sid, s in schemas.items()}
@@ -255,8 +304,7 @@ def recover(path: Path) -> dict[str, Any]:
             w.add_message(channel_ids[m.channel_id], log_time=m.log_time, data=m.data,
                           publish_time=m.publish_time, sequence=m.sequence)
         w.finish()
-    os.replace(tmp, path)
-    return {"file": str(path), "messages": len(messages), "channels": len(channels),
+    return {"input": str(path), "file": str(out), "messages": len(messages), "channels": len(channels),
             "damage": damaged, "recovered": True}
 
 
@@ -265,5 +313,5 @@ def summary(counts: dict[str, int], path: Path) -> dict[str, Any]:
     return {"file": str(path), "messages": sum(counts.values()), "topics": counts}
 
 
-__all__ = ["McapRecorder", "Rosbag2Recorder", "open_recording", "recover", "topic_of", "type_of",
-           "parse_key_types", "Recording", "Recorded", "RecordingError", "JSON"]
+__all__ = ["McapRecorder", "Rosbag2Recorder", "open_recording", "recover", "recovered_path", "require_mcap",
+           "topic_of", "type_of", "parse_key_types", "Recording", "Recorded", "RecordingError", "JSON"]

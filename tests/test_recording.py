@@ -176,11 +176,13 @@ def test_a_killed_recorder_file_is_readable_and_recovered(bridge, tmp_path: Path
     rec.wait()
     with pytest.raises(RecordingError, match="damaged MCAP|hddpg record --recover"):
         list(open_recording(out).messages())
+    killed = out.read_bytes()
     report = recover(out)
     assert report["recovered"] and report["messages"] >= 60
-    recording = open_recording(out)
+    assert out.read_bytes() == killed and report["file"] == str(tmp_path / "killed.recovered.mcap")
+    recording = open_recording(report["file"])
     assert recording.topics["/sim/scan"][1] >= 30 and recording.topics["/sim/odom"][1] >= 30
-    r = _hddpg("record", "--recover", str(out), "--json")
+    r = _hddpg("record", "--recover", str(out), "--out", str(tmp_path / "again.mcap"), "--json")
     assert r.returncode == 0 and json.loads(r.stdout)["messages"] == report["messages"]
 
 
@@ -243,7 +245,7 @@ def test_remap_and_cli_errors():
     r = _hddpg("replay", str(BAGS[0]), "--remap", "nonsense", "--max")
     assert r.returncode == 2 and "expected FROM:=TO" in r.stderr
     r = _hddpg("replay", "/nonexistent.mcap", "--max")
-    assert r.returncode == 2 and "expected an .mcap file or a rosbag2 folder" in r.stderr
+    assert r.returncode == 2 and "/nonexistent.mcap: no such file" in r.stderr
 
 
 @pytest.mark.parametrize("bag", BAGS, ids=lambda p: p.name[-8:])
