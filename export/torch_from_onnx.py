@@ -1,5 +1,6 @@
 """Torch actors rebuilt from a bundle's ONNX weights (for comparisons such as ``hddpg bench
-serve``): the exported initializers keep the torch parameter names."""
+serve``): the exported initializers keep the torch parameter names. A D4PG bundle's low model
+is its whole deterministic policy (:class:`trainer.d4pg.ChosenAction`)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,8 @@ import torch
 import yaml
 from onnx import numpy_helper
 
-from trainer.networks import Actor, HighActor
+from trainer.d4pg import ChosenAction
+from trainer.networks import Actor, Critic, HighActor
 
 
 def _state_dict(path: Path) -> dict[str, torch.Tensor]:
@@ -22,8 +24,15 @@ def actors_from_bundle(bundle: Path) -> dict[str, torch.nn.Module]:
     """The bundle's actors as torch modules with the same weights."""
     manifest = yaml.safe_load((bundle / "policy.yaml").read_text())
     cfg = manifest["training"]["config"]
-    low = Actor(manifest["observation"]["low"]["n_beams"] + 6, 2, manifest["action"]["v"][1],
-                manifest["action"]["w"][1], layer_norm=cfg["learn"].get("layer_norm", False))
+    obs_dim = manifest["observation"]["low"]["n_beams"] + 6
+
+    def actor() -> Actor:
+        return Actor(obs_dim, 2, manifest["action"]["v"][1], manifest["action"]["w"][1],
+                     layer_norm=cfg["learn"].get("layer_norm", False))
+
+    low: torch.nn.Module = actor()
+    if manifest["algo"] == "d4pg":  # both actors and the critics choosing between them
+        low = ChosenAction([actor(), actor()], [Critic(obs_dim, 2, 2), Critic(obs_dim, 2, 2)])
     low.load_state_dict(_state_dict(bundle / manifest["models"]["low"]["file"]), strict=False)
     actors: dict[str, torch.nn.Module] = {"low": low.eval()}
     if "high" in manifest["models"]:

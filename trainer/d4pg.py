@@ -10,7 +10,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 import torch
@@ -19,7 +19,7 @@ import torch.nn.functional as F
 from trainer.actor_critic import ActorCritic, frozen, optimise
 from trainer.buffers import LOW_FIELDS
 from trainer.config import TrainConfig
-from trainer.ddpg import FlatAgent, low_networks
+from trainer.ddpg import FlatAgent, act, low_networks
 
 
 def smoothed_target_action(ac: ActorCritic, next_obs: torch.Tensor, goal: torch.Tensor,
@@ -42,6 +42,22 @@ def d4pg_target(pairs: tuple[ActorCritic, ActorCritic], next_obs: torch.Tensor, 
         return reward + gamma * (1.0 - done) * torch.minimum(q1, q2)
 
 
+class ChosenAction(torch.nn.Module):
+    """The deterministic D4PG policy as one module (what evaluation runs and export writes as
+    one graph): both actors propose, each proposal is scored by its own actor's critic, and the
+    higher-scored one is the action (the first actor's on a tie)."""
+
+    def __init__(self, actors: Sequence[torch.nn.Module], critics: Sequence[torch.nn.Module]) -> None:
+        super().__init__()
+        self.actors = torch.nn.ModuleList(actors)
+        self.critics = torch.nn.ModuleList(critics)
+
+    def forward(self, state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        a1, a2 = (actor(state, goal) for actor in self.actors)
+        q1, q2 = (critic(state, goal, a) for critic, a in zip(self.critics, (a1, a2)))
+        return torch.where((q1 >= q2).unsqueeze(-1), a1, a2)
+
+
 class D4PGAgent(FlatAgent):
     """The double-actor, double-critic baseline."""
 
@@ -52,15 +68,11 @@ class D4PGAgent(FlatAgent):
         lc = cfg.learn
         self.pairs = tuple(ActorCritic(*low_networks(cfg), lc.lr_actor, lc.lr_critic) for _ in range(2))
         self.generator = torch.Generator().manual_seed(seed)
+        self.policy = ChosenAction([p.actor for p in self.pairs], [p.critic for p in self.pairs])
 
     def choose(self, obs: np.ndarray, goal: tuple[float, float]) -> np.ndarray:
         """The action of the actor whose own critic values it higher."""
-        with torch.no_grad():
-            o = torch.from_numpy(obs)[None]
-            g = torch.tensor([goal], dtype=torch.float32)
-            candidates = [p.actor(o, g) for p in self.pairs]
-            values = [float(p.critic(o, g, a)) for p, a in zip(self.pairs, candidates)]
-        return candidates[int(np.argmax(values))][0].numpy().astype(np.float64)
+        return act(self.policy, obs, goal)
 
     def learn(self, new_steps: int) -> dict[str, float]:
         """The updates ``new_steps`` collected steps pay for (each updates both pairs)."""
@@ -98,5 +110,6 @@ class D4PGAgent(FlatAgent):
         self.generator.set_state(state["generator"])
 
     def policies(self) -> dict[str, torch.nn.Module]:
-        """Both actors (the deterministic policy picks between them with the critics)."""
-        return {"low": self.pairs[0].actor, "low2": self.pairs[1].actor}
+        """The deterministic networks to evaluate and export: both actors and the critics that
+        choose between them, as one module."""
+        return {"low": self.policy}
