@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import re
 import signal
 import sys
 from types import ModuleType
@@ -49,6 +50,11 @@ def _load(module: str) -> ModuleType | None:
         raise
 
 
+def plain_text(doc: str) -> str:
+    """A docstring as help text: reST literals (``x``) and roles (:mod:`x`) shown as plain x."""
+    return re.sub(r":\w+:`~?([^`]+)`|``([^`]+)``", lambda m: m[1] or m[2], doc).strip()
+
+
 def add_subcommands(parser: argparse.ArgumentParser, table: list[tuple[str, str, str]], *, dest: str,
                     metavar: str, run_attr: str) -> None:
     """One subparser per ``(name, module, help)`` row whose module imports; the module's
@@ -58,7 +64,7 @@ def add_subcommands(parser: argparse.ArgumentParser, table: list[tuple[str, str,
         mod = _load(module)
         if mod is None:
             continue
-        p = sub.add_parser(name, help=help_text, description=(mod.__doc__ or help_text).strip(),
+        p = sub.add_parser(name, help=help_text, description=plain_text(mod.__doc__ or help_text),
                            formatter_class=argparse.RawDescriptionHelpFormatter)
         mod.add_arguments(p)
         p.set_defaults(**{run_attr: mod.run})

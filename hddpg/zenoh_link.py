@@ -23,17 +23,18 @@ DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 log = logging.getLogger(__name__)
 
 
-def add_zenoh_arguments(parser: argparse.ArgumentParser, *, default_namespace: str = "",
+def add_zenoh_arguments(parser: argparse.ArgumentParser, *, default_namespace: str = "", without_flags: str = "",
                         serves: bool = False) -> None:
     """Add ``--connect``, ``--listen``, ``--namespace``, ``--zenoh-mode``, ``--zenoh-config`` and
-    ``--multicast`` to ``parser``. ``serves`` picks the default: listen (True) or connect."""
+    ``--multicast`` to ``parser``. ``without_flags`` says what the command does with neither
+    ``--connect`` nor ``--listen`` (default: what ``serves`` picks); ``serves`` picks the default:
+    listen (True) or connect."""
     group = parser.add_argument_group("zenoh")
-    default = "listens on" if serves else "connects to"
+    without = without_flags or f"{'listens on' if serves else 'connects to'} {DEFAULT_ENDPOINT}"
     group.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
                        help="endpoint to connect to, e.g. tcp/192.168.1.20:7447 (repeatable)")
     group.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
-                       help=f"endpoint to listen on (repeatable); with neither flag it {default} "
-                            f"{DEFAULT_ENDPOINT}")
+                       help=f"endpoint to listen on (repeatable); with neither flag it {without}")
     group.add_argument("--namespace", default=default_namespace, metavar="NS",
                        help=f"key namespace (default: {default_namespace or 'none'})")
     group.add_argument("--zenoh-mode", choices=("peer", "client", "router"), default="peer",

@@ -14,6 +14,8 @@ from hddpg.config import option
 
 CONFIG_DIR = Path(__file__).parent / "configs"
 ALGOS = ("hddpg", "ddpg", "d4pg")
+EMBEDDED_SIM = "starts its own 'hddpg sim' child process on a free loopback port and connects to it"
+"""What ``train`` and ``evaluate`` do with neither ``--connect`` nor ``--listen``."""
 
 
 @dataclass

@@ -22,6 +22,7 @@ from pathlib import Path
 
 from hddpg.jsonout import emit
 from hddpg.zenoh_link import add_zenoh_arguments
+from trainer.config import EMBEDDED_SIM
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -38,7 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--envs", type=int, default=1, help="environments evaluated at once")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
-    add_zenoh_arguments(parser, default_namespace="sim")
+    add_zenoh_arguments(parser, default_namespace="sim", without_flags=EMBEDDED_SIM)
 
 
 def _point(text: str) -> tuple[float, float]:

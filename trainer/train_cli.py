@@ -21,7 +21,8 @@ from pathlib import Path
 
 import yaml
 
-from hddpg.zenoh_link import add_zenoh_arguments
+from hddpg.zenoh_link import DEFAULT_ENDPOINT, add_zenoh_arguments
+from trainer.config import EMBEDDED_SIM
 
 log = logging.getLogger("trainer")
 
@@ -46,7 +47,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--print-config", action="store_true", help="print the effective config as YAML and exit")
     parser.add_argument("--json", action="store_true", help="print the run's summary as JSON")
-    add_zenoh_arguments(parser, default_namespace="sim")
+    add_zenoh_arguments(parser, default_namespace="sim",
+                        without_flags=f"{EMBEDDED_SIM} (with --discover: connects to {DEFAULT_ENDPOINT})")
 
 
 def build_config(args: argparse.Namespace):  # -> TrainConfig
@@ -108,8 +110,6 @@ def run(args: argparse.Namespace) -> int:
             continue
         connect = list(args.connect)
         if cfg.bridge.discover and not connect and not args.listen:
-            from hddpg.zenoh_link import DEFAULT_ENDPOINT
-
             connect = [DEFAULT_ENDPOINT]
         summary = train_trial(cfg, folder, trial, resume=bool(args.resume), connect=connect,
                               listen=args.listen, quiet=args.quiet)
