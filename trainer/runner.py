@@ -1,5 +1,6 @@
 """The training loop: collect from N environments in lockstep, learn while they step, log every
-episode, checkpoint atomically, resume after a kill.
+episode, checkpoint atomically, resume after a kill. SIGINT or SIGTERM stops the loop between two
+steps and writes the checkpoint (:mod:`trainer.interrupt`).
 
 One tick: every environment's action is computed and sent; the agent learns (the updates the
 new steps pay for) while the bridges simulate; then every environment's step is received and
@@ -8,6 +9,7 @@ stored. So simulation and transport overlap with learning instead of adding to i
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 import random
@@ -18,7 +20,6 @@ from typing import Any
 
 import numpy as np
 import torch
-import yaml
 from tqdm import tqdm
 
 from hddpg.config import to_dict
@@ -29,6 +30,7 @@ from trainer.bridges import Bridges
 from trainer.checkpoint import CHECKPOINT, EPISODES, EpisodeLog, load_checkpoint, save_atomic
 from trainer.config import TrainConfig
 from trainer.env import COLLISION, GOAL, TIMEOUT, MazeNavEnv
+from trainer.interrupt import StopRequest
 
 log = logging.getLogger("trainer")
 
@@ -110,25 +112,23 @@ def train_trial(cfg: TrainConfig, out: Path, trial: int, *, resume: bool, connec
     seed_everything(seed)
     n = cfg.run.envs
     bridges = Bridges(cfg, n_envs=n, connect=connect, listen=listen, log_dir=out)
+    ckpt_path = out / CHECKPOINT
     try:
-        links = bridges.open()
-        envs = make_envs(cfg, links, jitter=(cfg.run.start_jitter_xy, cfg.run.start_jitter_yaw))
-        agent = make_agent(cfg, n, seed, bridges.maze["workspace"])
-        progress = Progress()
-        ckpt_path = out / CHECKPOINT
-        if resume and ckpt_path.exists():
-            state = load_checkpoint(ckpt_path)
-            agent.load_state_dict(state["agent"])
-            progress = Progress(**state["progress"])
-            random.setstate(state["random"])
-            np.random.set_state(state["numpy"])
-            torch.set_rng_state(state["torch"])
-            log.info("resuming trial %d at episode %d (%d steps)", trial, progress.episodes, progress.steps)
-        episode_log = EpisodeLog(out / EPISODES, keep=progress.episodes if resume else None)
-        try:
-            _loop(cfg, agent, envs, bridges, progress, episode_log, ckpt_path, seed, trial, quiet)
-        finally:
-            episode_log.close()
+        with StopRequest() as stop:
+            links = bridges.open()
+            envs = make_envs(cfg, links, jitter=(cfg.run.start_jitter_xy, cfg.run.start_jitter_yaw))
+            agent = make_agent(cfg, n, seed, bridges.maze["workspace"])
+            progress = _resume(agent, ckpt_path, trial) if resume else Progress()
+            episode_log = EpisodeLog(out / EPISODES, keep=progress.episodes if resume else None)
+            try:
+                _loop(cfg, agent, envs, bridges, progress, episode_log, ckpt_path, seed, trial, quiet, stop)
+            finally:
+                episode_log.close()
+        if stop.signal:
+            log.warning("trial %d stopped by %s: checkpoint %s (episode %d, %d steps); continue with: "
+                        "hddpg train --resume %s", trial, stop.signal, ckpt_path, progress.episodes,
+                        progress.steps, out.parent)
+            raise KeyboardInterrupt
         summary = {
             "trial": trial, "seed": seed, "algo": cfg.run.algo, "scenario": cfg.run.scenario,
             "episodes": progress.episodes, "train_sr": progress.successes / max(progress.episodes, 1),
@@ -144,10 +144,26 @@ def train_trial(cfg: TrainConfig, out: Path, trial: int, *, resume: bool, connec
             "checkpoint": str(ckpt_path),
             "bridge": bridges.stats(),
         }
-        (out / "summary.json").write_text(yaml.safe_dump(summary, sort_keys=False))
+        (out / "summary.json").write_text(json.dumps(summary, indent=2))
         return summary
     finally:
         bridges.close()
+
+
+def _resume(agent: Any, ckpt_path: Path, trial: int) -> Progress:
+    """Load a trial's checkpoint into ``agent`` and the random generators; its counters (none
+    without a checkpoint: the trial starts over, and says so)."""
+    if not ckpt_path.exists():
+        log.warning("trial %d: no checkpoint at %s; starting it from episode 0", trial, ckpt_path)
+        return Progress()
+    state = load_checkpoint(ckpt_path)
+    agent.load_state_dict(state["agent"])
+    random.setstate(state["random"])
+    np.random.set_state(state["numpy"])
+    torch.set_rng_state(state["torch"])
+    progress = Progress(**state["progress"])
+    log.info("trial %d: resumed from %s: episode %d, %d steps", trial, ckpt_path, progress.episodes, progress.steps)
+    return progress
 
 
 def _learning_rate(p: Progress) -> float | None:
@@ -168,7 +184,9 @@ def _save(agent: Any, progress: Progress, cfg: TrainConfig, path: Path, trial: i
 
 def _loop(cfg: TrainConfig, agent: Any, envs: list[MazeNavEnv | None], bridges: Bridges,
           progress: Progress, episode_log: EpisodeLog, ckpt_path: Path, seed: int, trial: int,
-          quiet: bool) -> None:
+          quiet: bool, stop: StopRequest) -> None:
+    """Collect and learn until the trial's episodes are done, its step budget is spent or a stop
+    is requested; then write the checkpoint."""
     n = len(envs)
     jitter = (cfg.run.start_jitter_xy, cfg.run.start_jitter_yaw)
     frames: list[Any] = [None] * n
@@ -179,7 +197,7 @@ def _loop(cfg: TrainConfig, agent: Any, envs: list[MazeNavEnv | None], bridges: 
                desc=f"{cfg.run.algo} s{cfg.run.scenario} trial {trial}", dynamic_ncols=True)
     launched = progress.episodes
     try:
-        while progress.episodes < cfg.run.episodes:
+        while progress.episodes < cfg.run.episodes and not stop.signal:
             filled, emptied = bridges.sync()
             for i in emptied:
                 launched -= _abandon(i, envs, frames, progress)
@@ -258,6 +276,8 @@ def _loop(cfg: TrainConfig, agent: Any, envs: list[MazeNavEnv | None], bridges: 
             progress.time_agent += time.perf_counter() - t4
             if cfg.run.step_budget and progress.steps >= cfg.run.step_budget:
                 break
+        if stop.signal:
+            progress.aborted += sum(f is not None for f in frames)  # running episodes are not resumed
         progress.wall = time.monotonic() - started
         _save(agent, progress, cfg, ckpt_path, trial, bridges.maze)
     finally:

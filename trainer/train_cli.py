@@ -3,7 +3,8 @@
 By default the trainer starts its own 'hddpg sim' child process (a peer link on loopback, no
 router) with one environment per --envs; pass --connect ENDPOINT to use bridges already
 running (namespaces NS or NS/0 .. NS/N-1). A run folder holds config.yaml and one folder per
-trial with episodes.jsonl, checkpoint.pt (written atomically) and summary.json.
+trial with episodes.jsonl, checkpoint.pt (written atomically) and summary.json. Ctrl-C or SIGTERM
+stops after the current step and writes the checkpoint; --resume says what it continues from.
 
 examples:
   hddpg train --algo hddpg --scenario 1 --out runs/hddpg_s1
@@ -105,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
         folder = out / f"trial_{trial}"
         done = folder / "summary.json"
         if args.resume and done.is_file():
-            summaries.append(yaml.safe_load(done.read_text()))
+            summaries.append(yaml.safe_load(done.read_text()))  # JSON (YAML in older runs: this reads both)
             log.info("trial %d: already finished (%s)", trial, done)
             continue
         connect = list(args.connect)
