@@ -2,7 +2,10 @@
 
 Defaults: a peer on loopback with multicast scouting off. A command that serves (``hddpg sim``)
 listens on ``tcp/127.0.0.1:7447``; a command that consumes connects there. Passing ``--listen``
-or ``--connect`` replaces the default.
+or ``--connect`` replaces the default. A ``--zenoh-config`` file's ``mode`` and ``listen``
+endpoints are kept unless the flags say otherwise. A private command (``hddpg serve``) listens on
+nothing unless ``--listen`` or its config file asks (a zenoh peer would otherwise listen on
+``tcp/[::]:0``, every interface).
 """
 
 from __future__ import annotations
@@ -24,11 +27,12 @@ log = logging.getLogger(__name__)
 
 
 def add_zenoh_arguments(parser: argparse.ArgumentParser, *, default_namespace: str = "", without_flags: str = "",
-                        serves: bool = False) -> None:
+                        serves: bool = False, private: bool = False) -> None:
     """Add ``--connect``, ``--listen``, ``--namespace``, ``--zenoh-mode``, ``--zenoh-config`` and
     ``--multicast`` to ``parser``. ``without_flags`` says what the command does with neither
     ``--connect`` nor ``--listen`` (default: what ``serves`` picks); ``serves`` picks the default:
-    listen (True) or connect."""
+    listen (True) or connect;
+    ``private`` makes the session listen on nothing unless asked."""
     group = parser.add_argument_group("zenoh")
     without = without_flags or f"{'listens on' if serves else 'connects to'} {DEFAULT_ENDPOINT}"
     group.add_argument("--connect", action="append", default=[], metavar="ENDPOINT",
@@ -37,13 +41,13 @@ def add_zenoh_arguments(parser: argparse.ArgumentParser, *, default_namespace: s
                        help=f"endpoint to listen on (repeatable); with neither flag it {without}")
     group.add_argument("--namespace", default=default_namespace, metavar="NS",
                        help=f"key namespace (default: {default_namespace or 'none'})")
-    group.add_argument("--zenoh-mode", choices=("peer", "client", "router"), default="peer",
-                       help="zenoh session mode (default: peer)")
+    group.add_argument("--zenoh-mode", choices=("peer", "client", "router"),
+                       help="zenoh session mode (default: the config file's, else peer)")
     group.add_argument("--zenoh-config", metavar="FILE",
                        help="a zenoh JSON5 config file; the flags above are applied on top")
     group.add_argument("--multicast", action="store_true",
                        help="enable multicast scouting (off by default)")
-    parser.set_defaults(_zenoh_serves=serves)
+    parser.set_defaults(_zenoh_serves=serves, _zenoh_private=private)
 
 
 def _check_endpoint(endpoint: str) -> str:
@@ -53,23 +57,35 @@ def _check_endpoint(endpoint: str) -> str:
     return endpoint
 
 
-def make_config(*, mode: str = "peer", connect: list[str] | tuple[str, ...] = (),
+def make_config(*, mode: str | None = None, connect: list[str] | tuple[str, ...] = (),
                 listen: list[str] | tuple[str, ...] = (), multicast: bool = False,
-                config_file: str | None = None) -> zenoh.Config:
-    """A zenoh.Config from explicit settings (no defaults applied)."""
-    if config_file:
-        if not Path(config_file).is_file():
-            raise ConfigError(f"zenoh config '{config_file}': no such file")
-        conf = zenoh.Config.from_file(config_file)
-    else:
-        conf = zenoh.Config()
-    conf.insert_json5("mode", json.dumps(mode))
+                config_file: str | None = None, private: bool = False) -> zenoh.Config:
+    """A zenoh.Config from explicit settings: ``mode`` (else the file's, else peer) and the
+    endpoints replace the file's; ``private`` with no ``listen`` and no listen endpoints in the
+    file listens on nothing."""
+    conf = _read_config_file(config_file) if config_file else zenoh.Config()
+    if mode is not None or not config_file:
+        conf.insert_json5("mode", json.dumps(mode or "peer"))
     conf.insert_json5("scouting/multicast/enabled", json.dumps(multicast))
     if connect:
         conf.insert_json5("connect/endpoints", json.dumps([_check_endpoint(e) for e in connect]))
-    if listen:
+    if listen or (private and not _listens_by_file(conf)):
         conf.insert_json5("listen/endpoints", json.dumps([_check_endpoint(e) for e in listen]))
     return conf
+
+
+def _read_config_file(path: str) -> zenoh.Config:
+    if not Path(path).is_file():
+        raise ConfigError(f"zenoh config '{path}': no such file")
+    try:
+        return zenoh.Config.from_file(path)
+    except zenoh.ZError as err:
+        raise ConfigError(f"zenoh config '{path}': not a valid zenoh JSON5 config ({err})") from err
+
+
+def _listens_by_file(conf: zenoh.Config) -> bool:
+    """Whether ``conf`` names listen endpoints of its own (not zenoh's per-mode defaults)."""
+    return conf.get_json("listen/endpoints") != zenoh.Config().get_json("listen/endpoints")
 
 
 def config_from_args(args: argparse.Namespace) -> zenoh.Config:
@@ -77,8 +93,8 @@ def config_from_args(args: argparse.Namespace) -> zenoh.Config:
     connect, listen = list(args.connect), list(args.listen)
     if not connect and not listen and not args.zenoh_config:
         (listen if getattr(args, "_zenoh_serves", False) else connect).append(DEFAULT_ENDPOINT)
-    return make_config(mode=args.zenoh_mode, connect=connect, listen=listen,
-                       multicast=args.multicast, config_file=args.zenoh_config)
+    return make_config(mode=args.zenoh_mode, connect=connect, listen=listen, multicast=args.multicast,
+                       config_file=args.zenoh_config, private=getattr(args, "_zenoh_private", False))
 
 
 def open_session(conf: zenoh.Config) -> zenoh.Session:
