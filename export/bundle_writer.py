@@ -7,6 +7,8 @@ A bundle is a folder::
                    and the sha256 of each model
     low.onnx       (state[B,16], goal[B,2]) -> action[B,2]      (v, w) in the policy limits
     high.onnx      state[B,4] -> subgoal[B,2]                   HDDPG only; absolute (x, y)
+    MODEL_CARD.md  how it was trained, its figures, the command that reproduces it (optional)
+    SHA256SUMS     sha256 of every file above; SHA256SUMS.sig its ed25519 signature (optional)
 
 Export runs ``onnx.checker`` on each model and compares onnxruntime with torch on at least
 10 000 observations, half drawn at random over the observation ranges and half from the run's
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import datetime as dt
 import platform
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +29,8 @@ import yaml
 
 import hddpg
 from hddpg.errors import HddpgError
-from policy_server.bundle import MANIFEST, MANIFEST_VERSION, sha256_of
+from policy_server import signing
+from policy_server.bundle import MANIFEST, MANIFEST_VERSION, seal, sha256_of, sign
 from trainer.checkpoint import load_checkpoint
 
 OPSET = 17
@@ -77,6 +81,41 @@ def _compare(path: Path, model: torch.nn.Module, feeds: dict[str, np.ndarray]) -
     with torch.no_grad():
         torch_out = model(*(torch.from_numpy(v) for v in feeds.values())).numpy()
     return float(np.max(np.abs(onnx_out - torch_out)))
+
+
+def write_bundle(checkpoint: Path, out: Path, *, card: str | None = None, sign_key: Path | None = None,
+                 force: bool = False, **export: Any) -> dict[str, Any]:
+    """Export ``checkpoint`` (see :func:`export_bundle` for ``export``), write the model card
+    when ``card`` is given, seal, sign with ``sign_key``, all in a staging folder beside ``out``
+    that then takes its place. An existing, non-empty ``out`` is only replaced with ``force``."""
+    if out.exists() and (not out.is_dir() or any(out.iterdir())) and not force:
+        raise ExportError(f"{out}: already exists; pass --force to replace it")
+    if sign_key is not None:
+        signing.load_private_key(sign_key)  # a bad key fails before the export, not after
+    staging = out.with_name(f".{out.name}.partial")
+    shutil.rmtree(staging, ignore_errors=True)
+    try:
+        report = export_bundle(checkpoint, staging, **export)
+        if card is not None:
+            report["model_card"] = str(out / model_card(staging, card, shown=out).name)
+        seal(staging)
+        if sign_key is not None:
+            report["signed_by"] = sign(staging, sign_key)["key"]
+        _replace_folder(staging, out)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    report["bundle"] = str(out)
+    return report
+
+
+def _replace_folder(new: Path, dest: Path) -> None:
+    """Put folder ``new`` at ``dest`` by renames (the old ``dest`` is removed last)."""
+    old = dest.with_name(f".{dest.name}.old")
+    shutil.rmtree(old, ignore_errors=True)
+    if dest.exists():
+        dest.rename(old)
+    new.rename(dest)
+    shutil.rmtree(old, ignore_errors=True)
 
 
 def export_bundle(checkpoint: Path, out: Path, *, samples: int = 10_000, seed: int = 0,
@@ -158,13 +197,14 @@ def _training_record(checkpoint: Path, progress: dict[str, Any], raw_cfg: dict[s
             "wall_s": round(progress["wall"], 1), "config": raw_cfg}
 
 
-def model_card(bundle: Path, command: str = "") -> Path:
+def model_card(bundle: Path, command: str = "", shown: Path | None = None) -> Path:
     """Write ``MODEL_CARD.md`` beside a bundle's manifest: how it was trained, its figures,
-    the command that reproduces it."""
+    the command that reproduces it; ``shown`` is the bundle's path as the card names it."""
+    shown = shown or bundle
     m = yaml.safe_load((bundle / MANIFEST).read_text())
     metrics, t = m.get("metrics") or {}, m["training"]
     cfg = t["config"]
-    lines = [f"# {bundle.name}", "",
+    lines = [f"# {shown.name}", "",
              f"{m['algo'].upper()} policy for maze `{m.get('maze')}`, goal {m['goal']}, "
              f"exported {m['created']}.", "",
              "## Training", "",
@@ -185,7 +225,7 @@ def model_card(bundle: Path, command: str = "") -> Path:
     else:
         lines.append("- not evaluated")
     lines += ["", "## Files", ""] + [f"- `{v['file']}` sha256 `{v['sha256']}`" for v in m["models"].values()]
-    lines += ["", "Serve it: `hddpg serve --bundle " + str(bundle) + f" --goal {m['goal'][0]},{m['goal'][1]}`", ""]
+    lines += ["", "Serve it: `hddpg serve --bundle " + str(shown) + f" --goal {m['goal'][0]},{m['goal'][1]}`", ""]
     out = bundle / "MODEL_CARD.md"
     out.write_text("\n".join(lines))
     return out

@@ -24,18 +24,20 @@ SUBCOMMANDS: list[tuple[str, str, str]] = [
     ("evaluate", "trainer.evaluate_cli", "evaluate a policy deterministically"),
     ("plot", "trainer.plot_cli", "plot AS and SR learning curves of runs"),
     ("export", "export.cli", "export trained actors to an ONNX policy bundle"),
+    ("bundle", "export.bundle_cli", "seal, sign or verify a policy bundle; create a signing key pair"),
     ("serve", "policy_server.cli", "serve an ONNX policy bundle on a TurtleBot over Zenoh"),
     ("deploy", "deploy.cli", "package a bundle for a robot computer, or verify a package"),
     ("record", "policy_server.record_cli", "record Zenoh keys to MCAP or a rosbag2 folder"),
     ("replay", "policy_server.replay_cli", "publish a recording onto Zenoh with its timing"),
     ("router", "hddpg.router_cli", "run a Zenoh router (to join bridges and trainers on several machines)"),
-    ("bench", "hddpg.bench", "measure speed: sim, train, serve, replay, paper"),
+    ("bench", "hddpg.bench", "measure speed: sim, train, serve, safety, replay, paper"),
 ]
 
 BENCHES: list[tuple[str, str, str]] = [
     ("sim", "sim_bridge.bench", "simulator speed in process and over Zenoh lockstep"),
     ("train", "trainer.bench", "training steps per second with learning on, and where time goes"),
     ("serve", "policy_server.bench", "policy server latency, memory, start-up; ONNX against torch"),
+    ("safety", "policy_server.safety_bench", "policy server stops: feed loss, odometry jumps, a scan flood"),
     ("replay", "policy_server.replay_bench", "replay throughput and offline evaluation speed"),
     ("paper", "trainer.paper_bench", "the paper's protocol: trials, evaluation, results.md and curves"),
 ]

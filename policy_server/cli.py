@@ -53,8 +53,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="YAML serve config (see policy_server/configs/default.yaml)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a serve config value, e.g. --set stale_after=1.0")
+    parser.add_argument("--public-key", metavar="PEM",
+                        help="serve only a bundle signed by this ed25519 key (default: the config's trusted_key)")
     parser.add_argument("--json", action="store_true", help="print a JSON ready line and final status")
-    add_zenoh_arguments(parser, default_namespace="")
+    add_zenoh_arguments(parser, default_namespace="", private=True)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -70,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
     from policy_server.server import PolicyServer
 
     serve_cfg = cfgmod.load(ServeConfig, args.config, args.set)
-    bundle = Bundle.load(args.bundle)
+    bundle = Bundle.load(args.bundle, trusted_key=args.public_key or serve_cfg.trusted_key or None)
     try:
         controller = NavigationController(bundle, serve_cfg, goal=args.goal)
     except ValueError as err:
