@@ -3,6 +3,7 @@
 examples:
   hddpg deploy pack models/hddpg_s1 --out dist/hddpg_s1-deploy.tar.gz
   hddpg deploy check dist/hddpg_s1-deploy.tar.gz --json
+  hddpg deploy check dist/hddpg_s1-deploy.tar.gz --public-key keys/release.pub   # signed bundles only
 """
 
 from __future__ import annotations
@@ -23,6 +24,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     c = sub.add_parser("check", help="verify a deploy tarball: hashes, both models, one inference")
     c.add_argument("tarball", type=Path, help="a deploy tarball or its unpacked folder")
+    c.add_argument("--public-key", type=Path, metavar="PEM",
+                   help="refuse the bundle unless it is signed by this ed25519 public key")
     c.add_argument("--json", action="store_true", help="print the report as JSON")
 
 
@@ -33,5 +36,5 @@ def run(args: argparse.Namespace) -> int:
     if args.action == "pack":
         emit(pack(args.bundle, args.out, wheel=args.wheel), args.json)
     else:
-        emit(check(args.tarball), args.json)
+        emit(check(args.tarball, public_key=args.public_key), args.json)
     return 0

@@ -2,12 +2,13 @@
 
 A tarball holds::
 
-    bundle/                 the policy bundle (policy.yaml, low.onnx, high.onnx)
+    bundle/                 the policy bundle (policy.yaml, low.onnx, high.onnx, SHA256SUMS[.sig])
     serve.yaml              the policy server's config (policy_server/configs/default.yaml)
     serve.env               feed, namespace and goal of the systemd service
-    zenoh-client.json5      a client config connecting to tcp/<robot>:7447 (TLS, ACL commented)
-    hddpg-policy.service    the systemd unit
-    install.sh              installs the serving extra into a venv and the unit
+    zenoh-client.json5      a client config connecting to tcp/<robot>:7447 (TLS commented)
+    zenoh-router-acl.json5  the robot side's access control and TLS, for its bridge or router
+    hddpg-policy.service    the hardened systemd unit (user hddpg)
+    install.sh              checks the tarball, then installs the serving extra, the user, the unit
     wheels/hddpg_tb3-*.whl  this project, to install without a source checkout
     MANIFEST.json           sha256 of every file above
 """
@@ -34,6 +35,7 @@ from policy_server.bundle import Bundle
 TEMPLATES = Path(__file__).parent / "templates"
 SERVE_DEFAULTS = resources.files(policy_server) / "configs" / "default.yaml"
 MANIFEST = "MANIFEST.json"
+TEMPLATE_FILES = ("serve.env", "zenoh-client.json5", "zenoh-client-tls.json5", "zenoh-router-acl.json5", "hddpg-policy.service", "install.sh")
 
 
 class DeployError(HddpgError):
@@ -66,7 +68,7 @@ def pack(bundle: Path, out: Path, *, wheel: Path | None = None) -> dict[str, Any
         if f.is_file():
             files[f"bundle/{f.name}"] = f.read_bytes()
     files["serve.yaml"] = SERVE_DEFAULTS.read_bytes()
-    for name in ("serve.env", "zenoh-client.json5", "hddpg-policy.service", "install.sh"):
+    for name in TEMPLATE_FILES:
         files[name] = (TEMPLATES / name).read_bytes()
     with tempfile.TemporaryDirectory() as tmp:
         w = wheel or build_wheel(Path(tmp))
@@ -84,8 +86,9 @@ def pack(bundle: Path, out: Path, *, wheel: Path | None = None) -> dict[str, Any
     return {"tarball": str(out), "files": sorted(files), "bytes": out.stat().st_size}
 
 
-def check(path: Path) -> dict[str, Any]:
-    """Verify a deploy tarball (or its unpacked folder): file hashes, both models, one inference."""
+def check(path: Path, public_key: Path | None = None) -> dict[str, Any]:
+    """Verify a deploy tarball (or its unpacked folder): file hashes, the bundle's checksums and,
+    with ``public_key``, its signature, both models, one inference."""
     with tempfile.TemporaryDirectory() as tmp:
         root = path
         if path.is_file():
@@ -105,10 +108,10 @@ def check(path: Path) -> dict[str, Any]:
                 raise DeployError(f"{path}: {name} is listed in {MANIFEST} but missing")
             if _sha256(f.read_bytes()) != digest:
                 raise DeployError(f"{path}: {name} does not match its sha256 in {MANIFEST}")
-        bundle = Bundle.load(root / "bundle")
+        bundle = Bundle.load(root / "bundle", trusted_key=public_key)
         action = bundle.low(np.zeros((1, bundle.obs_spec.low_dim), np.float32), np.zeros((1, 2), np.float32))
         report: dict[str, Any] = {"tarball": str(path), "files": len(expected), "kind": bundle.manifest["kind"],
-                                  "low_action": [round(float(v), 6) for v in action[0]]}
+                                  "signed_by": bundle.signer, "low_action": [round(float(v), 6) for v in action[0]]}
         if bundle.hierarchical:
             sub = bundle.high(np.array([[0.5, 0.5, *bundle.manifest["goal"]]], np.float32))
             report["high_subgoal"] = [round(float(v), 6) for v in sub[0]]
