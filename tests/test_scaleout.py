@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -14,6 +13,7 @@ import pytest
 from hddpg.zenoh_link import free_port, loopback
 from sim_bridge.process import BridgeProcess
 from trainer.checkpoint import read_episodes
+from waiting import wait_for_subscriber, wait_until
 
 
 def _router(port: int) -> subprocess.Popen:
@@ -37,10 +37,11 @@ def test_router_joins_sessions():
         b = open_session(make_config(mode="client", connect=[loopback(port)]))
         got = []
         sub = b.declare_subscriber("ping", lambda s: got.append(s.payload.to_bytes()))
-        time.sleep(0.3)
+        wait_for_subscriber(a, "ping")
         a.put("ping", b"hello")
-        time.sleep(0.3)
-        assert got == [b"hello"]
+        a.put("ping", b"end")  # delivered in order: once it is in, nothing more is on its way
+        wait_until(lambda: got[-1:] == [b"end"], "the second message through the router")
+        assert got == [b"hello", b"end"]
         sub.undeclare()
         a.close()
         b.close()
@@ -66,14 +67,11 @@ def test_trainer_discovers_bridges_survives_one_vanishing_and_takes_it_back(tmp_
          "--out", str(out), "--quiet", "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     log = out / "trial_0" / "episodes.jsonl"
     try:
-        deadline = time.monotonic() + 180
-        while time.monotonic() < deadline and (not log.exists() or len(read_episodes(log)) < 4):
-            time.sleep(0.2)
+        wait_until(lambda: log.exists() and len(read_episodes(log)) >= 4, "4 episodes logged", timeout=180)
         assert {e["namespace"] for e in read_episodes(log)} == {"farm/a", "farm/b"}
         bridges[1].kill()                      # one bridge vanishes mid-run
         killed_at = len(read_episodes(log))
-        while time.monotonic() < deadline and len(read_episodes(log)) < killed_at + 4:
-            time.sleep(0.2)
+        wait_until(lambda: len(read_episodes(log)) >= killed_at + 4, "4 more episodes with one bridge", timeout=180)
         during = read_episodes(log)[killed_at + 1:]
         assert during and all(e["namespace"] == "farm/a" for e in during)
         bridges[1] = _bridge("farm/b", port)   # and comes back

@@ -8,7 +8,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -17,6 +16,7 @@ import yaml
 from conftest import connect
 from hddpg.sim_link import SimLink
 from trainer.checkpoint import read_episodes
+from waiting import wait_until
 
 
 def _hddpg(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
@@ -90,16 +90,15 @@ def test_a_killed_run_resumes_from_its_last_checkpoint(tmp_path: Path):
             "--out", str(out), "--quiet"]
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     log = out / "trial_0" / "episodes.jsonl"
-    deadline = time.monotonic() + 240
-    while time.monotonic() < deadline:
-        if log.exists() and len(read_episodes(log)) >= 7:
-            break
-        time.sleep(0.2)
+    wait_until(lambda: log.exists() and len(read_episodes(log)) >= 7, "7 episodes logged", timeout=240)
     os.killpg(proc.pid, signal.SIGKILL)  # the trainer and its bridge, mid-episode
     proc.wait()
     from trainer.checkpoint import load_checkpoint
     saved = load_checkpoint(out / "trial_0" / "checkpoint.pt")["progress"]["episodes"]
-    assert saved in (6, 9)
+    # How far past episode 7 the kill lands depends on the machine's load; whatever it is, the
+    # checkpoint is the last multiple of 3 written (an episode is logged, then checkpointed).
+    logged = len(read_episodes(log))
+    assert saved % 3 == 0 and 6 <= saved and logged - 3 <= saved <= logged < 12, (saved, logged)
     r = _hddpg("train", "--resume", str(out), "--quiet", "--json")
     assert r.returncode == 0, r.stderr
     episodes = read_episodes(log)
@@ -206,17 +205,12 @@ def test_a_stopped_trainer_leaves_no_bridge_behind(tmp_path: Path, sig):
     proc = subprocess.Popen([sys.executable, "-m", "hddpg", "train", "--episodes", "50", "--max-steps", "30",
                              "--out", str(out), "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     log = out / "trial_0" / "episodes.jsonl"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not (log.exists() and read_episodes(log)):
-        time.sleep(0.2)
+    wait_until(lambda: log.exists() and read_episodes(log), "a first episode logged", timeout=120)
     bridges = _children(proc.pid)
     assert bridges, "the trainer started no bridge"
     proc.send_signal(sig)
     proc.wait(30)
-    deadline = time.monotonic() + 10
-    while time.monotonic() < deadline and any(_alive(b) for b in bridges):
-        time.sleep(0.2)
-    assert not any(_alive(b) for b in bridges)
+    wait_until(lambda: not any(_alive(b) for b in bridges), f"the trainer's bridges {bridges} to end", timeout=10)
 
 
 @pytest.mark.slow
