@@ -17,6 +17,7 @@ import pytest
 
 from conftest import REPO, connect
 from sim_bridge.process import BridgeProcess
+from waiting import flushed_messages, wait_for_route, wait_until
 
 BUNDLE = REPO / "models" / "hddpg_s1"
 SPEED = 4.0
@@ -30,12 +31,15 @@ def live_run(tmp_path_factory) -> dict[str, Any]:
         s = connect(sim.endpoint)
         events: queue.SimpleQueue = queue.SimpleQueue()
         events_sub = s.declare_subscriber("sim/sim/events", lambda smp: events.put(json.loads(smp.payload.to_bytes())))
+        status: dict[str, Any] = {}  # the server's latest
+        status_sub = s.declare_subscriber("sim/policy/status", lambda smp: status.update(json.loads(smp.payload.to_bytes())))
+        wait_for_route(sim.endpoint, "sim/sim/events")
         # one wildcard subscription keeps the order in which the sim published scan and odom
         recorder = subprocess.Popen([sys.executable, "-m", "hddpg", "record", "--keys", "sim/**", "--out",
                                      str(recording), "--connect", sim.endpoint, "--json"],
                                     stdout=subprocess.PIPE, text=True)
         assert json.loads(recorder.stdout.readline())["event"] == "ready"
-        time.sleep(0.5)
+        wait_for_route(sim.endpoint, "sim/scan")  # only the recorder asks for it
         for r in s.get("sim/sim/reset", payload=b'{"scenario": 1}', timeout=5):
             assert r.ok is not None
         server = subprocess.Popen([sys.executable, "-m", "hddpg", "serve", "--bundle", str(BUNDLE),
@@ -51,17 +55,22 @@ def live_run(tmp_path_factory) -> dict[str, Any]:
                     continue
                 if e["event"] in ("goal", "collision", "timeout"):
                     outcome = e
-            time.sleep(1.0)
+            if outcome is not None and outcome["event"] == "goal":
+                wait_until(lambda: status.get("success"), "the server to see the goal the sim reported")
         finally:
             server.send_signal(signal.SIGTERM)
             out, err = server.communicate(timeout=20)
-            time.sleep(0.5)
+            final = json.loads(out.strip().splitlines()[-1]) if out.strip() else {}  # its status as it stopped
+            if final.get("last_scan_stamp_ns"):  # the recording holds every scan the server used
+                wait_until(lambda: any(topic == "/sim/scan" and stamp > final["last_scan_stamp_ns"]
+                                       for topic, stamp in flushed_messages(recording)),
+                           "the recorder to write a scan newer than the server's last")
             recorder.send_signal(signal.SIGINT)
             recorder.communicate(timeout=20)
+            status_sub.undeclare()
             events_sub.undeclare()
             s.close()
-    final = json.loads(out.strip().splitlines()[-1])  # the server's status as it stopped
-    assert final["event"] == "stopped"
+    assert final.get("event") == "stopped", err[-2000:]
     return {"outcome": outcome, "status": final, "recording": recording, "stderr": err}
 
 
