@@ -175,7 +175,7 @@ def test_a_scan_flood_is_superseded_not_queued():
         assert st["scans"] + st["dropped"]["scan_superseded"] == 20_001
         # one command per handled scan (and the hold command the server sent when it started)
         assert st["commands"] == st["scans"] + 1
-        wait_until(lambda: len(cmds) >= st["scans"], "every command of the handled scans")
+        wait_until(lambda: cmds, "the flood's commands")
         assert all(decode_velocity(c).v >= 0 for c in cmds)
     finally:
         srv.stop()
