@@ -127,9 +127,11 @@ class SimLink:
         odoms: dict[int, Odom] = {}
         events: list[dict[str, Any]] = []
         timeout = self.timeout if reset_episode is None else min(self.timeout, 1.0)
+        deadline = time.monotonic() + timeout
         while True:
+            wait = timeout if reset_episode is None else max(0.0, deadline - time.monotonic())
             try:
-                topic, payload = self._inbox.get(timeout=timeout)
+                topic, payload = self._inbox.get(timeout=wait)
             except queue.Empty:
                 if reset_episode is not None:
                     raise _RoutesNotReady() from None
@@ -146,7 +148,9 @@ class SimLink:
                     continue
                 if reset_episode is not None and not any(
                         e.get("event") == "reset" and e.get("episode") == reset_episode for e in events):
-                    raise _RoutesNotReady()
+                    # The scan of a step just before the reset, of the same stamp (another process
+                    # drives the robot); the reset's own scan follows its event.
+                    continue
                 odom = odoms.get(scan.stamp_ns) or self._odom_of(scan.stamp_ns)
                 self._last_stamp = scan.stamp_ns
                 mine = [e for e in events if e.get("stamp_ns") == scan.stamp_ns]

@@ -14,9 +14,12 @@ from sim_bridge.maze import Maze
 def draw_maze(maze: Maze, path: str | Path, *, pose: tuple[float, float, float] | None = None,
               ranges: np.ndarray | None = None, lidar_offset: float = -0.064, range_max: float = 3.5,
               trajectory: Sequence[tuple[float, float]] | None = None,
-              subgoals: Sequence[tuple[float, float]] | None = None, title: str | None = None) -> Path:
+              subgoals: Sequence[tuple[float, float]] | None = None,
+              paths: Sequence[tuple[Sequence[tuple[float, float]], str, str]] = (),
+              title: str | None = None) -> Path:
     """Draw ``maze`` to a PNG at ``path``; optionally a robot pose with its lidar beams
-    (counter-clockwise from the robot's front), a trajectory and subgoals."""
+    (counter-clockwise from the robot's front), a trajectory, subgoals, and ``paths`` given as
+    (points, colour, label) with one legend entry per label (e.g. evaluation episodes)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -41,6 +44,12 @@ def draw_maze(maze: Maze, path: str | Path, *, pose: tuple[float, float, float] 
     if trajectory is not None and len(trajectory):
         t = np.asarray(trajectory)
         ax.plot(t[:, 0], t[:, 1], "-", color="tab:green", lw=1.8, zorder=4, label="trajectory")
+    labelled: set[str] = set()
+    for points, colour, label in paths:
+        p = np.asarray(points)
+        ax.plot(p[:, 0], p[:, 1], "-", color=colour, lw=1.0, alpha=0.6, zorder=4,
+                label=None if label in labelled else label)
+        labelled.add(label)
     if subgoals is not None and len(subgoals):
         g = np.asarray(subgoals)
         ax.plot(g[:, 0], g[:, 1], "x", color="tab:purple", ms=8, mew=2, zorder=6, label="subgoals")

@@ -125,6 +125,7 @@ class MazeNavEnv(gym.Env):
         self.goal = tuple(self.link.episode_info["goal"])  # type: ignore[assignment]
         self.frame = frame_of(msg, (0.0, 0.0), self.goal, self.obs_spec)
         self.steps = 0
+        self._sent = None
         return self.frame.flat_obs, {"episode": self.link.episode_info}
 
     def send(self, action: np.ndarray) -> None:
@@ -134,17 +135,21 @@ class MazeNavEnv(gym.Env):
         self.link.send(*self._sent)
 
     def receive(self) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        """Wait for the step :meth:`send` caused; Gymnasium's step result."""
-        assert self.frame is not None and self._sent is not None, "reset() and send() come first"
+        """Wait for the step :meth:`send` caused; Gymnasium's step result. When another process
+        commands the robot (a policy server) and nothing was sent here, the next step it caused,
+        with the measured twist as the previous action."""
+        assert self.frame is not None, "reset() comes first"
         prev = self.frame
-        nxt = frame_of(self.link.receive(), self._sent, self.goal, self.obs_spec)
+        msg = self.link.receive()
+        sent = self._sent if self._sent is not None else (msg.odom.v, msg.odom.w)
+        nxt = frame_of(msg, sent, self.goal, self.obs_spec)
         self.frame, self.steps = nxt, self.steps + 1
         reward = progress_reward(distance(prev.odom.x, prev.odom.y, *self.goal),
                                  distance(nxt.odom.x, nxt.odom.y, *self.goal),
                                  collided=nxt.event == COLLISION, arrived=nxt.event == GOAL, spec=self.task)
         terminated = nxt.event in (COLLISION, GOAL)
         truncated = nxt.event == TIMEOUT
-        info = {"event": nxt.event, "cause": nxt.cause, "action": self._sent,
+        info = {"event": nxt.event, "cause": nxt.cause, "action": sent,
                 "pose": [nxt.odom.x, nxt.odom.y, nxt.odom.yaw]}
         return nxt.flat_obs, reward, terminated, truncated, info
 

@@ -1,26 +1,62 @@
-"""Deterministic evaluation of a checkpoint against the sim (SPEC section 3, "Metrics").
+"""Deterministic evaluation of a checkpoint or a bundle against the sim (SPEC section 3,
+"Metrics").
 
 No exploration noise; each episode starts at the maze start jittered by up to 0.1 m with a yaw
-drawn in [-pi/4, pi/4] (seeded, so two evaluations with the same seed see the same starts).
-Reports ``eval_sr``, ``as`` (the flat score), episode and path lengths, collisions, time-outs.
+drawn in [-pi/4, pi/4] (seeded, so two evaluations with the same seed see the same starts) and
+lasts at most the scenario's ``max_steps`` unless told otherwise. A checkpoint's policy acts from
+this process; a bundle is run by ``hddpg serve`` processes (:mod:`trainer.served_policy`) while
+the same episode loop watches. Reports ``eval_sr``, ``as`` (the flat score), episode and path
+lengths, collisions, time-outs.
 """
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import torch
+import yaml
 from tqdm import tqdm
 
 from hddpg.config import from_dict
+from hddpg.errors import ConfigError
 from trainer.bridges import Bridges
 from trainer.checkpoint import load_checkpoint
 from trainer.config import TrainConfig
-from trainer.env import COLLISION, GOAL, TIMEOUT
+from trainer.env import COLLISION, GOAL, TIMEOUT, Frame, MazeNavEnv
 from trainer.runner import make_agent, make_envs
+
+
+class Policy(Protocol):
+    """What the episode loop drives: who acts in each environment."""
+
+    def start(self, slot: int, frame: Frame) -> None: ...
+    def act(self, slot: int, frame: Frame) -> Any: ...
+    def observe(self, slot: int, frame: Frame, action: Any, reward: float, nxt: Frame, terminated: bool) -> None: ...
+    def close(self) -> None: ...
+
+
+class CheckpointPolicy:
+    """A checkpoint's agent acting deterministically from this process."""
+
+    def __init__(self, agent: Any) -> None:
+        self.agent = agent
+
+    def start(self, slot: int, frame: Frame) -> None:
+        self.agent.start_episode(slot, frame)
+
+    @torch.no_grad()
+    def act(self, slot: int, frame: Frame) -> Any:
+        return self.agent.act(slot, frame, explore=False)
+
+    @torch.no_grad()
+    def observe(self, slot: int, frame: Frame, action: Any, reward: float, nxt: Frame, terminated: bool) -> None:
+        self.agent.observe(slot, frame, action, reward, nxt, terminated, store=False)
+
+    def close(self) -> None:
+        """Nothing to release."""
 
 
 def load_agent(checkpoint: Path, n_envs: int) -> tuple[Any, TrainConfig]:
@@ -32,12 +68,35 @@ def load_agent(checkpoint: Path, n_envs: int) -> tuple[Any, TrainConfig]:
     return agent, cfg
 
 
-def evaluate(checkpoint: Path, *, episodes: int | None = None, seed: int | None = None,
-             envs: int = 1, connect: list[str] | None = None, listen: list[str] | None = None,
-             scenario: int | None = None, quiet: bool = False) -> dict[str, Any]:
-    """Run the checkpoint's deterministic policy for ``episodes`` episodes; the metrics (a
-    progress bar on stderr unless ``quiet``)."""
-    agent, cfg = load_agent(checkpoint, envs)
+def bundle_config(bundle: Path) -> TrainConfig:
+    """The training config a bundle's manifest records (else the defaults toward its goal)."""
+    manifest_path = bundle / "policy.yaml"
+    if not manifest_path.is_file():
+        raise ConfigError(f"--bundle {bundle}: not a policy bundle (no policy.yaml)")
+    manifest = yaml.safe_load(manifest_path.read_text())
+    recorded = (manifest.get("training") or {}).get("config")
+    if recorded:
+        return from_dict(TrainConfig, recorded)
+    cfg = TrainConfig()
+    cfg.run.algo, cfg.run.goal = manifest.get("algo", cfg.run.algo), list(manifest["goal"])
+    return cfg
+
+
+def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, episodes: int | None = None,
+             seed: int | None = None, envs: int = 1, connect: list[str] | None = None,
+             listen: list[str] | None = None, scenario: int | None = None, max_steps: int | None = None,
+             plot: Path | None = None, quiet: bool = False) -> dict[str, Any]:
+    """Run the deterministic policy of a ``checkpoint`` (from this process) or of a ``bundle``
+    (served by ``hddpg serve`` processes) for ``episodes`` episodes; the metrics (a progress bar
+    on stderr unless ``quiet``), and with ``plot`` a PNG of every episode's path on the maze."""
+    if (checkpoint is None) == (bundle is None):
+        raise ConfigError("evaluate takes exactly one of a checkpoint and a bundle")
+    if checkpoint is not None:
+        agent, cfg = load_agent(checkpoint, envs)
+        source = {"checkpoint": str(checkpoint)}
+    else:
+        cfg = bundle_config(bundle)  # type: ignore[arg-type]
+        source = {"bundle": str(bundle)}
     if scenario is not None:
         cfg.run.scenario = scenario
     ec = cfg.eval
@@ -45,17 +104,35 @@ def evaluate(checkpoint: Path, *, episodes: int | None = None, seed: int | None 
     seed = ec.seed if seed is None else seed
     bridges = Bridges(cfg, n_envs=envs, connect=connect or [], listen=listen or [])
     try:
-        run_envs = make_envs(cfg, bridges.open(), jitter=(ec.jitter_xy, ec.jitter_yaw))
-        with tqdm(total=episodes, disable=quiet, unit="ep", desc="evaluate", dynamic_ncols=True) as bar:
-            records = _episodes(agent, run_envs, episodes, seed, bar)
+        run_envs = make_envs(cfg, bridges.open(), jitter=(ec.jitter_xy, ec.jitter_yaw), max_steps=max_steps)
+        if checkpoint is not None:
+            policy: Policy = CheckpointPolicy(agent)
+        else:
+            from trainer.served_policy import ServedPolicy
+
+            endpoints = [bridges.proc.endpoint] if bridges.proc else (bridges.connect or bridges.listen)
+            policy = ServedPolicy(bundle, bridges.session, run_envs, endpoints)  # type: ignore[arg-type]
+        try:
+            with tqdm(total=episodes, disable=quiet, unit="ep", desc="evaluate", dynamic_ncols=True) as bar:
+                records = run_episodes(policy, run_envs, episodes, seed, bar)  # type: ignore[arg-type]
+        finally:
+            policy.close()
     finally:
         bridges.close()
-    return summarise(records, checkpoint=str(checkpoint), seed=seed, algo=cfg.run.algo,
-                     scenario=cfg.run.scenario)
+    result = summarise(records, **source, seed=seed, algo=cfg.run.algo, scenario=cfg.run.scenario)
+    if plot is not None:
+        from sim_bridge.maze import load_maze
+        from trainer.plot import plot_paths
+
+        what = f"{source.get('checkpoint') or source['bundle']}: eval_sr {result['eval_sr']:.2f} over {len(records)}"
+        result["plot"] = str(plot_paths(load_maze(cfg.bridge.maze), records, plot, title=what))
+    return result
 
 
-@torch.no_grad()
-def _episodes(agent: Any, envs: list, episodes: int, seed: int, bar: tqdm) -> list[dict[str, Any]]:
+def run_episodes(policy: Policy, envs: list[MazeNavEnv], episodes: int, seed: int,
+                 bar: tqdm) -> list[dict[str, Any]]:
+    """``episodes`` episodes over ``envs`` (episode k seeded ``seed + k``); one record each:
+    steps, flat score, path length and points, seed, and the event that ended it."""
     records: list[dict[str, Any]] = []
     frames: list[Any] = [None] * len(envs)
     stats: list[dict[str, Any]] = [{} for _ in envs]
@@ -65,20 +142,23 @@ def _episodes(agent: Any, envs: list, episodes: int, seed: int, bar: tqdm) -> li
             if frames[i] is None and launched < episodes:
                 env.reset(seed=seed + launched)
                 frames[i] = env.frame
-                stats[i] = {"steps": 0, "score": 0.0, "path": 0.0, "seed": seed + launched}
+                stats[i] = {"steps": 0, "score": 0.0, "path": 0.0, "seed": seed + launched,
+                            "points": [(frames[i].odom.x, frames[i].odom.y)]}
                 launched += 1
-                agent.start_episode(i, frames[i])
+                policy.start(i, frames[i])
         active = [i for i in range(len(envs)) if frames[i] is not None]
-        actions = {i: agent.act(i, frames[i], explore=False) for i in active}
+        actions = {i: policy.act(i, frames[i]) for i in active}
         for i in active:
-            envs[i].send(actions[i])
+            if actions[i] is not None:
+                envs[i].send(actions[i])
         for i in active:
             _, reward, terminated, truncated, _info = envs[i].receive()
             nxt, s = envs[i].frame, stats[i]
-            agent.observe(i, frames[i], actions[i], reward, nxt, terminated, store=False)
+            policy.observe(i, frames[i], actions[i], reward, nxt, terminated)
             s["steps"] += 1
             s["score"] += reward
             s["path"] += math.hypot(nxt.odom.x - frames[i].odom.x, nxt.odom.y - frames[i].odom.y)
+            s["points"].append((nxt.odom.x, nxt.odom.y))
             frames[i] = nxt
             if terminated or truncated:
                 records.append({**s, "event": nxt.event})

@@ -1,15 +1,21 @@
-"""Evaluate a policy: a training checkpoint against the simulator, or a bundle offline on a
-recording.
+"""Evaluate a policy: a training checkpoint or a bundle against the simulator, or a bundle
+offline on a recording.
 
 --checkpoint: the deterministic policy for N episodes; each starts at the maze start jittered by
-up to 0.1 m, with a random yaw in [-pi/4, pi/4] (seeded). Prints eval_sr, AS, mean episode
-length, collisions and time-outs. Needs torch.
+up to 0.1 m, with a random yaw in [-pi/4, pi/4] (seeded), and lasts at most the scenario's
+max_steps (or --max-steps). Prints eval_sr, AS, mean episode length, collisions and time-outs.
+--bundle alone: the same episodes and metrics, the bundle run the way it ships: 'hddpg serve'
+in a process of its own per environment drives the sim over Zenoh; each episode is a seeded
+reset, then the goal on goal_pose (the first steps of an episode can be stops while the server
+re-acquires the odometry that jumped back to the start).
+--plot PNG: every episode's path on the maze, coloured by outcome.
 --recording --bundle: runs the bundle over every recorded scan and odometry message, offline and
 as fast as possible, through the policy server's controller; compares its actions with the
 recorded cmd_vel and reports the trajectory's metrics. Needs no torch.
 
 examples:
   hddpg evaluate --checkpoint runs/hddpg_s1/trial_0/checkpoint.pt --episodes 100 --seed 1 --json
+  hddpg evaluate --bundle models/hddpg_s1 --episodes 20 --seed 1 --plot eval.png --json
   hddpg evaluate --recording run.mcap --bundle models/hddpg_s1 --plot run.png --json
   hddpg evaluate --recording ../shared/data/real_tb3/sesasr_yousefh112_lab07_real_17_22_58 \
       --bundle models/hddpg_s1 --goal 1.0,0.5
@@ -27,15 +33,17 @@ from trainer.config import EMBEDDED_SIM
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of ``hddpg evaluate``."""
-    source = parser.add_mutually_exclusive_group(required=True)
+    source = parser.add_mutually_exclusive_group()
     source.add_argument("--checkpoint", type=Path, help="a training checkpoint.pt (against the sim)")
-    source.add_argument("--recording", type=Path, help="an .mcap file or rosbag2 folder (offline)")
-    parser.add_argument("--bundle", type=Path, help="with --recording: the policy bundle")
+    source.add_argument("--recording", type=Path, help="an .mcap file or rosbag2 folder (offline, with --bundle)")
+    parser.add_argument("--bundle", type=Path, help="a policy bundle: against the sim, or on --recording")
     parser.add_argument("--goal", type=_point, metavar="X,Y", help="with --recording: goal (default: the bundle's)")
-    parser.add_argument("--plot", type=Path, help="with --recording: PNG of trajectory, subgoals, lidar")
+    parser.add_argument("--plot", type=Path, metavar="PNG",
+                        help="the episodes' paths on the maze (with --recording: trajectory, subgoals, lidar)")
     parser.add_argument("--episodes", type=int, help="episodes (default: the config's eval.episodes, 100)")
     parser.add_argument("--seed", type=int, help="seed of the first episode's start jitter")
-    parser.add_argument("--scenario", type=int, choices=(1, 2, 3), help="scenario (default: the checkpoint's)")
+    parser.add_argument("--scenario", type=int, choices=(1, 2, 3), help="scenario (default: the policy's)")
+    parser.add_argument("--max-steps", type=int, help="steps per episode (default: the scenario's)")
     parser.add_argument("--envs", type=int, default=1, help="environments evaluated at once")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -50,8 +58,9 @@ def _point(text: str) -> tuple[float, float]:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``hddpg evaluate``."""
+    from hddpg.errors import ConfigError
+
     if args.recording is not None:
-        from hddpg.errors import ConfigError
         from policy_server.offline import evaluate_recording
 
         if args.bundle is None:
@@ -60,7 +69,14 @@ def run(args: argparse.Namespace) -> int:
         return 0
     from trainer.evaluate import evaluate
 
-    result = evaluate(args.checkpoint, episodes=args.episodes, seed=args.seed, envs=args.envs,
-                      connect=args.connect, listen=args.listen, scenario=args.scenario, quiet=args.quiet)
+    if args.checkpoint is not None and args.bundle is not None:
+        raise ConfigError("--checkpoint and --bundle: give one (a bundle alone is evaluated in the sim)")
+    if args.checkpoint is None and args.bundle is None:
+        raise ConfigError("give --checkpoint FILE or --bundle DIR (with --recording FILE: offline)")
+    if args.max_steps is not None and args.max_steps < 1:
+        raise ConfigError(f"--max-steps must be a positive number of steps, got {args.max_steps}")
+    result = evaluate(args.checkpoint, bundle=args.bundle, episodes=args.episodes, seed=args.seed,
+                      envs=args.envs, connect=args.connect, listen=args.listen, scenario=args.scenario,
+                      max_steps=args.max_steps, plot=args.plot, quiet=args.quiet)
     emit(result, args.json)
     return 0

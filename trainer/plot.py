@@ -1,18 +1,24 @@
 """Learning curves like the paper's figures: average score (AS) and success rate (SR) per
-episode, the mean over trials with a standard-error band, one line per algorithm."""
+episode, the mean over trials with a standard-error band, one line per algorithm; and the paths
+of evaluation episodes on the maze."""
 
 from __future__ import annotations
 
-from collections import defaultdict
+import os
+from collections import Counter, defaultdict
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from hddpg.errors import HddpgError
 from trainer.checkpoint import EPISODES, read_episodes
 
+if TYPE_CHECKING:
+    from sim_bridge.maze import Maze
+
 COLOURS = {"ddpg": "tab:blue", "d4pg": "tab:orange", "hddpg": "tab:green"}
+OUTCOME_COLOURS = {"goal": "tab:green", "collision": "tab:red", "timeout": "tab:orange"}
 
 
 def find_trials(paths: list[Path]) -> list[Path]:
@@ -93,4 +99,18 @@ def plot(paths: list[Path], out: Path, window: int = 20) -> Path:
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out)
     plt.close(fig)
+    return out
+
+
+def plot_paths(maze: Maze, episodes: list[dict[str, Any]], out: Path, title: str) -> Path:
+    """Write the paths of evaluation ``episodes`` (records with ``points`` and ``event``) on
+    ``maze`` to the PNG ``out``, coloured by outcome; atomically."""
+    from sim_bridge.render import draw_maze
+
+    counts = Counter(e["event"] for e in episodes)
+    paths = [(e["points"], OUTCOME_COLOURS.get(e["event"], "0.5"), f"{e['event']} ({counts[e['event']]})")
+             for e in episodes]
+    tmp = out.with_name(f".{out.stem}.partial{out.suffix}")
+    draw_maze(maze, tmp, paths=paths, title=title)
+    os.replace(tmp, out)
     return out

@@ -88,18 +88,20 @@ class Progress:
     learn_from_wall: float = 0.0
 
 
-def make_env(cfg: TrainConfig, link: Any, *, jitter: tuple[float, float]) -> MazeNavEnv:
-    """The flat-task environment of a link, with the run's scenario (or goal) and limits."""
+def make_env(cfg: TrainConfig, link: Any, *, jitter: tuple[float, float], max_steps: int | None) -> MazeNavEnv:
+    """The flat-task environment of a link, with the run's scenario (or goal) and limits;
+    ``max_steps`` None leaves the episode length to the scenario."""
     spec = ObservationSpec(n_beams=cfg.obs.n_beams, range_max=cfg.obs.range_max, beam_mode=cfg.obs.beam_mode)
     task = TaskSpec(v_max=cfg.task.v_max, w_max=cfg.task.w_max, reach_radius=cfg.task.reach_radius)
     goal = {"goal": list(cfg.run.goal)} if cfg.run.goal else None
-    return MazeNavEnv(link, scenario=cfg.run.scenario, max_steps=cfg.run.max_steps, spec=spec,
+    return MazeNavEnv(link, scenario=cfg.run.scenario, max_steps=max_steps, spec=spec,
                       task=task, start_jitter_xy=jitter[0], start_jitter_yaw=jitter[1], options=goal)
 
 
-def make_envs(cfg: TrainConfig, links: list, *, jitter: tuple[float, float]) -> list[MazeNavEnv | None]:
+def make_envs(cfg: TrainConfig, links: list, *, jitter: tuple[float, float],
+              max_steps: int | None) -> list[MazeNavEnv | None]:
     """Environments over the links (``None`` stays ``None``: an empty discovery slot)."""
-    return [None if link is None else make_env(cfg, link, jitter=jitter) for link in links]
+    return [None if link is None else make_env(cfg, link, jitter=jitter, max_steps=max_steps) for link in links]
 
 
 def train_trial(cfg: TrainConfig, out: Path, trial: int, *, resume: bool, connect: list[str],
@@ -116,7 +118,8 @@ def train_trial(cfg: TrainConfig, out: Path, trial: int, *, resume: bool, connec
     try:
         with StopRequest() as stop:
             links = bridges.open()
-            envs = make_envs(cfg, links, jitter=(cfg.run.start_jitter_xy, cfg.run.start_jitter_yaw))
+            envs = make_envs(cfg, links, jitter=(cfg.run.start_jitter_xy, cfg.run.start_jitter_yaw),
+                             max_steps=cfg.run.max_steps)
             agent = make_agent(cfg, n, seed, bridges.maze["workspace"])
             progress = _resume(agent, ckpt_path, trial) if resume else Progress()
             episode_log = EpisodeLog(out / EPISODES, keep=progress.episodes if resume else None)
@@ -202,7 +205,7 @@ def _loop(cfg: TrainConfig, agent: Any, envs: list[MazeNavEnv | None], bridges: 
             for i in emptied:
                 launched -= _abandon(i, envs, frames, progress)
             for i in filled:
-                envs[i] = make_env(cfg, bridges.slots[i], jitter=jitter)
+                envs[i] = make_env(cfg, bridges.slots[i], jitter=jitter, max_steps=cfg.run.max_steps)
             try:
                 for i, env in enumerate(envs):
                     if frames[i] is None and env is not None:

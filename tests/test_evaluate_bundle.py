@@ -1,0 +1,67 @@
+"""``hddpg evaluate --bundle``: the shipped bundle run by ``hddpg serve`` against the sim, with the
+metrics and JSON shape of a checkpoint's evaluation; ``--plot`` with either; episodes as long as
+the scenario allows unless ``--max-steps`` says otherwise."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+BUNDLE = REPO / "models" / "hddpg_s1"
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def hddpg(*args: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    """``python -m hddpg ARGS`` (torch on one thread), output captured."""
+    return subprocess.run([sys.executable, "-m", "hddpg", *args], capture_output=True, text=True, cwd=REPO,
+                          timeout=timeout, env=dict(os.environ, OMP_NUM_THREADS="1"))
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory) -> Path:
+    """A DDPG checkpoint trained for one episode of at most 5 steps."""
+    out = tmp_path_factory.mktemp("train") / "run"
+    r = hddpg("train", "--algo", "ddpg", "--episodes", "1", "--max-steps", "5", "--set", "run.torch_threads=1",
+              "--out", str(out), "--quiet")
+    assert r.returncode == 0, r.stderr
+    return out / "trial_0" / "checkpoint.pt"
+
+
+def test_a_bundle_is_evaluated_in_the_sim_like_a_checkpoint(checkpoint: Path, tmp_path: Path):
+    b = hddpg("evaluate", "--bundle", str(BUNDLE), "--episodes", "3", "--seed", "1", "--json", "--quiet",
+              "--plot", str(tmp_path / "bundle.png"))
+    assert b.returncode == 0, b.stderr
+    c = hddpg("evaluate", "--checkpoint", str(checkpoint), "--episodes", "2", "--seed", "1", "--json", "--quiet",
+              "--plot", str(tmp_path / "checkpoint.png"))
+    assert c.returncode == 0, c.stderr
+    bundle, ckpt = json.loads(b.stdout), json.loads(c.stdout)
+    assert set(bundle) - {"bundle"} == set(ckpt) - {"checkpoint"}
+    assert bundle["bundle"] == str(BUNDLE) and bundle["algo"] == "hddpg" and bundle["scenario"] == 1
+    assert bundle["episodes"] == 3 and bundle["seed"] == 1
+    # The shipped bundle reaches S1 from every jittered start (its checkpoint: eval_sr 1.00 over 100).
+    assert bundle["eval_sr"] >= 2 / 3 and bundle["collisions"] + bundle["timeouts"] <= 1
+    assert 100 < bundle["mean_success_length"] < 400 and 3.5 < bundle["mean_path_length"] < 8
+    for name in ("bundle.png", "checkpoint.png"):
+        assert (tmp_path / name).read_bytes()[:8] == PNG
+    assert bundle["plot"] == str(tmp_path / "bundle.png")
+    # Trained with --max-steps 5, the checkpoint is evaluated with the scenario's 500 steps.
+    assert ckpt["episodes"] == 2 and ckpt["mean_episode_length"] > 5
+
+
+def test_max_steps_bounds_the_episodes_of_a_bundle():
+    r = hddpg("evaluate", "--bundle", str(BUNDLE), "--episodes", "2", "--seed", "3", "--max-steps", "8",
+              "--json", "--quiet")
+    assert r.returncode == 0, r.stderr
+    result = json.loads(r.stdout)
+    assert result["timeouts"] == 2 and result["mean_episode_length"] == 8 and result["eval_sr"] == 0.0
+
+
+def test_a_folder_without_a_manifest_is_refused_by_name(tmp_path: Path):
+    r = hddpg("evaluate", "--bundle", str(tmp_path), "--episodes", "1", timeout=60)
+    assert r.returncode == 2 and f"--bundle {tmp_path}: not a policy bundle (no policy.yaml)" in r.stderr

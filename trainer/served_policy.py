@@ -1,0 +1,95 @@
+"""A policy bundle evaluated the way it ships: ``hddpg serve --bundle B``, one process per
+environment, driving the lockstep sim over Zenoh by itself.
+
+Per episode the evaluation resets the sim (seeded, as for a checkpoint) and then sends the goal
+on ``<ns>/goal_pose`` (PoseStamped, frame ``odom``) so that the server starts the episode
+afresh. From the reset's first observation on, server and sim drive each other (one command per
+scan, one step per command); the evaluation only watches the sim's steps and events.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from hddpg import keys
+from hddpg.errors import HddpgError
+from hddpg.messages import encode_goal
+from hddpg.sim_link import LinkTimeout
+from policy_server.process import ServerProcess
+from trainer.env import Frame, MazeNavEnv
+
+
+class ServerError(HddpgError):
+    """A policy server does not drive the sim; the message carries its log."""
+
+
+class ServedPolicy:
+    """The episode loop's policy for a bundle: servers in child processes act, this only sends
+    each episode's goal."""
+
+    def __init__(self, bundle: Path, session: zenoh.Session, envs: list[MazeNavEnv], endpoints: list[str],
+                 *, timeout: float = 60.0) -> None:
+        """Start one server per environment and wait until each drives its sim."""
+        self._logs: tempfile.TemporaryDirectory[str] | None = tempfile.TemporaryDirectory(prefix="hddpg-serve-")
+        names = [env.link.namespace for env in envs]
+        self.servers = [ServerProcess(bundle, namespace=ns, connect=endpoints,
+                                      log_path=Path(self._logs.name) / f"serve-{i}.log")
+                        for i, ns in enumerate(names)]
+        self._goals = [session.declare_publisher(keys.join(ns, "goal_pose")) for ns in names]
+        try:
+            deadline = time.monotonic() + timeout
+            for server in self.servers:
+                server.launch()
+            for server in self.servers:
+                server.wait_ready(deadline)
+            for slot, env in enumerate(envs):
+                self._wait_driving(slot, env, deadline)
+        except BaseException:
+            self.close()
+            raise
+
+    def _wait_driving(self, slot: int, env: MazeNavEnv, deadline: float) -> None:
+        """Reset (an episode that does not count) and send the goal until the server's commands
+        step the sim: then every route between sim, server and this process is up."""
+        link, step_timeout = env.link, env.link.timeout
+        link.timeout = 1.0
+        try:
+            while True:
+                env.reset()
+                self.start(slot, env.frame)
+                try:
+                    env.receive()
+                    return
+                except LinkTimeout:
+                    if time.monotonic() > deadline:
+                        raise ServerError(f"hddpg serve on {link.namespace} does not drive the sim: "
+                                          f"{self.servers[slot].log_tail()}") from None
+        finally:
+            link.timeout = step_timeout
+
+    def start(self, slot: int, frame: Frame) -> None:
+        """A new episode: its goal to the server."""
+        self._goals[slot].put(encode_goal(time.time_ns(), *frame.goal, frame_id="odom"))
+
+    def act(self, slot: int, frame: Frame) -> None:
+        """Nothing to send: the server commands the robot."""
+        return None
+
+    def observe(self, slot: int, frame: Frame, action: Any, reward: float, nxt: Frame, terminated: bool) -> None:
+        """Nothing to learn or track here."""
+
+    def close(self) -> None:
+        """Stop the servers and undeclare the goal publishers."""
+        for server in self.servers:
+            server.stop()
+        for pub in self._goals:
+            pub.undeclare()
+        self._goals = []
+        if self._logs is not None:
+            self._logs.cleanup()
+            self._logs = None
