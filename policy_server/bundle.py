@@ -49,7 +49,7 @@ def checksums(root: Path) -> bytes:
     names = sorted(f.name for f in root.iterdir() if f.name not in (SUMS, SIGNATURE))
     for name in names:
         if not (root / name).is_file():
-            raise BundleError(f"{root / name}: a bundle holds only files, not folders or links")
+            raise BundleError(f"{root / name}: a bundle holds only files, not folders")
     return "".join(f"{sha256_of(root / name)}  {name}\n" for name in names).encode()
 
 
