@@ -29,8 +29,6 @@ class ServeConfig:
     workspace: list[float] = option([], "goals must lie in [x_min, x_max, y_min, y_max] "
                                         "(empty: the bundle's training workspace)")
     latency_window: int = option(10_000, "scans over which latency percentiles are reported", min=1)
-    trusted_key: str = option("", "ed25519 public key (PEM): serve only bundles signed by it "
-                                  "(empty: any bundle whose SHA256SUMS matches)")
     goal_frame: str = option("odom", "goal_pose is taken in this frame only (the odometry's); others are refused")
     cmd_type: str = option("twist", "message published on cmd_vel: geometry_msgs Twist, or TwistStamped "
                                     "(ROS 2 Jazzy robots)", choices=("twist", "twist_stamped"))

@@ -11,7 +11,6 @@ max_v: 0.26             # m/s: the robot's hardware limit, clamps every command 
 max_w: 1.82             # rad/s: the robot's hardware limit
 workspace: []           # [x_min, x_max, y_min, y_max] for goals; empty: the bundle's
 latency_window: 10000   # scans over which latency percentiles are reported
-trusted_key: ""         # ed25519 public key (PEM): serve only bundles signed by it; "": checksums only
 goal_frame: odom        # goal_pose in any other frame (RViz sends 'map') is refused with a reason
 cmd_type: twist         # or twist_stamped (ROS 2 Jazzy robots)
 quiet_warning: 3.0      # s without a scan: a console warning naming the key, and a zero command
