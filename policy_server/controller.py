@@ -189,6 +189,11 @@ class NavigationController:
         except DecodeError:
             self.dropped["scan_malformed"] += 1
             return None
+        if scan.stamp_ns == self.last_scan_stamp:
+            # the same scan again (a lockstep sim's reset repeats its last stamp): answering it
+            # twice would start a second command/step chain
+            self.dropped["scan_repeated"] += 1
+            return None
         try:
             beams = pick_beams(scan, self.spec)
         except ScanError:

@@ -141,10 +141,10 @@ def _flood(feed: _Feed, n: int) -> dict[str, Any]:
     from hddpg.messages import encode_odom
 
     feed.odom.put(encode_odom(10**9, 0.5, 0.5, 0.0, 0.0, 0.0))
-    scan = feed._scan(10**9)
+    scans = [feed._scan(10**9 + k) for k in range(n)]  # distinct stamps: a repeated scan is not answered
     t0 = time.perf_counter()
-    for _ in range(n):
-        feed.scan.put(scan)
+    for payload in scans:
+        feed.scan.put(payload)
     end = time.perf_counter()
 
     def handled() -> dict[str, Any] | None:

@@ -74,7 +74,8 @@ def test_serve_drives_a_lockstep_sim_that_was_already_waiting_with_twist_stamped
                 assert not any(stats["rejected"].values())
                 msg = decode(cmds[-1], TWIST_STAMPED)
                 assert msg.header.frame_id == "base_footprint"
-                assert srv.latest["state"] in ("running", "goal_reached")
+                srv.wait_status(lambda st: st["state"] in ("running", "goal_reached") and st["scans"] >= 20,
+                                "the server to report driving")
             finally:
                 srv.stop()
                 sub.undeclare()

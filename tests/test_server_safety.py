@@ -103,6 +103,16 @@ def test_time_going_backwards_after_a_restart_is_reacquired_in_a_few_messages(bu
     assert ctl.status()["reacquisitions"] == 1
 
 
+def test_a_repeated_scan_is_answered_once(bundle):
+    """A lockstep sim's reset repeats the stamp of its last step: one command each, not two chains."""
+    ctl = NavigationController(bundle, ServeConfig(), goal=(-2.5, 2.5))
+    robot = Robot(ctl)
+    robot.step(0.5, 0.5)
+    stamp = ctl.last_scan_stamp
+    assert ctl.on_scan_payload(_scan(stamp), robot.t) is None
+    assert ctl.status()["dropped"] == {"scan_repeated": 1} and ctl.scans == 1
+
+
 # ---------------------------------------------------------------- hard limits
 def test_commands_are_clamped_to_the_hardware_whatever_the_bundle_says(bundle):
     forged = Bundle(bundle.path, copy.deepcopy(bundle.manifest), bundle.sessions)
@@ -166,11 +176,10 @@ def test_a_scan_flood_is_superseded_not_queued():
         cmds = srv.collect("cmd_vel")
         odom, scan = srv.publisher("odom"), srv.publisher("scan")
         odom.put(encode_odom(0, 0.5, 0.5, 0.0, 0.0, 0.0))
-        flood = _scan(0)
-        for _ in range(20_000):
-            scan.put(flood)
-        scan.put(_scan(1))  # the newest one, stamped apart
-        st = srv.wait_status(lambda st: st["last_scan_stamp_ns"] == 1, "the flood's last scan to be handled")
+        flood = [_scan(k) for k in range(20_001)]
+        for payload in flood:
+            scan.put(payload)
+        st = srv.wait_status(lambda st: st["last_scan_stamp_ns"] == 20_000, "the flood's last scan to be handled")
         assert st["dropped"]["scan_superseded"] > 0
         assert st["scans"] + st["dropped"]["scan_superseded"] == 20_001
         # one command per handled scan (and the hold command the server sent when it started)
