@@ -23,6 +23,7 @@ from policy_server.bundle import Bundle, BundleError
 from policy_server.config import ServeConfig
 from policy_server.controller import ESTOP, GOAL_REACHED, RUNNING, STALE, NavigationController
 from policy_server.feeds import make_feed, parse_attachment
+from waiting import wait_for_subscriber, wait_until
 
 BUNDLE = REPO / "models" / "hddpg_s1"
 
@@ -215,7 +216,7 @@ class _ServerProcess:
         line = self.proc.stdout.readline()
         assert json.loads(line)["event"] == "ready", self.proc.stderr.read()
         self.session = open_session(make_config(connect=[loopback(self.port)]))
-        time.sleep(0.3)
+        wait_for_subscriber(self.session, "**")  # the server's subscribers: what is put reaches it
 
     def collect(self, key: str) -> "queue.SimpleQueue":
         q: queue.SimpleQueue = queue.SimpleQueue()
@@ -226,7 +227,8 @@ class _ServerProcess:
     def stop(self) -> tuple[int, str]:
         self.proc.send_signal(signal.SIGTERM)
         out, _ = self.proc.communicate(timeout=10)
-        time.sleep(0.1)
+        # the link closes after the last bytes the server sent: its final messages are in
+        wait_until(lambda: not list(self.session.info.peers_zid()), "the server's link to close")
         self.session.close()
         return self.proc.returncode, out
 
