@@ -17,6 +17,9 @@ STANDARD_TOPICS: dict[str, str] = {
     "cmd_vel": "geometry_msgs/msg/Twist",
     "goal_pose": "geometry_msgs/msg/PoseStamped",
     "clock": "rosgraph_msgs/msg/Clock",
+    "tf": "tf2_msgs/msg/TFMessage",
+    "tf_static": "tf2_msgs/msg/TFMessage",
+    "map": "nav_msgs/msg/OccupancyGrid",
 }
 """Message type of each standard TurtleBot topic, by topic name."""
 
@@ -25,6 +28,16 @@ SIM_MAZE = "sim/maze"
 SIM_EVENTS = "sim/events"
 SIM_STATS = "sim/stats"
 SIM_ALIVE = "sim/alive"
+SIM_GOAL = "sim/goal"
+POLICY_SUBGOAL = "policy/subgoal"
+POLICY_MARKERS = "policy/markers"
+
+OWN_TYPED_KEYS: dict[str, str] = {
+    SIM_GOAL: "geometry_msgs/msg/PoseStamped",
+    POLICY_SUBGOAL: "geometry_msgs/msg/PoseStamped",
+    POLICY_MARKERS: "visualization_msgs/msg/MarkerArray",
+}
+"""Message type of our own ROS-typed keys (the episode's goal, the server's subgoal and markers)."""
 
 
 def join(namespace: str, name: str) -> str:

@@ -255,3 +255,131 @@ def encode_clock(stamp: int) -> bytes:
 def decode_clock(payload: bytes) -> int:
     """Sim time (ns) carried by a Clock payload."""
     return stamp_ns(decode(payload, CLOCK).clock)
+
+
+# ---------------------------------------------------------------------- visualisation messages
+TF_MESSAGE = "tf2_msgs/msg/TFMessage"
+OCCUPANCY_GRID = "nav_msgs/msg/OccupancyGrid"
+MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
+MARKER = "visualization_msgs/msg/Marker"
+MARKER_ARROW, MARKER_SPHERE, MARKER_CYLINDER, MARKER_LINE_STRIP = 0, 2, 3, 4
+"""``visualization_msgs/msg/Marker`` types used here."""
+MARKER_ADD, MARKER_DELETE = 0, 2
+
+
+@dataclass(frozen=True)
+class FrameTransform:
+    """A planar transform ``parent`` -> ``child``: translation (x, y, z) and a rotation about z."""
+
+    parent: str
+    child: str
+    x: float
+    y: float
+    z: float = 0.0
+    yaw: float = 0.0
+
+
+@dataclass(frozen=True)
+class Grid:
+    """A decoded ``nav_msgs/msg/OccupancyGrid``: ``cells[row, col]`` with row 0 at ``origin`` (the
+    lowest y), -1 unknown, 0 free, 100 occupied."""
+
+    stamp_ns: int
+    frame_id: str
+    resolution: float
+    origin: tuple[float, float]
+    cells: np.ndarray
+
+
+@dataclass(frozen=True)
+class MarkerSpec:
+    """One ``visualization_msgs/msg/Marker``: what is drawn, where, how big and in which colour
+    (r, g, b, a in 0..1); ``points`` for line strips; ``action`` MARKER_DELETE removes it."""
+
+    ns: str
+    id: int
+    type: int
+    x: float = 0.0
+    y: float = 0.0
+    z: float = 0.0
+    scale: tuple[float, float, float] = (0.1, 0.1, 0.1)
+    color: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    points: tuple[tuple[float, float, float], ...] = ()
+    action: int = MARKER_ADD
+    text: str = ""
+
+
+def encode_tf(stamp: int, transforms: list[FrameTransform]) -> bytes:
+    """A ``tf2_msgs/msg/TFMessage`` holding ``transforms``, all stamped ``stamp`` (ns)."""
+    msg = _T[TF_MESSAGE](transforms=[
+        _T["geometry_msgs/msg/TransformStamped"](
+            header=_Header(stamp=_time(stamp), frame_id=t.parent),
+            child_frame_id=t.child,
+            transform=_T["geometry_msgs/msg/Transform"](
+                translation=_Vector3(x=float(t.x), y=float(t.y), z=float(t.z)), rotation=_yaw_quaternion(t.yaw)))
+        for t in transforms])
+    return encode(msg, TF_MESSAGE)
+
+
+def decode_tf(payload: bytes) -> list[FrameTransform]:
+    """Decode a TFMessage payload into its planar transforms."""
+    msg = decode(payload, TF_MESSAGE)
+    return [FrameTransform(t.header.frame_id, t.child_frame_id, float(t.transform.translation.x),
+                           float(t.transform.translation.y), float(t.transform.translation.z),
+                           yaw_of(t.transform.rotation)) for t in msg.transforms]
+
+
+def encode_grid(stamp: int, cells: np.ndarray, *, resolution: float, origin: tuple[float, float],
+                frame_id: str = "map") -> bytes:
+    """An OccupancyGrid of ``cells`` (rows along y from ``origin``, int8: -1, 0 or 100)."""
+    cells = np.ascontiguousarray(cells, dtype=np.int8)
+    if cells.ndim != 2:
+        raise ValueError(f"occupancy cells must be a 2-D array (rows, columns), got shape {cells.shape}")
+    info = _T["nav_msgs/msg/MapMetaData"](
+        map_load_time=_time(stamp), resolution=float(resolution), width=cells.shape[1], height=cells.shape[0],
+        origin=_Pose(position=_Point(x=float(origin[0]), y=float(origin[1]), z=0.0), orientation=_yaw_quaternion(0.0)))
+    msg = _T[OCCUPANCY_GRID](header=_Header(stamp=_time(stamp), frame_id=frame_id), info=info,
+                             data=cells.reshape(-1))
+    return encode(msg, OCCUPANCY_GRID)
+
+
+def decode_grid(payload: bytes) -> Grid:
+    """Decode an OccupancyGrid payload into a :class:`Grid`."""
+    msg = decode(payload, OCCUPANCY_GRID)
+    info = msg.info
+    data = np.asarray(msg.data, dtype=np.int8)
+    if data.size != info.width * info.height:
+        raise DecodeError(f"{OCCUPANCY_GRID}: {data.size} cells for a {info.width} x {info.height} grid")
+    return Grid(stamp_ns(msg.header.stamp), msg.header.frame_id, float(info.resolution),
+                (float(info.origin.position.x), float(info.origin.position.y)),
+                data.reshape(info.height, info.width))
+
+
+def _marker(stamp: int, frame_id: str, m: MarkerSpec) -> object:
+    return _T[MARKER](
+        header=_Header(stamp=_time(stamp), frame_id=frame_id), ns=m.ns, id=m.id, type=m.type, action=m.action,
+        pose=_Pose(position=_Point(x=float(m.x), y=float(m.y), z=float(m.z)), orientation=_yaw_quaternion(0.0)),
+        scale=_Vector3(x=m.scale[0], y=m.scale[1], z=m.scale[2]),
+        color=_T["std_msgs/msg/ColorRGBA"](r=m.color[0], g=m.color[1], b=m.color[2], a=m.color[3]),
+        lifetime=_T["builtin_interfaces/msg/Duration"](sec=0, nanosec=0), frame_locked=False,
+        points=[_Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in m.points], colors=[],
+        texture_resource="", texture=_T["sensor_msgs/msg/CompressedImage"](
+            header=_Header(stamp=_time(0), frame_id=""), format="", data=np.zeros(0, dtype=np.uint8)),
+        uv_coordinates=[], text=m.text, mesh_resource="",
+        mesh_file=_T["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, dtype=np.uint8)),
+        mesh_use_embedded_materials=False)
+
+
+def encode_markers(stamp: int, markers: list[MarkerSpec], frame_id: str = "odom") -> bytes:
+    """A MarkerArray (Jazzy's Marker definition) of ``markers`` in ``frame_id``."""
+    return encode(_T[MARKER_ARRAY](markers=[_marker(stamp, frame_id, m) for m in markers]), MARKER_ARRAY)
+
+
+def decode_markers(payload: bytes) -> list[MarkerSpec]:
+    """Decode a MarkerArray payload into :class:`MarkerSpec` views."""
+    msg = decode(payload, MARKER_ARRAY)
+    return [MarkerSpec(m.ns, int(m.id), int(m.type), float(m.pose.position.x), float(m.pose.position.y),
+                       float(m.pose.position.z), (float(m.scale.x), float(m.scale.y), float(m.scale.z)),
+                       (float(m.color.r), float(m.color.g), float(m.color.b), float(m.color.a)),
+                       tuple((float(p.x), float(p.y), float(p.z)) for p in m.points), int(m.action), m.text)
+            for m in msg.markers]

@@ -122,3 +122,23 @@ def free_port() -> int:
 def loopback(port: int) -> str:
     """The loopback TCP endpoint of ``port``."""
     return f"tcp/127.0.0.1:{port}"
+
+
+def declare_latched_publisher(session: zenoh.Session, key: str) -> Any:
+    """A publisher whose last sample a late subscriber with history receives, as a transient-local
+    ROS 2 topic through ``zenoh-bridge-ros2dds`` (an advanced publisher with a one-sample cache).
+    Samples are sequenced by number (miss detection), so the session needs no timestamping."""
+    import zenoh.ext as ext
+
+    return ext.declare_advanced_publisher(session, key, cache=ext.CacheConfig(max_samples=1),
+                                          sample_miss_detection=ext.MissDetectionConfig(), publisher_detection=True)
+
+
+def declare_latched_subscriber(session: zenoh.Session, key: str, callback: Callable[[Any], None]) -> Any:
+    """A subscriber that also receives the last sample of latched keys published before it came
+    (advanced publishers with a cache: ``tf_static``, ``map``, the goal and subgoal), the way a
+    transient-local ROS 2 subscription does; on other keys it is an ordinary subscriber."""
+    import zenoh.ext as ext
+
+    return ext.declare_advanced_subscriber(
+        session, key, callback, history=ext.HistoryConfig(detect_late_publishers=True, max_samples=1))

@@ -1,8 +1,10 @@
 """Record Zenoh keys to MCAP (ros2msg schemas, CDR messages) or to a rosbag2 folder.
 
 A key's message type comes from the rmw key itself, from a KEY:TYPE argument, or from the
-standard names (scan, odom, cmd_vel, goal_pose, clock); our JSON keys (sim/events,
-policy/status) are recorded as JSON channels. Keys may hold wildcards (sim/**): each concrete
+standard names (scan, odom, cmd_vel, goal_pose, clock, tf, tf_static, map) and our own
+(sim/goal, policy/subgoal, policy/markers); our JSON keys (sim/events, policy/status) are
+recorded as JSON channels. Latched keys (tf_static, map, the goal and subgoal) published before
+the recorder started are received too, as a transient-local ROS 2 subscription would. Keys may hold wildcards (sim/**): each concrete
 key becomes its own channel; keys of unknown type are skipped with one warning each.
 Ctrl-C or SIGTERM finishes the file. The file is flushed at least every second; after a hard
 kill, 'hddpg record --recover FILE' writes its messages into a new, complete file beside it
@@ -53,7 +55,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run ``hddpg record``."""
     from hddpg.errors import ConfigError
-    from hddpg.zenoh_link import config_from_args, open_session
+    from hddpg.zenoh_link import config_from_args, declare_latched_subscriber, open_session
     from policy_server.recording import (McapRecorder, Rosbag2Recorder, parse_key_types, recover,
                                          summary, topic_of, type_of)
 
@@ -76,8 +78,8 @@ def run(args: argparse.Namespace) -> int:
     session = open_session(config_from_args(args))
     skipped: set[str] = set()
     try:
-        subs = [session.declare_subscriber(k, lambda s: inbox.put((str(s.key_expr), s.payload.to_bytes(),
-                                                                   time.time_ns()))) for k in key_list]
+        subs = [declare_latched_subscriber(session, k, lambda s: inbox.put((str(s.key_expr), s.payload.to_bytes(),
+                                                                            time.time_ns()))) for k in key_list]
         log.info("recording %s to %s", ", ".join(key_list), args.out)
         if args.json:
             print('{"event": "ready"}', flush=True)

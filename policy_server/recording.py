@@ -47,7 +47,8 @@ def topic_of(key: str) -> str:
 
 def type_of(key: str, explicit: dict[str, str]) -> str | None:
     """The message type of a key: given as KEY:TYPE, named by an rmw key, a standard topic name
-    (scan, odom, cmd_vel, goal_pose, clock), or one of our JSON keys; None if unknown."""
+    (scan, odom, cmd_vel, goal_pose, clock, tf, tf_static, map), one of our JSON keys or one of
+    our ROS-typed keys (sim/goal, policy/subgoal, policy/markers); None if unknown."""
     if key in explicit:
         return explicit[key]
     rmw = keys.parse_rmw_key(key)
@@ -56,6 +57,9 @@ def type_of(key: str, explicit: dict[str, str]) -> str | None:
     for suffix in JSON_KEYS:
         if key == suffix or key.endswith("/" + suffix):
             return JSON
+    for suffix, typename in keys.OWN_TYPED_KEYS.items():
+        if key == suffix or key.endswith("/" + suffix):
+            return typename
     return keys.STANDARD_TOPICS.get(key.rstrip("/").rsplit("/", 1)[-1])
 
 

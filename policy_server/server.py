@@ -1,5 +1,6 @@
 """The policy server on Zenoh: subscribe to a TurtleBot's scan, odometry and goals, publish
-``cmd_vel``, status JSON and a liveliness token.
+``cmd_vel``, status JSON, a liveliness token, and its subgoal and markers for viewers
+(:mod:`policy_server.visuals`).
 
 Zenoh callbacks only put ``(kind, payload, arrival time)`` in a bounded :class:`Inbox` (the
 newest scan only; a flood is superseded, not queued); one loop decodes, decides, publishes, runs
@@ -31,6 +32,7 @@ from hddpg.messages import encode_twist, encode_twist_stamped
 from policy_server.controller import Command, NavigationController
 from policy_server.feeds import Feed, RmwAttachment
 from policy_server.inbox import Inbox
+from policy_server.visuals import PolicyVisuals
 
 log = logging.getLogger("policy_server")
 
@@ -97,6 +99,8 @@ class PolicyServer:
                                               allowed_destination=zenoh.Locality.REMOTE)
         self._status = session.declare_publisher(feed.status)
         self._token = session.liveliness().declare_token(feed.alive)
+        self._visuals = PolicyVisuals(session, feed.status.removesuffix("policy/status").rstrip("/"),
+                                      frame_id=controller.config.goal_frame, reach_radius=controller.task.reach_radius)
         self.commands = 0
         self._last_status = 0.0
         self._last_state = ""
@@ -172,6 +176,7 @@ class PolicyServer:
             if on:
                 self.publish(c.watchdog(time.perf_counter()) or Command(0.0, 0.0, "estop"))
             self.publish_status()
+        self._visuals.update(c.goal, c.subgoal, c.last_scan_stamp or 0)
 
     def run(self, stop: threading.Event) -> None:
         """Serve until ``stop`` is set, then publish a final zero command."""
@@ -213,5 +218,6 @@ class PolicyServer:
         for sub in self._subs:
             sub.undeclare()
         self._token.undeclare()
+        self._visuals.close()
         self._cmd.undeclare()
         self._status.undeclare()

@@ -14,6 +14,9 @@ Keys of one environment under namespace ``ns`` (``zenoh-bridge-ros2dds`` layout)
 | `ns/sim/stats`   | queryable | counters as JSON                         |
 | `ns/sim/alive`   | liveliness token                               |
 
+With ``visuals`` (the default) also `ns/tf`, `ns/tf_static`, `ns/map` and `ns/sim/goal`
+(:mod:`sim_bridge.visuals`), for RViz and Foxglove.
+
 Modes: ``lockstep`` (each accepted ``cmd_vel`` advances exactly one control period, then events,
 odom, clock and scan are published, in that order) and ``realtime`` (the simulation runs at
 ``speed`` times wall-clock rate; the last command holds, and one older than
@@ -48,6 +51,7 @@ from sim_bridge.config import SimConfig
 from sim_bridge.maze import Maze
 from sim_bridge.reset import ResetError, parse_reset
 from sim_bridge.simulator import MazeSim, StartPoseError, StepResult
+from sim_bridge.visuals import SimVisuals
 
 log = logging.getLogger("sim_bridge")
 
@@ -74,6 +78,7 @@ class EnvSlot:
     sim_seconds: float = 0.0
     publish_seconds: float = 0.0
     scan_fields: dict[str, float] = field(default_factory=dict)
+    visuals: SimVisuals | None = None
 
 
 class SimBridge:
@@ -82,7 +87,7 @@ class SimBridge:
     def __init__(self, session: zenoh.Session, maze: Maze, config: SimConfig, *,
                  namespaces: list[str], mode: str = LOCKSTEP, speed: float = 1.0,
                  scenario: int | None = 1, seed: int | None = None,
-                 command_timeout: float = 0.5) -> None:
+                 command_timeout: float = 0.5, visuals: bool = True) -> None:
         if mode not in (LOCKSTEP, REALTIME):
             raise ValueError(f"mode must be '{LOCKSTEP}' or '{REALTIME}', got {mode!r}")
         if speed <= 0:
@@ -108,6 +113,8 @@ class SimBridge:
                     keys.join(slot.namespace, topic), congestion_control=congestion, express=topic == "scan")
             slot.publishers["events"] = session.declare_publisher(
                 keys.join(slot.namespace, keys.SIM_EVENTS), congestion_control=congestion, express=False)
+            if visuals:
+                slot.visuals = SimVisuals(session, slot.namespace, slot.sim, wall_thickness=config.walls.thickness)
             self._declare(slot)
 
     def _declare(self, slot: EnvSlot) -> None:
@@ -243,6 +250,8 @@ class SimBridge:
         if reply is not None:
             reply.reply(keys.join(slot.namespace, keys.SIM_RESET), json.dumps(info).encode())
         slot.publishers["events"].put(json.dumps(info).encode())
+        if slot.visuals is not None:
+            slot.visuals.goal(slot.sim.time_ns, slot.sim.goal)
         self._publish(slot, slot.sim.observe(), with_scan=True)
 
     def _publish(self, slot: EnvSlot, r: StepResult, *, with_scan: bool) -> None:
@@ -254,6 +263,8 @@ class SimBridge:
                 "pose": [r.pose.x, r.pose.y, r.pose.yaw], "goal": list(slot.sim.goal),
                 "min_range": r.min_range}).encode())
         pubs["odom"].put(encode_odom(r.time_ns, r.pose.x, r.pose.y, r.pose.yaw, r.v, r.w))
+        if slot.visuals is not None:
+            slot.visuals.odometry(r)
         pubs["clock"].put(encode_clock(r.time_ns))
         if with_scan:
             pubs["scan"].put(encode_scan(r.time_ns, r.ranges, **slot.scan_fields))
@@ -274,6 +285,8 @@ class SimBridge:
         for slot in self.slots:
             for pub in slot.publishers.values():
                 pub.undeclare()
+            if slot.visuals is not None:
+                slot.visuals.close()
         self._entities.clear()
 
 

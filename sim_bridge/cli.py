@@ -47,6 +47,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--show", metavar="PNG", help="draw the maze with the lidar at the start, then exit")
     parser.add_argument("--check", action="store_true", help="check the maze against SPEC section 2, then exit")
     parser.add_argument("--export-mjcf", metavar="DIR", help="write scene.xml and the robot MJCF, then exit")
+    parser.add_argument("--no-visuals", action="store_true",
+                        help="publish no tf, tf_static, map nor sim/goal (for RViz and Foxglove; on by default)")
     parser.add_argument("--json", action="store_true", help="machine-readable output")
     parser.add_argument("--exit-with-parent", action="store_true",
                         help="stop when the process that started this one exits (for embedded bridges)")
@@ -136,7 +138,7 @@ def _serve(maze: object, sim_config: object, args: argparse.Namespace) -> int:
     try:
         bridge = SimBridge(session, maze, sim_config, namespaces=namespaces, mode=args.mode,  # type: ignore[arg-type]
                            speed=args.speed, scenario=args.scenario, seed=args.seed,
-                           command_timeout=args.command_timeout)
+                           command_timeout=args.command_timeout, visuals=not args.no_visuals)
 
         def ready() -> None:
             info = {"event": "ready", "maze": maze.name, "namespaces": namespaces,  # type: ignore[attr-defined]
