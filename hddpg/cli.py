@@ -29,6 +29,7 @@ SUBCOMMANDS: list[tuple[str, str, str]] = [
     ("deploy", "deploy.cli", "package a bundle for a robot computer, or verify a package"),
     ("record", "policy_server.record_cli", "record Zenoh keys to MCAP or a rosbag2 folder"),
     ("replay", "policy_server.replay_cli", "publish a recording onto Zenoh with its timing"),
+    ("view", "viewer.cli", "forward a sim's or a robot's Zenoh keys to the Foxglove app (live view)"),
     ("router", "hddpg.router_cli", "run a Zenoh router (to join bridges and trainers on several machines)"),
     ("bench", "hddpg.bench", "measure speed: sim, train, serve, safety, replay, paper"),
 ]
