@@ -45,6 +45,7 @@ from typing import Any
 import zenoh
 
 from hddpg import keys
+from hddpg.errors import ConfigError
 from hddpg.messages import Velocity, encode_clock, encode_odom, encode_scan
 from sim_bridge.commands import CommandFilter
 from sim_bridge.config import SimConfig
@@ -77,7 +78,6 @@ class EnvSlot:
     resets: int = 0
     sim_seconds: float = 0.0
     publish_seconds: float = 0.0
-    scan_fields: dict[str, float] = field(default_factory=dict)
     visuals: SimVisuals | None = None
 
 
@@ -107,7 +107,6 @@ class SimBridge:
         self._maze_json = json.dumps(maze.to_json()).encode()
         congestion = zenoh.CongestionControl.BLOCK if mode == LOCKSTEP else zenoh.CongestionControl.DROP
         for slot in self.slots:
-            slot.scan_fields = slot.sim.scan_message_fields()
             for topic in ("scan", "odom", "clock"):
                 slot.publishers[topic] = session.declare_publisher(
                     keys.join(slot.namespace, topic), congestion_control=congestion, express=topic == "scan")
@@ -235,8 +234,8 @@ class SimBridge:
             req = parse_reset(request, self.maze, slot.scenario or 1)
             seed = req.seed if req.seed is not None else self.seed
             pose = slot.sim.reset(goal=req.goal, start=req.start, seed=seed, max_steps=req.max_steps,
-                                  jitter_xy=req.jitter_xy, jitter_yaw=req.jitter_yaw)
-        except (ResetError, StartPoseError) as err:
+                                  jitter_xy=req.jitter_xy, jitter_yaw=req.jitter_yaw, realism=req.realism)
+        except (ResetError, StartPoseError, ConfigError) as err:
             if reply is not None:
                 _reply_error(reply, str(err))
             log.warning("%s: reset refused: %s", slot.namespace, err)
@@ -246,7 +245,7 @@ class SimBridge:
         info = {"ok": True, "event": "reset", "namespace": slot.namespace, "maze": self.maze.name,
                 "scenario": req.scenario, "goal": list(req.goal), "start": [pose.x, pose.y, pose.yaw],
                 "max_steps": req.max_steps, "episode": slot.sim.episode, "stamp_ns": slot.sim.time_ns,
-                "seed": seed}
+                "seed": seed, "realism": req.realism}
         if reply is not None:
             reply.reply(keys.join(slot.namespace, keys.SIM_RESET), json.dumps(info).encode())
         slot.publishers["events"].put(json.dumps(info).encode())
@@ -267,7 +266,7 @@ class SimBridge:
             slot.visuals.odometry(r)
         pubs["clock"].put(encode_clock(r.time_ns))
         if with_scan:
-            pubs["scan"].put(encode_scan(r.time_ns, r.ranges, **slot.scan_fields))
+            pubs["scan"].put(encode_scan(r.time_ns, r.ranges, **r.scan_fields))
 
     def stats(self, slot: EnvSlot) -> dict[str, Any]:
         """Counters of one environment (what ``<ns>/sim/stats`` replies)."""

@@ -50,10 +50,24 @@ def scene_xml(maze: Maze, config: SimConfig) -> str:
 """
 
 
-def build_model(maze: Maze, config: SimConfig) -> mujoco.MjModel:
-    """Compile the scene of ``maze`` with the Waffle."""
+LAGGED_SERVOS = ("forward", "yaw_rate")
+"""The base servos that get a first-order filter when the command response lags."""
+
+
+def build_model(maze: Maze, config: SimConfig, *, lagged: bool = False) -> mujoco.MjModel:
+    """Compile the scene of ``maze`` with the Waffle; ``lagged`` puts MuJoCo's exact first-order
+    filter (time constant ``actuator_dynprm[i, 0]``, 0 = none) before the forward and yaw-rate
+    servos, stepped before the force so that a time constant of 0 is the unfiltered servo."""
     assets = {ROBOT_FILE: ROBOT_XML.encode()}
-    return mujoco.MjModel.from_xml_string(scene_xml(maze, config), assets)
+    if not lagged:
+        return mujoco.MjModel.from_xml_string(scene_xml(maze, config), assets)
+    spec = mujoco.MjSpec.from_string(scene_xml(maze, config), include=assets)
+    for name in LAGGED_SERVOS:
+        servo = spec.actuator(name)
+        servo.dyntype = mujoco.mjtDyn.mjDYN_FILTEREXACT
+        servo.dynprm[0] = 0.0
+        servo.actearly = 1
+    return spec.compile()
 
 
 def export_mjcf(maze: Maze, config: SimConfig, directory: str | Path) -> Path:

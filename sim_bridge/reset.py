@@ -8,7 +8,9 @@ Fields (all optional; an empty request resets to the bridge's scenario at the ma
 - ``seed``: integer in [0, 2**63) seeding start jitter and sensor noise;
 - ``max_steps``: integer episode length before a time-out, in [1, 100000];
 - ``jitter_xy``: start drawn uniformly within this radius (m), at most half a cell;
-  ``jitter_yaw``: yaw offset drawn uniformly in [-jitter_yaw, jitter_yaw] (rad), at most pi.
+  ``jitter_yaw``: yaw offset drawn uniformly in [-jitter_yaw, jitter_yaw] (rad), at most pi;
+- ``realism``: this episode's values of realism keys, ``{"lidar.dropout_prob": 0.12, ...}``
+  (:data:`sim_bridge.realism.EPISODE_KEYS`, each within its config bounds).
 
 A request longer than :data:`MAX_REQUEST_BYTES` is refused before it is parsed; integers of more
 than 20 digits are never converted (Python refuses 4300 digits and more with a ValueError).
@@ -21,10 +23,12 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from hddpg.errors import HddpgError
+from hddpg.errors import ConfigError, HddpgError
+from sim_bridge.config import SimConfig
 from sim_bridge.maze import Maze
+from sim_bridge.realism import episode_config
 
-FIELDS = ("scenario", "goal", "start", "seed", "max_steps", "jitter_xy", "jitter_yaw")
+FIELDS = ("scenario", "goal", "start", "seed", "max_steps", "jitter_xy", "jitter_yaw", "realism")
 MAX_REQUEST_BYTES = 16384
 """A reset request is a small flat object; anything longer is refused unparsed."""
 MAX_SEED = 2**63
@@ -62,6 +66,7 @@ class ResetRequest:
     max_steps: int
     jitter_xy: float
     jitter_yaw: float
+    realism: dict[str, Any]
 
 
 def _finite(value: Any, name: str) -> float:
@@ -83,6 +88,19 @@ def _bounded(data: dict[str, Any], name: str, high: float, unit: str) -> float:
     if not 0.0 <= value <= high:
         raise ResetError(f"'{name}' must be in [0, {high:g}] {unit}, got {value!r}")
     return value
+
+
+def _realism(value: Any) -> dict[str, Any]:
+    """The ``realism`` field: an object of realism keys whose values are within their bounds."""
+    if not isinstance(value, dict):
+        raise ResetError(f"'realism' must be an object of realism keys and values, got {value!r}")
+    if any(isinstance(v, HugeInt) for v in value.values()):
+        raise ResetError("'realism' holds an integer of more than 20 digits")
+    try:
+        episode_config(SimConfig(), value)
+    except ConfigError as err:
+        raise ResetError(f"'realism': {err}") from None
+    return dict(value)
 
 
 def _load(payload: bytes) -> Any:
@@ -139,4 +157,5 @@ def parse_reset(payload: bytes, maze: Maze, default_scenario: int) -> ResetReque
         seed = _integer(seed, "seed", 0, MAX_SEED - 1, "a non-negative integer below 2**63")
     jitter_xy = _bounded(data, "jitter_xy", maze.cell_size / 2, "m (half a cell)")
     jitter_yaw = _bounded(data, "jitter_yaw", math.pi, "rad")
-    return ResetRequest(scenario, goal, start, seed, max_steps, jitter_xy, jitter_yaw)
+    realism = _realism(data["realism"]) if "realism" in data else {}
+    return ResetRequest(scenario, goal, start, seed, max_steps, jitter_xy, jitter_yaw, realism)

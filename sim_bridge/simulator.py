@@ -4,21 +4,25 @@
 simulated time by default): it maps (v, w) to wheel speeds, steps MuJoCo, casts the 360-beam
 lidar with ``mj_multiRay`` and decides the episode's event (collision by wall contact or by the
 lidar rule, goal reached, time-out). The same seed and the same commands give the same
-trajectory, bit for bit.
+trajectory, bit for bit. The realism model (:mod:`sim_bridge.realism`, off by default) makes the
+published scans, odometry and the base's response those of the real TurtleBot3.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
 
+from hddpg.errors import ConfigError
 from hddpg.observation import min_valid_range
 from sim_bridge.config import SimConfig
 from sim_bridge.maze import Maze
-from sim_bridge.model import build_model
+from sim_bridge.model import LAGGED_SERVOS, build_model
+from sim_bridge.realism import ScanModel, WheelOdometry, episode_config, published_yaw_rate
 from hddpg.task import wrap_angle
 
 COLLISION = "collision"
@@ -48,6 +52,8 @@ class StepResult:
     event: str | None
     cause: str | None
     min_range: float
+    scan_fields: dict[str, float]
+    """The LaserScan fields besides stamp and ranges (angle_min, angle_increment, ...)."""
 
 
 class MazeSim:
@@ -57,9 +63,8 @@ class MazeSim:
         self.maze = maze
         self.config = config or SimConfig()
         cfg = self.config
-        self.model = build_model(maze, cfg)
-        self.data = mujoco.MjData(self.model)
-        self._probe = mujoco.MjData(self.model)
+        self.realism = episode_config(cfg)
+        self._build(lagged=False)
         ratio = cfg.physics.control_period / self.model.opt.timestep
         self.steps_per_control = int(round(ratio))
         if abs(ratio - self.steps_per_control) > 1e-6:
@@ -72,14 +77,13 @@ class MazeSim:
         m = self.model
         self._chassis = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "chassis")
         self._lidar_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "lidar")
-        n = cfg.lidar.beams
-        self.beam_angles = np.arange(n, dtype=np.float64) * (2.0 * math.pi / n)
-        self._beam_cos, self._beam_sin = np.cos(self.beam_angles), np.sin(self.beam_angles)
-        self._ray_vec = np.zeros((n, 3), dtype=np.float64)
-        self._ray_geom = np.zeros(n, dtype=np.int32)
-        self._ray_dist = np.zeros(n, dtype=np.float64)
         self._geomgroup = np.array([1, 0, 0, 0, 0, 0], dtype=np.uint8)
         self._rng = np.random.default_rng(0)
+        self._command = (0.0, 0.0)
+        self._slip = (0.0, 0.0)
+        self._odom_time = 0.0
+        self._ray_geom = np.zeros(0, dtype=np.int32)
+        self._apply_realism(self.realism)
         self._clock_offset = 0.0
         self.goal: tuple[float, float] = maze.targets[next(iter(maze.targets))]
         self.max_steps = 500
@@ -89,6 +93,46 @@ class MazeSim:
         self.last_event: str | None = None
         self._contact = False
         self.reset(goal=self.goal, start=maze.start)
+
+    def _build(self, *, lagged: bool) -> None:
+        """Compile the model (with the base servos' lag filters when ``lagged``)."""
+        self.model = build_model(self.maze, self.config, lagged=lagged)
+        self.data = mujoco.MjData(self.model)
+        self._probe = mujoco.MjData(self.model)
+        self._lagged = lagged
+
+    def _apply_realism(self, rc: SimConfig) -> None:
+        """Take one episode's realism values: lidar grid and model, odometry, latency, lag (a
+        ConfigError before anything changes when they do not fit together)."""
+        base = rc.base
+        scan = ScanModel(rc.lidar)
+        latency_steps = int(round(base.latency / self.model.opt.timestep))
+        if latency_steps > self.steps_per_control:
+            raise ConfigError(f"config key 'base.latency': {base.latency} s is more than one control period "
+                              f"({self.config.physics.control_period} s)")
+        self._latency_steps = latency_steps
+        if (base.time_constant_v or base.time_constant_w) and not self._lagged:
+            self._build(lagged=True)
+        if self._lagged:
+            ids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in LAGGED_SERVOS]
+            self.model.actuator_dynprm[ids, 0] = (base.time_constant_v, base.time_constant_w)
+        self.realism = rc
+        self._scan = scan
+        self._odometry = WheelOdometry(rc.odom, rc.robot.wheel_separation / 2.0, slips=base.slip_std > 0)
+        self._set_grid(0.0, 2.0 * math.pi / rc.lidar.beams, rc.lidar.beams)
+
+    def _set_grid(self, angle_min: float, increment: float, n: int) -> None:
+        """The lidar's beam directions (robot frame) and the scan fields that describe them."""
+        self.beam_angles = angle_min + np.arange(n, dtype=np.float64) * increment
+        self._beam_cos, self._beam_sin = np.cos(self.beam_angles), np.sin(self.beam_angles)
+        if len(self._ray_geom) != n:
+            self._ray_vec = np.zeros((n, 3), dtype=np.float64)
+            self._ray_geom = np.zeros(n, dtype=np.int32)
+            self._ray_dist = np.zeros(n, dtype=np.float64)
+        lc = self.config.lidar
+        self._scan_fields = {"angle_min": angle_min, "angle_increment": increment,
+                             "range_min": lc.range_min, "range_max": lc.range_max,
+                             "scan_time": self.config.physics.control_period}
 
     # ------------------------------------------------------------------ state
     @property
@@ -115,15 +159,18 @@ class MazeSim:
     # ------------------------------------------------------------------ episodes
     def reset(self, *, goal: tuple[float, float], start: tuple[float, float, float] | None = None,
               seed: int | None = None, max_steps: int = 500, jitter_xy: float = 0.0,
-              jitter_yaw: float = 0.0) -> Pose:
+              jitter_yaw: float = 0.0, realism: dict[str, Any] | None = None) -> Pose:
         """Start a new episode at ``start`` (default: the maze's), optionally jittered.
 
         ``jitter_xy`` draws the start uniformly in a disc of that radius around ``start`` and
         ``jitter_yaw`` adds a uniform yaw in [-jitter_yaw, jitter_yaw]; both use ``seed``, which
-        also seeds the sensor noise. A start pose whose chassis touches a wall, or a jittered one
-        outside the maze or across a wall from ``start``, raises :class:`StartPoseError` and
-        leaves the simulator as it was.
+        also seeds the sensor noise and the realism model. ``realism`` holds this episode's
+        values of realism keys (:data:`sim_bridge.realism.EPISODE_KEYS`) over the config's. A start
+        pose whose chassis touches a wall, or a jittered one outside the maze or across a wall from
+        ``start``, raises :class:`StartPoseError`, and realism values out of bounds a ConfigError;
+        either leaves the simulator as it was.
         """
+        rc = episode_config(self.config, realism) if realism else episode_config(self.config)
         rng = np.random.default_rng(seed)
         x, y, yaw = start if start is not None else self.maze.start
         if jitter_xy > 0:
@@ -140,12 +187,17 @@ class MazeSim:
         yaw = wrap_angle(yaw)
         if self._pose_touches_wall(x, y, yaw):
             raise StartPoseError(f"start pose ({x:.3f}, {y:.3f}, {yaw:.3f}) puts the chassis into a wall")
-        self._clock_offset = self.time
+        now = self.time
+        self._apply_realism(rc)
+        self._clock_offset = now
         self._rng = rng
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         d.qpos[0:3] = (x, y, yaw)
         mujoco.mj_forward(m, d)
+        self._odometry.reset((x, y, yaw), rng)
+        self._odom_time = self.time
+        self._command = (0.0, 0.0)
         self.goal = (float(goal[0]), float(goal[1]))
         self.max_steps = int(max_steps)
         self.step_count = 0
@@ -169,8 +221,11 @@ class MazeSim:
         (v, w) is clipped, mapped to the two wheel speeds, each wheel speed clipped to what the
         robot's v_limit allows, and mapped back: what the base servos track is what the wheels
         would drive. After an episode has ended the robot is held still until the next reset.
+        The realism model's slip takes a share of each wheel's speed and its gains scale what the
+        servos track.
         """
-        rc = self.config.robot
+        rc, base = self.config.robot, self.realism.base
+        self._command = (v, w)
         if self.done:
             v = w = 0.0
         v = min(max(v, -rc.v_limit), rc.v_limit)
@@ -179,9 +234,13 @@ class MazeSim:
         wheel_max = rc.v_limit / rc.wheel_radius
         left = min(max((v - w * half) / rc.wheel_radius, -wheel_max), wheel_max)
         right = min(max((v + w * half) / rc.wheel_radius, -wheel_max), wheel_max)
-        self.data.ctrl[0] = rc.wheel_radius * (left + right) / 2.0
+        if base.slip_std:
+            slip = np.minimum(np.abs(self._rng.normal(0.0, base.slip_std, 2)), 0.9)
+            self._slip = (float(slip[0]), float(slip[1]))
+            left, right = left * (1.0 - slip[0]), right * (1.0 - slip[1])
+        self.data.ctrl[0] = base.gain_v * rc.wheel_radius * (left + right) / 2.0
         self.data.ctrl[1] = 0.0
-        self.data.ctrl[2] = rc.wheel_radius * (right - left) / (2.0 * half)
+        self.data.ctrl[2] = base.gain_w * rc.wheel_radius * (right - left) / (2.0 * half)
 
     def advance(self, n_physics_steps: int) -> None:
         """Step the physics ``n_physics_steps`` times, watching for wall contact every odom period."""
@@ -194,15 +253,27 @@ class MazeSim:
                 self._contact = True
 
     def step(self, v: float, w: float) -> StepResult:
-        """One control period under command (v, w): physics, lidar, and the episode's event."""
+        """One control period under command (v, w): physics, lidar, and the episode's event.
+
+        With the realism model the previous command holds for the latency, and the period is
+        jittered by whole physics steps.
+        """
+        steps = self.steps_per_control
+        jitter = self.realism.lidar.period_jitter
+        if jitter:
+            steps = max(1, int(round(steps * (1.0 + self._rng.normal(0.0, jitter)))))
+        late = min(self._latency_steps, steps)
+        if late:
+            self.set_command(*self._command)
+            self.advance(late)
         self.set_command(v, w)
-        self.advance(self.steps_per_control)
+        self.advance(steps - late)
         return self.end_period()
 
     def observe(self) -> StepResult:
         """Sense without counting a step or deciding an event (the observation after a reset)."""
         ranges = self.cast_lidar()
-        return self._result(ranges, min_valid_range(ranges), None, None)
+        return self._result(self._published(ranges), min_valid_range(ranges), None, None)
 
     def observe_odom(self) -> StepResult:
         """Pose and velocity only (realtime odometry between scans); ``ranges`` is empty."""
@@ -211,8 +282,9 @@ class MazeSim:
     def end_period(self) -> StepResult:
         """Close a control period: cast the lidar, count the step, decide the event.
 
-        Collision (wall contact during the period, or the lidar rule), then goal, then time-out.
-        Once an event has ended the episode, later periods report no new event.
+        Collision (wall contact during the period, or the lidar rule), then goal, then time-out,
+        on the true pose and the ideal ranges. Once an event has ended the episode, later periods
+        report no new event.
         """
         ranges = self.cast_lidar()
         min_range = min_valid_range(ranges)
@@ -232,17 +304,31 @@ class MazeSim:
                 self.done = True
                 self.last_event = event
                 self.set_command(0.0, 0.0)
-        return self._result(ranges, min_range, event, cause)
+        return self._result(self._published(ranges), min_range, event, cause)
+
+    def _published(self, ranges: np.ndarray) -> np.ndarray:
+        """The ranges the scan carries (the realism model's dropouts, blind zone and noise)."""
+        return self._scan.corrupt(ranges, self._rng) if self._scan.corrupts else ranges
 
     def _result(self, ranges: np.ndarray, min_range: float, event: str | None,
                 cause: str | None) -> StepResult:
         v, w = self.velocity()
-        return StepResult(self.time_ns, self.step_count, self._noisy(self.pose()), v, w, ranges,
-                          event, cause, min_range)
+        pose = self.pose()
+        oc = self.realism.odom
+        if self._odometry.active:
+            dt, self._odom_time = self.time - self._odom_time, self.time
+            pose = Pose(*self._odometry.update((pose.x, pose.y, pose.yaw), self._slip, dt, self._rng))
+        if oc.twist_noise_w or oc.spike_prob:
+            w = published_yaw_rate(w, oc, self._rng)
+        return StepResult(self.time_ns, self.step_count, self._noisy(pose), v, w, ranges,
+                          event, cause, min_range, self._scan_fields)
 
     # ------------------------------------------------------------------ sensors
     def cast_lidar(self) -> np.ndarray:
-        """360 ranges (float32) counter-clockwise from the robot's front; no return reads inf."""
+        """The ideal ranges (float32) counter-clockwise from the robot's front (360 by default, or
+        the realism model's beams of this scan); no return reads inf."""
+        if self._scan.varies:
+            self._set_grid(*self._scan.geometry(self._rng))
         d = self.data
         origin = d.site_xpos[self._lidar_site].copy()
         yaw = float(d.qpos[2])
@@ -251,7 +337,7 @@ class MazeSim:
         np.add(self._beam_sin * cy, self._beam_cos * sy, out=self._ray_vec[:, 1])
         lc = self.config.lidar
         mujoco.mj_multiRay(self.model, d, origin, self._ray_vec.reshape(-1), self._geomgroup, 1, -1,
-                           self._ray_geom, self._ray_dist, None, lc.beams, lc.range_max)
+                           self._ray_geom, self._ray_dist, None, len(self._ray_geom), lc.range_max)
         ranges = self._ray_dist.astype(np.float32)
         ranges[(self._ray_geom < 0) | (self._ray_dist > lc.range_max)] = np.inf
         if lc.noise_std > 0:
@@ -260,11 +346,8 @@ class MazeSim:
         return ranges
 
     def scan_message_fields(self) -> dict[str, float]:
-        """The LaserScan fields (besides stamp and ranges) this lidar publishes."""
-        lc = self.config.lidar
-        return {"angle_min": 0.0, "angle_increment": 2.0 * math.pi / lc.beams,
-                "range_min": lc.range_min, "range_max": lc.range_max,
-                "scan_time": self.config.physics.control_period}
+        """The LaserScan fields (besides stamp and ranges) of the last scan."""
+        return dict(self._scan_fields)
 
     def _noisy(self, pose: Pose) -> Pose:
         oc = self.config.odom
