@@ -34,6 +34,8 @@ class RunConfig:
     start_jitter_yaw: float = option(0.0, "training start yaw drawn within +- this (rad)", min=0.0)
     goal: list[float] = option([], "a goal [x, y] in place of the scenario's target (empty: the scenario's)")
     torch_threads: int = option(2, "torch intra-op threads (0: torch's default)", min=0)
+    tensorboard_every: int = option(100, "TensorBoard: log the update scalars once every this many updates "
+                                         "(0: write no event files)", min=0)
 
 
 @dataclass

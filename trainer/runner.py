@@ -26,6 +26,7 @@ from hddpg.config import to_dict
 from hddpg.observation import ObservationSpec
 from hddpg.sim_link import LinkError, LinkTimeout
 from hddpg.task import TaskSpec
+from trainer.board import TrainingBoard
 from trainer.bridges import Bridges
 from trainer.checkpoint import CHECKPOINT, EPISODES, EpisodeLog, load_checkpoint, save_atomic
 from trainer.config import TrainConfig
@@ -123,10 +124,12 @@ def train_trial(cfg: TrainConfig, out: Path, trial: int, *, resume: bool, connec
             agent = make_agent(cfg, n, seed, bridges.maze["workspace"])
             progress = _resume(agent, ckpt_path, trial) if resume else Progress()
             episode_log = EpisodeLog(out / EPISODES, keep=progress.episodes if resume else None)
+            board = TrainingBoard(out, every=cfg.run.tensorboard_every, hierarchical=cfg.run.algo == "hddpg")
             try:
-                _loop(cfg, agent, envs, bridges, progress, episode_log, ckpt_path, seed, trial, quiet, stop)
+                _loop(cfg, agent, envs, bridges, progress, episode_log, ckpt_path, seed, trial, quiet, stop, board)
             finally:
                 episode_log.close()
+                board.close()
         if stop.signal:
             log.warning("trial %d stopped by %s: checkpoint %s (episode %d, %d steps); continue with: "
                         "hddpg train --resume %s", trial, stop.signal, ckpt_path, progress.episodes,
@@ -187,7 +190,7 @@ def _save(agent: Any, progress: Progress, cfg: TrainConfig, path: Path, trial: i
 
 def _loop(cfg: TrainConfig, agent: Any, envs: list[MazeNavEnv | None], bridges: Bridges,
           progress: Progress, episode_log: EpisodeLog, ckpt_path: Path, seed: int, trial: int,
-          quiet: bool, stop: StopRequest) -> None:
+          quiet: bool, stop: StopRequest, board: TrainingBoard) -> None:
     """Collect and learn until the trial's episodes are done, its step budget is spent or a stop
     is requested; then write the checkpoint."""
     n = len(envs)
@@ -232,8 +235,10 @@ def _loop(cfg: TrainConfig, agent: Any, envs: list[MazeNavEnv | None], bridges: 
                 for i in active:
                     envs[i].send(actions[i])
                 t1 = time.perf_counter()
-                if agent.learn(len(active)) and progress.learn_from_step < 0:
+                learned = agent.learn(len(active))
+                if learned and progress.learn_from_step < 0:
                     progress.learn_from_step, progress.learn_from_wall = progress.steps, t1 - t_started
+                board.learned(learned, agent.updates, progress.steps)
                 t2 = time.perf_counter()
                 results, failed = {}, []
                 for i in active:
@@ -269,8 +274,9 @@ def _loop(cfg: TrainConfig, agent: Any, envs: list[MazeNavEnv | None], bridges: 
                 frames[i] = nxt
                 if terminated or truncated:
                     frames[i] = None
-                    _finish(cfg, agent, i, nxt.event, s, progress, episode_log, started,
-                            envs[i].link.namespace)
+                    record = _finish(cfg, agent, i, nxt.event, s, progress, episode_log, started,
+                                     envs[i].link.namespace)
+                    board.episode(record, agent.sigma(), average_score=progress.score_sum / progress.episodes)
                     bar.update(1)
                     bar.set_postfix(_postfix(agent, progress), refresh=False)
                     if progress.episodes % cfg.run.checkpoint_every == 0:
@@ -313,7 +319,8 @@ def _wait_for_bridges(bridges: Bridges) -> None:
 
 
 def _finish(cfg: TrainConfig, agent: Any, env: int, event: str | None, s: EpisodeStats,
-            progress: Progress, episode_log: EpisodeLog, started: float, namespace: str) -> None:
+            progress: Progress, episode_log: EpisodeLog, started: float, namespace: str) -> dict[str, Any]:
+    """Count a finished episode and log it; its line of the episode log."""
     success, collision, timeout = event == GOAL, event == COLLISION, event == TIMEOUT
     progress.episodes += 1
     progress.successes += success
@@ -322,7 +329,7 @@ def _finish(cfg: TrainConfig, agent: Any, env: int, event: str | None, s: Episod
     progress.score_sum += s.score
     agent.end_episode(env, True)
     sigma = agent.sigma()
-    episode_log.write({
+    record = {
         "episode": progress.episodes, "env": env, "namespace": namespace, "steps": s.steps,
         "return": round(s.ret, 3),
         "score": round(s.score, 3),
@@ -330,7 +337,9 @@ def _finish(cfg: TrainConfig, agent: Any, env: int, event: str | None, s: Episod
         "train_sr": round(progress.successes / progress.episodes, 5),
         "path_length": round(s.path, 3), "total_steps": progress.steps, "updates": agent.updates,
         "wall_time": round(time.monotonic() - started, 2), **{k: round(v, 6) for k, v in sigma.items()},
-        **agent.episode_stats(env)})
+        **agent.episode_stats(env)}
+    episode_log.write(record)
+    return record
 
 
 def _postfix(agent: Any, progress: Progress) -> dict[str, str]:
