@@ -97,8 +97,10 @@ class MazeNavEnv(gym.Env):
         low = np.array([0.0] * nb + [0.0, -t.w_max, -np.pi, 0.0, -np.inf, -np.inf], np.float32)
         high = np.array([1.0] * nb + [t.v_max, t.w_max, np.pi, np.inf, np.inf, np.inf], np.float32)
         self.observation_space = gym.spaces.Box(low, high, dtype=np.float32)
-        self.action_space = gym.spaces.Box(np.array([0.0, -self.task.w_max], np.float32),
-                                           np.array([self.task.v_max, self.task.w_max], np.float32))
+        self.velocity_space = gym.spaces.Box(np.array([0.0, -self.task.w_max], np.float32),
+                                             np.array([self.task.v_max, self.task.w_max], np.float32))
+        """The policy limits of a (v, w) command (the action space of the flat task)."""
+        self.action_space = self.velocity_space
         self.frame: Frame | None = None
         self.goal: tuple[float, float] = (0.0, 0.0)
         self._sent: tuple[float, float] | None = None
@@ -130,7 +132,7 @@ class MazeNavEnv(gym.Env):
 
     def send(self, action: np.ndarray) -> None:
         """Publish the command of this step (clipped to the policy limits)."""
-        a = np.clip(np.asarray(action, dtype=np.float64), self.action_space.low, self.action_space.high)
+        a = np.clip(np.asarray(action, dtype=np.float64), self.velocity_space.low, self.velocity_space.high)
         self._sent = (float(a[0]), float(a[1]))
         self.link.send(*self._sent)
 
