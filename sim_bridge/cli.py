@@ -10,6 +10,7 @@ examples:
   hddpg sim --envs 4                            # four envs: sim/0/... sim/3/...
   hddpg sim --maze my.yaml --check              # validate a maze file against SPEC section 2
   hddpg sim --maze paper --show maze.png        # draw the maze and the lidar at the start
+  hddpg sim --fit-realism tests/data/real_tb3/* --plots docs --json   # fit the realism model to bags
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import logging
 import signal
 import sys
 import threading
+from pathlib import Path
 
 from hddpg.jsonout import emit
 from hddpg.zenoh_link import add_zenoh_arguments
@@ -49,6 +51,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--export-mjcf", metavar="DIR", help="write scene.xml and the robot MJCF, then exit")
     parser.add_argument("--no-visuals", action="store_true",
                         help="publish no tf, tf_static, map nor sim/goal (for RViz and Foxglove; on by default)")
+    parser.add_argument("--fit-realism", nargs="+", metavar="BAG",
+                        help="fit the realism model to real recordings (rosbag2 folders or MCAP), print the "
+                             "numbers, then exit")
+    parser.add_argument("--plots", type=Path, metavar="DIR",
+                        help="with --fit-realism: draw command vs response and the beam-count histogram here")
+    parser.add_argument("--force", action="store_true", help="with --plots: replace existing plots")
     parser.add_argument("--json", action="store_true", help="machine-readable output")
     parser.add_argument("--exit-with-parent", action="store_true",
                         help="stop when the process that started this one exits (for embedded bridges)")
@@ -61,6 +69,11 @@ def run(args: argparse.Namespace) -> int:
     from sim_bridge.config import SimConfig
     from sim_bridge.maze import load_maze
 
+    if args.fit_realism:
+        from sim_bridge.realism_fit import fit_and_plot
+
+        emit(fit_and_plot(args.fit_realism, args.plots, force=args.force), args.json)
+        return 0
     maze = load_maze(args.maze)
     sim_config = cfg.load(SimConfig, args.config, args.set)
     if args.check:
