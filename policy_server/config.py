@@ -22,6 +22,9 @@ class ServeConfig:
                                   "(a reset or a restart): the pose is re-acquired", min=2)
     odom_max_gap: float = option(1.0, "odometry whose stamp advanced this much more (s) than its arrival time "
                                       "did is a jump", min=0.01)
+    arrival_margin: float = option(0.05, "the server stops at the goal only when its odometry puts it this much "
+                                         "(m) inside the reach radius l_b: odometry is off by centimetres, and a "
+                                         "stop just outside l_b never arrives (0: stop at l_b)", min=0.0)
     max_v: float = option(0.26, "the robot's hardware limit on |v| (m/s): every command is clamped to it, "
                                 "whatever the bundle says (TurtleBot3 Waffle: 0.26)", min=0.0)
     max_w: float = option(1.82, "the robot's hardware limit on |w| (rad/s): every command is clamped to it "

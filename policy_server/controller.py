@@ -12,7 +12,8 @@ skipped; the policy runs only on a pose the odometry filter accepted: while the 
 was rejected the robot stops (state ``reacquiring``) until the filter accepts one again or adopts
 a jumped stream as a new origin (counted, and reported in the status); without fresh scan and
 odometry the watchdog commands a stop (state ``stale``); an emergency stop latches zero until
-cleared; at the goal the robot stops and the state becomes ``goal_reached``.
+cleared; at the goal (``arrival_margin`` inside the reach radius by odometry, so that the robot is
+inside it in truth too) the robot stops and the state becomes ``goal_reached``.
 """
 
 from __future__ import annotations
@@ -61,6 +62,7 @@ class NavigationController:
         self.spec = bundle.obs_spec
         self.task = bundle.task
         self.workspace = Workspace(*self.config.workspace) if self.config.workspace else bundle.workspace
+        self.arrival_radius = max(self.task.reach_radius - self.config.arrival_margin, 0.0)
         self.v_max = min(self.task.v_max, self.config.max_v)
         self.w_max = min(self.task.w_max, self.config.max_w)
         c = self.config
@@ -241,7 +243,7 @@ class NavigationController:
             return self._stop(ESTOP)
         if self.goal is None:
             return self._stop(NO_GOAL)
-        if self.state == GOAL_REACHED or reached(odom.x, odom.y, *self.goal, self.task):
+        if self.state == GOAL_REACHED or distance(odom.x, odom.y, *self.goal) < self.arrival_radius:
             self.arrived = True
             return self._stop(GOAL_REACHED)
         self.state = RUNNING

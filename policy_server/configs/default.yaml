@@ -7,6 +7,7 @@ spike_speed: 1.5        # m/s: odometry implying faster motion is a spike and is
 spike_rate: 10.0        # |twist| above this is a spike (real bags carry 123 rad/s glitches)
 odom_confirm: 3         # consecutive consistent messages after a jump: a new origin (reset, restart)
 odom_max_gap: 1.0       # s: a stamp advancing this much more than the arrival time did is a jump
+arrival_margin: 0.05    # m: stop at the goal only this far inside l_b by odometry (it drifts and jitters)
 max_v: 0.26             # m/s: the robot's hardware limit, clamps every command whatever the bundle says
 max_w: 1.82             # rad/s: the robot's hardware limit
 workspace: []           # [x_min, x_max, y_min, y_max] for goals; empty: the bundle's
