@@ -34,13 +34,15 @@ class Bridges:
     """Open links to ``n_envs`` lockstep environments."""
 
     def __init__(self, cfg: TrainConfig, *, n_envs: int, connect: list[str], listen: list[str],
-                 log_dir: Path | None = None) -> None:
+                 log_dir: Path | None = None, sim_args: tuple[str, ...] = ()) -> None:
+        """``sim_args`` are extra flags of the embedded ``hddpg sim`` (its --config and --set)."""
         self.cfg = cfg
         self.n_envs = n_envs
         self.connect = list(connect)
         self.listen = list(listen)
         self.embedded = cfg.bridge.embedded and not connect
         self.log_dir = log_dir
+        self.sim_args = sim_args
         self.proc: BridgeProcess | None = None
         self.session: Any = None
         self.links: list[SimLink] = []
@@ -54,7 +56,7 @@ class Bridges:
     def _start_child(self, port: int | None = None) -> None:
         bc = self.cfg.bridge
         self.proc = BridgeProcess(namespace=bc.namespace, envs=self.n_envs, maze=bc.maze,
-                                  scenario=self.cfg.run.scenario, port=port,
+                                  scenario=self.cfg.run.scenario, port=port, extra_args=self.sim_args,
                                   log_path=self.log_dir / "bridge.log" if self.log_dir else None)
         self.proc.start()
 
