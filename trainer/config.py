@@ -153,6 +153,26 @@ class EvalConfig:
 
 
 @dataclass
+class RealismConfig:
+    randomize: bool = option(False, "domain randomisation: each training episode draws the sim's realism values "
+                                    "(ranges, plus fixed) and sends them with its reset; episodes.jsonl "
+                                    "records them (trainer/randomization.py)")
+    ranges: dict[str, list[float]] = option(
+        {"lidar.noise_per_m": [0.0, 0.008], "lidar.per_revolution_std": [0.0, 2.0],
+         "lidar.dropout_prob": [0.0, 0.25], "lidar.dropout_run": [1.0, 2.5], "lidar.blind_range": [0.0, 0.2],
+         "lidar.period_jitter": [0.0, 0.06], "odom.scale_error_std": [0.0, 0.02], "odom.scale_walk": [0.0, 0.004],
+         "odom.heading_walk": [0.0, 0.0015], "odom.twist_noise_w": [0.0, 0.015], "odom.spike_prob": [0.0, 0.002],
+         "base.latency": [0.0, 0.1], "base.time_constant_v": [0.0, 0.3], "base.time_constant_w": [0.0, 0.16],
+         "base.gain_v": [0.85, 1.0], "base.gain_w": [0.7, 1.05], "base.slip_std": [0.0, 0.04]},
+        "realism key -> [low, high], drawn uniformly per episode: about 0 to twice the values of "
+        "sim_bridge/configs/realistic.yaml")
+    fixed: dict[str, object] = option(
+        {"lidar.beams": 202, "lidar.random_phase": True, "lidar.missing_beams": [0.3682, 0.485, 0.0444, 0.0172],
+         "lidar.short_scan_missing": [4, 49], "lidar.dropout_value": "nan"},
+        "realism values sent unchanged with every randomised reset (the preset's LDS-02 scan geometry)")
+
+
+@dataclass
 class TrainConfig:
     """A whole training run."""
 
@@ -165,6 +185,7 @@ class TrainConfig:
     obs: ObsConfig = field(default_factory=ObsConfig)
     bridge: BridgeConfig = field(default_factory=BridgeConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
+    realism: RealismConfig = field(default_factory=RealismConfig)
 
 
 def config_file(algo: str, scenario: int) -> Path:

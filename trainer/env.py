@@ -24,6 +24,7 @@ from hddpg.messages import Odom
 from hddpg.observation import Beams, ObservationSpec, high_observation, low_observation, pick_beams
 from hddpg.sim_link import SimLink, StepMessages
 from hddpg.task import TaskSpec, distance, progress_reward
+from trainer.randomization import RealismDraw
 
 COLLISION = "collision"
 GOAL = "goal"
@@ -85,8 +86,10 @@ class MazeNavEnv(gym.Env):
     def __init__(self, link: SimLink, *, scenario: int = 1, max_steps: int | None = None,
                  spec: ObservationSpec | None = None, task: TaskSpec | None = None,
                  start_jitter_xy: float = 0.0, start_jitter_yaw: float = 0.0,
-                 options: dict[str, Any] | None = None) -> None:
+                 options: dict[str, Any] | None = None, realism: RealismDraw | None = None) -> None:
+        """``realism`` draws each episode's realism values (domain randomisation)."""
         self.link = link
+        self.realism = realism
         self.scenario = scenario
         self.max_steps = max_steps
         self.obs_spec = spec or ObservationSpec()
@@ -119,6 +122,8 @@ class MazeNavEnv(gym.Env):
             request["jitter_yaw"] = self.jitter[1]
         if seed is not None:
             request["seed"] = int(seed)
+        if self.realism is not None:
+            request["realism"] = self.realism.draw(seed)
         request.update(self.options)
         request.update(options or {})
         if "goal" in request:
@@ -129,6 +134,11 @@ class MazeNavEnv(gym.Env):
         self.steps = 0
         self._sent = None
         return self.frame.flat_obs, {"episode": self.link.episode_info}
+
+    @property
+    def episode_record(self) -> dict[str, Any]:
+        """What the episode log adds for this episode: the realism values the sim used."""
+        return {"realism": self.link.episode_info.get("realism")} if self.realism is not None else {}
 
     def send(self, action: np.ndarray) -> None:
         """Publish the command of this step (clipped to the policy limits)."""

@@ -32,6 +32,7 @@ from trainer.checkpoint import CHECKPOINT, EPISODES, EpisodeLog, load_checkpoint
 from trainer.config import TrainConfig
 from trainer.env import COLLISION, GOAL, TIMEOUT, MazeNavEnv
 from trainer.interrupt import StopRequest
+from trainer.randomization import from_config as realism_draw
 
 log = logging.getLogger("trainer")
 
@@ -96,7 +97,8 @@ def make_env(cfg: TrainConfig, link: Any, *, jitter: tuple[float, float], max_st
     task = TaskSpec(v_max=cfg.task.v_max, w_max=cfg.task.w_max, reach_radius=cfg.task.reach_radius)
     goal = {"goal": list(cfg.run.goal)} if cfg.run.goal else None
     return MazeNavEnv(link, scenario=cfg.run.scenario, max_steps=max_steps, spec=spec,
-                      task=task, start_jitter_xy=jitter[0], start_jitter_yaw=jitter[1], options=goal)
+                      task=task, start_jitter_xy=jitter[0], start_jitter_yaw=jitter[1], options=goal,
+                      realism=realism_draw(cfg.realism))
 
 
 def make_envs(cfg: TrainConfig, links: list, *, jitter: tuple[float, float],
@@ -275,7 +277,7 @@ def _loop(cfg: TrainConfig, agent: Any, envs: list[MazeNavEnv | None], bridges: 
                 if terminated or truncated:
                     frames[i] = None
                     record = _finish(cfg, agent, i, nxt.event, s, progress, episode_log, started,
-                                     envs[i].link.namespace)
+                                     envs[i].link.namespace, envs[i].episode_record)
                     board.episode(record, agent.sigma(), average_score=progress.score_sum / progress.episodes)
                     bar.update(1)
                     bar.set_postfix(_postfix(agent, progress), refresh=False)
@@ -319,7 +321,8 @@ def _wait_for_bridges(bridges: Bridges) -> None:
 
 
 def _finish(cfg: TrainConfig, agent: Any, env: int, event: str | None, s: EpisodeStats,
-            progress: Progress, episode_log: EpisodeLog, started: float, namespace: str) -> dict[str, Any]:
+            progress: Progress, episode_log: EpisodeLog, started: float, namespace: str,
+            extra: dict[str, Any]) -> dict[str, Any]:
     """Count a finished episode and log it; its line of the episode log."""
     success, collision, timeout = event == GOAL, event == COLLISION, event == TIMEOUT
     progress.episodes += 1
@@ -337,7 +340,7 @@ def _finish(cfg: TrainConfig, agent: Any, env: int, event: str | None, s: Episod
         "train_sr": round(progress.successes / progress.episodes, 5),
         "path_length": round(s.path, 3), "total_steps": progress.steps, "updates": agent.updates,
         "wall_time": round(time.monotonic() - started, 2), **{k: round(v, 6) for k, v in sigma.items()},
-        **agent.episode_stats(env)}
+        **agent.episode_stats(env), **extra}
     episode_log.write(record)
     return record
 
