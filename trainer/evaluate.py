@@ -102,6 +102,7 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
         source = {"bundle": str(bundle)}
     if scenario is not None:
         cfg.run.scenario = scenario
+    cfg.realism.randomize = False  # the sim as configured (--sim-config, --set), never a training draw
     ec = cfg.eval
     episodes = episodes or ec.episodes
     seed = ec.seed if seed is None else seed
