@@ -7,6 +7,12 @@ recorded ``cmd_vel`` (mean absolute error per axis, correlation), the subgoals i
 the trajectory's metrics: path length, minimum obstacle range, collisions by the lidar rule,
 success against the goal and the flat score of SPEC section 3. A plot shows the trajectory
 with subgoals and lidar points in the odom frame.
+
+A safety proxy on real data (``safety_proxy``): the share of scans where the commanded motion,
+held for the next control period (0.2 s, SPEC section 2), would bring the lidar within ``l_a``
+(the collision range) of an obstacle that scan sees, for the policy's commands and, beside it,
+for the recorded ``cmd_vel`` answering the same scan. The obstacles are taken as static and
+the motion as the arc of constant (v, w), checked at 10 ms intervals.
 """
 
 from __future__ import annotations
@@ -20,12 +26,19 @@ from typing import Any
 import numpy as np
 
 from hddpg.errors import HddpgError
-from hddpg.messages import LASER_SCAN, ODOMETRY, TWIST, TWIST_STAMPED, decode_scan, decode_velocity
+from hddpg.messages import LASER_SCAN, ODOMETRY, TWIST, TWIST_STAMPED, Scan, decode_scan, decode_velocity
 from hddpg.task import distance
 from policy_server.bundle import Bundle
 from policy_server.config import ServeConfig
 from policy_server.controller import NavigationController
 from policy_server.recording import Recording, open_recording
+
+
+PROXY_HORIZON = 0.2
+"""s: the control period over which a command is held in the safety proxy."""
+LIDAR_OFFSET = -0.064
+"""m: the lidar's position on the robot's x axis (TurtleBot3 Waffle), about which the robot turns
+from base_footprint."""
 
 
 class OfflineError(HddpgError):
@@ -66,6 +79,7 @@ def evaluate_recording(path: str | Path, bundle_path: str | Path, *, goal: tuple
     ctl = NavigationController(bundle, config or ServeConfig(), goal=goal)
     started = time.perf_counter()
     actions: list[tuple[float, float, float]] = []      # (t, v, w) the policy would command
+    scans: list[Scan] = []                               # the scans the policy answered, as actions
     recorded: list[tuple[float, float, float]] = []     # (t, v, w) the recording commanded
     scan_times: list[float] = []
     subgoals: list[tuple[float, float]] = []
@@ -88,6 +102,7 @@ def evaluate_recording(path: str | Path, bundle_path: str | Path, *, goal: tuple
                 min_range = min(min_range, ctl.min_range)
             if cmd is not None:
                 actions.append((t, cmd.v, cmd.w))
+                scans.append(decode_scan(msg.data))
                 if cmd.high_ran and cmd.subgoal is not None:
                     subgoals.append(cmd.subgoal)
             if plot is not None and ctl.odom is not None and len(scan_times) % 5 == 1:
@@ -99,7 +114,9 @@ def evaluate_recording(path: str | Path, bundle_path: str | Path, *, goal: tuple
             except HddpgError:
                 ctl.dropped["cmd_vel_malformed"] += 1
     elapsed = time.perf_counter() - started
-    comparison = _compare(actions, recorded, scan_times)
+    pairs = _answers(actions, recorded, scan_times)
+    comparison = _compare(pairs) if recorded else {"pairs": 0, "note": "no recorded cmd_vel"}
+    proxy = safety_proxy(scans, actions, pairs, ctl.task.collision_range, (ctl.config.max_v, ctl.config.max_w))
     path_length = float(sum(distance(*a, *b) for a, b in zip(trajectory, trajectory[1:])))
     closest = min((distance(x, y, *goal) for x, y in trajectory), default=math.inf)
     report = {
@@ -110,7 +127,7 @@ def evaluate_recording(path: str | Path, bundle_path: str | Path, *, goal: tuple
         "dropped": dict(ctl.dropped), "filled": dict(ctl.filled),
         "actions": len(actions), "subgoals_proposed": len(subgoals),
         "subgoals": [[round(x, 3), round(y, 3)] for x, y in subgoals[:200]],
-        "comparison": comparison,
+        "comparison": comparison, "safety_proxy": proxy,
         "path_length": round(path_length, 3),
         "min_obstacle_range": None if math.isinf(min_range) else round(min_range, 3),
         "lidar_collisions": ctl.lidar_collisions,
@@ -124,14 +141,13 @@ def evaluate_recording(path: str | Path, bundle_path: str | Path, *, goal: tuple
     return report
 
 
-def _compare(actions: list[tuple[float, float, float]], recorded: list[tuple[float, float, float]],
-             scan_times: list[float]) -> dict[str, Any]:
-    """Pair each policy action with the recorded command that answered the same scan: the first
-    cmd_vel after the scan and before the next one, else the one holding from before (< 0.5 s)."""
-    if not recorded:
-        return {"pairs": 0, "note": "no recorded cmd_vel"}
+def _answers(actions: list[tuple[float, float, float]], recorded: list[tuple[float, float, float]],
+             scan_times: list[float]) -> list[tuple[float, float, float, float] | None]:
+    """For each policy action, (v, w, recorded v, recorded w) with the recorded command that
+    answered the same scan: the first cmd_vel after the scan and before the next one, else the
+    one holding from before (< 0.5 s); None when there is none."""
     rec_t = [r[0] for r in recorded]
-    pairs = []
+    pairs: list[tuple[float, float, float, float] | None] = []
     for t, v, w in actions:
         k = bisect_right(scan_times, t)
         next_scan = scan_times[k] if k < len(scan_times) else math.inf
@@ -140,6 +156,14 @@ def _compare(actions: list[tuple[float, float, float]], recorded: list[tuple[flo
             pairs.append((v, w, recorded[i][1], recorded[i][2]))
         elif i > 0 and t - recorded[i - 1][0] < 0.5:
             pairs.append((v, w, recorded[i - 1][1], recorded[i - 1][2]))
+        else:
+            pairs.append(None)
+    return pairs
+
+
+def _compare(answers: list[tuple[float, float, float, float] | None]) -> dict[str, Any]:
+    """How the policy's actions compare with the recorded commands answering the same scans."""
+    pairs = [a for a in answers if a is not None]
     if not pairs:
         return {"pairs": 0, "note": "no recorded cmd_vel near the scans"}
     p = np.array(pairs)
@@ -147,6 +171,44 @@ def _compare(actions: list[tuple[float, float, float]], recorded: list[tuple[flo
             "mae_v": round(float(np.mean(np.abs(p[:, 0] - p[:, 2]))), 6),
             "mae_w": round(float(np.mean(np.abs(p[:, 1] - p[:, 3]))), 6),
             "corr_v": _corr(p[:, 0], p[:, 2]), "corr_w": _corr(p[:, 1], p[:, 3])}
+
+
+def closes_in(scan: Scan, v: float, w: float, collision_range: float, horizon: float = PROXY_HORIZON) -> bool:
+    """True when (v, w) held for ``horizon`` brings the lidar within ``collision_range`` of a point
+    of ``scan`` (finite, positive ranges), the points static in the lidar frame of the scan."""
+    r = scan.ranges.astype(np.float64)
+    a = scan.angle_min + scan.angle_increment * np.arange(len(r))
+    reach = collision_range + abs(v) * horizon + abs(LIDAR_OFFSET) * min(abs(w) * horizon, 2.0)
+    near = np.isfinite(r) & (r > 0) & (r < reach)
+    if not near.any():
+        return False
+    px, py = r[near] * np.cos(a[near]), r[near] * np.sin(a[near])
+    t = np.linspace(0.0, horizon, int(round(horizon / 0.01)) + 1)
+    yaw = w * t
+    if abs(w) > 1e-9:
+        bx, by = v / w * np.sin(yaw), v / w * (1.0 - np.cos(yaw))
+    else:
+        bx, by = v * t, np.zeros_like(t)
+    # the lidar sits LIDAR_OFFSET ahead of base_footprint, which is -LIDAR_OFFSET ahead of the lidar
+    lx = -LIDAR_OFFSET + bx + LIDAR_OFFSET * np.cos(yaw)
+    ly = by + LIDAR_OFFSET * np.sin(yaw)
+    d = np.hypot(px[None, :] - lx[:, None], py[None, :] - ly[:, None])
+    return bool(d.min() < collision_range)
+
+
+def safety_proxy(scans: list[Scan], actions: list[tuple[float, float, float]],
+                 answers: list[tuple[float, float, float, float] | None], collision_range: float,
+                 limits: tuple[float, float]) -> dict[str, Any]:
+    """The shares of answered scans whose command would close within ``collision_range`` in the
+    next control period: the policy's, and the recorded cmd_vel's (clipped to the hardware
+    ``limits``, as the robot clips them) where one answered."""
+    policy = [closes_in(s, v, w, collision_range) for s, (_, v, w) in zip(scans, actions)]
+    recorded = [closes_in(s, float(np.clip(a[2], -limits[0], limits[0])), float(np.clip(a[3], -limits[1], limits[1])),
+                          collision_range) for s, a in zip(scans, answers) if a is not None]
+    return {"horizon_s": PROXY_HORIZON, "collision_range": collision_range, "scans": len(policy),
+            "policy_unsafe": int(sum(policy)), "policy_share": round(sum(policy) / len(policy), 5) if policy else None,
+            "recorded_scans": len(recorded), "recorded_unsafe": int(sum(recorded)),
+            "recorded_share": round(sum(recorded) / len(recorded), 5) if recorded else None}
 
 
 def _points(data: bytes, odom: Any) -> np.ndarray:
