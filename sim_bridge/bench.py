@@ -29,6 +29,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rounds", type=int, default=5, help="alternating measurement rounds (median)")
     parser.add_argument("--envs", type=int, default=8, help="environments driven over Zenoh (default: 8)")
     parser.add_argument("--maze", default="paper", help="maze name or file")
+    parser.add_argument("--config", action="append", default=[], metavar="FILE",
+                        help="YAML config of the simulator, e.g. sim_bridge/configs/realistic.yaml (repeatable)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one sim config value")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -82,8 +85,11 @@ def run(args: argparse.Namespace) -> int:
     from sim_bridge.process import BridgeProcess
     from sim_bridge.simulator import MazeSim
 
+    from hddpg import config as cfg
+    from sim_bridge.config import SimConfig
+
     maze = load_maze(args.maze)
-    sim = MazeSim(maze)
+    sim = MazeSim(maze, cfg.load(SimConfig, args.config, args.set))
     goal = maze.scenario_goal(1)
 
     sim.set_command(0.22, 0.3)
@@ -92,7 +98,8 @@ def run(args: argparse.Namespace) -> int:
     mujoco.mj_step(sim.model, sim.data, n_phys)
     physics = n_phys / (time.perf_counter() - t0)
 
-    bridge = BridgeProcess(envs=args.envs, maze=args.maze).start()
+    sim_args = (*(a for f in args.config for a in ("--config", f)), *(a for o in args.set for a in ("--set", o)))
+    bridge = BridgeProcess(envs=args.envs, maze=args.maze, extra_args=sim_args).start()
     session = open_session(make_config(connect=[bridge.endpoint]))
     inproc, zenoh_rates, ratios, resets = [], [], [], 0
     try:
@@ -129,6 +136,7 @@ def run(args: argparse.Namespace) -> int:
         "physics_timestep_s": sim.model.opt.timestep,
         "control_period_s": sim.config.physics.control_period,
         "resets_inproc": resets,
+        "sim_config": list(args.config), "sim_set": list(args.set),
     }
     emit(result, args.json)
     return 0
