@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -20,12 +20,36 @@ def draw_maze(maze: Maze, path: str | Path, *, pose: tuple[float, float, float] 
     """Draw ``maze`` to a PNG at ``path``; optionally a robot pose with its lidar beams
     (counter-clockwise from the robot's front), a trajectory, subgoals, and ``paths`` given as
     (points, colour, label) with one legend entry per label (e.g. evaluation episodes)."""
+    fig, ax = maze_figure()
+    draw_maze_on(ax, maze, pose=pose, ranges=ranges, lidar_offset=lidar_offset, range_max=range_max,
+                 trajectory=trajectory, subgoals=subgoals, paths=paths, title=title)
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(out)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return out
+
+
+def maze_figure(dpi: int = 110) -> tuple[Any, Any]:
+    """A matplotlib figure and axes of the size maze pictures have (Agg backend, no screen)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 7), dpi=110)
+    return plt.subplots(figsize=(7, 7), dpi=dpi)
+
+
+def draw_maze_on(ax: Any, maze: Maze, *, pose: tuple[float, float, float] | None = None,
+                 ranges: np.ndarray | None = None, lidar_offset: float = -0.064, range_max: float = 3.5,
+                 trajectory: Sequence[tuple[float, float]] | None = None,
+                 subgoals: Sequence[tuple[float, float]] | None = None,
+                 paths: Sequence[tuple[Sequence[tuple[float, float]], str, str]] = (),
+                 title: str | None = None) -> None:
+    """What :func:`draw_maze` draws, on the matplotlib axes ``ax``."""
     x_min, x_max, y_min, y_max = maze.bounds
     c = maze.cell_size
     for i in range(maze.cols + 1):
@@ -74,9 +98,3 @@ def draw_maze(maze: Maze, path: str | Path, *, pose: tuple[float, float, float] 
     ax.set_ylabel("y (m)")
     ax.set_title(title or f"maze '{maze.name}'")
     ax.legend(loc="lower left", fontsize=8, framealpha=0.9)
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(out)
-    plt.close(fig)
-    return out

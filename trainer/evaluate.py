@@ -6,8 +6,7 @@ drawn in [-pi/4, pi/4] (seeded, so two evaluations with the same seed see the sa
 lasts at most the scenario's ``max_steps`` unless told otherwise. A checkpoint's policy acts from
 this process; a bundle is run by ``hddpg serve`` processes (:mod:`trainer.served_policy`) while
 the same episode loop watches. Reports ``eval_sr``, ``as`` (the flat score), episode and path
-lengths, collisions, time-outs. ``sim_config`` files and ``sim_set`` overrides configure the
-embedded sim (the realism model, noise); the result names them.
+lengths, collisions, time-outs.
 """
 
 from __future__ import annotations
@@ -36,6 +35,7 @@ class Policy(Protocol):
     def start(self, slot: int, frame: Frame) -> None: ...
     def act(self, slot: int, frame: Frame) -> Any: ...
     def observe(self, slot: int, frame: Frame, action: Any, reward: float, nxt: Frame, terminated: bool) -> None: ...
+    def subgoal(self, slot: int) -> tuple[float, float] | None: ...
     def close(self) -> None: ...
 
 
@@ -55,6 +55,11 @@ class CheckpointPolicy:
     @torch.no_grad()
     def observe(self, slot: int, frame: Frame, action: Any, reward: float, nxt: Frame, terminated: bool) -> None:
         self.agent.observe(slot, frame, action, reward, nxt, terminated, store=False)
+
+    def subgoal(self, slot: int) -> tuple[float, float] | None:
+        """The hierarchical agent's current subgoal (None for a flat agent)."""
+        held = getattr(self.agent, "subgoal", None)
+        return None if held is None else held(slot)
 
     def close(self) -> None:
         """Nothing to release."""
@@ -86,14 +91,13 @@ def bundle_config(bundle: Path) -> TrainConfig:
 def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, episodes: int | None = None,
              seed: int | None = None, envs: int = 1, connect: list[str] | None = None,
              listen: list[str] | None = None, scenario: int | None = None, max_steps: int | None = None,
-             plot: Path | None = None, quiet: bool = False, sim_config: list[Path] | None = None,
-             sim_set: list[str] | None = None) -> dict[str, Any]:
+             plot: Path | None = None, gif: Path | None = None, quiet: bool = False) -> dict[str, Any]:
     """Run the deterministic policy of a ``checkpoint`` (from this process) or of a ``bundle``
     (served by ``hddpg serve`` processes) for ``episodes`` episodes; the metrics (a progress bar
-    on stderr unless ``quiet``), and with ``plot`` a PNG of every episode's path on the maze."""
+    on stderr unless ``quiet``), with ``plot`` a PNG of every episode's path and the subgoals on
+    the maze, with ``gif`` an animated GIF of the first episode."""
     if (checkpoint is None) == (bundle is None):
         raise ConfigError("evaluate takes exactly one of a checkpoint and a bundle")
-    sim_args = embedded_sim_args(sim_config or [], sim_set or [], connect or listen)
     if checkpoint is not None:
         agent, cfg = load_agent(checkpoint, envs)
         source = {"checkpoint": str(checkpoint)}
@@ -102,11 +106,10 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
         source = {"bundle": str(bundle)}
     if scenario is not None:
         cfg.run.scenario = scenario
-    cfg.realism.randomize = False  # the sim as configured (--sim-config, --set), never a training draw
     ec = cfg.eval
     episodes = episodes or ec.episodes
     seed = ec.seed if seed is None else seed
-    bridges = Bridges(cfg, n_envs=envs, connect=connect or [], listen=listen or [], sim_args=sim_args)
+    bridges = Bridges(cfg, n_envs=envs, connect=connect or [], listen=listen or [])
     try:
         run_envs = make_envs(cfg, bridges.open(), jitter=(ec.jitter_xy, ec.jitter_yaw), max_steps=max_steps)
         if checkpoint is not None:
@@ -124,37 +127,28 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
     finally:
         bridges.close()
     result = summarise(records, **source, seed=seed, algo=cfg.run.algo, scenario=cfg.run.scenario)
-    if sim_args:
-        result["sim_config"] = [str(f) for f in sim_config or []]
-        result["sim_set"] = list(sim_set or [])
     if plot is not None:
         from sim_bridge.maze import load_maze
         from trainer.plot import plot_paths
 
         what = f"{source.get('checkpoint') or source['bundle']}: eval_sr {result['eval_sr']:.2f} over {len(records)}"
         result["plot"] = str(plot_paths(load_maze(cfg.bridge.maze), records, plot, title=what))
+    if gif is not None:
+        from sim_bridge.animation import animate_episode
+        from sim_bridge.maze import load_maze
+
+        first = records[0]
+        what = f"{source.get('checkpoint') or source['bundle']}: episode seed {first['seed']}, {first['event']}"
+        result["gif"] = str(animate_episode(load_maze(cfg.bridge.maze), first["points"], first["yaws"], gif,
+                                            subgoals=first["subgoals"], title=what))
     return result
-
-
-def embedded_sim_args(files: list[Path], overrides: list[str], elsewhere: list[str] | None) -> tuple[str, ...]:
-    """The embedded sim's --config and --set flags, checked here first so that a bad file or key
-    fails before any process starts; a ConfigError when the sim is not the embedded one."""
-    if not files and not overrides:
-        return ()
-    if elsewhere:
-        raise ConfigError("--sim-config and --set configure the embedded sim; with --connect or --listen give "
-                          "them to the 'hddpg sim' you started (--config, --set)")
-    from hddpg import config as cfg
-    from sim_bridge.config import SimConfig
-
-    cfg.load(SimConfig, list(files), list(overrides))
-    return (*(a for f in files for a in ("--config", str(f))), *(a for o in overrides for a in ("--set", o)))
 
 
 def run_episodes(policy: Policy, envs: list[MazeNavEnv], episodes: int, seed: int,
                  bar: tqdm) -> list[dict[str, Any]]:
     """``episodes`` episodes over ``envs`` (episode k seeded ``seed + k``); one record each:
-    steps, flat score, path length and points, seed, and the event that ended it."""
+    steps, flat score, path length, points and yaws, the subgoal held at each step (None without
+    one), seed, and the event that ended it."""
     records: list[dict[str, Any]] = []
     frames: list[Any] = [None] * len(envs)
     stats: list[dict[str, Any]] = [{} for _ in envs]
@@ -165,11 +159,14 @@ def run_episodes(policy: Policy, envs: list[MazeNavEnv], episodes: int, seed: in
                 env.reset(seed=seed + launched)
                 frames[i] = env.frame
                 stats[i] = {"steps": 0, "score": 0.0, "path": 0.0, "seed": seed + launched,
-                            "points": [(frames[i].odom.x, frames[i].odom.y)]}
+                            "points": [(frames[i].odom.x, frames[i].odom.y)], "yaws": [frames[i].odom.yaw],
+                            "subgoals": []}
                 launched += 1
                 policy.start(i, frames[i])
         active = [i for i in range(len(envs)) if frames[i] is not None]
         actions = {i: policy.act(i, frames[i]) for i in active}
+        for i in active:
+            stats[i]["subgoals"].append(policy.subgoal(i))
         for i in active:
             if actions[i] is not None:
                 envs[i].send(actions[i])
@@ -181,6 +178,7 @@ def run_episodes(policy: Policy, envs: list[MazeNavEnv], episodes: int, seed: in
             s["score"] += reward
             s["path"] += math.hypot(nxt.odom.x - frames[i].odom.x, nxt.odom.y - frames[i].odom.y)
             s["points"].append((nxt.odom.x, nxt.odom.y))
+            s["yaws"].append(nxt.odom.yaw)
             frames[i] = nxt
             if terminated or truncated:
                 records.append({**s, "event": nxt.event})

@@ -18,7 +18,8 @@ import zenoh
 
 from hddpg import keys
 from hddpg.errors import HddpgError
-from hddpg.messages import encode_goal
+from hddpg.messages import decode_goal, encode_goal
+from hddpg.zenoh_link import declare_latched_subscriber
 from hddpg.sim_link import LinkTimeout
 from policy_server.process import ServerProcess
 from trainer.env import Frame, MazeNavEnv
@@ -41,6 +42,11 @@ class ServedPolicy:
                                       log_path=Path(self._logs.name) / f"serve-{i}.log")
                         for i, ns in enumerate(names)]
         self._goals = [session.declare_publisher(keys.join(ns, "goal_pose")) for ns in names]
+        self._subgoals: list[tuple[float, float] | None] = [None] * len(names)
+        self._episode_start = [0] * len(names)
+        self._subgoal_subs = [declare_latched_subscriber(session, keys.join(ns, keys.POLICY_SUBGOAL),
+                                                         lambda s, i=i: self._on_subgoal(i, s.payload.to_bytes()))
+                              for i, ns in enumerate(names)]
         try:
             deadline = time.monotonic() + timeout
             for server in self.servers:
@@ -74,6 +80,7 @@ class ServedPolicy:
 
     def start(self, slot: int, frame: Frame) -> None:
         """A new episode: its goal to the server."""
+        self._episode_start[slot], self._subgoals[slot] = frame.odom.stamp_ns, None
         self._goals[slot].put(encode_goal(time.time_ns(), *frame.goal, frame_id="odom"))
 
     def act(self, slot: int, frame: Frame) -> None:
@@ -83,6 +90,16 @@ class ServedPolicy:
     def observe(self, slot: int, frame: Frame, action: Any, reward: float, nxt: Frame, terminated: bool) -> None:
         """Nothing to learn or track here."""
 
+    def _on_subgoal(self, slot: int, payload: bytes) -> None:
+        """A server's ``policy/subgoal``; one stamped before the episode started is an old one."""
+        g = decode_goal(payload)
+        if g.stamp_ns >= self._episode_start[slot]:
+            self._subgoals[slot] = (g.x, g.y)
+
+    def subgoal(self, slot: int) -> tuple[float, float] | None:
+        """The subgoal the server last published in this episode (None before one came)."""
+        return self._subgoals[slot]
+
     def close(self) -> None:
         """Stop the servers and undeclare the goal publishers."""
         for server in self.servers:
@@ -90,6 +107,9 @@ class ServedPolicy:
         for pub in self._goals:
             pub.undeclare()
         self._goals = []
+        for sub in self._subgoal_subs:
+            sub.undeclare()
+        self._subgoal_subs = []
         if self._logs is not None:
             self._logs.cleanup()
             self._logs = None
