@@ -6,7 +6,8 @@ drawn in [-pi/4, pi/4] (seeded, so two evaluations with the same seed see the sa
 lasts at most the scenario's ``max_steps`` unless told otherwise. A checkpoint's policy acts from
 this process; a bundle is run by ``hddpg serve`` processes (:mod:`trainer.served_policy`) while
 the same episode loop watches. Reports ``eval_sr``, ``as`` (the flat score), episode and path
-lengths, collisions, time-outs.
+lengths, collisions, time-outs. ``sim_config`` files and ``sim_set`` overrides configure the
+embedded sim (the realism model, noise); the result names them.
 """
 
 from __future__ import annotations
@@ -91,13 +92,15 @@ def bundle_config(bundle: Path) -> TrainConfig:
 def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, episodes: int | None = None,
              seed: int | None = None, envs: int = 1, connect: list[str] | None = None,
              listen: list[str] | None = None, scenario: int | None = None, max_steps: int | None = None,
-             plot: Path | None = None, gif: Path | None = None, quiet: bool = False) -> dict[str, Any]:
+             plot: Path | None = None, gif: Path | None = None, quiet: bool = False, sim_config: list[Path] | None = None,
+             sim_set: list[str] | None = None) -> dict[str, Any]:
     """Run the deterministic policy of a ``checkpoint`` (from this process) or of a ``bundle``
     (served by ``hddpg serve`` processes) for ``episodes`` episodes; the metrics (a progress bar
     on stderr unless ``quiet``), with ``plot`` a PNG of every episode's path and the subgoals on
     the maze, with ``gif`` an animated GIF of the first episode."""
     if (checkpoint is None) == (bundle is None):
         raise ConfigError("evaluate takes exactly one of a checkpoint and a bundle")
+    sim_args = embedded_sim_args(sim_config or [], sim_set or [], connect or listen)
     if checkpoint is not None:
         agent, cfg = load_agent(checkpoint, envs)
         source = {"checkpoint": str(checkpoint)}
@@ -106,10 +109,11 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
         source = {"bundle": str(bundle)}
     if scenario is not None:
         cfg.run.scenario = scenario
+    cfg.realism.randomize = False  # the sim as configured (--sim-config, --set), never a training draw
     ec = cfg.eval
     episodes = episodes or ec.episodes
     seed = ec.seed if seed is None else seed
-    bridges = Bridges(cfg, n_envs=envs, connect=connect or [], listen=listen or [])
+    bridges = Bridges(cfg, n_envs=envs, connect=connect or [], listen=listen or [], sim_args=sim_args)
     try:
         run_envs = make_envs(cfg, bridges.open(), jitter=(ec.jitter_xy, ec.jitter_yaw), max_steps=max_steps)
         if checkpoint is not None:
@@ -127,6 +131,9 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
     finally:
         bridges.close()
     result = summarise(records, **source, seed=seed, algo=cfg.run.algo, scenario=cfg.run.scenario)
+    if sim_args:
+        result["sim_config"] = [str(f) for f in sim_config or []]
+        result["sim_set"] = list(sim_set or [])
     if plot is not None:
         from sim_bridge.maze import load_maze
         from trainer.plot import plot_paths
@@ -142,6 +149,21 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
         result["gif"] = str(animate_episode(load_maze(cfg.bridge.maze), first["points"], first["yaws"], gif,
                                             subgoals=first["subgoals"], title=what))
     return result
+
+
+def embedded_sim_args(files: list[Path], overrides: list[str], elsewhere: list[str] | None) -> tuple[str, ...]:
+    """The embedded sim's --config and --set flags, checked here first so that a bad file or key
+    fails before any process starts; a ConfigError when the sim is not the embedded one."""
+    if not files and not overrides:
+        return ()
+    if elsewhere:
+        raise ConfigError("--sim-config and --set configure the embedded sim; with --connect or --listen give "
+                          "them to the 'hddpg sim' you started (--config, --set)")
+    from hddpg import config as cfg
+    from sim_bridge.config import SimConfig
+
+    cfg.load(SimConfig, list(files), list(overrides))
+    return (*(a for f in files for a in ("--config", str(f))), *(a for o in overrides for a in ("--set", o)))
 
 
 def run_episodes(policy: Policy, envs: list[MazeNavEnv], episodes: int, seed: int,

@@ -14,10 +14,14 @@ existing FILE is replaced only with --force.
 --recording --bundle: runs the bundle over every recorded scan and odometry message, offline and
 as fast as possible, through the policy server's controller; compares its actions with the
 recorded cmd_vel and reports the trajectory's metrics. Needs no torch.
+--sim-config FILE / --set KEY=VALUE: the embedded sim's configuration, for instance the
+realistic TurtleBot3 (sim_bridge/configs/realistic.yaml); the result names them.
 
 examples:
   hddpg evaluate --checkpoint runs/hddpg_s1/trial_0/checkpoint.pt --episodes 100 --seed 1 --json
   hddpg evaluate --bundle models/hddpg_s1 --episodes 20 --seed 1 --plot eval.png --json
+  hddpg evaluate --bundle models/hddpg_s1 --sim-config sim_bridge/configs/realistic.yaml --json
+  hddpg evaluate --bundle models/hddpg_s1 --set odom.xy_noise_std=0.02 --episodes 50 --json
   hddpg evaluate --recording run.mcap --bundle models/hddpg_s1 --plot run.png --json
   hddpg evaluate --recording ../shared/data/real_tb3/sesasr_yousefh112_lab07_real_17_22_58 \
       --bundle models/hddpg_s1 --goal 1.0,0.5
@@ -49,6 +53,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", type=int, choices=(1, 2, 3), help="scenario (default: the policy's)")
     parser.add_argument("--max-steps", type=int, help="steps per episode (default: the scenario's)")
     parser.add_argument("--envs", type=int, default=1, help="environments evaluated at once")
+    parser.add_argument("--sim-config", action="append", default=[], type=Path, metavar="FILE",
+                        help="YAML config of the embedded sim (repeatable; e.g. sim_bridge/configs/realistic.yaml)")
+    parser.add_argument("--set", dest="sim_set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override one value of the embedded sim's config, e.g. odom.xy_noise_std=0.02")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     add_zenoh_arguments(parser, default_namespace="sim", without_flags=EMBEDDED_SIM)
@@ -87,6 +95,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--max-steps must be a positive number of steps, got {args.max_steps}")
     result = evaluate(args.checkpoint, bundle=args.bundle, episodes=args.episodes, seed=args.seed,
                       envs=args.envs, connect=args.connect, listen=args.listen, scenario=args.scenario,
-                      max_steps=args.max_steps, plot=args.plot, gif=args.gif, quiet=args.quiet)
+                      max_steps=args.max_steps, plot=args.plot, gif=args.gif, quiet=args.quiet,
+                      sim_config=args.sim_config, sim_set=args.sim_set)
     emit(result, args.json)
     return 0
