@@ -43,7 +43,9 @@ def live_run(tmp_path_factory) -> dict[str, Any]:
         for r in s.get("sim/sim/reset", payload=b'{"scenario": 1}', timeout=5):
             assert r.ok is not None
         server = subprocess.Popen([sys.executable, "-m", "hddpg", "serve", "--bundle", str(BUNDLE),
-                                   "--goal", "-2.5,2.5", "--namespace", "sim", "--connect", sim.endpoint, "--json"],
+                                   "--goal", "-2.5,2.5", "--namespace", "sim", "--connect", sim.endpoint, "--json",
+                                   # exact odometry: the server's arrival is the sim's l_b, no margin
+                                   "--set", "arrival_margin=0.0"],
                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         outcome = None
         deadline = time.monotonic() + 500 * 0.2 / SPEED + 30  # the scenario's 500 steps, sped up
@@ -83,11 +85,13 @@ def test_sim_and_server_reach_the_scenario_1_goal(live_run):
 
 @pytest.mark.slow
 def test_offline_evaluation_of_the_recording_agrees_with_the_live_run(live_run):
+    from policy_server.config import ServeConfig
     from policy_server.offline import evaluate_recording
 
     live = live_run["status"]
     report = evaluate_recording(live_run["recording"], BUNDLE, goal=(-2.5, 2.5),
-                                stamps=(live["first_scan_stamp_ns"], live["last_scan_stamp_ns"]))
+                                stamps=(live["first_scan_stamp_ns"], live["last_scan_stamp_ns"]),
+                                config=ServeConfig(arrival_margin=0.0))  # as the live server ran
     assert report["success"] is live["success"]
     assert report["score"] == pytest.approx(live["score"], abs=1e-6)
     assert report["scored_steps"] == live["scored_steps"]
