@@ -26,6 +26,7 @@ from serving import Server
 from sim_bridge.maze import load_maze
 from sim_bridge.process import BridgeProcess
 from sim_bridge.visuals import MAP_RESOLUTION, OCCUPIED, occupancy
+from viewer.scene import draw_scene, in_map, scene_at
 from waiting import flushed_messages, wait_for_route, wait_until
 
 LATCHED = ("tf_static", "map", keys.SIM_GOAL)
@@ -164,3 +165,10 @@ def test_a_served_run_records_robot_scan_maze_and_subgoals_to_mcap(tmp_path: Pat
     assert (marks["goal"].x, marks["goal"].y) == (-2.5, 2.5)
     assert (marks["subgoal"].x, marks["subgoal"].y) == (subgoal.x, subgoal.y)
     assert math.hypot(subgoal.x, subgoal.y) < 7.1  # inside the maze
+    # what the Foxglove layout shows, drawn from this recording without Foxglove
+    scene = scene_at(out, "sim", 1.0)
+    assert set(scene["frames"]) == {"odom", "base_footprint", "base_scan"} and scene["grid"].cells.shape == (204, 204)
+    x, y, _ = in_map(scene["frames"], "base_scan")
+    robot = TFMessage.deserialize(last["/sim/tf"]).transforms[0].transform.translation
+    assert math.hypot(x - robot.x, y - robot.y) == pytest.approx(0.064, abs=1e-6)
+    assert draw_scene(out, tmp_path / "view.png").stat().st_size > 20_000

@@ -14,6 +14,7 @@ examples:
   hddpg view --namespace tb3_0 --connect tcp/192.168.1.20:7447   # a robot behind zenoh-bridge-ros2dds
   hddpg view --namespace sim/0 --port 8766              # one environment of 'hddpg sim --envs 4'
   hddpg view --namespace tb3_0 --layout tb3_0.json      # the layout for that namespace
+  hddpg view --draw run.mcap --out run.png --at 0.5     # that view, drawn from a recording
 """
 
 from __future__ import annotations
@@ -37,7 +38,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="address the WebSocket server binds to (default: 127.0.0.1, this machine only)")
     parser.add_argument("--layout", type=Path, metavar="FILE",
                         help="write the Foxglove layout for --namespace to FILE (Layouts, Import from file), then exit")
-    parser.add_argument("--force", action="store_true", help="replace an existing --layout FILE")
+    parser.add_argument("--draw", type=Path, metavar="RECORDING",
+                        help="draw what the layout shows from an MCAP recording of the namespace's keys to --out PNG "
+                             "(without Foxglove), then exit")
+    parser.add_argument("--out", type=Path, metavar="PNG", help="the picture of --draw")
+    parser.add_argument("--at", type=float, default=1.0, metavar="FRACTION",
+                        help="the instant --draw shows, as a fraction of the recording (default: 1, its end)")
+    parser.add_argument("--force", action="store_true", help="replace an existing --layout FILE or --out PNG")
     parser.add_argument("--json", action="store_true", help="print a JSON ready line and, at the end, the counts")
     add_zenoh_arguments(parser, default_namespace="sim", private=True)
 
@@ -47,16 +54,25 @@ def run(args: argparse.Namespace) -> int:
     import json
 
     from hddpg.errors import ConfigError
-    from hddpg.zenoh_link import config_from_args, open_session
-    from viewer.forward import Forwarder
 
     if args.layout:
         from viewer.layout import write_layout
 
         emit({"layout": str(write_layout(args.layout, args.namespace, force=args.force))}, args.json)
         return 0
+    if args.draw:
+        from viewer.scene import draw_scene
+
+        if args.out is None:
+            raise ConfigError("--draw RECORDING needs --out PNG")
+        emit({"picture": str(draw_scene(args.draw, args.out, namespace=args.namespace, fraction=args.at,
+                                        force=args.force))}, args.json)
+        return 0
     if not 0 < args.port < 65536:
         raise ConfigError(f"--port {args.port}: expected a TCP port between 1 and 65535")
+    from hddpg.zenoh_link import config_from_args, open_session
+    from viewer.forward import Forwarder
+
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
