@@ -29,6 +29,8 @@ class Server:
                  bundle: Path = BUNDLE) -> None:
         self.namespace = namespace
         where = ["--connect", connect_to] if connect_to else ["--listen", loopback(free_port())]
+        self.endpoint = where[1]
+        self.connected_elsewhere = connect_to is not None
         self.proc = subprocess.Popen([sys.executable, "-m", "hddpg", "serve", "--bundle", str(bundle),
                                       *where, "--namespace", namespace, "--json", *args],
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -79,6 +81,8 @@ class Server:
         """SIGTERM the server; its exit code and stdout (the final status line with --json)."""
         self.proc.send_signal(signal.SIGTERM)
         out, _ = self.proc.communicate(timeout=30)
+        if not self.connected_elsewhere:  # the link closes after the last bytes the server sent
+            wait_until(lambda: not list(self.session.info.peers_zid()), "the server's link to close")
         for sub in self._subs:
             sub.undeclare()
         self.session.close()

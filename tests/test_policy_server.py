@@ -5,9 +5,7 @@ from __future__ import annotations
 
 import json
 import math
-import queue
 import shutil
-import signal
 import subprocess
 import sys
 import time
@@ -18,12 +16,13 @@ import pytest
 
 from conftest import REAL_BAG_DIRS, REPO
 from hddpg.messages import (decode_velocity, encode_goal, encode_odom, encode_scan, encode_twist)
-from hddpg.zenoh_link import free_port, loopback, make_config, open_session
+from hddpg.zenoh_link import free_port, loopback
 from policy_server.bundle import Bundle, BundleError
 from policy_server.config import ServeConfig
 from policy_server.controller import ESTOP, GOAL_REACHED, RUNNING, STALE, NavigationController
 from policy_server.feeds import make_feed, parse_attachment
-from waiting import wait_for_subscriber, wait_until
+from serving import Server
+from waiting import wait_for_route, wait_until
 
 BUNDLE = REPO / "models" / "hddpg_s1"
 
@@ -207,57 +206,27 @@ def test_real_recordings_scans_go_through_the_adapter(bundle, bag):
 
 
 # ---------------------------------------------------------------- over Zenoh
-class _ServerProcess:
-    def __init__(self, *args: str):
-        self.port = free_port()
-        self.proc = subprocess.Popen([sys.executable, "-m", "hddpg", "serve", "--bundle", str(BUNDLE),
-                                      "--listen", loopback(self.port), "--json", *args],
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        line = self.proc.stdout.readline()
-        assert json.loads(line)["event"] == "ready", self.proc.stderr.read()
-        self.session = open_session(make_config(connect=[loopback(self.port)]))
-        wait_for_subscriber(self.session, "**")  # the server's subscribers: what is put reaches it
-
-    def collect(self, key: str) -> "queue.SimpleQueue":
-        q: queue.SimpleQueue = queue.SimpleQueue()
-        self.session.declare_subscriber(key, lambda s: q.put((s.payload.to_bytes(),
-                                                               s.attachment.to_bytes() if s.attachment else None)))
-        return q
-
-    def stop(self) -> tuple[int, str]:
-        self.proc.send_signal(signal.SIGTERM)
-        out, _ = self.proc.communicate(timeout=10)
-        # the link closes after the last bytes the server sent: its final messages are in
-        wait_until(lambda: not list(self.session.info.peers_zid()), "the server's link to close")
-        self.session.close()
-        return self.proc.returncode, out
-
-
-def _status(q: "queue.SimpleQueue") -> dict:
-    last = None
-    deadline = time.monotonic() + 3
-    while time.monotonic() < deadline:
-        try:
-            last = json.loads(q.get(timeout=0.2)[0])
-        except queue.Empty:
-            if last is not None:
-                return last
-    return last
+def _drive(srv: Server, odom, scan, stamps) -> None:
+    """Odometry and a scan per stamp, each scan answered before the next (none superseded)."""
+    for k in stamps:
+        before = srv.latest.get("scans", 0) if srv.latest else 0
+        odom.put(_odom(k * 50_000_000))
+        scan.put(_scan(k * 50_000_000))
+        srv.wait_status(lambda st, n=before: st["scans"] > n, f"scan {k} to be handled")
 
 
 def test_rmw_feed_answers_rmw_style_with_the_attachment():
-    srv = _ServerProcess("--feed", "rmw", "--domain", "0", "--goal", "-2.5,2.5")
+    srv = Server("--feed", "rmw", "--domain", "0", "--goal", "-2.5,2.5", "--set", "status_period=0.05")
+    got: list = []
+    feed = make_feed("rmw", "", 0)
+    sub = srv.session.declare_subscriber(feed.cmd_vel, lambda smp: got.append(
+        (smp.payload.to_bytes(), smp.attachment.to_bytes() if smp.attachment else None)))
     try:
-        feed = make_feed("rmw", "", 0)
-        cmds = srv.collect(feed.cmd_vel)
-        s = srv.session
-        scan_key = feed.scan.replace("*", "RIHS01_" + "0" * 64)
-        odom_key = feed.odom.replace("*", "RIHS01_" + "1" * 64)
-        for k in range(5):
-            s.put(odom_key, _odom(k * 50_000_000))
-            s.put(scan_key, _scan(k * 50_000_000))
-            time.sleep(0.05)
-        got = [cmds.get(timeout=3) for _ in range(5)]
+        wait_for_route(srv.endpoint, feed.cmd_vel)
+        odom = srv.publisher(feed.odom.replace("*", "RIHS01_" + "1" * 64))
+        scan = srv.publisher(feed.scan.replace("*", "RIHS01_" + "0" * 64))
+        _drive(srv, odom, scan, range(5))
+        wait_until(lambda: len(got) >= 5, "five commands")
         assert feed.cmd_vel.startswith("0/cmd_vel/geometry_msgs::msg::dds_::Twist_/RIHS01_9c45bf16")
         seqs = []
         for payload, attachment in got:
@@ -266,74 +235,58 @@ def test_rmw_feed_answers_rmw_style_with_the_attachment():
             seq, stamp, gid = parse_attachment(attachment)
             seqs.append(seq)
             assert len(gid) == 16 and abs(stamp - time.time_ns()) < 60e9
-        assert seqs == sorted(seqs) and len(set(seqs)) == 5
+        assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)
     finally:
+        sub.undeclare()
         srv.stop()
 
 
 def test_goal_changes_estop_and_final_zero_over_zenoh():
-    srv = _ServerProcess("--namespace", "tb3_0", "--goal", "-2.5,2.5")
+    srv = Server("--goal", "-2.5,2.5", "--set", "status_period=0.05", namespace="tb3_0")
+    cmds = srv.collect("cmd_vel")
     try:
-        s = srv.session
-        status = srv.collect("tb3_0/policy/status")
-        cmds = srv.collect("tb3_0/cmd_vel")
-        for k in range(3):
-            s.put("tb3_0/odom", _odom(k * 50_000_000))
-            s.put("tb3_0/scan", _scan(k * 50_000_000))
-            time.sleep(0.05)
-        s.put("tb3_0/goal_pose", encode_goal(0, 1.5, -1.5))
-        time.sleep(0.3)
-        assert _status(status)["goal"] == [1.5, -1.5]
-        s.put("tb3_0/goal_pose", encode_goal(0, 50.0, 0.0))
-        time.sleep(0.3)
-        st = _status(status)
+        wait_for_route(srv.endpoint, "tb3_0/cmd_vel")
+        odom, scan, goal, estop = (srv.publisher(t) for t in ("odom", "scan", "goal_pose", "policy/estop"))
+        _drive(srv, odom, scan, range(3))
+        goal.put(encode_goal(0, 1.5, -1.5))
+        srv.wait_status(lambda st: st["goal"] == [1.5, -1.5], "the new goal")
+        goal.put(encode_goal(0, 50.0, 0.0))
+        st = srv.wait_status(lambda st: st["last_refusal"], "the goal outside the workspace to be refused")
         assert st["goal"] == [1.5, -1.5] and "outside the workspace" in st["last_refusal"]
-        s.put("tb3_0/policy/estop", b"true")
-        time.sleep(0.2)
-        while not cmds.empty():
-            cmds.get()
-        for k in range(3, 6):
-            s.put("tb3_0/odom", _odom(k * 50_000_000))
-            s.put("tb3_0/scan", _scan(k * 50_000_000))
-            time.sleep(0.05)
-        time.sleep(0.2)
-        latched = [decode_velocity(cmds.get(timeout=2)[0]) for _ in range(3)]
-        assert all((c.v, c.w) == (0.0, 0.0) for c in latched)
-        assert _status(status)["state"] == "estop"
-        s.put("tb3_0/policy/estop", b"false")
-        time.sleep(0.2)
-        liveliness = [str(r.ok.key_expr) for r in s.liveliness().get("tb3_0/policy/alive", timeout=2) if r.ok]
+        estop.put(b"true")
+        srv.wait_status(lambda st: st["estop"], "the e-stop to latch")
+        latched_from = len(cmds)
+        _drive(srv, odom, scan, range(3, 6))
+        wait_until(lambda: len(cmds) >= latched_from + 3, "three commands while latched")
+        assert all((decode_velocity(c).v, decode_velocity(c).w) == (0.0, 0.0) for c in cmds[latched_from:])
+        assert srv.latest["state"] == "estop"
+        estop.put(b"false")
+        srv.wait_status(lambda st: not st["estop"], "the explicit clear")
+        liveliness = [str(r.ok.key_expr) for r in srv.session.liveliness().get("tb3_0/policy/alive", timeout=2)
+                      if r.ok]
         assert liveliness == ["tb3_0/policy/alive"]
-        while not cmds.empty():
-            cmds.get()
     finally:
         code, out = srv.stop()
     assert code == 0
     final = json.loads(out.strip().splitlines()[-1])
     assert final["event"] == "stopped"
-    last = None
-    while not cmds.empty():
-        last = cmds.get()
-    assert last is not None and (decode_velocity(last[0]).v, decode_velocity(last[0]).w) == (0.0, 0.0)
+    last = decode_velocity(cmds[-1])
+    assert (last.v, last.w) == (0.0, 0.0)
 
 
 def test_watchdog_publishes_zero_when_data_stops():
-    srv = _ServerProcess("--namespace", "wd", "--goal", "-2.5,2.5", "--set", "stale_after=0.3")
+    srv = Server("--goal", "-2.5,2.5", "--set", "stale_after=0.3", "--set", "status_period=0.05", namespace="wd")
+    cmds = srv.collect("cmd_vel")
     try:
-        s = srv.session
-        cmds = srv.collect("wd/cmd_vel")
-        status = srv.collect("wd/policy/status")
-        s.put("wd/odom", _odom(0))
-        s.put("wd/scan", _scan(0))
-        cmds.get(timeout=2)
-        time.sleep(0.6)
-        stale = [decode_velocity(cmds.get(timeout=2)[0]) for _ in range(3)]
-        assert all((c.v, c.w) == (0.0, 0.0) for c in stale)
-        assert _status(status)["state"] == "stale"
-        s.put("wd/odom", _odom(10**9))
-        s.put("wd/scan", _scan(10**9))
-        time.sleep(0.3)
-        assert _status(status)["state"] in ("running", "stale")
+        wait_for_route(srv.endpoint, "wd/cmd_vel")
+        odom, scan = srv.publisher("odom"), srv.publisher("scan")
+        _drive(srv, odom, scan, [0])
+        srv.wait_status(lambda st: st["state"] == "stale", "the watchdog to declare the data stale")
+        stale_from = len(cmds)
+        wait_until(lambda: len(cmds) >= stale_from + 3, "three watchdog stops")
+        assert all((decode_velocity(c).v, decode_velocity(c).w) == (0.0, 0.0) for c in cmds[stale_from:])
+        _drive(srv, odom, scan, [20])
+        srv.wait_status(lambda st: st["state"] == "running", "driving again on fresh data")
     finally:
         srv.stop()
 

@@ -53,7 +53,7 @@ class ReplayBuffer:
         return rng.integers(0, len(self), size=batch)
 
     def tensors(self, positions: np.ndarray, names: tuple[str, ...]) -> dict[str, torch.Tensor]:
-        """The named fields at ``positions`` as torch tensors."""
+        """The named fields at ``positions`` as (CPU) torch tensors."""
         return {n: torch.from_numpy(self.data[n][positions]) for n in names}
 
     def state_dict(self) -> dict[str, Any]:
@@ -94,6 +94,10 @@ class Segment:
     pose: torch.Tensor      # (B, L, 3)
     action: torch.Tensor    # (B, L, 2)
     mask: torch.Tensor      # (B, L), 1 where a step exists
+
+    def to(self, device: torch.device) -> "Segment":
+        """The segment on ``device``."""
+        return Segment(*(t.to(device, non_blocking=True) for t in (self.obs, self.pose, self.action, self.mask)))
 
 
 class HighBuffer(ReplayBuffer):

@@ -33,7 +33,10 @@ class RunConfig:
                                     min=0.0)
     start_jitter_yaw: float = option(0.0, "training start yaw drawn within +- this (rad)", min=0.0)
     goal: list[float] = option([], "a goal [x, y] in place of the scenario's target (empty: the scenario's)")
-    torch_threads: int = option(2, "torch intra-op threads (0: torch's default)", min=0)
+    torch_threads: int = option(0, "torch intra-op threads (0: this training's share of the cores it may use, "
+                                   "less one for its bridges; at least 1)", min=0)
+    device: str = option("auto", "where the networks learn: cpu, cuda, or auto (cuda when torch sees a GPU)",
+                         choices=("auto", "cpu", "cuda"))
     tensorboard_every: int = option(100, "TensorBoard: log the update scalars once every this many updates "
                                          "(0: write no event files)", min=0)
 
@@ -59,6 +62,15 @@ class LearnConfig:
                                         "hindsight toward a final goal reached later (0: none)", min=0.0, max=1.0)
     her_ratio: float = option(0.0, "HDDPG: share of sampled low-level transitions relabelled in hindsight "
                                    "toward a position reached later (0: none, as in the paper)", min=0.0, max=1.0)
+    update_path: str = option("auto", "fused: each update as one torch.compile'd graph (trainer/fused_update.py; "
+                                      "compiling takes 10-60 s); plain: the eager path, op by op (the same "
+                                      "mathematics); auto: fused when a trial may run fused_from_steps steps",
+                              choices=("auto", "fused", "plain"))
+    fused_from_steps: int = option(20_000, "update_path auto: the trial's step budget (run.step_budget, else "
+                                           "episodes x max_steps) from which compiling pays back", min=0)
+    matmul_dtype: str = option("auto", "dtype of the updates' matrix products: bf16 (fp32 weights, Adam state, "
+                                       "losses and targets), fp32, or auto (bf16 on CPUs with AMX-BF16 and on "
+                                       "GPUs with bf16, fused updates only)", choices=("auto", "bf16", "fp32"))
 
 
 @dataclass

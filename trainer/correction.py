@@ -58,7 +58,7 @@ def candidate_subgoals(original: torch.Tensor, start: torch.Tensor, end: torch.T
                        generator: torch.Generator) -> torch.Tensor:
     """(B, 2 + n_random, 2): the original subgoal, the achieved position, and Gaussian draws
     around it with std = radius / 2, clipped to the subgoal region."""
-    noise = torch.randn((end.shape[0], n_random, 2), generator=generator) * (radius / 2.0)
+    noise = torch.randn((end.shape[0], n_random, 2), generator=generator).to(end.device) * (radius / 2.0)
     cands = torch.cat([original[:, None], end[:, None], end[:, None] + noise], dim=1)
     return clip_to_region(cands, start, radius, low, high)
 
@@ -87,4 +87,4 @@ def off_policy_correction(low_actor: nn.Module, segment: Segment, original: torc
                                n_random=n_random, generator=generator)
     scores = segment_log_likelihood(low_actor, segment, cands, scale, n_beams)
     best = scores.argmax(dim=1)
-    return cands[torch.arange(cands.shape[0]), best], scores
+    return cands[torch.arange(cands.shape[0], device=cands.device), best], scores

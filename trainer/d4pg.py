@@ -18,8 +18,16 @@ import torch.nn.functional as F
 
 from trainer.actor_critic import ActorCritic, frozen, optimise
 from trainer.buffers import LOW_FIELDS
+from trainer.compute import fused_update
 from trainer.config import TrainConfig
-from trainer.ddpg import FlatAgent, act, low_networks
+from trainer.ddpg import FlatAgent, act, low_batch, low_networks, to_device
+
+
+def smoothing_noise(batch: int, scale: torch.Tensor, noise: float, clip: float,
+                    generator: torch.Generator) -> torch.Tensor:
+    """Target-policy smoothing: clipped Gaussian noise in normalised units, scaled to (v, w)."""
+    eps = torch.randn((batch, 2), generator=generator).to(scale.device)
+    return torch.clamp(eps * noise, -clip, clip) * scale
 
 
 def smoothed_target_action(ac: ActorCritic, next_obs: torch.Tensor, goal: torch.Tensor,
@@ -27,9 +35,8 @@ def smoothed_target_action(ac: ActorCritic, next_obs: torch.Tensor, goal: torch.
                            generator: torch.Generator) -> torch.Tensor:
     """pi'(s') plus clipped Gaussian noise (in normalised units), inside the action limits."""
     a = ac.actor_target(next_obs, goal)
-    eps = torch.clamp(torch.randn(a.shape, generator=generator) * noise, -clip, clip) * scale
     low = torch.stack([torch.zeros_like(scale[0]), -scale[1]])
-    return torch.clamp(a + eps, low, scale)
+    return torch.clamp(a + smoothing_noise(a.shape[0], scale, noise, clip, generator), low, scale)
 
 
 def d4pg_target(pairs: tuple[ActorCritic, ActorCritic], next_obs: torch.Tensor, goal: torch.Tensor,
@@ -66,8 +73,10 @@ class D4PGAgent(FlatAgent):
     def __init__(self, cfg: TrainConfig, n_envs: int, seed: int) -> None:
         super().__init__(cfg, n_envs, seed)
         lc = cfg.learn
-        self.pairs = tuple(ActorCritic(*low_networks(cfg), lc.lr_actor, lc.lr_critic) for _ in range(2))
+        self.pairs = tuple(ActorCritic(*low_networks(cfg, self.device), lc.lr_actor, lc.lr_critic) for _ in range(2))
         self.generator = torch.Generator().manual_seed(seed)
+        self.fused = fused_update(cfg, self.pairs, min_over_critics=True, device=self.device)
+        self.device_scale = self.scale.to(self.device)
         self.policy = ChosenAction([p.actor for p in self.pairs], [p.critic for p in self.pairs])
 
     def choose(self, obs: np.ndarray, goal: tuple[float, float]) -> np.ndarray:
@@ -79,10 +88,15 @@ class D4PGAgent(FlatAgent):
         lc, nc = self.cfg.learn, self.cfg.noise
         out: dict[str, float] = {}
         for _ in range(self.due(new_steps)):
+            if self.fused is not None:
+                out = self._fused_step()
+                self.updates += 1
+                continue
             for i, pair in enumerate(self.pairs):
-                b = self.buffer.tensors(self.buffer.sample_indices(lc.batch_size, self.rng), LOW_FIELDS)
+                b = to_device(self.buffer.tensors(self.buffer.sample_indices(lc.batch_size, self.rng), LOW_FIELDS),
+                              self.device)
                 with torch.no_grad():
-                    a_next = smoothed_target_action(pair, b["next_obs"], b["goal"], self.scale,
+                    a_next = smoothed_target_action(pair, b["next_obs"], b["goal"], self.device_scale,
                                                     nc.smoothing_noise, nc.smoothing_clip, self.generator)
                 y = d4pg_target(self.pairs, b["next_obs"], b["goal"], a_next, b["reward"] * lc.reward_scale,
                                 b["done"], lc.gamma)
@@ -98,6 +112,19 @@ class D4PGAgent(FlatAgent):
                 out[f"actor{i + 1}_loss"] = actor_loss.item()
             self.updates += 1
         return out
+
+    def _fused_step(self) -> dict[str, float]:
+        """Both pairs' updates as one compiled graph (the same batches and noise draws, in the same
+        order, as the plain loop)."""
+        lc, nc = self.cfg.learn, self.cfg.noise
+        batches, noises = [], []
+        for _ in self.pairs:
+            b = self.buffer.tensors(self.buffer.sample_indices(lc.batch_size, self.rng), LOW_FIELDS)
+            batches.append(low_batch(to_device(b, self.device), lc.reward_scale))
+            noises.append(smoothing_noise(lc.batch_size, self.device_scale, nc.smoothing_noise, nc.smoothing_clip,
+                                          self.generator))
+        outs = self.fused(batches, noises)
+        return {f"{k}{i + 1}_loss": o[f"{k}_loss"] for i, o in enumerate(outs) for k in ("critic", "actor")}
 
     def state_dict(self) -> dict[str, Any]:
         return {**super().state_dict(), "pairs": [p.state_dict() for p in self.pairs],

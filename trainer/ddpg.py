@@ -16,8 +16,10 @@ import torch.nn.functional as F
 
 from trainer.actor_critic import ActorCritic, UpdateSchedule, frozen, optimise
 from trainer.buffers import LOW_FIELDS, ReplayBuffer, low_spec
-from trainer.config import TrainConfig
+from trainer.compute import device_of, fused_update
+from trainer.config import LearnConfig, TrainConfig
 from trainer.env import Frame
+from trainer.fused_update import Batch, FusedUpdate
 from trainer.networks import Actor, Critic
 from trainer.noise import OUNoise
 
@@ -54,11 +56,29 @@ def ddpg_update(ac: ActorCritic, inputs: tuple[torch.Tensor, ...], action: torch
             "critic_grad_norm": critic_norm, "actor_grad_norm": actor_norm, "q_mean": q.mean().item()}
 
 
-def low_networks(cfg: TrainConfig) -> tuple[Actor, Critic]:
-    """The low-level (or flat) actor and critic of the paper."""
+def ddpg_step(ac: ActorCritic, fused: FusedUpdate | None, batch: Batch, lc: LearnConfig) -> dict[str, float]:
+    """One DDPG update of ``ac`` on ``batch``: the fused, compiled graph, or the plain path."""
+    if fused is not None:
+        return fused([batch])[0]
+    return ddpg_update(ac, batch.inputs, batch.action, batch.reward, batch.next_inputs, batch.done,
+                       gamma=lc.gamma, tau=lc.tau, max_grad_norm=lc.max_grad_norm, preact_penalty=lc.preact_penalty)
+
+
+def to_device(batch: dict[str, torch.Tensor], device: torch.device) -> dict[str, torch.Tensor]:
+    """A sampled (and relabelled) batch on the learning device."""
+    return {k: v.to(device, non_blocking=True) for k, v in batch.items()}
+
+
+def low_batch(b: dict[str, torch.Tensor], reward_scale: float) -> Batch:
+    """The low-level (or flat) update's batch from buffer fields."""
+    return Batch((b["obs"], b["goal"]), b["action"], b["reward"] * reward_scale, (b["next_obs"], b["goal"]), b["done"])
+
+
+def low_networks(cfg: TrainConfig, device: torch.device | None = None) -> tuple[Actor, Critic]:
+    """The low-level (or flat) actor and critic of the paper, on ``device``."""
     obs_dim = cfg.obs.n_beams + 6
     actor = Actor(obs_dim, 2, cfg.task.v_max, cfg.task.w_max, layer_norm=cfg.learn.layer_norm)
-    return actor, Critic(obs_dim, 2, 2)
+    return actor.to(device), Critic(obs_dim, 2, 2).to(device)
 
 
 def action_scale(cfg: TrainConfig) -> torch.Tensor:
@@ -72,10 +92,11 @@ def clip_action(action: np.ndarray, cfg: TrainConfig) -> np.ndarray:
 
 
 def act(actor: torch.nn.Module, obs: np.ndarray, goal: tuple[float, float]) -> np.ndarray:
-    """The actor's (v, w) for one observation."""
+    """The actor's (v, w) for one observation (on the actor's device)."""
+    device = next(actor.parameters()).device
     with torch.no_grad():
-        out = actor(torch.from_numpy(obs)[None], torch.tensor([goal], dtype=torch.float32))
-    return out[0].numpy().astype(np.float64)
+        out = actor(torch.from_numpy(obs)[None].to(device), torch.tensor([goal], dtype=torch.float32, device=device))
+    return out[0].cpu().numpy().astype(np.float64)
 
 
 class FlatAgent:
@@ -87,6 +108,7 @@ class FlatAgent:
 
     def __init__(self, cfg: TrainConfig, n_envs: int, seed: int) -> None:
         self.cfg = cfg
+        self.device = device_of(cfg.run.device)
         self.buffer = ReplayBuffer(cfg.learn.buffer_size, low_spec(cfg.obs.n_beams + 6))
         self.rng = np.random.default_rng(seed)
         self.noise = [OUNoise(2, cfg.noise.ou_theta, cfg.noise.ou_sigma, seed=seed + i) for i in range(n_envs)]
@@ -127,6 +149,11 @@ class FlatAgent:
     def sigma(self) -> dict[str, float]:
         return {"sigma": self.cfg.noise.ou_sigma}
 
+    def compile_seconds(self) -> float:
+        """Seconds spent compiling fused updates (0 on the plain path)."""
+        fused = getattr(self, "fused", None)
+        return fused.compile_s if fused is not None else 0.0
+
     def episode_stats(self, env: int) -> dict[str, float]:
         """Nothing beyond the runner's own episode statistics."""
         return {}
@@ -152,7 +179,8 @@ class DDPGAgent(FlatAgent):
 
     def __init__(self, cfg: TrainConfig, n_envs: int, seed: int) -> None:
         super().__init__(cfg, n_envs, seed)
-        self.ac = ActorCritic(*low_networks(cfg), cfg.learn.lr_actor, cfg.learn.lr_critic)
+        self.ac = ActorCritic(*low_networks(cfg, self.device), cfg.learn.lr_actor, cfg.learn.lr_critic)
+        self.fused = fused_update(cfg, [self.ac], device=self.device)
 
     def choose(self, obs: np.ndarray, goal: tuple[float, float]) -> np.ndarray:
         return act(self.ac.actor, obs, goal)
@@ -163,9 +191,7 @@ class DDPGAgent(FlatAgent):
         lc = self.cfg.learn
         for _ in range(self.due(new_steps)):
             b = self.buffer.tensors(self.buffer.sample_indices(lc.batch_size, self.rng), LOW_FIELDS)
-            out = ddpg_update(self.ac, (b["obs"], b["goal"]), b["action"], b["reward"] * lc.reward_scale,
-                              (b["next_obs"], b["goal"]), b["done"], gamma=lc.gamma, tau=lc.tau,
-                              max_grad_norm=lc.max_grad_norm, preact_penalty=lc.preact_penalty)
+            out = ddpg_step(self.ac, self.fused, low_batch(to_device(b, self.device), lc.reward_scale), lc)
             self.updates += 1
         return out
 

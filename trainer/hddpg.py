@@ -25,10 +25,12 @@ from hddpg.task import (TaskSpec, Workspace, clip_subgoal, distance, high_reward
                         reached)
 from trainer.actor_critic import ActorCritic, UpdateSchedule
 from trainer.buffers import LOW_FIELDS, HighBuffer, ReplayBuffer, low_spec
+from trainer.compute import device_of, fused_update
 from trainer.config import TrainConfig
 from trainer.correction import off_policy_correction
+from trainer.fused_update import Batch
 from trainer.hindsight import EpisodeLinks, relabel, relabel_high
-from trainer.ddpg import act, action_scale, clip_action, ddpg_update, low_networks
+from trainer.ddpg import act, action_scale, clip_action, ddpg_step, low_batch, low_networks, to_device
 from trainer.env import COLLISION, GOAL, Frame
 from trainer.networks import HighActor, HighCritic
 from trainer.noise import ParameterNoise, actor_copies
@@ -59,10 +61,14 @@ class HDDPGAgent:
                              kappa=hc.kappa, v_max=cfg.task.v_max, w_max=cfg.task.w_max,
                              reach_radius=cfg.task.reach_radius)
         self.workspace = Workspace(*workspace)
-        self.low = ActorCritic(*low_networks(cfg), lc.lr_actor, lc.lr_critic)
+        self.device = device = device_of(cfg.run.device)
+        self.low = ActorCritic(*low_networks(cfg, device), lc.lr_actor, lc.lr_critic)
         high_actor = HighActor(HIGH_STATE_DIM, hc.subgoal_radius, workspace, layer_norm=lc.layer_norm,
                                min_distance=hc.min_subgoal_distance, goal_frame=hc.subgoal_frame == "goal")
-        self.high = ActorCritic(high_actor, HighCritic(HIGH_STATE_DIM), lc.lr_actor, lc.lr_critic)
+        self.high = ActorCritic(high_actor.to(device), HighCritic(HIGH_STATE_DIM).to(device), lc.lr_actor,
+                                lc.lr_critic)
+        self.low_fused = fused_update(cfg, [self.low], device=device)
+        self.high_fused = fused_update(cfg, [self.high], device=device)
         self.low_buffer = ReplayBuffer(lc.buffer_size, low_spec(cfg.obs.n_beams + 6))
         self.high_buffer = HighBuffer(hc.high_buffer_size, HIGH_STATE_DIM, hc.subgoal_steps)
         self.low_noise = ParameterNoise(nc.param_sigma, nc.param_target, nc.param_alpha, seed=seed)
@@ -78,14 +84,14 @@ class HDDPGAgent:
         self._since_adapt = 0
         self.rng = np.random.default_rng(seed)
         self.generator = torch.Generator().manual_seed(seed + 2)
-        self.scale = action_scale(cfg)
+        self.scale = action_scale(cfg).to(device)
         self.low_schedule = UpdateSchedule(lc.updates_per_step)
         self.high_schedule = UpdateSchedule(lc.high_updates_per_step)
         self.updates = 0
         self.high_updates = 0
         self.relabelled = 0
-        self._ws_low = torch.tensor(workspace[0::2], dtype=torch.float32)
-        self._ws_high = torch.tensor(workspace[1::2], dtype=torch.float32)
+        self._ws_low = torch.tensor(workspace[0::2], dtype=torch.float32, device=device)
+        self._ws_high = torch.tensor(workspace[1::2], dtype=torch.float32, device=device)
 
     # ------------------------------------------------------------------ acting
     def start_episode(self, env: int, frame: Frame) -> None:
@@ -101,7 +107,7 @@ class HDDPGAgent:
                         ) -> tuple[float, float]:
         """An absolute subgoal from a high actor, constrained to the subgoal region."""
         with torch.no_grad():
-            raw = actor(torch.from_numpy(high_state)[None])[0].numpy()
+            raw = actor(torch.from_numpy(high_state)[None].to(self.device))[0].cpu().numpy()
         return clip_subgoal(x, y, raw, self.task, self.workspace)
 
     def random_subgoal(self, x: float, y: float) -> tuple[float, float]:
@@ -241,12 +247,14 @@ class HDDPGAgent:
     def _adapt(self, env: int) -> None:
         batch = self.cfg.noise.adapt_batch
         if len(self.low_buffer):
-            b = self.low_buffer.tensors(self.low_buffer.sample_indices(batch, self.rng), ("obs", "goal"))
+            b = to_device(self.low_buffer.tensors(self.low_buffer.sample_indices(batch, self.rng), ("obs", "goal")),
+                          self.device)
             d = ParameterNoise.distance(self.low.actor(b["obs"], b["goal"]),
                                         self.low_copies[env](b["obs"], b["goal"]), self.scale)
             self.low_noise.adapt(d)
         if len(self.high_buffer):
             s = self.high_buffer.tensors(self.high_buffer.sample_indices(batch, self.rng), ("state",))["state"]
+            s = s.to(self.device)
             d = ParameterNoise.distance(self.high.actor(s), self.high_copies[env](s), self.task.subgoal_radius)
             self.high_noise.adapt(d)
 
@@ -269,9 +277,7 @@ class HDDPGAgent:
                 if lc.her_ratio > 0:
                     b = relabel(self.low_buffer, pos, b, self.rng, ratio=lc.her_ratio,
                                 horizon=self.task.subgoal_steps, task=self.task, n_beams=self.cfg.obs.n_beams)
-                out = ddpg_update(self.low, (b["obs"], b["goal"]), b["action"], b["reward"] * lc.reward_scale,
-                                  (b["next_obs"], b["goal"]), b["done"], gamma=lc.gamma, tau=lc.tau,
-                                  max_grad_norm=lc.max_grad_norm, preact_penalty=lc.preact_penalty)
+                out = ddpg_step(self.low, self.low_fused, low_batch(to_device(b, self.device), lc.reward_scale), lc)
                 self.updates += 1
         if len(self.high_buffer) >= (self.cfg.hierarchy.high_warmup or lc.batch_size):
             for _ in range(n_high):
@@ -281,9 +287,9 @@ class HDDPGAgent:
                 if lc.her_high_ratio > 0:
                     b = relabel_high(self.high_buffer, pos, b, self.rng, ratio=lc.her_high_ratio, task=self.task,
                                      shaping=self.cfg.hierarchy.goal_shaping)
-                high = ddpg_update(self.high, (b["state"],), subgoal, b["reward"] * lc.reward_scale, (b["next_state"],),
-                                   b["done"], gamma=lc.gamma, tau=lc.tau, max_grad_norm=lc.max_grad_norm,
-                                   preact_penalty=lc.preact_penalty)
+                b = to_device({**b, "subgoal": subgoal}, self.device)
+                high = ddpg_step(self.high, self.high_fused, Batch((b["state"],), b["subgoal"], b["reward"] * lc.reward_scale,
+                                                                   (b["next_state"],), b["done"]), lc)
                 out.update({f"high_{k}": v for k, v in high.items()})
                 self.high_updates += 1
         return out
@@ -303,14 +309,14 @@ class HDDPGAgent:
         stale = (stamp < 0) | (self.high_updates - stamp > cc.max_age) | (cc.max_age == 0)
         todo = np.unique(positions[stale])
         if todo.size:
-            seg = self.high_buffer.segments(todo, self.low_buffer)
-            t = self.high_buffer.tensors(todo, ("subgoal", "state", "next_state"))
+            seg = self.high_buffer.segments(todo, self.low_buffer).to(self.device)
+            t = to_device(self.high_buffer.tensors(todo, ("subgoal", "state", "next_state")), self.device)
             best, _ = off_policy_correction(
                 self.low.actor, seg, t["subgoal"], t["state"][:, :2], t["next_state"][:, :2],
                 radius=self.task.subgoal_radius, low=self._ws_low, high=self._ws_high,
                 scale=self.scale, n_beams=self.cfg.obs.n_beams, n_random=cc.candidates - 2,
                 generator=self.generator)
-            data["relabeled"][todo] = best.numpy()
+            data["relabeled"][todo] = best.cpu().numpy()
             data["relabel_update"][todo] = self.high_updates
             self.relabelled += int(todo.size)
         return torch.from_numpy(data["relabeled"][positions])
@@ -318,6 +324,10 @@ class HDDPGAgent:
     # ------------------------------------------------------------------ bookkeeping
     def sigma(self) -> dict[str, float]:
         return {"sigma_low": self.low_noise.sigma, "sigma_high": self.high_noise.sigma}
+
+    def compile_seconds(self) -> float:
+        """Seconds spent compiling fused updates (0 on the plain path)."""
+        return sum(f.compile_s for f in (self.low_fused, self.high_fused) if f is not None)
 
     def state_dict(self) -> dict[str, Any]:
         return {"low": self.low.state_dict(), "high": self.high.state_dict(),

@@ -66,7 +66,7 @@ class ParameterNoise:
         """Make ``copy_`` = ``actor`` + noise of the current sigma; returns ``copy_``."""
         copy_.load_state_dict(actor.state_dict())
         for p in perturbable(copy_):
-            p.add_(torch.randn(p.shape, generator=self.generator) * self.sigma)
+            p.add_(torch.randn(p.shape, generator=self.generator).to(p.device) * self.sigma)
         self.last_sigma_used = self.sigma
         return copy_
 

@@ -29,6 +29,7 @@ from hddpg.task import TaskSpec
 from trainer.board import TrainingBoard
 from trainer.bridges import Bridges
 from trainer.checkpoint import CHECKPOINT, EPISODES, EpisodeLog, load_checkpoint, save_atomic
+from trainer.compute import thread_count
 from trainer.config import TrainConfig
 from trainer.env import COLLISION, GOAL, TIMEOUT, MazeNavEnv
 from trainer.interrupt import StopRequest
@@ -111,8 +112,7 @@ def train_trial(cfg: TrainConfig, out: Path, trial: int, *, resume: bool, connec
                 listen: list[str], quiet: bool = False) -> dict[str, Any]:
     """Train one trial into ``out``; returns its summary."""
     out.mkdir(parents=True, exist_ok=True)
-    if cfg.run.torch_threads:
-        torch.set_num_threads(cfg.run.torch_threads)
+    torch.set_num_threads(thread_count(cfg.run.torch_threads))
     seed = cfg.run.seed + trial
     seed_everything(seed)
     n = cfg.run.envs
@@ -145,7 +145,8 @@ def train_trial(cfg: TrainConfig, out: Path, trial: int, *, resume: bool, connec
             "wall_time_s": round(progress.wall, 1), "aborted_episodes": progress.aborted,
             "bridge_restarts": bridges.restarts, "updates": agent.updates,
             "steps_per_s": round(progress.steps / max(progress.wall, 1e-9), 1),
-            "learning_steps_per_s": _learning_rate(progress),
+            "learning_steps_per_s": _learning_rate(progress, agent.compile_seconds()),
+            "compile_s": round(agent.compile_seconds(), 1),
             "time_shares": {k: round(v / max(progress.wall, 1e-9), 3) for k, v in
                             (("learning", progress.time_learn), ("waiting_for_bridges", progress.time_wait),
                              ("agent", progress.time_agent))},
@@ -174,11 +175,12 @@ def _resume(agent: Any, ckpt_path: Path, trial: int) -> Progress:
     return progress
 
 
-def _learning_rate(p: Progress) -> float | None:
-    """Steps per second since learning started (None if it never did)."""
-    if p.learn_from_step < 0 or p.wall <= p.learn_from_wall:
+def _learning_rate(p: Progress, compile_s: float = 0.0) -> float | None:
+    """Steps per second since learning started, without the one-off compilation of fused updates
+    (reported beside it as ``compile_s``; None if learning never started)."""
+    if p.learn_from_step < 0 or p.wall - compile_s <= p.learn_from_wall:
         return None
-    return round((p.steps - p.learn_from_step) / (p.wall - p.learn_from_wall), 1)
+    return round((p.steps - p.learn_from_step) / (p.wall - compile_s - p.learn_from_wall), 1)
 
 
 def _save(agent: Any, progress: Progress, cfg: TrainConfig, path: Path, trial: int,
