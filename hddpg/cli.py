@@ -31,12 +31,13 @@ SUBCOMMANDS: list[tuple[str, str, str]] = [
     ("replay", "policy_server.replay_cli", "publish a recording onto Zenoh with its timing"),
     ("view", "viewer.cli", "forward a sim's or a robot's Zenoh keys to the Foxglove app (live view)"),
     ("router", "hddpg.router_cli", "run a Zenoh router (to join bridges and trainers on several machines)"),
-    ("bench", "hddpg.bench", "measure speed: sim, train, serve, safety, replay, paper"),
+    ("bench", "hddpg.bench", "measure speed: sim, train, update, serve, safety, replay, paper"),
 ]
 
 BENCHES: list[tuple[str, str, str]] = [
     ("sim", "sim_bridge.bench", "simulator speed in process and over Zenoh lockstep"),
     ("train", "trainer.bench", "training steps per second with learning on, and where time goes"),
+    ("update", "trainer.update_bench", "one update on each path: plain fp32, autocast, fused fp32 and bf16"),
     ("serve", "policy_server.bench", "policy server latency, memory, start-up; ONNX against torch"),
     ("safety", "policy_server.safety_bench", "policy server stops: feed loss, odometry jumps, a scan flood"),
     ("replay", "policy_server.replay_bench", "replay throughput and offline evaluation speed"),
