@@ -8,7 +8,7 @@ outside the workspace are refused, see the console and the status).
 Publishing 'true' on [NS/]policy/estop latches zero velocity; only an explicit 'false', '0' or
 'clear' clears it (anything else, an empty payload or a delete included, latches it).
 Every state change is logged; no scan for a few seconds is a warning naming the key. Against a
-lockstep sim (hddpg sim), the server's first zero command makes the sim take its first step.
+lockstep sim (hddpg sim), the zero command sent with that warning makes the sim take its first step.
 Status JSON is published on [NS/]policy/status; a liveliness token on [NS/]policy/alive.
 
 examples:

@@ -8,9 +8,9 @@ the watchdog and the status timer. Latency is measured from a scan's arrival in 
 the publication of the command it causes.
 
 On the console it logs every state change (running, stale, goal reached, e-stop, odometry
-re-acquired) and warns when no scan has come for ``quiet_warning`` seconds, naming the key. It
-sends one zero command when it starts and with each such warning: harmless on a robot, and what
-wakes a lockstep sim, which steps only when a command comes.
+re-acquired) and warns when no scan has come for ``quiet_warning`` seconds, naming the key. With each such
+warning it sends one zero command: harmless on a robot, and what wakes a lockstep sim, which
+steps only when a command comes.
 
 E-stop: ``true``/``1``/``stop``/``{"estop": true}`` latch it; only an explicit clear
 (``false``, ``0``, ``clear``, ``off``, ``{"estop": false}``) clears it. Anything else on the key
@@ -182,7 +182,6 @@ class PolicyServer:
         """Serve until ``stop`` is set, then publish a final zero command."""
         cfg = self.controller.config
         next_watch = time.perf_counter()
-        self.publish(Command(0.0, 0.0, "hold"))
         quiet_since, warned, scans = next_watch, False, 0
         try:
             while not stop.is_set():

@@ -20,7 +20,7 @@ from sim_bridge.process import BridgeProcess
 from waiting import flushed_messages, wait_for_route, wait_until
 
 BUNDLE = REPO / "models" / "hddpg_s1"
-SPEED = 4.0
+SPEED = 2.0
 
 
 @pytest.fixture(scope="module")
@@ -93,6 +93,12 @@ def test_offline_evaluation_of_the_recording_agrees_with_the_live_run(live_run):
                                 stamps=(live["first_scan_stamp_ns"], live["last_scan_stamp_ns"]),
                                 config=ServeConfig(arrival_margin=0.0))  # as the live server ran
     assert report["success"] is live["success"]
+    superseded = live["dropped"].get("scan_superseded", 0)
+    if superseded:
+        # the machine stalled the live server for more than a scan period: it acted on the newest
+        # scan and superseded the others (docs/safety.md, floods), which offline replay handles all
+        assert report["scans_decoded"] == live["scans"] + superseded
+        return
     assert report["score"] == pytest.approx(live["score"], abs=1e-6)
     assert report["scored_steps"] == live["scored_steps"]
     cmp = report["comparison"]

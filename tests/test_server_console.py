@@ -67,8 +67,9 @@ def test_serve_drives_a_lockstep_sim_that_was_already_waiting_with_twist_stamped
             sub = s.declare_subscriber("sim/cmd_vel", lambda smp: cmds.append(smp.payload.to_bytes()))
             srv = Server("--goal", "-2.5,2.5", "--twist-stamped", namespace="sim", connect_to=sim.endpoint)
             try:
-                # the sim published its first observation before the server existed: the server's
-                # first zero command wakes it, and from then on they drive each other
+                # the sim published its first observation before the server existed: the zero
+                # command sent with the server's warning about the silence wakes it, and from then
+                # on they drive each other
                 stats = wait_until(lambda: (st := _stats(s, "sim")).get("steps", 0) >= 20 and st,
                                    "the lockstep sim to take 20 steps")
                 assert not any(stats["rejected"].values())

@@ -182,8 +182,7 @@ def test_a_scan_flood_is_superseded_not_queued():
         st = srv.wait_status(lambda st: st["last_scan_stamp_ns"] == 20_000, "the flood's last scan to be handled")
         assert st["dropped"]["scan_superseded"] > 0
         assert st["scans"] + st["dropped"]["scan_superseded"] == 20_001
-        # one command per handled scan (and the hold command the server sent when it started)
-        assert st["commands"] == st["scans"] + 1
+        assert st["commands"] == st["scans"]  # one command per handled scan, none for the superseded
         wait_until(lambda: cmds, "the flood's commands")
         assert all(decode_velocity(c).v >= 0 for c in cmds)
     finally:
