@@ -136,10 +136,9 @@ def test_malformed_commands_do_not_stop_the_bridge(session, link):
     pub.put(encode_twist(float("nan"), 0.0))
     pub.put(encode_twist(0.1, float("inf")))
     pub.put(encode_twist(9.0, -9.0))
-    # the bridge answers in order: with this reply in, it has handled the commands above and the
-    # scans of those it took have arrived, to be dropped
-    link.query(keys.SIM_STATS)
-    link.drain()
+    # a reset is handled after the commands above (the bridge serves its inbox in order) and
+    # waits for its own event and scan, past those the accepted commands caused
+    link.reset({})
     msg = link.step(0.2, 0.0)  # still serving
     assert msg.scan.stamp_ns > 0
     stats = link.query(keys.SIM_STATS)
