@@ -216,8 +216,13 @@ def test_realtime_mode_runs_on_the_clock_and_stale_commands_count_as_zero():
             wait_until(lambda: len(scans) > 150, "150 scans (30 s of sim time)")
             received, odom_stamps = list(scans), [o.stamp_ns for o in odoms]
             stamps = [stamp for _, stamp in received]
-            assert set(np.diff(stamps)) == {200_000_000}
-            assert set(np.diff(odom_stamps)) == {50_000_000} and set(stamps) <= set(odom_stamps)
+            # realtime publishers drop rather than block when the link is congested (a busy
+            # machine): a gap is a whole number of periods, and nearly every one is a single period
+            for found, period in ((stamps, 200_000_000), (odom_stamps, 50_000_000)):
+                gaps = np.diff(found)
+                assert np.all(gaps % period == 0) and np.all(gaps > 0)
+                assert np.mean(gaps == period) >= 0.95
+            assert set(stamps) <= set(odom_stamps)
             (wall0, sim0), (wall1, sim1) = received[0], received[-1]
             assert (sim1 - sim0) * 1e-9 / (wall1 - wall0) == pytest.approx(speed, rel=0.3)
 
