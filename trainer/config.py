@@ -68,9 +68,10 @@ class LearnConfig:
                               choices=("auto", "fused", "plain"))
     fused_from_steps: int = option(20_000, "update_path auto: the trial's step budget (run.step_budget, else "
                                            "episodes x max_steps) from which compiling pays back", min=0)
-    matmul_dtype: str = option("auto", "dtype of the updates' matrix products: bf16 (fp32 weights, Adam state, "
-                                       "losses and targets), fp32, or auto (bf16 on CPUs with AMX-BF16 and on "
-                                       "GPUs with bf16, fused updates only)", choices=("auto", "bf16", "fp32"))
+    matmul_dtype: str = option("fp32", "dtype of the updates' matrix products (fused updates only): fp32, bf16 "
+                                       "(fp32 weights, Adam state, losses and targets; 2x faster here but it "
+                                       "learned scenario 1 worse, docs/training.md), or auto (bf16 on CPUs with "
+                                       "AMX-BF16 and on GPUs with bf16)", choices=("auto", "bf16", "fp32"))
 
 
 @dataclass
