@@ -176,9 +176,10 @@ def test_auto_compiles_only_trials_long_enough_to_pay_back():
     def cfg(*sets):
         return cfgmod.load(TrainConfig, [config_file("hddpg", 1)], list(sets))
 
-    assert uses_fused_update(cfg())                                    # 400 episodes x 500 steps
-    assert not uses_fused_update(cfg("run.episodes=4", "run.max_steps=120"))
-    assert not uses_fused_update(cfg("run.step_budget=3000"))
+    assert uses_fused_update(cfg("learn.update_path=auto"))            # 400 episodes x 500 steps
+    assert not uses_fused_update(cfg("learn.update_path=auto", "run.episodes=4", "run.max_steps=120"))
+    assert not uses_fused_update(cfg("learn.update_path=auto", "run.step_budget=3000"))
+    assert not uses_fused_update(cfg())                                # the default: plain
     assert uses_fused_update(cfg("run.step_budget=3000", "learn.update_path=fused"))
     assert not uses_fused_update(cfg("learn.update_path=plain"))
 

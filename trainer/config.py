@@ -62,9 +62,10 @@ class LearnConfig:
                                         "hindsight toward a final goal reached later (0: none)", min=0.0, max=1.0)
     her_ratio: float = option(0.0, "HDDPG: share of sampled low-level transitions relabelled in hindsight "
                                    "toward a position reached later (0: none, as in the paper)", min=0.0, max=1.0)
-    update_path: str = option("auto", "fused: each update as one torch.compile'd graph (trainer/fused_update.py; "
-                                      "compiling takes 10-60 s); plain: the eager path, op by op (the same "
-                                      "mathematics); auto: fused when a trial may run fused_from_steps steps",
+    update_path: str = option("plain", "fused: each update as one torch.compile'd graph (trainer/fused_update.py; "
+                                       "compiling takes 10-60 s; learned scenario 1 worse in this session's "
+                                       "trials, docs/training.md); plain: the eager path, op by op; auto: fused "
+                                       "when a trial may run fused_from_steps steps",
                               choices=("auto", "fused", "plain"))
     fused_from_steps: int = option(20_000, "update_path auto: the trial's step budget (run.step_budget, else "
                                            "episodes x max_steps) from which compiling pays back", min=0)
