@@ -7,7 +7,7 @@ environments; rates count only the steps after learning started. With ``--envs``
 several values (``--envs 1 2 4``), each is measured in turn: collection and learning
 throughput against the number of bridges on this machine.
 
-Each entry is measured twice in the same run: on the default update path (fused and compiled,
+Each entry is measured twice in the same run: on the fused update path (compiled,
 ``learn.update_path=fused``) and on the plain fp32 eager one (``learn.update_path=plain
 learn.matmul_dtype=fp32``): ``updates_per_s`` and ``baseline_updates_per_s`` count updates per
 second of learning time (without the one-off compilation, ``compile_s``), ``speedup`` is their
@@ -63,7 +63,7 @@ PLAIN = ["learn.update_path=plain", "learn.matmul_dtype=fp32"]
 
 
 def compare(algo: str, envs: int, steps: int, overrides: list[str]) -> dict[str, Any]:
-    """The default (fused) path's figures, with the plain fp32 eager path's updates per second
+    """The fused path's figures, with the plain fp32 eager path's updates per second
     measured right after it and their ratio."""
     fast = measure(algo, envs, steps, [*overrides, *FAST])
     plain = measure(algo, envs, steps, [*overrides, *PLAIN])
