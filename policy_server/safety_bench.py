@@ -59,11 +59,14 @@ class _Feed:
                       session.declare_subscriber(keys.join(namespace, "policy/status"),
                                                  lambda s: setattr(self, "status", json.loads(s.payload.to_bytes())))]
         _wait(lambda: self.odom.matching_status.matching and self.scan.matching_status.matching, "the server's routes")
-        ranges = np.full(360, 2.0, np.float32)
+
+    @staticmethod
+    def scan_payload(stamp: int) -> bytes:
+        """A 360-beam LaserScan, every range 2 m, stamped ``stamp``."""
         from hddpg.messages import encode_scan
 
-        self._scan = lambda stamp: encode_scan(stamp, ranges, angle_min=0.0, angle_increment=2 * math.pi / 360,
-                                               range_min=0.12, range_max=3.5, scan_time=0.2)
+        return encode_scan(stamp, np.full(360, 2.0, np.float32), angle_min=0.0, angle_increment=2 * math.pi / 360,
+                           range_min=0.12, range_max=3.5, scan_time=0.2)
 
     def stream(self, seconds: float, *, x: float, y: float, t0_ns: int) -> float:
         """Odometry at (x, y) and scans for ``seconds`` at the robot's rates, ending with a scan;
@@ -76,7 +79,7 @@ class _Feed:
             stamp = t0_ns + int(k * ODOM_PERIOD * 1e9)
             self.odom.put(encode_odom(stamp, x, y, 0.0, 0.0, 0.0))
             if k % SCAN_EVERY == 0:
-                self.scan.put(self._scan(stamp))
+                self.scan.put(self.scan_payload(stamp))
             sent = time.perf_counter()
             time.sleep(max(0.0, start + (k + 1) * ODOM_PERIOD - sent))
         return sent
@@ -141,7 +144,7 @@ def _flood(feed: _Feed, n: int) -> dict[str, Any]:
     from hddpg.messages import encode_odom
 
     feed.odom.put(encode_odom(10**9, 0.5, 0.5, 0.0, 0.0, 0.0))
-    scans = [feed._scan(10**9 + k) for k in range(n)]  # distinct stamps: a repeated scan is not answered
+    scans = [feed.scan_payload(10**9 + k) for k in range(n)]  # distinct stamps: a repeated scan is not answered
     t0 = time.perf_counter()
     for payload in scans:
         feed.scan.put(payload)
