@@ -87,10 +87,12 @@ class Odom:
 
 @dataclass(frozen=True)
 class Velocity:
-    """A velocity command: forward speed ``v`` (m/s) and yaw rate ``w`` (rad/s)."""
+    """A velocity command: forward speed ``v`` (m/s) and yaw rate ``w`` (rad/s); ``stamp_ns`` the
+    header stamp of a TwistStamped (None for a Twist)."""
 
     v: float
     w: float
+    stamp_ns: int | None = None
 
 
 @dataclass(frozen=True)
@@ -215,7 +217,7 @@ def encode_twist_stamped(stamp: int, v: float, w: float, frame_id: str = "base_f
 def decode_velocity(payload: bytes) -> Velocity:
     """Decode a velocity command sent as either Twist or TwistStamped (told apart by size)."""
     if len(payload) == TWIST_CDR_SIZE:
-        twist = decode(payload, TWIST)
+        twist, stamp = decode(payload, TWIST), None
     else:
         msg = decode(payload, TWIST_STAMPED)
         if len(encode(msg, TWIST_STAMPED)) != len(payload):
@@ -223,8 +225,8 @@ def decode_velocity(payload: bytes) -> Velocity:
                 f"{TWIST_STAMPED}: {len(payload)} bytes do not form a Twist (52 bytes) "
                 "or a TwistStamped"
             )
-        twist = msg.twist
-    return Velocity(v=float(twist.linear.x), w=float(twist.angular.z))
+        twist, stamp = msg.twist, msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    return Velocity(v=float(twist.linear.x), w=float(twist.angular.z), stamp_ns=stamp)
 
 
 def encode_goal(stamp: int, x: float, y: float, frame_id: str = "odom") -> bytes:

@@ -78,9 +78,9 @@ def evaluate_recording(path: str | Path, bundle_path: str | Path, *, goal: tuple
     goal = goal or tuple(bundle.manifest["goal"])  # type: ignore[assignment]
     ctl = NavigationController(bundle, config or ServeConfig(), goal=goal)
     started = time.perf_counter()
-    actions: list[tuple[float, float, float]] = []      # (t, v, w) the policy would command
+    actions: list[tuple[float, float, float, int]] = []  # (t, v, w, scan stamp) the policy would command
     scans: list[Scan] = []                               # the scans the policy answered, as actions
-    recorded: list[tuple[float, float, float]] = []     # (t, v, w) the recording commanded
+    recorded: list[tuple[float, float, float, int | None]] = []  # (t, v, w, stamp) the recording commanded
     scan_times: list[float] = []
     subgoals: list[tuple[float, float]] = []
     trajectory: list[tuple[float, float]] = []
@@ -101,8 +101,8 @@ def evaluate_recording(path: str | Path, bundle_path: str | Path, *, goal: tuple
             if ctl.scans and math.isfinite(ctl.min_range):
                 min_range = min(min_range, ctl.min_range)
             if cmd is not None:
-                actions.append((t, cmd.v, cmd.w))
                 scans.append(decode_scan(msg.data))
+                actions.append((t, cmd.v, cmd.w, scans[-1].stamp_ns))
                 if cmd.high_ran and cmd.subgoal is not None:
                     subgoals.append(cmd.subgoal)
             if plot is not None and ctl.odom is not None and len(scan_times) % 5 == 1:
@@ -110,7 +110,7 @@ def evaluate_recording(path: str | Path, bundle_path: str | Path, *, goal: tuple
         elif msg.topic == cmd_topic:
             try:
                 c = decode_velocity(msg.data)
-                recorded.append((t, c.v, c.w))
+                recorded.append((t, c.v, c.w, c.stamp_ns))
             except HddpgError:
                 ctl.dropped["cmd_vel_malformed"] += 1
     elapsed = time.perf_counter() - started
@@ -141,14 +141,23 @@ def evaluate_recording(path: str | Path, bundle_path: str | Path, *, goal: tuple
     return report
 
 
-def _answers(actions: list[tuple[float, float, float]], recorded: list[tuple[float, float, float]],
+def _answers(actions: list[tuple[float, float, float, int]], recorded: list[tuple[float, float, float, int | None]],
              scan_times: list[float]) -> list[tuple[float, float, float, float] | None]:
     """For each policy action, (v, w, recorded v, recorded w) with the recorded command that
-    answered the same scan: the first cmd_vel after the scan and before the next one, else the
-    one holding from before (< 0.5 s); None when there is none."""
+    answered the same scan, None when there is none. A TwistStamped stamped with the scan's stamp
+    (what ``hddpg serve`` publishes) names its scan; otherwise the answer is told by log time:
+    the first cmd_vel after the scan and before the next one, else the one holding from before
+    (< 0.5 s), which a recorder that logged the two out of order under load confuses."""
+    by_stamp: dict[int, tuple[float, float]] = {}
+    for _, v, w, stamp in recorded:
+        if stamp is not None:
+            by_stamp.setdefault(stamp, (v, w))
     rec_t = [r[0] for r in recorded]
     pairs: list[tuple[float, float, float, float] | None] = []
-    for t, v, w in actions:
+    for t, v, w, stamp in actions:
+        if stamp in by_stamp:
+            pairs.append((v, w, *by_stamp[stamp]))
+            continue
         k = bisect_right(scan_times, t)
         next_scan = scan_times[k] if k < len(scan_times) else math.inf
         i = bisect_right(rec_t, t)
@@ -196,13 +205,13 @@ def closes_in(scan: Scan, v: float, w: float, collision_range: float, horizon: f
     return bool(d.min() < collision_range)
 
 
-def safety_proxy(scans: list[Scan], actions: list[tuple[float, float, float]],
+def safety_proxy(scans: list[Scan], actions: list[tuple[float, float, float, int]],
                  answers: list[tuple[float, float, float, float] | None], collision_range: float,
                  limits: tuple[float, float]) -> dict[str, Any]:
     """The shares of answered scans whose command would close within ``collision_range`` in the
     next control period: the policy's, and the recorded cmd_vel's (clipped to the hardware
     ``limits``, as the robot clips them) where one answered."""
-    policy = [closes_in(s, v, w, collision_range) for s, (_, v, w) in zip(scans, actions)]
+    policy = [closes_in(s, v, w, collision_range) for s, (_, v, w, _) in zip(scans, actions)]
     recorded = [closes_in(s, float(np.clip(a[2], -limits[0], limits[0])), float(np.clip(a[3], -limits[1], limits[1])),
                           collision_range) for s, a in zip(scans, answers) if a is not None]
     return {"horizon_s": PROXY_HORIZON, "collision_range": collision_range, "scans": len(policy),

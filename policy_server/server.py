@@ -106,10 +106,12 @@ class PolicyServer:
         self._last_state = ""
         self._reported: tuple[str, int] = ("", 0)  # the state and re-acquisitions last logged
 
-    def publish(self, cmd: Command, arrival: float | None = None) -> None:
-        """Publish a command (with the rmw attachment when the feed needs it)."""
-        payload = (encode_twist_stamped(time.time_ns(), cmd.v, cmd.w) if self.feed.stamped
-                   else encode_twist(cmd.v, cmd.w))
+    def publish(self, cmd: Command, arrival: float | None = None, stamp_ns: int | None = None) -> None:
+        """Publish a command (with the rmw attachment when the feed needs it). A TwistStamped
+        answering a scan carries that scan's stamp ``stamp_ns`` (the robot's clock; it names the
+        data the command was computed from); any other command the wall clock's time."""
+        payload = (encode_twist_stamped(time.time_ns() if stamp_ns is None else stamp_ns, cmd.v, cmd.w)
+                   if self.feed.stamped else encode_twist(cmd.v, cmd.w))
         if self._attachment is not None:
             self._cmd.put(payload, attachment=self._attachment.next())
         else:
@@ -157,7 +159,7 @@ class PolicyServer:
         if kind == "scan":
             cmd = c.on_scan_payload(payload, arrival)
             if cmd is not None:
-                self.publish(cmd, arrival)
+                self.publish(cmd, arrival, c.last_scan_stamp)
         elif kind == "odom":
             c.on_odom_payload(payload, arrival)
         elif kind == "goal":

@@ -44,6 +44,8 @@ def live_run(tmp_path_factory) -> dict[str, Any]:
             assert r.ok is not None
         server = subprocess.Popen([sys.executable, "-m", "hddpg", "serve", "--bundle", str(BUNDLE),
                                    "--goal", "-2.5,2.5", "--namespace", "sim", "--connect", sim.endpoint, "--json",
+                                   # each command stamped with the scan it answers: offline pairs by it
+                                   "--twist-stamped",
                                    # exact odometry: the server's arrival is the sim's l_b, no margin
                                    "--set", "arrival_margin=0.0"],
                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -205,6 +205,19 @@ def test_real_recordings_scans_go_through_the_adapter(bundle, bag):
     assert missing > 0  # inf readings were filled in and counted
 
 
+def test_offline_pairs_stamped_commands_with_their_scan_whatever_the_log_order():
+    from policy_server.offline import _answers
+
+    # a loaded recorder logged the answer to scan 2 before scan 2 itself, and scan 3's after scan 4
+    scan_times = [1.0, 2.0, 3.0, 4.0]
+    actions = [(t, 0.1 * k, -0.1 * k, k) for k, t in enumerate(scan_times, 1)]
+    recorded = [(1.01, 0.1, -0.1, 1), (1.99, 0.2, -0.2, 2), (4.02, 0.4, -0.4, 4), (4.03, 0.3, -0.3, 3)]
+    assert [a[2:] for a in _answers(actions, recorded, scan_times)] == [(r[1], r[2]) for r in sorted(recorded, key=lambda r: r[3])]
+    # plain Twist commands (no stamp) fall back to log time, which this order confuses
+    unstamped = [(t, v, w, None) for t, v, w, _ in recorded]
+    assert _answers(actions, unstamped, scan_times)[2] != (0.3, -0.3, 0.3, -0.3)
+
+
 # ---------------------------------------------------------------- over Zenoh
 def _drive(srv: Server, odom, scan, stamps) -> None:
     """Odometry and a scan per stamp, each scan answered before the next (none superseded)."""

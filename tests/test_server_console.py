@@ -11,7 +11,7 @@ import numpy as np
 
 from conftest import connect
 from hddpg import keys
-from hddpg.messages import TWIST_STAMPED, decode, encode_goal, encode_odom, encode_scan
+from hddpg.messages import TWIST_STAMPED, decode, decode_scan, decode_velocity, encode_goal, encode_odom, encode_scan
 from policy_server.bundle import Bundle
 from policy_server.config import ServeConfig
 from policy_server.controller import NavigationController
@@ -64,7 +64,9 @@ def test_serve_drives_a_lockstep_sim_that_was_already_waiting_with_twist_stamped
         s = connect(sim.endpoint)
         try:
             cmds: list[bytes] = []
+            scan_stamps: set[int] = set()
             sub = s.declare_subscriber("sim/cmd_vel", lambda smp: cmds.append(smp.payload.to_bytes()))
+            scans = s.declare_subscriber("sim/scan", lambda smp: scan_stamps.add(decode_scan(smp.payload.to_bytes()).stamp_ns))
             srv = Server("--goal", "-2.5,2.5", "--twist-stamped", namespace="sim", connect_to=sim.endpoint)
             try:
                 # the sim published its first observation before the server existed: the zero
@@ -75,10 +77,14 @@ def test_serve_drives_a_lockstep_sim_that_was_already_waiting_with_twist_stamped
                 assert not any(stats["rejected"].values())
                 msg = decode(cmds[-1], TWIST_STAMPED)
                 assert msg.header.frame_id == "base_footprint"
+                # a command answering a scan carries that scan's stamp (the sim's clock)
+                answered = [decode_velocity(c).stamp_ns for c in cmds[1:]]
+                assert sum(stamp in scan_stamps for stamp in answered) >= 19, (answered[:5], sorted(scan_stamps)[:5])
                 srv.wait_status(lambda st: st["state"] in ("running", "goal_reached") and st["scans"] >= 20,
                                 "the server to report driving")
             finally:
                 srv.stop()
                 sub.undeclare()
+                scans.undeclare()
         finally:
             s.close()
