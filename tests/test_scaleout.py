@@ -4,6 +4,7 @@ that discovers them, survives one disappearing and takes it back when it returns
 from __future__ import annotations
 
 import json
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -50,8 +51,9 @@ def test_router_joins_sessions():
         router.wait(10)
 
 
-# Enough episodes that the trainer is still running when the vanished bridge has restarted.
-EPISODES = 60
+# More episodes than the test needs: it stops the trainer (SIGINT) once the returning bridge
+# has been used again, however slow the machine is.
+EPISODES = 5000
 
 
 @pytest.mark.slow
@@ -76,8 +78,11 @@ def test_trainer_discovers_bridges_survives_one_vanishing_and_takes_it_back(tmp_
         assert during and all(e["namespace"] == "farm/a" for e in during)
         bridges[1] = _bridge("farm/b", port)   # and comes back
         back_from = killed_at + len(during) + 1
+        wait_until(lambda: any(e["namespace"] == "farm/b" for e in read_episodes(log)[back_from:]),
+                   "the returning bridge to be used again", timeout=180)
+        trainer.send_signal(signal.SIGINT)     # stops between two steps and writes its checkpoint
         stdout, stderr = trainer.communicate(timeout=240)
-        assert trainer.returncode == 0, stderr[-3000:]
+        assert trainer.returncode == 130, stderr[-3000:]
     finally:
         if trainer.poll() is None:
             trainer.kill()
@@ -86,10 +91,6 @@ def test_trainer_discovers_bridges_survives_one_vanishing_and_takes_it_back(tmp_
         router.terminate()
         router.wait(10)
     episodes = read_episodes(log)
-    assert [e["episode"] for e in episodes] == list(range(1, EPISODES + 1))
+    assert [e["episode"] for e in episodes] == list(range(1, len(episodes) + 1))
     assert all(e["steps"] <= 30 for e in episodes)
-    assert episodes[-1]["namespace"] in ("farm/a", "farm/b")
-    rejoined = [e for e in episodes[back_from:] if e["namespace"] == "farm/b"]
-    assert rejoined, "the returning bridge was not used again"
-    summary = json.loads(stdout.strip().splitlines()[-1])["trials"][0]
-    assert summary["episodes"] == EPISODES
+    assert "stopped by SIGINT" in stderr and (out / "trial_0" / "checkpoint.pt").exists()

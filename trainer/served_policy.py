@@ -10,6 +10,7 @@ scan, one step per command); the evaluation only watches the sim's steps and eve
 from __future__ import annotations
 
 import tempfile
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -47,6 +48,10 @@ class ServedPolicy:
         self._subgoal_subs = [declare_latched_subscriber(session, keys.join(ns, keys.POLICY_SUBGOAL),
                                                          lambda s, i=i: self._on_subgoal(i, s.payload.to_bytes()))
                               for i, ns in enumerate(names)]
+        self._shown = [threading.Event() for _ in names]  # a server's markers reached this process
+        self._subgoal_subs += [session.declare_subscriber(keys.join(ns, keys.POLICY_MARKERS),
+                                                          lambda s, i=i: self._shown[i].set())
+                               for i, ns in enumerate(names)]
         try:
             deadline = time.monotonic() + timeout
             for server in self.servers:
@@ -61,20 +66,26 @@ class ServedPolicy:
 
     def _wait_driving(self, slot: int, env: MazeNavEnv, deadline: float) -> None:
         """Reset (an episode that does not count) and send the goal until the server's commands
-        step the sim: then every route between sim, server and this process is up."""
+        step the sim and its markers (published on each new goal and subgoal) reach this process:
+        then every route between sim, server and this process is up, and no subgoal of a
+        counted episode is lost to a route still forming."""
         link, step_timeout = env.link, env.link.timeout
         link.timeout = 1.0
         try:
             while True:
+                self._shown[slot].clear()
                 env.reset()
                 self.start(slot, env.frame)
                 try:
                     env.receive()
-                    return
+                    if self._shown[slot].wait(timeout=1.0):
+                        return
                 except LinkTimeout:
-                    if time.monotonic() > deadline:
-                        raise ServerError(f"hddpg serve on {link.namespace} does not drive the sim: "
-                                          f"{self.servers[slot].log_tail()}") from None
+                    pass
+                if time.monotonic() > deadline:
+                    raise ServerError(f"hddpg serve on {link.namespace} does not drive the sim (or its "
+                                      f"{keys.POLICY_MARKERS} do not reach this process): "
+                                      f"{self.servers[slot].log_tail()}")
         finally:
             link.timeout = step_timeout
 
