@@ -86,9 +86,19 @@ def run(args: argparse.Namespace) -> int:
         started = time.monotonic()
         deadline = started + args.duration if args.duration else None
         silence_checked = False  # a message came, or the warning was given
+
+        def write(key: str, data: bytes, log_time: int) -> None:
+            typename = type_of(key, explicit)
+            if typename is None:
+                if key not in skipped:
+                    skipped.add(key)
+                    log.warning("%s: unknown message type, skipped (give it as KEY:TYPE)", key)
+                return
+            recorder.write(topic_of(key), typename, data, log_time, _publish_time(data, typename, log_time))
+
         while not stop.is_set() and (deadline is None or time.monotonic() < deadline):
             try:
-                key, data, log_time = inbox.get(timeout=0.2)
+                item = inbox.get(timeout=0.2)
             except queue.Empty:
                 recorder.maybe_flush()
                 if not silence_checked and time.monotonic() - started >= QUIET_WARNING_S:
@@ -98,15 +108,11 @@ def run(args: argparse.Namespace) -> int:
                                 QUIET_WARNING_S)
                 continue
             silence_checked = True
-            typename = type_of(key, explicit)
-            if typename is None:
-                if key not in skipped:
-                    skipped.add(key)
-                    log.warning("%s: unknown message type, skipped (give it as KEY:TYPE)", key)
-                continue
-            recorder.write(topic_of(key), typename, data, log_time, _publish_time(data, typename, log_time))
+            write(*item)
         for sub in subs:
             sub.undeclare()
+        while not inbox.empty():  # what was received before the stop is written, not dropped
+            write(*inbox.get())
     finally:
         session.close()
         recorder.close()

@@ -10,8 +10,6 @@ import queue
 import signal
 import subprocess
 import sys
-import threading
-import time
 from collections import Counter
 from pathlib import Path
 
@@ -191,14 +189,14 @@ def test_rosbag2_output_opens_with_rosbags(bridge, tmp_path: Path):
     keys = ["sim/scan", "sim/odom", "sim/sim/events"]
     rec = _record(bridge.endpoint, out, keys, "--format", "rosbag2")
     _drive(bridge.endpoint, 10, keys)
-    # A bag being written shows nothing (one sqlite transaction until close) and a stopping
-    # recorder drops what it has not written yet: give the last step's messages time to land.
-    time.sleep(0.5)
+    # A bag being written shows nothing (one sqlite transaction until close): what the recorder
+    # received before the stop is all in it, as its summary counts them (the last step's
+    # messages may still be on the way, so no exact count is asserted)
     rec.send_signal(signal.SIGTERM)
-    rec.communicate(timeout=20)
+    written = json.loads(rec.communicate(timeout=20)[0].strip().splitlines()[-1])["topics"]
     meta = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     topics = {t["topic_metadata"]["name"]: t for t in meta["topics_with_message_count"]}
-    assert topics["/sim/scan"]["message_count"] >= 11
+    assert topics["/sim/scan"]["message_count"] == written["/sim/scan"] >= 5
     assert topics["/sim/sim/events"]["topic_metadata"]["type"] == "std_msgs/msg/String"
     assert open_recording(out).topics["/sim/odom"][1] >= 11
 
@@ -214,30 +212,42 @@ def test_real_bags_replay_with_counts_that_match_their_metadata(bag: Path):
         assert result["topics"][topic] == expected[topic] == got[key_of(topic, "real")]
 
 
-def test_replay_keeps_the_original_timing():
-    """At rate 10 each message goes out a tenth of its bag offset after the first: checked against
-    the bag time the published messages span, not a wall-clock window, so a busy machine (a late
-    stop, a late wake-up) does not fail it."""
+def test_replay_keeps_the_original_timing(monkeypatch):
+    """At rate 10 each message goes out a tenth of its bag offset after the first, and a late
+    wake-up does not delay the messages after it (the schedule is absolute): checked on a clock
+    the test drives, where every wait ends 50 ms late, so a busy machine cannot fail it."""
+    import types
+
+    import policy_server.replay as replay_module
+
+    late, rate = 0.05, 10.0
+    clock = types.SimpleNamespace(now=0.0)
+    monkeypatch.setattr(replay_module, "time", types.SimpleNamespace(perf_counter=lambda: clock.now))
+
+    class LateStop:
+        def is_set(self) -> bool:
+            return False
+
+        def wait(self, delay: float) -> bool:
+            clock.now += delay + late
+            return False
+
+    sent: list[float] = []
+
+    class Publisher:
+        def put(self, data: bytes) -> None:
+            sent.append(clock.now)
+
+        def undeclare(self) -> None:
+            pass
+
+    session = types.SimpleNamespace(declare_publisher=lambda *a, **k: Publisher())
     rec = open_recording(BAGS[0])
-    port = free_port()
-    pub = open_session(make_config(listen=[loopback(port)]))
-    try:
-        stop = threading.Event()
-        threading.Timer(2.0, stop.set).start()
-        t0 = time.perf_counter()
-        result = replay(pub, rec, rate=10.0, stop=stop)
-        elapsed = time.perf_counter() - t0
-    finally:
-        pub.close()
-    sent = [m.log_time for m in rec.messages() if m.topic in result["topics"]][:result["messages"]]
-    # when the last but one was due, after the first (the stop cuts the last one's wait short and
-    # replay sends it at once)
-    due = (sent[-2] - sent[0]) * 1e-9 / 10.0
-    assert result["messages"] < 2197  # stopped part-way through the bag's known messages
-    assert due <= elapsed  # never ahead of the bag's timing
-    # nor behind it: the schedule is absolute, so lateness does not add up; 25 % is room for one
-    # late wake-up on a loaded machine
-    assert due >= 0.75 * elapsed
+    result = replay(session, rec, rate=rate, stop=LateStop())
+    logs = [m.log_time for m in rec.messages() if m.topic in result["topics"]]
+    assert result["messages"] == len(logs) == len(sent) > 1000
+    due = [(t - logs[0]) * 1e-9 / rate for t in logs]
+    assert all(d <= s <= d + late + 1e-9 for d, s in zip(due, sent))  # never early, never more than one wait late
 
 
 def test_remap_and_cli_errors():
