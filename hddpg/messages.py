@@ -254,11 +254,6 @@ def encode_clock(stamp: int) -> bytes:
     return encode(_T[CLOCK](clock=_time(stamp)), CLOCK)
 
 
-def decode_clock(payload: bytes) -> int:
-    """Sim time (ns) carried by a Clock payload."""
-    return stamp_ns(decode(payload, CLOCK).clock)
-
-
 # ---------------------------------------------------------------------- visualisation messages
 TF_MESSAGE = "tf2_msgs/msg/TFMessage"
 OCCUPANCY_GRID = "nav_msgs/msg/OccupancyGrid"

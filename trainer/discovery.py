@@ -3,15 +3,16 @@
 A :class:`BridgeDirectory` keeps the set of environments whose bridges are alive right now, as
 Zenoh reports tokens appearing and vanishing (a bridge that dies loses its token when its
 session goes). The trainer assigns each live environment to one of its slots, drops an
-environment that disappears (its running episode is abandoned, nothing of it is stored) and
-takes it back when it returns.
+environment that disappears and takes it back when it returns. The episode that was running
+there is abandoned: the steps it already took stay in the replay buffer, but it counts as
+aborted, not as one of the run's episodes, and is not logged (HDDPG's unfinished segment gives
+no high-level transition).
 """
 
 from __future__ import annotations
 
 import queue
 import threading
-from typing import Any
 
 import zenoh
 
@@ -57,6 +58,3 @@ class BridgeDirectory:
 
     def close(self) -> None:
         self._sub.undeclare()
-
-    def snapshot(self) -> dict[str, Any]:
-        return {"pattern": self.pattern, "alive": sorted(self.alive)}
