@@ -34,7 +34,7 @@ test-fast: $(STAMP)
 	$(BIN)/python -m pytest -m "not slow" $(ARGS)
 
 lint: $(STAMP)
-	$(BIN)/ruff check hddpg sim_bridge trainer export policy_server deploy tests
+	$(BIN)/ruff check hddpg sim_bridge trainer export policy_server deploy benches tests
 
 bench: $(STAMP)
 	$(BIN)/hddpg bench sim --json

@@ -38,9 +38,9 @@ BENCHES: list[tuple[str, str, str]] = [
     ("sim", "sim_bridge.bench", "simulator speed in process and over Zenoh lockstep"),
     ("train", "trainer.bench", "training steps per second with learning on, and where time goes"),
     ("update", "trainer.update_bench", "one update on each path: plain fp32, autocast, fused fp32 and bf16"),
-    ("serve", "policy_server.bench", "policy server latency, memory, start-up; ONNX against torch"),
+    ("serve", "benches.serve", "policy server latency, memory, start-up; ONNX against torch"),
     ("safety", "policy_server.safety_bench", "policy server stops: feed loss, odometry jumps, a scan flood"),
-    ("replay", "policy_server.replay_bench", "replay throughput and offline evaluation speed"),
+    ("replay", "benches.replay", "replay throughput and offline evaluation speed"),
     ("paper", "trainer.paper_bench", "the paper's protocol: trials, evaluation, results.md and curves"),
 ]
 
@@ -92,6 +92,15 @@ def _terminate(signum: int, frame: object) -> None:
 
 POINT_OPTIONS = ("--goal",)
 """Options whose value may start with a minus sign (``--goal -2.5,2.5``)."""
+
+
+def parse_point(text: str) -> tuple[float, float]:
+    """``X,Y`` (negative numbers welcome) as two floats: the type of the point options."""
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected X,Y such as -2.5,2.5, got {text!r}") from None
+    return x, y
 
 
 def _join_points(argv: list[str]) -> list[str]:

@@ -24,19 +24,11 @@ import logging
 import signal
 import threading
 
+from hddpg.cli import parse_point
 from hddpg.errors import ConfigError
 from hddpg.zenoh_link import add_zenoh_arguments
 
 log = logging.getLogger("policy_server")
-
-
-def parse_point(text: str) -> tuple[float, float]:
-    """``X,Y`` (negative numbers welcome) as two floats."""
-    try:
-        x, y = (float(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected X,Y such as -2.5,2.5, got {text!r}") from None
-    return x, y
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -3,6 +3,7 @@ rmw_zenoh), the real recordings' scans, and the no-torch/no-mujoco rule."""
 
 from __future__ import annotations
 
+import ast
 import json
 import math
 import shutil
@@ -327,3 +328,35 @@ def test_the_server_imports_neither_torch_nor_mujoco():
                         "--listen", loopback(port), "--json"], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert '"event": "ready"' in r.stdout and "MODULES False False" in r.stdout
+
+
+TRAINING_SIDE = ("torch", "mujoco", "sim_bridge", "trainer", "export")
+WALK = """
+import importlib, pkgutil, sys
+import policy_server
+for module in pkgutil.walk_packages(policy_server.__path__, "policy_server."):
+    importlib.import_module(module.name)
+print(" ".join(sorted({name.split(".")[0] for name in sys.modules})))
+"""
+
+
+def _imported_roots(source: Path) -> set[str]:
+    """The top-level packages a module's import statements name, function bodies included."""
+    roots = set()
+    for node in ast.walk(ast.parse(source.read_text())):
+        if isinstance(node, ast.Import):
+            roots |= {alias.name.split(".")[0] for alias in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            roots.add(node.module.split(".")[0])
+    return roots
+
+
+def test_no_module_of_the_server_reaches_into_the_training_side():
+    """Every module under policy_server/ (benches too) imports without torch, the simulator, the
+    trainer or the exporter, and names none of them even in a function's lazy import."""
+    r = subprocess.run([sys.executable, "-c", WALK], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert not set(r.stdout.split()) & set(TRAINING_SIDE)
+    lazy = {str(path.relative_to(REPO)): sorted(_imported_roots(path) & set(TRAINING_SIDE))
+            for path in (REPO / "policy_server").rglob("*.py")}
+    assert {name: roots for name, roots in lazy.items() if roots} == {}

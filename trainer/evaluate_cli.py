@@ -32,6 +32,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from hddpg.cli import parse_point
 from hddpg.jsonout import emit
 from hddpg.zenoh_link import add_zenoh_arguments
 from trainer.config import EMBEDDED_SIM
@@ -43,7 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     source.add_argument("--checkpoint", type=Path, help="a training checkpoint.pt (against the sim)")
     source.add_argument("--recording", type=Path, help="an .mcap file or rosbag2 folder (offline, with --bundle)")
     parser.add_argument("--bundle", type=Path, help="a policy bundle: against the sim, or on --recording")
-    parser.add_argument("--goal", type=_point, metavar="X,Y", help="with --recording: goal (default: the bundle's)")
+    parser.add_argument("--goal", type=parse_point, metavar="X,Y", help="with --recording: goal (default: the bundle's)")
     parser.add_argument("--plot", type=Path, metavar="PNG",
                         help="the episodes' paths on the maze (with --recording: trajectory, subgoals, lidar)")
     parser.add_argument("--gif", type=Path, metavar="FILE", help="the first episode as an animated GIF (in the sim)")
@@ -60,12 +61,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     add_zenoh_arguments(parser, default_namespace="sim", without_flags=EMBEDDED_SIM)
-
-
-def _point(text: str) -> tuple[float, float]:
-    from policy_server.cli import parse_point
-
-    return parse_point(text)
 
 
 def run(args: argparse.Namespace) -> int:
