@@ -44,7 +44,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     source.add_argument("--checkpoint", type=Path, help="a training checkpoint.pt (against the sim)")
     source.add_argument("--recording", type=Path, help="an .mcap file or rosbag2 folder (offline, with --bundle)")
     parser.add_argument("--bundle", type=Path, help="a policy bundle: against the sim, or on --recording")
-    parser.add_argument("--goal", type=parse_point, metavar="X,Y", help="with --recording: goal (default: the bundle's)")
+    parser.add_argument("--goal", type=parse_point, metavar="X,Y",
+                        help="with --recording: goal (default: the bundle's)")
     parser.add_argument("--plot", type=Path, metavar="PNG",
                         help="the episodes' paths on the maze (with --recording: trajectory, subgoals, lidar)")
     parser.add_argument("--gif", type=Path, metavar="FILE", help="the first episode as an animated GIF (in the sim)")
