@@ -69,18 +69,21 @@ def test_install_with_only_the_serving_extra(tarball: Path, tmp_path: Path):
     the installed 'hddpg deploy check' verifies the tarball."""
     folder = unpack(tarball, tmp_path)
     venv = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=120)
+    # the robot's environment, not this one: a PYTHONPATH reaching a checkout would make pip
+    # take the project as installed already (and the probe below find torch)
+    robot = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=120, env=robot)
     (wheel,) = (folder / "wheels").glob("hddpg_tb3-*.whl")
     r = subprocess.run([str(venv / "bin" / "pip"), "install", "--quiet", f"{wheel}[serve]"],
-                       capture_output=True, text=True, timeout=600)
+                       capture_output=True, text=True, timeout=600, env=robot)
     assert r.returncode == 0, r.stderr[-2000:]
     r = subprocess.run([str(venv / "bin" / "hddpg"), "deploy", "check", str(folder), "--json"],
-                       capture_output=True, text=True, timeout=120)
+                       capture_output=True, text=True, timeout=120, env=robot)
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["ok"]
     probe = subprocess.run([str(venv / "bin" / "python"), "-c",
                             "import importlib.util as u; print(u.find_spec('torch'), u.find_spec('mujoco'))"],
-                           capture_output=True, text=True, timeout=60)
+                           capture_output=True, text=True, timeout=60, env=robot)
     assert probe.stdout.strip() == "None None"
 
 
