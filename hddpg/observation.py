@@ -20,10 +20,15 @@ from hddpg.task import heading_to, distance
 LOW_DIM = 16
 """Low-level state with the paper's 10 beams: beams, previous v and w, heading and distance to
 the subgoal, final goal (``n_beams + 6`` in general)."""
-HIGH_DIM = 4
+LOW_TAIL = ("prev_v", "prev_w", "subgoal_heading", "subgoal_distance", "goal_x", "goal_y")
+"""The low-level state's columns after the beams, in order."""
+HIGH_COLUMNS = ("x", "y", "goal_x", "goal_y")
 """High-level state: robot (x, y), final goal (x, y)."""
-GOAL_DIM = 2
-ACTION_DIM = 2
+HIGH_DIM = len(HIGH_COLUMNS)
+HIGH_POSITION = slice(0, 2)
+"""The robot's (x, y) in a high-level state."""
+HIGH_GOAL = slice(2, 4)
+"""The final goal's (x, y) in a high-level state."""
 
 
 @dataclass(frozen=True)
@@ -52,7 +57,21 @@ class ObservationSpec:
     @property
     def low_dim(self) -> int:
         """Size of the low-level state built with this spec."""
-        return self.n_beams + 6
+        return self.n_beams + len(LOW_TAIL)
+
+    @property
+    def low_columns(self) -> tuple[str, ...]:
+        """The names of the low-level state's columns: ``beam_0`` .. then :data:`LOW_TAIL`."""
+        return (*(f"beam_{i}" for i in range(self.n_beams)), *LOW_TAIL)
+
+    def column(self, name: str) -> int:
+        """The index of a named column of the low-level state (``subgoal_heading``, ...)."""
+        return self.n_beams + LOW_TAIL.index(name)
+
+    @property
+    def goal_columns(self) -> slice:
+        """The final goal's (x, y) in a low-level state."""
+        return slice(self.column("goal_x"), self.column("goal_y") + 1)
 
     def as_dict(self) -> dict[str, float | int]:
         """The spec as plain values (for manifests)."""

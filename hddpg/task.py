@@ -79,14 +79,75 @@ def progress_reward(prev_distance: float, new_distance: float, *, collided: bool
     return spec.progress_gain * decrease if decrease > spec.progress_epsilon else spec.regress_reward
 
 
+def progress_rewards(prev_distance: np.ndarray, new_distance: np.ndarray, *, collided: np.ndarray,
+                     arrived: np.ndarray, spec: TaskSpec) -> np.ndarray:
+    """:func:`progress_reward` for arrays of steps (hindsight relabelling)."""
+    decrease = prev_distance - new_distance
+    moved = np.where(decrease > spec.progress_epsilon, spec.progress_gain * decrease, spec.regress_reward)
+    return np.where(collided, spec.collision_reward, np.where(arrived, spec.reach_reward, moved))
+
+
 def high_reward(low_reward_sum: float, *, collided: bool, goal_reached: bool, spec: TaskSpec) -> float:
     """R^h = r^h + kappa * (sum of R^l over the subgoal's segment); r^h is -500 / +1000 / 0."""
-    r_h = 0.0
-    if collided:
-        r_h = spec.high_collision_reward
-    elif goal_reached:
-        r_h = spec.high_goal_reward
+    return float(high_rewards(np.float64(low_reward_sum), collided=np.bool_(collided),
+                              goal_reached=np.bool_(goal_reached), spec=spec))
+
+
+def high_rewards(low_reward_sum: np.ndarray, *, collided: np.ndarray, goal_reached: np.ndarray,
+                 spec: TaskSpec) -> np.ndarray:
+    """:func:`high_reward` for arrays of segments; a collision outweighs reaching the goal."""
+    r_h = np.where(collided, spec.high_collision_reward, np.where(goal_reached, spec.high_goal_reward, 0.0))
     return r_h + spec.kappa * low_reward_sum
+
+
+HIGH_REWARD_MODES = ("paper", "progress", "extrinsic")
+"""What kappa weighs in R^h (``hierarchy.high_reward``): the whole R^l toward the subgoal, R^l
+without the subgoal bonus, or the flat score's progress toward the final goal."""
+
+
+def segment_step_reward(mode: str, r_low: float, *, arrived: bool, collided: bool,
+                        goal_progress: tuple[float, float], spec: TaskSpec) -> float:
+    """What one low-level step adds to the sum kappa weighs in R^h under ``mode``;
+    ``goal_progress`` is the (previous, new) distance to the final goal."""
+    if mode == "paper":
+        return r_low
+    if mode == "progress":
+        return r_low - (spec.reach_reward if arrived and not collided else 0.0)
+    if mode == "extrinsic":
+        return progress_reward(*goal_progress, collided=False, arrived=False, spec=spec)
+    raise ValueError(f"high reward mode must be one of {HIGH_REWARD_MODES}, got {mode!r}")
+
+
+def segment_step_rewards(mode: str, r_low: np.ndarray, *, arrived: np.ndarray, collided: np.ndarray,
+                         goal_distances: tuple[np.ndarray, np.ndarray], spec: TaskSpec) -> np.ndarray:
+    """:func:`segment_step_reward` for arrays of steps (hindsight windows)."""
+    if mode == "paper":
+        return r_low
+    if mode == "progress":
+        return r_low - np.where(arrived & ~collided, spec.reach_reward, 0.0)
+    if mode == "extrinsic":
+        no = np.zeros_like(arrived)
+        return progress_rewards(*goal_distances, collided=no, arrived=no, spec=spec)
+    raise ValueError(f"high reward mode must be one of {HIGH_REWARD_MODES}, got {mode!r}")
+
+
+def goal_shaping(weight: float, start: tuple[float, float], end: tuple[float, float],
+                 goal: tuple[float, float]) -> float:
+    """``weight`` times the decrease of the distance to ``goal`` from ``start`` to ``end``
+    (potential-based shaping, Ng et al. 1999: it guides exploration without changing the optimal
+    policy)."""
+    if weight == 0.0:
+        return 0.0
+    return weight * (distance(*start, *goal) - distance(*end, *goal))
+
+
+def subgoal_due(subgoal: tuple[float, float] | None, steps_on_subgoal: int, x: float, y: float,
+                spec: TaskSpec) -> bool:
+    """Whether the high level chooses a new subgoal at (x, y): at the start (no subgoal yet), when
+    the subgoal is reached, or after ``spec.subgoal_steps`` low-level steps toward it. The trainer
+    and the policy server both ask this."""
+    return (subgoal is None or steps_on_subgoal >= spec.subgoal_steps
+            or reached(x, y, subgoal[0], subgoal[1], spec))
 
 
 @dataclass(frozen=True)

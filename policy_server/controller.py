@@ -3,8 +3,8 @@
 Transport-free, so the Zenoh server, the offline evaluator and the tests drive the same code:
 each ``on_*`` method takes a raw CDR payload and the time it arrived, decodes it with the shared
 wire codecs, builds observations with the shared observation builder, and runs the bundle's
-policies. The high level runs when there is no subgoal, when the subgoal is reached, or after
-``subgoal.steps`` low-level steps; the low level runs on every usable scan.
+policies. The high level runs when a subgoal is due (:func:`hddpg.task.subgoal_due`, the rule the trainer
+follows: no subgoal yet, reached, or ``subgoal.steps`` steps on it); the low level on every usable scan.
 
 Safety: commands are always within the bundle's limits and the robot's own hardware limits
 (NaN from a model is a stop); bad payloads, NaN poses and odometry spikes are counted and
@@ -29,7 +29,7 @@ from hddpg.errors import DecodeError
 from hddpg.messages import Odom, decode_goal, decode_odom, decode_scan
 from hddpg.observation import (Beams, ScanError, high_observation, low_observation,
                                min_valid_range, pick_beams)
-from hddpg.task import Workspace, clip_subgoal, distance, progress_reward, reached
+from hddpg.task import Workspace, clip_subgoal, distance, progress_reward, reached, subgoal_due
 from policy_server.bundle import Bundle
 from policy_server.config import ServeConfig
 from policy_server.odometry_filter import FilterLimits, OdometryFilter, Verdict, finite
@@ -250,8 +250,7 @@ class NavigationController:
         high_ran = False
         target = self.goal
         if self.bundle.hierarchical:
-            if (self.subgoal is None or self.steps_on_subgoal >= self.task.subgoal_steps
-                    or reached(odom.x, odom.y, *self.subgoal, self.task)):
+            if subgoal_due(self.subgoal, self.steps_on_subgoal, odom.x, odom.y, self.task):
                 proposal = self.bundle.high(high_observation(odom, self.goal)[None])[0]
                 self.subgoal = (clip_subgoal(odom.x, odom.y, proposal, self.task, self.workspace)
                                 if np.all(np.isfinite(proposal)) else (odom.x, odom.y))

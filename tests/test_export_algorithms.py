@@ -12,7 +12,8 @@ import torch
 from hddpg.config import load, to_dict
 from trainer.checkpoint import save_atomic
 from trainer.config import TrainConfig, config_file
-from trainer.runner import Progress, make_agent
+from trainer.agent import make_agent
+from trainer.runner import Progress
 
 WORKSPACE = [-4.7, 4.7, -4.7, 4.7]
 
@@ -38,7 +39,7 @@ def random_inputs(n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndar
     return state, rng.uniform(-5, 5, (n, 2)).astype(np.float32)
 
 
-@pytest.mark.parametrize("algo", ["ddpg", "d4pg", "hddpg"])
+@pytest.mark.parametrize("algo", ["ddpg", "d4pg", "td3", "hddpg"])
 def test_the_exported_low_model_is_the_evaluated_policy(algo: str, tmp_path: Path):
     import onnxruntime as ort
     import yaml

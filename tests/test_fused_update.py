@@ -14,13 +14,12 @@ from hddpg import config as cfgmod
 from trainer.actor_critic import ActorCritic
 from trainer.compute import bf16_products, device_of, thread_count, usable_cores
 from trainer.config import TrainConfig, config_file
-from trainer.d4pg import d4pg_target, smoothed_target_action, smoothing_noise
-from trainer.ddpg import ddpg_update
-from trainer.fused_update import Batch, FusedUpdate, Hyper
-from trainer.networks import Actor, Critic, HighActor, HighCritic
+from trainer.fused_update import FusedUpdate
+from trainer.networks import Actor, Critic, HighActor, HighCritic, TwinCritic
+from trainer.update import Batch, Hyper, smoothed, smoothing_noise, td_update
 
 B = 32
-HYPER = Hyper(gamma=0.99, tau=0.005, max_grad_norm=1.0, preact_penalty=0.01, min_over_critics=False)
+HYPER = Hyper(gamma=0.99, tau=0.005, max_grad_norm=1.0, preact_penalty=0.01)
 
 
 @pytest.fixture()
@@ -57,8 +56,7 @@ def _max_diff(a: ActorCritic, b: ActorCritic) -> float:
 
 
 def _plain(ac: ActorCritic, b: Batch) -> dict[str, float]:
-    return ddpg_update(ac, b.inputs, b.action, b.reward, b.next_inputs, b.done, gamma=HYPER.gamma, tau=HYPER.tau,
-                       max_grad_norm=HYPER.max_grad_norm, preact_penalty=HYPER.preact_penalty)
+    return td_update([ac], [b], HYPER)[0]
 
 
 @pytest.mark.parametrize("make", [_low_pair, _high_pair], ids=["low", "high"])
@@ -86,7 +84,8 @@ def test_the_fused_update_is_the_plain_update(float64, make):
 
 
 def _plain_d4pg(pairs, batches, noises):
-    """The plain D4PG loop of trainer/d4pg.py for given batches and noise draws."""
+    """The D4PG loop as trainer/d4pg.py wrote it before the update was generalised, for given
+    batches and noise draws: the reference of both update paths."""
     from trainer.actor_critic import frozen, optimise
     import torch.nn.functional as F
 
@@ -95,7 +94,8 @@ def _plain_d4pg(pairs, batches, noises):
             scale = pair.actor.scale
             low = torch.stack([torch.zeros_like(scale[0]), -scale[1]])
             a_next = torch.clamp(pair.actor_target(*b.next_inputs) + eps, low, scale)
-        y = d4pg_target(pairs, *b.next_inputs, a_next, b.reward, b.done, HYPER.gamma)
+            q1, q2 = (p.critic_target(*b.next_inputs, a_next) for p in pairs)
+            y = b.reward + HYPER.gamma * (1.0 - b.done) * torch.minimum(q1, q2)
         loss = F.mse_loss(pair.critic(*b.inputs, b.action), y)
         optimise(pair.critic_opt, loss, pair.critic, HYPER.max_grad_norm)
         with frozen(pair.critic):
@@ -105,27 +105,56 @@ def _plain_d4pg(pairs, batches, noises):
         pair.soft_update(HYPER.tau)
 
 
-def test_the_fused_d4pg_update_is_the_plain_loop(float64):
-    plain = (_low_pair(1), _low_pair(2))
-    fused_pairs = copy.deepcopy(plain)
-    fused = FusedUpdate(fused_pairs, Hyper(**{**HYPER.__dict__, "min_over_critics": True}), bf16=False, compile=False)
+D4PG = Hyper(**{**HYPER.__dict__, "min_over_pairs": True})
+
+
+def _against_the_loop(make_update) -> float:
+    """Ten D4PG updates by the loop and by ``make_update(pairs)`` on copies of the same pairs,
+    the same batches and noise draws; the largest parameter difference after them."""
+    loop = (_low_pair(1), _low_pair(2))
+    other = copy.deepcopy(loop)
+    update = make_update(other)
     g = torch.Generator().manual_seed(0)
-    scale = plain[0].actor.scale
+    scale = loop[0].actor.scale
     for _ in range(10):
         batches = [_low_batch(g), _low_batch(g)]
         noises = [smoothing_noise(B, scale, 0.2, 0.5, g) for _ in batches]
-        _plain_d4pg(plain, batches, noises)
-        fused(batches, noises)
-    assert max(_max_diff(p, q) for p, q in zip(plain, fused_pairs)) < 1e-12
+        _plain_d4pg(loop, batches, noises)
+        update(batches, noises)
+    return max(_max_diff(p, q) for p, q in zip(loop, other))
 
 
-def test_the_smoothed_target_action_is_the_noise_helper_applied():
-    pair = _low_pair(1)
-    obs, goal = torch.randn(B, 16), torch.randn(B, 2)
-    a = smoothed_target_action(pair, obs, goal, pair.actor.scale, 0.2, 0.5, torch.Generator().manual_seed(3))
-    eps = smoothing_noise(B, pair.actor.scale, 0.2, 0.5, torch.Generator().manual_seed(3))
-    low = torch.tensor([0.0, -1.0])
-    assert torch.equal(a, torch.clamp(pair.actor_target(obs, goal) + eps, low, pair.actor.scale))
+def test_the_general_update_is_the_d4pg_loop_bit_for_bit():
+    """In float32, bit for bit: the generalised update changed no D4PG training."""
+    assert _against_the_loop(lambda pairs: lambda b, n: td_update(pairs, b, D4PG, n)) == 0.0
+
+
+def test_the_fused_d4pg_update_is_the_plain_loop(float64):
+    assert _against_the_loop(lambda pairs: FusedUpdate(pairs, D4PG, bf16=False, compile=False)) < 1e-12
+
+
+def _twin_pair(seed: int) -> ActorCritic:
+    torch.manual_seed(seed)
+    return ActorCritic(Actor(16, 2, 0.22, 1.0), TwinCritic(16, 2, 2), 1e-3, 1e-3)
+
+
+def test_the_fused_td3_update_is_the_eager_one_with_its_delay(float64):
+    eager = _twin_pair(1)
+    fused_pair = copy.deepcopy(eager)
+    fused = FusedUpdate([fused_pair], HYPER, bf16=False, compile=False)
+    g = torch.Generator().manual_seed(0)
+    for k in range(8):
+        b, noise = _low_batch(g), smoothing_noise(B, eager.actor.scale, 0.2, 0.5, g)
+        want = td_update([eager], [b], HYPER, [noise], update_actor=k % 2 == 1)[0]
+        got = fused([b], [noise], update_actor=k % 2 == 1)[0]
+        assert got == pytest.approx(want, rel=1e-9) and ("actor_loss" in got) == (k % 2 == 1)
+    assert _max_diff(eager, fused_pair) < 1e-12
+
+
+def test_the_smoothed_target_action_stays_inside_the_limits():
+    scale = torch.tensor([0.22, 1.0])
+    a = smoothed(torch.tensor([[0.21, 0.95], [0.01, -0.95]]), torch.tensor([[0.05, 0.1], [-0.05, -0.1]]), scale)
+    assert torch.allclose(a, torch.tensor([[0.22, 1.0], [0.0, -1.0]]))
 
 
 def test_compiled_and_bf16_updates_stay_with_the_plain_one():
@@ -146,9 +175,9 @@ def test_compiled_and_bf16_updates_stay_with_the_plain_one():
 
 
 def test_the_device_option_reaches_every_tensor_of_every_agent(tmp_path):
-    from trainer.runner import make_agent
+    from trainer.agent import make_agent
 
-    for algo in ("hddpg", "ddpg", "d4pg"):
+    for algo in ("hddpg", "ddpg", "d4pg", "td3"):
         cfg = cfgmod.load(TrainConfig, [config_file(algo, 1)], ["run.device=cpu", "learn.update_path=plain"])
         agent = make_agent(cfg, 1, 0, [-5.0, 5.0, -5.0, 5.0])
         device = device_of(cfg.run.device)

@@ -15,8 +15,8 @@ from trainer.actor_critic import ActorCritic, UpdateSchedule, optimise
 from trainer.buffers import HighBuffer, ReplayBuffer, Segment, low_spec
 from trainer.config import TrainConfig
 from trainer.correction import candidate_subgoals, off_policy_correction, rebuild_low_obs
-from trainer.d4pg import d4pg_target
-from trainer.ddpg import ddpg_update, low_networks
+from trainer.networks import TwinCritic, low_networks
+from trainer.update import Batch, Hyper, td_update
 from trainer.env import Frame
 from trainer.hddpg import HDDPGAgent
 from trainer.networks import Actor, Critic, HighActor
@@ -100,21 +100,49 @@ def test_ddpg_update_uses_the_bellman_target():
     with torch.no_grad():
         expected = reward + 0.99 * (1 - done) * ac.critic_target(obs, goal, ac.actor_target(obs, goal))
         q = ac.critic(obs, goal, act)
-    out = ddpg_update(ac, (obs, goal), act, reward, (obs, goal), done, gamma=0.99, tau=0.005,
-                      max_grad_norm=1e9)
+    out = td_update([ac], [Batch((obs, goal), act, reward, (obs, goal), done)],
+                    Hyper(gamma=0.99, tau=0.005, max_grad_norm=1e9, preact_penalty=0.0))[0]
     assert out["critic_loss"] == pytest.approx(float(((q - expected) ** 2).mean()), rel=1e-5)
 
 
-def test_d4pg_target_takes_the_minimum_critic():
+def _answering(critic: torch.nn.Module, value: float) -> None:
+    """Make a (target) critic answer ``value`` everywhere."""
+    last = critic.head[-1]
+    torch.nn.init.zeros_(last.weight)
+    torch.nn.init.constant_(last.bias, value)
+
+
+def test_d4pg_target_takes_the_minimum_over_both_pairs_critics():
     cfg = TrainConfig()
-    pairs = tuple(ActorCritic(*low_networks(cfg), 1e-3, 1e-3) for _ in range(2))
+    pairs = tuple(ActorCritic(*low_networks(16, cfg.task), 1e-3, 1e-3) for _ in range(2))
     for pair, value in zip(pairs, (5.0, -3.0)):  # target critics answer 5 and -3 everywhere
-        last = pair.critic_target.head[-1]
-        torch.nn.init.zeros_(last.weight)
-        torch.nn.init.constant_(last.bias, value)
-    y = d4pg_target(pairs, torch.randn(4, 16), torch.randn(4, 2), torch.rand(4, 2), torch.ones(4),
-                    torch.tensor([0.0, 0.0, 1.0, 0.0]), gamma=0.9)
-    assert y.tolist() == pytest.approx([1 - 2.7, 1 - 2.7, 1.0, 1 - 2.7])
+        _answering(pair.critic_target, value)
+    _answering(pairs[0].critic, 0.0)
+    b = Batch((torch.randn(4, 16), torch.randn(4, 2)), torch.rand(4, 2), torch.ones(4),
+              (torch.randn(4, 16), torch.randn(4, 2)), torch.tensor([0.0, 0.0, 1.0, 0.0]))
+    loss = td_update(pairs, [b, b], Hyper(0.9, 0.005, 1e9, 0.0, min_over_pairs=True),
+                     update_actor=False)[0]["critic_loss"]
+    y = torch.tensor([1 - 2.7, 1 - 2.7, 1.0, 1 - 2.7])
+    assert loss == pytest.approx(float((y ** 2).mean()), rel=1e-6)
+
+
+def test_td3_target_takes_the_smaller_twin_and_both_heads_learn():
+    cfg = TrainConfig()
+    actor, critic = low_networks(16, cfg.task, twin=True)
+    assert isinstance(critic, TwinCritic)
+    ac = ActorCritic(actor, critic, 1e-3, 1e-3)
+    _answering(ac.critic_target.q1, 5.0)
+    _answering(ac.critic_target.q2, -3.0)
+    _answering(ac.critic.q1, 0.0)
+    _answering(ac.critic.q2, 0.0)
+    b = Batch((torch.randn(4, 16), torch.randn(4, 2)), torch.rand(4, 2), torch.ones(4),
+              (torch.randn(4, 16), torch.randn(4, 2)), torch.tensor([0.0, 0.0, 1.0, 0.0]))
+    before = copy.deepcopy(ac.actor.state_dict())
+    out = td_update([ac], [b], Hyper(0.9, 0.005, 1e9, 0.0), update_actor=False)[0]
+    y = torch.tensor([1 - 2.7, 1 - 2.7, 1.0, 1 - 2.7])
+    assert out["critic_loss"] == pytest.approx(2 * float((y ** 2).mean()), rel=1e-6)  # both heads regress to y
+    assert "actor_loss" not in out  # the delayed actor kept still
+    assert all(torch.equal(before[k], v) for k, v in ac.actor.state_dict().items())
 
 
 def test_update_schedule_pays_fractional_ratios():
@@ -159,7 +187,7 @@ def test_the_adapted_sigma_is_the_one_used_to_perturb():
         agent.low_buffer.add(obs=np.random.rand(16).astype(np.float32), goal=(0.0, 0.0),
                              action=(0.1, 0.0), reward=0.0, next_obs=np.zeros(16, np.float32),
                              done=0.0, pose=(0.0, 0.0, 0.0))
-    agent.end_episode(0, completed=True)
+    agent.end_episode(0)
     new = agent.sigma()["sigma_low"]
     assert new in (pytest.approx(0.2 * 1.01), pytest.approx(0.2 / 1.01))
     agent.start_episode(0, _frame(0.5, 0.5, 0.0))
@@ -231,7 +259,7 @@ def test_rebuilt_states_match_the_observation_builder():
     obs, pose, _ = _segment_under(actor, (1.0, 1.0), poses)
     other = (-0.5, 0.7)
     rebuilt = rebuild_low_obs(torch.from_numpy(obs)[None], torch.from_numpy(pose)[None],
-                              torch.tensor([[[1.0, 1.0], list(other)]]), n_beams=10)
+                              torch.tensor([[[1.0, 1.0], list(other)]]), SPEC)
     assert torch.allclose(rebuilt[0, 0], torch.from_numpy(obs), atol=1e-5)
     direct, _, _ = _segment_under(actor, other, poses)
     assert torch.allclose(rebuilt[0, 1], torch.from_numpy(direct), atol=1e-5)
@@ -259,7 +287,7 @@ def test_correction_recovers_the_subgoal_that_generated_the_segment():
     best, scores = off_policy_correction(
         actor, seg, torch.tensor([stale]), torch.tensor([[0.0, 0.0]]), torch.tensor([true_goal]),
         radius=1.0, low=torch.tensor([-4.7, -4.7]), high=torch.tensor([4.7, 4.7]), scale=SCALE,
-        n_beams=10, generator=torch.Generator().manual_seed(0))
+        spec=SPEC, generator=torch.Generator().manual_seed(0))
     assert best[0].tolist() == pytest.approx(list(true_goal), abs=1e-6)
     assert scores[0, 1] == pytest.approx(0.0, abs=1e-6)   # the achieved position explains it all
     assert scores[0].max() > scores[0, 0]                   # better than the stale original
@@ -273,7 +301,7 @@ def test_correction_normalises_each_action_dimension():
     for delta in ([0.22, 0.0], [0.0, 1.0]):
         seg = Segment(obs=torch.from_numpy(obs)[None], pose=torch.from_numpy(pose)[None],
                       action=torch.from_numpy((acts + delta).astype(np.float32))[None], mask=torch.ones(1, 1))
-        s = segment_log_likelihood(actor, seg, torch.tensor([[[0.5, 0.5]]]), SCALE, 10)
+        s = segment_log_likelihood(actor, seg, torch.tensor([[[0.5, 0.5]]]), SCALE, SPEC)
         assert s.item() == pytest.approx(-0.5, abs=1e-5)
 
 

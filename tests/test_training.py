@@ -65,7 +65,7 @@ def test_flat_reward_is_the_progress_score(bridge):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("algo", ["hddpg", "ddpg", "d4pg"])
+@pytest.mark.parametrize("algo", ["hddpg", "ddpg", "d4pg", "td3"])
 def test_each_algorithm_trains_a_few_episodes_against_a_real_bridge(tmp_path: Path, algo):
     out = tmp_path / algo
     r = _hddpg("train", "--algo", algo, "--scenario", "1", "--episodes", "4", "--max-steps", "120",

@@ -76,3 +76,9 @@ class UpdateSchedule:
         n = int(self.credit)
         self.credit -= n
         return n
+
+    def state_dict(self) -> dict[str, float]:
+        return {"credit": self.credit}
+
+    def load_state_dict(self, state: dict[str, float]) -> None:
+        self.credit = float(state["credit"])

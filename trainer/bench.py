@@ -28,7 +28,7 @@ from hddpg.jsonout import emit
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of ``hddpg bench train``."""
-    parser.add_argument("--algos", nargs="+", default=["hddpg", "ddpg", "d4pg"], help="algorithms")
+    parser.add_argument("--algos", nargs="+", default=["hddpg", "ddpg", "d4pg", "td3"], help="algorithms")
     parser.add_argument("--envs", nargs="+", type=int, default=[1], help="environment counts to measure")
     parser.add_argument("--steps", type=int, default=3000, help="steps per measurement (default 3000)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config overrides")

@@ -40,10 +40,6 @@ class ReplayBuffer:
         self.total += 1
         return self.total - 1
 
-    def position(self, global_index: np.ndarray | int) -> np.ndarray | int:
-        """Ring position of a global index."""
-        return global_index % self.capacity
-
     def resident(self, global_index: np.ndarray | int) -> np.ndarray | bool:
         """True where a global index has not been overwritten yet."""
         return global_index >= self.total - self.capacity

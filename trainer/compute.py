@@ -1,5 +1,5 @@
 """Where and how a training computes: its device, its torch threads, the dtype of its matrix
-products, and the update path (fused and compiled, or plain eager) each agent builds.
+products, and whether updates take the fused, compiled path (:class:`trainer.update.Update`).
 
 Threads: two processes that each use two torch threads on two cores were ten times slower per
 update than one thread each (oversubscription), so a training takes its share of the cores this
@@ -13,13 +13,9 @@ from __future__ import annotations
 import functools
 import os
 from pathlib import Path
-from typing import Sequence
-
 import torch
 
-from trainer.actor_critic import ActorCritic
 from trainer.config import TrainConfig
-from trainer.fused_update import FusedUpdate, Hyper
 
 
 def usable_cores() -> int:
@@ -72,14 +68,3 @@ def uses_fused_update(cfg: TrainConfig) -> bool:
         return lc.update_path == "fused"
     budget = rc.step_budget or rc.episodes * rc.max_steps
     return budget >= lc.fused_from_steps
-
-
-def fused_update(cfg: TrainConfig, pairs: Sequence[ActorCritic], *, min_over_critics: bool = False,
-                 device: torch.device) -> FusedUpdate | None:
-    """The fused, compiled update of ``pairs`` (None on the plain path)."""
-    lc = cfg.learn
-    if not uses_fused_update(cfg):
-        return None
-    hyper = Hyper(gamma=lc.gamma, tau=lc.tau, max_grad_norm=lc.max_grad_norm, preact_penalty=lc.preact_penalty,
-                  min_over_critics=min_over_critics)
-    return FusedUpdate(pairs, hyper, bf16=bf16_products(lc.matmul_dtype, device), compile=True)

@@ -11,9 +11,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from hddpg.config import option
+from hddpg.observation import ObservationSpec
+from hddpg.task import HIGH_REWARD_MODES, TaskSpec
 
 CONFIG_DIR = Path(__file__).parent / "configs"
-ALGOS = ("hddpg", "ddpg", "d4pg")
+ALGORITHMS = {
+    "hddpg": "trainer.hddpg:HDDPGAgent",
+    "ddpg": "trainer.ddpg:DDPGAgent",
+    "d4pg": "trainer.d4pg:D4PGAgent",
+    "td3": "trainer.td3:TD3Agent",
+}
+"""``run.algo`` -> ``module:class`` of its agent (:mod:`trainer.agent`), imported when chosen."""
+ALGOS = tuple(ALGORITHMS)
 EMBEDDED_SIM = "starts its own 'hddpg sim' child process on a free loopback port and connects to it"
 """What ``train`` and ``evaluate`` do with neither ``--connect`` nor ``--listen``."""
 
@@ -62,6 +71,7 @@ class LearnConfig:
                                         "hindsight toward a final goal reached later (0: none)", min=0.0, max=1.0)
     her_ratio: float = option(0.0, "HDDPG: share of sampled low-level transitions relabelled in hindsight "
                                    "toward a position reached later (0: none, as in the paper)", min=0.0, max=1.0)
+    policy_delay: int = option(2, "TD3: critic updates per actor (and target) update", min=1)
     update_path: str = option("plain", "fused: each update as one torch.compile'd graph (trainer/fused_update.py; "
                                        "compiling takes 10-60 s; learned scenario 1 worse in this session's "
                                        "trials, docs/training.md); plain: the eager path, op by op; auto: fused "
@@ -87,8 +97,9 @@ class NoiseConfig:
     adapt_batch: int = option(256, "HDDPG: buffer states used to measure the policy distance", min=1)
     adapt_interval: int = option(0, "HDDPG: adapt sigma every this many steps (0: after each episode, "
                                     "the paper)", min=0)
-    smoothing_noise: float = option(0.2, "D4PG: target-policy smoothing noise (normalised)", min=0.0)
-    smoothing_clip: float = option(0.5, "D4PG: target-policy smoothing clip (normalised)", min=0.0)
+    smoothing_noise: float = option(0.2, "D4PG, TD3: target-policy smoothing noise (normalised)", min=0.0)
+    smoothing_clip: float = option(0.5, "D4PG, TD3: target-policy smoothing clip (normalised)", min=0.0)
+    gaussian_sigma: float = option(0.1, "TD3: Gaussian exploration noise on the normalised action", min=0.0)
 
 
 @dataclass
@@ -106,7 +117,7 @@ class HierarchyConfig:
                                        "included), 'progress' = R^l without the +100 subgoal bonus, "
                                        "'extrinsic' = the progress part of the flat score toward the "
                                        "final goal (dense, as HIRO's high level)",
-                              choices=("paper", "progress", "extrinsic"))
+                              choices=HIGH_REWARD_MODES)
     high_buffer_size: int = option(200_000, "high-level replay capacity (transitions)", min=1)
     goal_shaping: float = option(0.0, "potential-based shaping of the high-level reward: this times the "
                                       "decrease of the distance to the final goal over the segment "
@@ -145,6 +156,10 @@ class ObsConfig:
     beam_mode: str = option("nearest", "each of the beams: 'nearest' range to its angle (the paper) or "
                                        "'sector_min', the smallest within half the spacing around it",
                             choices=("nearest", "sector_min"))
+
+    def spec(self) -> ObservationSpec:
+        """The observation builder's spec of these settings."""
+        return ObservationSpec(n_beams=self.n_beams, range_max=self.range_max, beam_mode=self.beam_mode)
 
 
 @dataclass
@@ -200,6 +215,12 @@ class TrainConfig:
     bridge: BridgeConfig = field(default_factory=BridgeConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     realism: RealismConfig = field(default_factory=RealismConfig)
+
+    def task_spec(self) -> TaskSpec:
+        """The task's thresholds and reward constants under these settings (:mod:`hddpg.task`)."""
+        hc, tc = self.hierarchy, self.task
+        return TaskSpec(subgoal_radius=hc.subgoal_radius, subgoal_steps=hc.subgoal_steps, kappa=hc.kappa,
+                        v_max=tc.v_max, w_max=tc.w_max, reach_radius=tc.reach_radius)
 
 
 def config_file(algo: str, scenario: int) -> Path:

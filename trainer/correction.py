@@ -20,11 +20,12 @@ import math
 import torch
 from torch import nn
 
+from hddpg.observation import ObservationSpec
 from trainer.buffers import Segment
 
 
 def rebuild_low_obs(obs: torch.Tensor, pose: torch.Tensor, subgoals: torch.Tensor,
-                    n_beams: int) -> torch.Tensor:
+                    spec: ObservationSpec) -> torch.Tensor:
     """Low states of a segment as they would read for other subgoals.
 
     ``obs`` (B, L, D) and ``pose`` (B, L, 3) are the stored steps; ``subgoals`` (B, K, 2).
@@ -38,8 +39,8 @@ def rebuild_low_obs(obs: torch.Tensor, pose: torch.Tensor, subgoals: torch.Tenso
     heading = torch.remainder(torch.atan2(gy - y, gx - x) - yaw + math.pi, 2 * math.pi) - math.pi
     dist = torch.hypot(gx - x, gy - y)
     out = obs[:, None].expand(b, k, length, dim).clone()
-    out[..., n_beams + 2] = heading
-    out[..., n_beams + 3] = dist
+    out[..., spec.column("subgoal_heading")] = heading
+    out[..., spec.column("subgoal_distance")] = dist
     return out
 
 
@@ -65,11 +66,11 @@ def candidate_subgoals(original: torch.Tensor, start: torch.Tensor, end: torch.T
 
 @torch.no_grad()
 def segment_log_likelihood(low_actor: nn.Module, segment: Segment, candidates: torch.Tensor,
-                           scale: torch.Tensor, n_beams: int) -> torch.Tensor:
+                           scale: torch.Tensor, spec: ObservationSpec) -> torch.Tensor:
     """(B, K) scores ``-1/2 * sum over the segment of ||(a - pi(s(g~), g~)) / scale||^2``."""
     b, k = candidates.shape[:2]
     length, dim = segment.obs.shape[1:]
-    obs = rebuild_low_obs(segment.obs, segment.pose, candidates, n_beams)
+    obs = rebuild_low_obs(segment.obs, segment.pose, candidates, spec)
     goals = candidates[:, :, None, :].expand(b, k, length, 2)
     actions = low_actor(obs.reshape(-1, dim), goals.reshape(-1, 2)).reshape(b, k, length, 2)
     err = ((segment.action[:, None] - actions) / scale).pow(2).sum(-1)   # (B, K, L)
@@ -79,12 +80,12 @@ def segment_log_likelihood(low_actor: nn.Module, segment: Segment, candidates: t
 def off_policy_correction(low_actor: nn.Module, segment: Segment, original: torch.Tensor,
                           start: torch.Tensor, end: torch.Tensor, *, radius: float,
                           low: torch.Tensor, high: torch.Tensor, scale: torch.Tensor,
-                          n_beams: int, n_random: int = 8,
+                          spec: ObservationSpec, n_random: int = 8,
                           generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
     """The relabelled subgoals (B, 2) and all candidates' scores (B, K); candidate 0 is the
     original, so the chosen subgoal never scores below it."""
     cands = candidate_subgoals(original, start, end, radius=radius, low=low, high=high,
                                n_random=n_random, generator=generator)
-    scores = segment_log_likelihood(low_actor, segment, cands, scale, n_beams)
+    scores = segment_log_likelihood(low_actor, segment, cands, scale, spec)
     best = scores.argmax(dim=1)
     return cands[torch.arange(cands.shape[0], device=cands.device), best], scores

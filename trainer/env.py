@@ -69,6 +69,18 @@ class Frame:
         return obs
 
 
+@dataclass(frozen=True)
+class Step:
+    """What one step of an environment returned: the next frame, the flat score's reward, and
+    whether the episode ended (terminated: collision or goal; truncated: time-out)."""
+
+    frame: Frame
+    reward: float
+    terminated: bool
+    truncated: bool
+    info: dict[str, Any]
+
+
 def frame_of(msg: StepMessages, prev_action: tuple[float, float], goal: tuple[float, float],
              spec: ObservationSpec) -> Frame:
     """The frame of a completed step."""
@@ -111,8 +123,14 @@ class MazeNavEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Reset the bridge's episode. ``options`` may carry any field of the reset request."""
+        """Reset the bridge's episode (Gymnasium's API). ``options`` may carry any field of the
+        reset request."""
         super().reset(seed=seed)
+        frame = self.reset_frame(seed=seed, options=options)
+        return frame.flat_obs, {"episode": self.link.episode_info}
+
+    def reset_frame(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Frame:
+        """Reset the bridge's episode; its first frame (what the agents take, no flat detour)."""
         request: dict[str, Any] = {"scenario": self.scenario}
         if self.max_steps is not None:
             request["max_steps"] = self.max_steps
@@ -133,7 +151,7 @@ class MazeNavEnv(gym.Env):
         self.frame = frame_of(msg, (0.0, 0.0), self.goal, self.obs_spec)
         self.steps = 0
         self._sent = None
-        return self.frame.flat_obs, {"episode": self.link.episode_info}
+        return self.frame
 
     @property
     def episode_record(self) -> dict[str, Any]:
@@ -147,9 +165,14 @@ class MazeNavEnv(gym.Env):
         self.link.send(*self._sent)
 
     def receive(self) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        """Wait for the step :meth:`send` caused; Gymnasium's step result. When another process
-        commands the robot (a policy server) and nothing was sent here, the next step it caused,
-        with the measured twist as the previous action."""
+        """Wait for the step :meth:`send` caused; Gymnasium's step result."""
+        step = self.receive_step()
+        return step.frame.flat_obs, step.reward, step.terminated, step.truncated, step.info
+
+    def receive_step(self) -> Step:
+        """Wait for the step :meth:`send` caused. When another process commands the robot (a
+        policy server) and nothing was sent here, the next step it caused, with the measured
+        twist as the previous action."""
         assert self.frame is not None, "reset() comes first"
         prev = self.frame
         msg = self.link.receive()
@@ -163,7 +186,7 @@ class MazeNavEnv(gym.Env):
         truncated = nxt.event == TIMEOUT
         info = {"event": nxt.event, "cause": nxt.cause, "action": sent,
                 "pose": [nxt.odom.x, nxt.odom.y, nxt.odom.yaw]}
-        return nxt.flat_obs, reward, terminated, truncated, info
+        return Step(nxt, reward, terminated, truncated, info)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         self.send(action)

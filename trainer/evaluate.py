@@ -12,7 +12,6 @@ embedded sim (the realism model, noise); the result names them.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -27,7 +26,9 @@ from trainer.bridges import Bridges
 from trainer.checkpoint import load_checkpoint
 from trainer.config import TrainConfig
 from trainer.env import COLLISION, GOAL, TIMEOUT, Frame, MazeNavEnv
-from trainer.runner import make_agent, make_envs
+from trainer.agent import Agent, make_agent
+from trainer.collect import Collector
+from trainer.runner import make_envs
 
 
 class Policy(Protocol):
@@ -43,7 +44,7 @@ class Policy(Protocol):
 class CheckpointPolicy:
     """A checkpoint's agent acting deterministically from this process."""
 
-    def __init__(self, agent: Any) -> None:
+    def __init__(self, agent: Agent) -> None:
         self.agent = agent
 
     def start(self, slot: int, frame: Frame) -> None:
@@ -59,14 +60,13 @@ class CheckpointPolicy:
 
     def subgoal(self, slot: int) -> tuple[float, float] | None:
         """The hierarchical agent's current subgoal (None for a flat agent)."""
-        held = getattr(self.agent, "subgoal", None)
-        return None if held is None else held(slot)
+        return self.agent.subgoal(slot)
 
     def close(self) -> None:
         """Nothing to release."""
 
 
-def load_agent(checkpoint: Path, n_envs: int) -> tuple[Any, TrainConfig]:
+def load_agent(checkpoint: Path, n_envs: int) -> tuple[Agent, TrainConfig]:
     """The agent and config stored in a checkpoint."""
     state = load_checkpoint(checkpoint)
     cfg = from_dict(TrainConfig, state["config"])
@@ -168,45 +168,30 @@ def embedded_sim_args(files: list[Path], overrides: list[str], elsewhere: list[s
 
 def run_episodes(policy: Policy, envs: list[MazeNavEnv], episodes: int, seed: int,
                  bar: tqdm) -> list[dict[str, Any]]:
-    """``episodes`` episodes over ``envs`` (episode k seeded ``seed + k``); one record each:
-    steps, flat score, path length, points and yaws, the subgoal held at each step (None without
-    one), seed, and the event that ended it."""
+    """``episodes`` episodes over ``envs`` (episode k seeded ``seed + k``), by the collection tick
+    training uses (:mod:`trainer.collect`); one record each: steps, flat score, path length,
+    points and yaws, the subgoal held at each step (None without one), seed, and the event that
+    ended it."""
+    collector = Collector(list(envs))
     records: list[dict[str, Any]] = []
-    frames: list[Any] = [None] * len(envs)
-    stats: list[dict[str, Any]] = [{} for _ in envs]
     launched = 0
     while len(records) < episodes:
-        for i, env in enumerate(envs):
-            if frames[i] is None and launched < episodes:
-                env.reset(seed=seed + launched)
-                frames[i] = env.frame
-                stats[i] = {"steps": 0, "score": 0.0, "path": 0.0, "seed": seed + launched,
-                            "points": [(frames[i].odom.x, frames[i].odom.y)], "yaws": [frames[i].odom.yaw],
-                            "subgoals": []}
+        for i in range(len(envs)):
+            if collector.episodes[i] is None and launched < episodes:
+                policy.start(i, collector.start(i, seed + launched).frame)
                 launched += 1
-                policy.start(i, frames[i])
-        active = [i for i in range(len(envs)) if frames[i] is not None]
-        actions = {i: policy.act(i, frames[i]) for i in active}
-        for i in active:
-            stats[i]["subgoals"].append(policy.subgoal(i))
-        for i in active:
-            if actions[i] is not None:
-                envs[i].send(actions[i])
-        for i in active:
-            _, reward, terminated, truncated, _info = envs[i].receive()
-            nxt, s = envs[i].frame, stats[i]
-            policy.observe(i, frames[i], actions[i], reward, nxt, terminated)
-            s["steps"] += 1
-            s["score"] += reward
-            s["path"] += math.hypot(nxt.odom.x - frames[i].odom.x, nxt.odom.y - frames[i].odom.y)
-            s["points"].append((nxt.odom.x, nxt.odom.y))
-            s["yaws"].append(nxt.odom.yaw)
-            frames[i] = nxt
-            if terminated or truncated:
-                records.append({**s, "event": nxt.event})
-                frames[i] = None
-                bar.update(1)
-                bar.set_postfix(SR=f"{sum(r['event'] == GOAL for r in records) / len(records):.0%}", refresh=False)
+        tick = collector.tick(policy.act, subgoal=policy.subgoal)
+        for i, step in tick.steps.items():
+            episode = collector.episodes[i]
+            assert episode is not None
+            policy.observe(i, episode.frame, tick.actions[i], step.reward, step.frame, step.terminated)
+            if collector.advance(i, step) is None:
+                continue
+            records.append({"steps": episode.steps, "score": episode.score, "path": episode.path,
+                            "seed": episode.seed, "points": episode.points, "yaws": episode.yaws,
+                            "subgoals": episode.subgoals, "event": episode.event})
+            bar.update(1)
+            bar.set_postfix(SR=f"{sum(r['event'] == GOAL for r in records) / len(records):.0%}", refresh=False)
     return records[:episodes]
 
 

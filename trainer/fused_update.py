@@ -2,8 +2,8 @@
 step, the actor's step and the targets' moves for one or more actor-critic pairs in one graph,
 with matrix products optionally in bfloat16 (the CPU's AMX units, or a GPU's tensor cores).
 
-It computes what the plain path computes (:func:`trainer.ddpg.ddpg_update` and the D4PG loop:
-``torch.optim.Adam``, ``clip_grad_norm_``, soft target updates, in that order), written
+It computes what the eager path computes (:func:`trainer.update.td_update`: ``torch.optim.Adam``,
+``clip_grad_norm_``, soft target updates, in that order), written
 functionally so that the compiler sees the whole update: one call instead of some 200 small
 operations, elementwise work fused, no per-operation Python. Weights, Adam's moments, losses
 and targets stay float32; under ``bf16`` only the matrix products' inputs are rounded. The Adam
@@ -11,36 +11,25 @@ state lives in the pairs' own ``torch.optim.Adam`` objects (the same ``step``, `
 ``exp_avg_sq`` tensors), so a checkpoint written on either path resumes on the other.
 
 For several pairs (D4PG) each pair learns from its own batch against the minimum of all target
-critics at its own smoothed target action, pair after pair, as the plain loop does.
+critics at its own smoothed target action, pair after pair, as the eager path does; a critic
+with several heads (TD3's twin) is handled as there, and a call without the actor's update
+(TD3's delay) is a second graph.
 """
 
 from __future__ import annotations
 
 import contextlib
 import time
-from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 import torch
-import torch.nn.functional as F
 from torch import nn
 from torch.func import functional_call, grad_and_value
 
 from trainer.actor_critic import ActorCritic
+from trainer.update import Batch, Hyper, first_head, head_loss, lowest, smoothed
 
 Tensors = list[torch.Tensor]
-
-
-@dataclass(frozen=True)
-class Batch:
-    """One pair's minibatch: what the actor takes (``(obs, goal)`` or ``(state,)``), the action,
-    the (scaled) reward, the next inputs and the done flag."""
-
-    inputs: tuple[torch.Tensor, ...]
-    action: torch.Tensor
-    reward: torch.Tensor
-    next_inputs: tuple[torch.Tensor, ...]
-    done: torch.Tensor
 
 
 class _Preactivation(nn.Module):
@@ -52,17 +41,6 @@ class _Preactivation(nn.Module):
 
     def forward(self, *inputs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         return self.actor.act_and_preactivation(*inputs)
-
-
-@dataclass(frozen=True)
-class Hyper:
-    """The update's constants."""
-
-    gamma: float
-    tau: float
-    max_grad_norm: float
-    preact_penalty: float
-    min_over_critics: bool  # D4PG: the target is the minimum over every pair's target critic
 
 
 class _PairViews:
@@ -131,32 +109,40 @@ class FusedUpdate:
         self.bf16 = bf16
         weight = next(pairs[0].critic.parameters())
         self.device_type, self.dtype = weight.device.type, weight.dtype  # losses and targets in the weights' dtype
-        self._fn: Callable[..., Any] = torch.compile(self._update, fullgraph=True, dynamic=False) if compile \
-            else self._update
+        self._compile = compile
+        self._fns: dict[bool, Callable[..., Any]] = {}
         self.compile_s = 0.0
-        """Seconds the first call took (tracing and compiling the graph)."""
-        self._calls = 0
+        """Seconds the first call of each graph took (tracing and compiling it)."""
 
-    def __call__(self, batches: Sequence[Batch], next_noise: Sequence[torch.Tensor | None] | None = None
-                 ) -> list[dict[str, float]]:
+    def __call__(self, batches: Sequence[Batch], next_noise: Sequence[torch.Tensor | None] | None = None,
+                 *, update_actor: bool = True) -> list[dict[str, float]]:
         """Update each pair on its batch. ``next_noise`` (already scaled and clipped, or None) is
-        added to each pair's target action (D4PG's target-policy smoothing).
+        added to each pair's target action (target-policy smoothing); ``update_actor`` False
+        updates the critics only.
 
-        Returns each pair's critic and actor loss, gradient norms and mean Q."""
+        Returns each pair's critic (and actor) loss, gradient norms and mean Q."""
         state = [v.tensors() for v in self.views]
         noise = list(next_noise) if next_noise is not None else [None] * len(self.views)
+        fn = self._fns.get(update_actor)
         started = time.perf_counter()
-        outs = self._fn(state, list(batches), noise)
-        if not self._calls:
-            self.compile_s = time.perf_counter() - started
-        self._calls += 1
+        if fn is None:
+            def update(state: list[list[Tensors]], batches: list[Batch], noise: list[torch.Tensor | None]
+                       ) -> list[dict[str, torch.Tensor]]:
+                return self._update(state, batches, noise, update_actor)
+
+            fn = self._fns[update_actor] = (torch.compile(update, fullgraph=True, dynamic=False)
+                                            if self._compile else update)
+            outs = fn(state, list(batches), noise)
+            self.compile_s += time.perf_counter() - started
+        else:
+            outs = fn(state, list(batches), noise)
         return [{k: float(t) for k, t in out.items()} for out in outs]
 
     def _autocast(self) -> contextlib.AbstractContextManager[Any]:
         return torch.autocast(self.device_type, torch.bfloat16, enabled=self.bf16)
 
-    def _update(self, state: list[list[Tensors]], batches: list[Batch],
-                noise: list[torch.Tensor | None]) -> list[dict[str, torch.Tensor]]:
+    def _update(self, state: list[list[Tensors]], batches: list[Batch], noise: list[torch.Tensor | None],
+                update_actor: bool) -> list[dict[str, torch.Tensor]]:
         h = self.hyper
         outs = []
         for i, (view, tensors, b) in enumerate(zip(self.views, state, batches)):
@@ -166,21 +152,26 @@ class FusedUpdate:
                 a_next = functional_call(view.ac.actor, {**dict(zip(view.actor_names, ta)), **view.actor_buffers},
                                          tuple(next_inputs))
                 if noise[i] is not None:
-                    a_next = self._smooth(view, a_next.to(self.dtype) + noise[i])
-                critics = range(len(self.views)) if h.min_over_critics else [i]
-                q_next = torch.stack([functional_call(self.views[j].ac.critic,
-                                                      dict(zip(self.views[j].critic_names, state[j][3])),
-                                                      (*next_inputs, a_next)).to(self.dtype) for j in critics]).amin(0)
+                    a_next = smoothed(a_next.to(self.dtype), noise[i], view.actor_buffers["scale"])
+                critics = range(len(self.views)) if h.min_over_pairs else [i]
+                q_next = torch.stack([lowest(functional_call(self.views[j].ac.critic,
+                                                             dict(zip(self.views[j].critic_names, state[j][3])),
+                                                             (*next_inputs, a_next)).to(self.dtype))
+                                      for j in critics]).amin(0)
                 y = b.reward + h.gamma * (1.0 - b.done) * q_next
 
             def critic_loss(params: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
                 with self._autocast():
                     q = functional_call(view.ac.critic, params, (*inputs, b.action)).to(self.dtype)
-                return F.mse_loss(q, y), q
+                return head_loss(q, y), q
 
             grads, (c_loss, q) = grad_and_value(critic_loss, has_aux=True)(dict(zip(view.critic_names, pc)))
             c_norm = _clip_and_adam(pc, [grads[n] for n in view.critic_names], c_steps, c_m, c_v,
                                     view.adam["critic"], h.max_grad_norm)
+            out = {"critic_loss": c_loss, "critic_grad_norm": c_norm, "q_mean": q.mean()}
+            outs.append(out)
+            if not update_actor:
+                continue
             critic_now = dict(zip(view.critic_names, pc))
 
             def actor_loss(params: dict[str, torch.Tensor]) -> torch.Tensor:
@@ -188,7 +179,8 @@ class FusedUpdate:
                     action, u = functional_call(view.preact, {**{f"actor.{k}": t for k, t in params.items()},
                                                               **{f"actor.{k}": t for k, t in view.actor_buffers.items()}},
                                                 tuple(inputs))
-                    loss = -functional_call(view.ac.critic, critic_now, (*inputs, action)).to(self.dtype).mean()
+                    loss = -first_head(functional_call(view.ac.critic, critic_now, (*inputs, action))
+                                       ).to(self.dtype).mean()
                 if h.preact_penalty > 0.0:
                     loss = loss + h.preact_penalty * u.to(self.dtype).pow(2).mean()
                 return loss
@@ -198,12 +190,5 @@ class FusedUpdate:
                                     view.adam["actor"], h.max_grad_norm)
             with torch.no_grad():
                 torch._foreach_lerp_(ta + tc, pa + pc, h.tau)
-            outs.append({"critic_loss": c_loss, "actor_loss": a_loss, "critic_grad_norm": c_norm,
-                         "actor_grad_norm": a_norm, "q_mean": q.mean()})
+            out.update(actor_loss=a_loss, actor_grad_norm=a_norm)
         return outs
-
-    @staticmethod
-    def _smooth(view: _PairViews, action: torch.Tensor) -> torch.Tensor:
-        """A smoothed target action back inside the actor's limits [0, v_max] x [-w_max, w_max]."""
-        scale = view.actor_buffers["scale"]
-        return torch.clamp(action, torch.stack([torch.zeros_like(scale[0]), -scale[1]]), scale)

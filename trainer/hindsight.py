@@ -1,19 +1,28 @@
-"""Hindsight relabelling of low-level transitions (Andrychowicz et al. 2017,
-https://arxiv.org/abs/1707.01495), an optional improvement over the paper (``learn.her_ratio``).
+"""Hindsight, optional improvements over the paper:
 
-A sampled transition toward subgoal g is, with probability ``her_ratio``, replayed toward the
-position the robot actually reached a few steps later in the same episode (the "future"
-strategy, at most ``horizon`` steps ahead). Its reward, termination and the subgoal columns of
-its states (heading and distance) are recomputed with the same formulas as the live task, so
-every step teaches the low level how to reach somewhere.
+- :func:`relabel` (``learn.her_ratio``, Andrychowicz et al. 2017, https://arxiv.org/abs/1707.01495):
+  a sampled low-level transition toward subgoal g is, with probability ``her_ratio``, replayed
+  toward the position the robot actually reached a few steps later in the same episode (the
+  "future" strategy, at most ``horizon`` steps ahead). Its reward, termination and the subgoal
+  columns of its states (heading and distance) are recomputed with the live task's formulas
+  (:mod:`hddpg.task`), so every step teaches the low level how to reach somewhere.
+- :func:`relabel_high` (``learn.her_high_ratio``): the same for the high level, toward a final
+  goal reached later.
+- :func:`hindsight_windows` (``hierarchy.hindsight_window``, HAC's hindsight actions, Levy et al.
+  2019, https://arxiv.org/abs/1712.00948): high-level transitions "as if the subgoal had been
+  where the robot got to" for windows of a finished episode.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Any
+
 import numpy as np
 import torch
 
-from hddpg.task import TaskSpec
+from hddpg.observation import HIGH_GOAL, HIGH_POSITION, ObservationSpec
+from hddpg.task import TaskSpec, goal_shaping, high_rewards, progress_rewards, segment_step_rewards
 from trainer.buffers import ReplayBuffer
 
 
@@ -52,7 +61,7 @@ def _subgoal_columns(pose: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np
 
 def relabel(buffer: ReplayBuffer, positions: np.ndarray, batch: dict[str, torch.Tensor],
             rng: np.random.Generator, *, ratio: float, horizon: int, task: TaskSpec,
-            n_beams: int) -> dict[str, torch.Tensor]:
+            spec: ObservationSpec) -> dict[str, torch.Tensor]:
     """Replace a share ``ratio`` of a sampled batch by its hindsight versions (in place)."""
     rows, cur = _future(buffer, positions, rng, ratio, horizon)
     if rows.size == 0:
@@ -65,17 +74,14 @@ def relabel(buffer: ReplayBuffer, positions: np.ndarray, batch: dict[str, torch.
     h1, d1 = _subgoal_columns(next_pose, goal)
     collided = d["collided"][positions[rows]] > 0
     arrived = d1 < task.reach_radius
-    decrease = d0 - d1
-    reward = np.where(collided, task.collision_reward,
-                      np.where(arrived, task.reach_reward,
-                               np.where(decrease > task.progress_epsilon, task.progress_gain * decrease,
-                                        task.regress_reward)))
+    reward = progress_rewards(d0, d1, collided=collided, arrived=arrived, spec=task)
     done = collided | arrived | (d["terminal"][positions[rows]] > 0)
     t_rows = torch.from_numpy(rows)
+    heading, dist = spec.column("subgoal_heading"), spec.column("subgoal_distance")
     for name, cols in (("obs", (h0, d0)), ("next_obs", (h1, d1))):
         batch[name] = batch[name].clone()
-        batch[name][t_rows, n_beams + 2] = torch.from_numpy(cols[0].astype(np.float32))
-        batch[name][t_rows, n_beams + 3] = torch.from_numpy(cols[1].astype(np.float32))
+        batch[name][t_rows, heading] = torch.from_numpy(cols[0].astype(np.float32))
+        batch[name][t_rows, dist] = torch.from_numpy(cols[1].astype(np.float32))
     batch["goal"] = batch["goal"].clone()
     batch["goal"][t_rows] = torch.from_numpy(goal.astype(np.float32))
     batch["reward"] = batch["reward"].clone()
@@ -110,21 +116,72 @@ def relabel_high(buffer: ReplayBuffer, positions: np.ndarray, batch: dict[str, t
     if rows.size == 0:
         return batch
     d = buffer.data
-    goal = d["next_state"][cur, :2]
-    reached_pos = d["next_state"][positions[rows], :2]
+    goal = d["next_state"][cur, HIGH_POSITION]
+    reached_pos = d["next_state"][positions[rows], HIGH_POSITION]
     collided = d["collided"][positions[rows]] > 0
     arrived = (np.hypot(*(reached_pos - goal).T) < task.reach_radius) & ~collided
-    start_pos = d["state"][positions[rows], :2]
+    start_pos = d["state"][positions[rows], HIGH_POSITION]
     closer = np.hypot(*(start_pos - goal).T) - np.hypot(*(reached_pos - goal).T)
-    reward = (d["low_part"][positions[rows]] + np.where(collided, task.high_collision_reward, 0.0)
-              + np.where(arrived, task.high_goal_reward, 0.0) + shaping * closer)
+    # the stored low part already carries kappa: R^h's extrinsic part over a zero segment sum
+    reward = (d["low_part"][positions[rows]]
+              + high_rewards(np.zeros(rows.size), collided=collided, goal_reached=arrived, spec=task)
+              + shaping * closer)
     t_rows = torch.from_numpy(rows)
     g = torch.from_numpy(goal.astype(np.float32))
     for name in ("state", "next_state"):
         batch[name] = batch[name].clone()
-        batch[name][t_rows, 2:4] = g
+        batch[name][t_rows, HIGH_GOAL] = g
     batch["reward"] = batch["reward"].clone()
     batch["reward"][t_rows] = torch.from_numpy(reward.astype(np.float32))
     batch["done"] = batch["done"].clone()
     batch["done"][t_rows] = torch.from_numpy((collided | arrived).astype(np.float32))
     return batch
+
+
+@dataclass(frozen=True)
+class HighTransition:
+    """A high-level transition ready for :meth:`trainer.buffers.HighBuffer.add_transition`."""
+
+    low_indices: list[int]
+    fields: dict[str, Any]
+
+
+def hindsight_windows(buffer: ReplayBuffer, episode: list[int], *, window: int, stride: int, task: TaskSpec,
+                      spec: ObservationSpec, mode: str, shaping: float) -> list[HighTransition]:
+    """High-level transitions for windows of ``window`` steps every ``stride`` steps of a finished
+    episode (its low-level indices, in order), each with the position reached at its end as the
+    subgoal, which its last step reaches by construction. Its R^h is the live formula under the
+    high reward ``mode`` (R^l toward that subgoal, or the progress toward the final goal), plus
+    the goal shaping; none if the episode's first step was overwritten."""
+    d = buffer.data
+    idx = np.asarray(episode, dtype=np.int64)
+    if idx.size == 0 or not buffer.resident(idx[0]):
+        return []
+    pos = idx % buffer.capacity
+    goal = d["obs"][pos[0], spec.goal_columns].astype(np.float64)
+    out = []
+    for start in range(0, len(pos), stride):
+        rows = pos[start:start + window]
+        p0, p1 = d["pose"][rows, :2].astype(np.float64), d["next_pose"][rows, :2].astype(np.float64)
+        subgoal = p1[-1]
+        ends_episode = rows[-1] == pos[-1]
+        collided = np.zeros(len(rows), bool)
+        collided[-1] = ends_episode and d["collided"][rows[-1]] > 0
+        arrived = np.zeros(len(rows), bool)
+        arrived[-1] = not collided[-1]
+        r_low = progress_rewards(np.hypot(*(p0 - subgoal).T), np.hypot(*(p1 - subgoal).T),
+                                 collided=collided, arrived=arrived, spec=task)
+        steps = segment_step_rewards(mode, r_low, arrived=arrived, collided=collided,
+                                     goal_distances=(np.hypot(*(p0 - goal).T), np.hypot(*(p1 - goal).T)), spec=task)
+        hit = bool(collided[-1])
+        reached_goal = bool(ends_episode and d["terminal"][rows[-1]] > 0 and not hit)
+        state = np.array([*p0[0], *goal], np.float32)
+        next_state = np.array([*p1[-1], *goal], np.float32)
+        reward = (float(high_rewards(steps.sum(), collided=np.bool_(hit), goal_reached=np.bool_(reached_goal),
+                                     spec=task))
+                  + goal_shaping(shaping, tuple(map(float, state[HIGH_POSITION])),
+                                 tuple(map(float, next_state[HIGH_POSITION])), tuple(map(float, goal))))
+        out.append(HighTransition(list(idx[start:start + window]), dict(
+            state=state, subgoal=subgoal.astype(np.float32), reward=reward, next_state=next_state,
+            done=float(hit or reached_goal), low_part=task.kappa * float(steps.sum()), collided=float(hit))))
+    return out

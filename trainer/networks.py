@@ -7,14 +7,20 @@
 - :class:`HighActor`: (x, y, goal x, goal y) -> 250 -> 250 -> a subgoal offset within the
   subgoal radius of the robot, returned as an absolute position clamped to the workspace.
 - :class:`HighCritic`: (high state, subgoal) -> 250 -> 250 -> 1.
+- :class:`TwinCritic`: two :class:`Critic` s side by side, (B, 2) values (TD3).
 """
 
 from __future__ import annotations
 
 import math
 
+from typing import TYPE_CHECKING
+
 import torch
 from torch import nn
+
+if TYPE_CHECKING:
+    from trainer.config import TaskConfig
 
 HIDDEN = 250
 BRANCH = 125
@@ -141,3 +147,23 @@ class HighCritic(nn.Module):
 
     def forward(self, state: torch.Tensor, subgoal: torch.Tensor) -> torch.Tensor:
         return self.net(torch.cat([state, subgoal], dim=-1)).squeeze(-1)
+
+
+class TwinCritic(nn.Module):
+    """Two independent critics of the same inputs; their values side by side, shape (B, 2)."""
+
+    def __init__(self, state_dim: int, goal_dim: int, action_dim: int = 2) -> None:
+        super().__init__()
+        self.q1 = Critic(state_dim, goal_dim, action_dim)
+        self.q2 = Critic(state_dim, goal_dim, action_dim)
+
+    def forward(self, state: torch.Tensor, goal: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return torch.stack([self.q1(state, goal, action), self.q2(state, goal, action)], dim=-1)
+
+
+def low_networks(obs_dim: int, task: "TaskConfig", *, layer_norm: bool = False, twin: bool = False,
+                 device: torch.device | None = None) -> tuple[Actor, nn.Module]:
+    """The low-level (or flat) actor and critic of the paper (a twin critic for TD3), on ``device``."""
+    actor = Actor(obs_dim, 2, task.v_max, task.w_max, layer_norm=layer_norm)
+    critic = (TwinCritic if twin else Critic)(obs_dim, 2, 2)
+    return actor.to(device), critic.to(device)

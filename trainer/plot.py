@@ -17,7 +17,7 @@ from trainer.checkpoint import EPISODES, read_episodes
 if TYPE_CHECKING:
     from sim_bridge.maze import Maze
 
-COLOURS = {"ddpg": "tab:blue", "d4pg": "tab:orange", "hddpg": "tab:green"}
+COLOURS = {"ddpg": "tab:blue", "d4pg": "tab:orange", "td3": "tab:purple", "hddpg": "tab:green"}
 OUTCOME_COLOURS = {"goal": "tab:green", "collision": "tab:red", "timeout": "tab:orange"}
 
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import logging
-import math
 import random
 import time
 from dataclasses import dataclass
@@ -23,11 +22,11 @@ import torch
 from tqdm import tqdm
 
 from hddpg.config import to_dict
-from hddpg.observation import ObservationSpec
 from hddpg.sim_link import LinkError, LinkTimeout
-from hddpg.task import TaskSpec
+from trainer.agent import Agent, make_agent
 from trainer.board import TrainingBoard
 from trainer.bridges import Bridges
+from trainer.collect import Collector, Episode
 from trainer.checkpoint import CHECKPOINT, EPISODES, EpisodeLog, load_checkpoint, save_atomic
 from trainer.compute import thread_count
 from trainer.config import TrainConfig
@@ -38,35 +37,10 @@ from trainer.randomization import from_config as realism_draw
 log = logging.getLogger("trainer")
 
 
-def make_agent(cfg: TrainConfig, n_envs: int, seed: int, workspace: list[float]) -> Any:
-    """The agent of ``cfg.run.algo``."""
-    if cfg.run.algo == "hddpg":
-        from trainer.hddpg import HDDPGAgent
-
-        return HDDPGAgent(cfg, n_envs, seed, workspace)
-    if cfg.run.algo == "ddpg":
-        from trainer.ddpg import DDPGAgent
-
-        return DDPGAgent(cfg, n_envs, seed)
-    from trainer.d4pg import D4PGAgent
-
-    return D4PGAgent(cfg, n_envs, seed)
-
-
 def seed_everything(seed: int) -> None:
     random.seed(seed)
     np.random.seed(seed)
     torch.manual_seed(seed)
-
-
-@dataclass
-class EpisodeStats:
-    """What one environment's running episode has collected."""
-
-    steps: int = 0
-    score: float = 0.0
-    ret: float = 0.0
-    path: float = 0.0
 
 
 @dataclass
@@ -94,11 +68,9 @@ class Progress:
 def make_env(cfg: TrainConfig, link: Any, *, jitter: tuple[float, float], max_steps: int | None) -> MazeNavEnv:
     """The flat-task environment of a link, with the run's scenario (or goal) and limits;
     ``max_steps`` None leaves the episode length to the scenario."""
-    spec = ObservationSpec(n_beams=cfg.obs.n_beams, range_max=cfg.obs.range_max, beam_mode=cfg.obs.beam_mode)
-    task = TaskSpec(v_max=cfg.task.v_max, w_max=cfg.task.w_max, reach_radius=cfg.task.reach_radius)
     goal = {"goal": list(cfg.run.goal)} if cfg.run.goal else None
-    return MazeNavEnv(link, scenario=cfg.run.scenario, max_steps=max_steps, spec=spec,
-                      task=task, start_jitter_xy=jitter[0], start_jitter_yaw=jitter[1], options=goal,
+    return MazeNavEnv(link, scenario=cfg.run.scenario, max_steps=max_steps, spec=cfg.obs.spec(),
+                      task=cfg.task_spec(), start_jitter_xy=jitter[0], start_jitter_yaw=jitter[1], options=goal,
                       realism=realism_draw(cfg.realism))
 
 
@@ -159,7 +131,7 @@ def train_trial(cfg: TrainConfig, out: Path, trial: int, *, resume: bool, connec
         bridges.close()
 
 
-def _resume(agent: Any, ckpt_path: Path, trial: int) -> Progress:
+def _resume(agent: Agent, ckpt_path: Path, trial: int) -> Progress:
     """Load a trial's checkpoint into ``agent`` and the random generators; its counters (none
     without a checkpoint: the trial starts over, and says so)."""
     if not ckpt_path.exists():
@@ -183,7 +155,7 @@ def _learning_rate(p: Progress, compile_s: float = 0.0) -> float | None:
     return round((p.steps - p.learn_from_step) / (p.wall - compile_s - p.learn_from_wall), 1)
 
 
-def _save(agent: Any, progress: Progress, cfg: TrainConfig, path: Path, trial: int,
+def _save(agent: Agent, progress: Progress, cfg: TrainConfig, path: Path, trial: int,
           maze: dict[str, Any]) -> None:
     save_atomic({"agent": agent.state_dict(), "progress": progress.__dict__, "config": to_dict(cfg),
                  "trial": trial, "random": random.getstate(), "numpy": np.random.get_state(),
@@ -192,118 +164,97 @@ def _save(agent: Any, progress: Progress, cfg: TrainConfig, path: Path, trial: i
                  "goal": list(cfg.run.goal) or maze["scenarios"][str(cfg.run.scenario)]["goal"]}, path)
 
 
-def _loop(cfg: TrainConfig, agent: Any, envs: list[MazeNavEnv | None], bridges: Bridges,
+def _loop(cfg: TrainConfig, agent: Agent, envs: list[MazeNavEnv | None], bridges: Bridges,
           progress: Progress, episode_log: EpisodeLog, ckpt_path: Path, seed: int, trial: int,
           quiet: bool, stop: StopRequest, board: TrainingBoard) -> None:
     """Collect and learn until the trial's episodes are done, its step budget is spent or a stop
-    is requested; then write the checkpoint."""
-    n = len(envs)
+    is requested; then write the checkpoint. The collection tick is :mod:`trainer.collect`'s;
+    this loop supervises the bridges around it (discovery, faults) and books the episodes."""
     jitter = (cfg.run.start_jitter_xy, cfg.run.start_jitter_yaw)
-    frames: list[Any] = [None] * n
-    stats = [EpisodeStats() for _ in range(n)]
+    collector = Collector(envs)
     started = time.monotonic() - progress.wall
     t_started = time.perf_counter() - progress.wall
     bar = tqdm(total=cfg.run.episodes, initial=progress.episodes, disable=quiet, unit="ep",
                desc=f"{cfg.run.algo} s{cfg.run.scenario} trial {trial}", dynamic_ncols=True)
     launched = progress.episodes
+
+    def learn(n_active: int) -> dict[str, float]:
+        learned = agent.learn(n_active)
+        if learned and progress.learn_from_step < 0:
+            progress.learn_from_step, progress.learn_from_wall = progress.steps, time.perf_counter() - t_started
+        board.learned(learned, agent.updates, progress.steps)
+        return learned
+
+    def abandon(slot: int) -> int:
+        """Forget a slot whose bridge went away; 1 if an episode was running there (not counted)."""
+        collector.envs[slot] = None
+        running = collector.abandon(slot)
+        progress.aborted += running
+        return int(running)
+
     try:
         while progress.episodes < cfg.run.episodes and not stop.signal:
             filled, emptied = bridges.sync()
             for i in emptied:
-                launched -= _abandon(i, envs, frames, progress)
+                launched -= abandon(i)
             for i in filled:
-                envs[i] = make_env(cfg, bridges.slots[i], jitter=jitter, max_steps=cfg.run.max_steps)
+                collector.envs[i] = make_env(cfg, bridges.slots[i], jitter=jitter, max_steps=cfg.run.max_steps)
             try:
-                for i, env in enumerate(envs):
-                    if frames[i] is None and env is not None:
-                        if launched >= cfg.run.episodes:
-                            continue
-                        try:
-                            env.reset(seed=seed * 100_003 + launched)
-                        except LinkError as err:
-                            if not bridges.discover:
-                                raise LinkTimeout(str(err)) from err
-                            bridges.drop(i, str(err))
-                            envs[i] = None
-                            continue
-                        launched += 1
-                        frames[i] = env.frame
-                        stats[i] = EpisodeStats()
-                        agent.start_episode(i, frames[i])
-                active = [i for i in range(n) if frames[i] is not None]
-                if not active:
+                for i, env in enumerate(collector.envs):
+                    if collector.episodes[i] is not None or env is None or launched >= cfg.run.episodes:
+                        continue
+                    try:
+                        episode = collector.start(i, seed * 100_003 + launched)
+                    except LinkError as err:
+                        if not bridges.discover:
+                            raise LinkTimeout(str(err)) from err
+                        bridges.drop(i, str(err))
+                        collector.envs[i] = None
+                        continue
+                    launched += 1
+                    agent.start_episode(i, episode.frame)
+                if not collector.active():
                     _wait_for_bridges(bridges)
                     continue
-                t0 = time.perf_counter()
-                actions = {i: agent.act(i, frames[i]) for i in active}
-                for i in active:
-                    envs[i].send(actions[i])
-                t1 = time.perf_counter()
-                learned = agent.learn(len(active))
-                if learned and progress.learn_from_step < 0:
-                    progress.learn_from_step, progress.learn_from_wall = progress.steps, t1 - t_started
-                board.learned(learned, agent.updates, progress.steps)
-                t2 = time.perf_counter()
-                results, failed = {}, []
-                for i in active:
-                    try:
-                        results[i] = envs[i].receive()
-                    except LinkTimeout as err:
-                        if not bridges.discover:
-                            raise
-                        failed.append((i, err))
-                for i, err in failed:
+                tick = collector.tick(agent.act, between=learn, tolerate_faults=bridges.discover)
+                for i, err in tick.failed:
                     bridges.drop(i, str(err))
-                    launched -= _abandon(i, envs, frames, progress)
-                t3 = time.perf_counter()
-                progress.time_agent += t1 - t0
-                progress.time_learn += t2 - t1
-                progress.time_wait += t3 - t2
+                    launched -= abandon(i)
+                progress.time_agent += tick.seconds_acting
+                progress.time_learn += tick.seconds_between
+                progress.time_wait += tick.seconds_waiting
             except LinkTimeout as err:
                 bridges.recover(str(err))
-                dropped = sum(f is not None for f in frames)
+                dropped = collector.abandon_all()
                 progress.aborted += dropped
                 launched -= dropped
-                frames = [None] * n
                 continue
             t4 = time.perf_counter()
-            for i, (_, reward, terminated, truncated, _info) in results.items():
-                nxt = envs[i].frame
-                s = stats[i]
-                s.ret += agent.observe(i, frames[i], actions[i], reward, nxt, terminated)
-                s.steps += 1
-                s.score += reward
-                s.path += math.hypot(nxt.odom.x - frames[i].odom.x, nxt.odom.y - frames[i].odom.y)
+            for i, step in tick.steps.items():
+                episode = collector.episodes[i]
+                assert episode is not None
+                episode.ret += agent.observe(i, episode.frame, tick.actions[i], step.reward, step.frame, step.terminated)
                 progress.steps += 1
-                frames[i] = nxt
-                if terminated or truncated:
-                    frames[i] = None
-                    record = _finish(cfg, agent, i, nxt.event, s, progress, episode_log, started,
-                                     envs[i].link.namespace, envs[i].episode_record)
-                    board.episode(record, agent.sigma(), average_score=progress.score_sum / progress.episodes)
-                    bar.update(1)
-                    bar.set_postfix(_postfix(agent, progress), refresh=False)
-                    if progress.episodes % cfg.run.checkpoint_every == 0:
-                        progress.wall = time.monotonic() - started
-                        _save(agent, progress, cfg, ckpt_path, trial, bridges.maze)
+                if collector.advance(i, step) is None:
+                    continue
+                env = collector.envs[i]
+                record = _finish(agent, i, episode, progress, episode_log, started, env.link.namespace,
+                                 env.episode_record)
+                board.episode(record, agent.sigma(), average_score=progress.score_sum / progress.episodes)
+                bar.update(1)
+                bar.set_postfix(_postfix(agent, progress), refresh=False)
+                if progress.episodes % cfg.run.checkpoint_every == 0:
+                    progress.wall = time.monotonic() - started
+                    _save(agent, progress, cfg, ckpt_path, trial, bridges.maze)
             progress.time_agent += time.perf_counter() - t4
             if cfg.run.step_budget and progress.steps >= cfg.run.step_budget:
                 break
         if stop.signal:
-            progress.aborted += sum(f is not None for f in frames)  # running episodes are not resumed
+            progress.aborted += len(collector.active())  # running episodes are not resumed
         progress.wall = time.monotonic() - started
         _save(agent, progress, cfg, ckpt_path, trial, bridges.maze)
     finally:
         bar.close()
-
-
-def _abandon(slot: int, envs: list, frames: list, progress: Progress) -> int:
-    """Forget a slot whose bridge went away; 1 if an episode was running there (not counted)."""
-    running = frames[slot] is not None
-    envs[slot] = None
-    frames[slot] = None
-    progress.aborted += running
-    return int(running)
 
 
 def _wait_for_bridges(bridges: Bridges) -> None:
@@ -322,32 +273,31 @@ def _wait_for_bridges(bridges: Bridges) -> None:
                      "the run can be continued with --resume")
 
 
-def _finish(cfg: TrainConfig, agent: Any, env: int, event: str | None, s: EpisodeStats,
-            progress: Progress, episode_log: EpisodeLog, started: float, namespace: str,
-            extra: dict[str, Any]) -> dict[str, Any]:
+def _finish(agent: Agent, env: int, episode: Episode, progress: Progress, episode_log: EpisodeLog,
+            started: float, namespace: str, extra: dict[str, Any]) -> dict[str, Any]:
     """Count a finished episode and log it; its line of the episode log."""
-    success, collision, timeout = event == GOAL, event == COLLISION, event == TIMEOUT
+    success, collision, timeout = episode.event == GOAL, episode.event == COLLISION, episode.event == TIMEOUT
     progress.episodes += 1
     progress.successes += success
     progress.collisions += collision
     progress.timeouts += timeout
-    progress.score_sum += s.score
-    agent.end_episode(env, True)
+    progress.score_sum += episode.score
+    agent.end_episode(env)
     sigma = agent.sigma()
     record = {
-        "episode": progress.episodes, "env": env, "namespace": namespace, "steps": s.steps,
-        "return": round(s.ret, 3),
-        "score": round(s.score, 3),
+        "episode": progress.episodes, "env": env, "namespace": namespace, "steps": episode.steps,
+        "return": round(episode.ret, 3),
+        "score": round(episode.score, 3),
         "success": success, "collision": collision, "timeout": timeout,
         "train_sr": round(progress.successes / progress.episodes, 5),
-        "path_length": round(s.path, 3), "total_steps": progress.steps, "updates": agent.updates,
+        "path_length": round(episode.path, 3), "total_steps": progress.steps, "updates": agent.updates,
         "wall_time": round(time.monotonic() - started, 2), **{k: round(v, 6) for k, v in sigma.items()},
         **agent.episode_stats(env), **extra}
     episode_log.write(record)
     return record
 
 
-def _postfix(agent: Any, progress: Progress) -> dict[str, str]:
+def _postfix(agent: Agent, progress: Progress) -> dict[str, str]:
     out = {"SR": f"{progress.successes / max(progress.episodes, 1):.1%}",
            "AS": f"{progress.score_sum / max(progress.episodes, 1):.0f}"}
     for k, v in agent.sigma().items():

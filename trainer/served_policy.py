@@ -74,10 +74,9 @@ class ServedPolicy:
         try:
             while True:
                 self._shown[slot].clear()
-                env.reset()
-                self.start(slot, env.frame)
+                self.start(slot, env.reset_frame())
                 try:
-                    env.receive()
+                    env.receive_step()
                     if self._shown[slot].wait(timeout=1.0):
                         return
                 except LinkTimeout:

@@ -23,14 +23,14 @@ from pathlib import Path
 import yaml
 
 from hddpg.zenoh_link import DEFAULT_ENDPOINT, add_zenoh_arguments
-from trainer.config import EMBEDDED_SIM
+from trainer.config import ALGOS, EMBEDDED_SIM
 
 log = logging.getLogger("trainer")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of ``hddpg train``."""
-    parser.add_argument("--algo", choices=("hddpg", "ddpg", "d4pg"), default="hddpg", help="algorithm")
+    parser.add_argument("--algo", choices=ALGOS, default="hddpg", help="algorithm")
     parser.add_argument("--scenario", type=int, default=1, choices=(1, 2, 3), help="scenario (1-3)")
     parser.add_argument("--config", action="append", default=[], metavar="FILE",
                         help="extra YAML config on top of trainer/configs/<algo>_s<scenario>.yaml")

@@ -24,9 +24,9 @@ def run(args: argparse.Namespace) -> int:
     import torch
 
     from trainer.actor_critic import ActorCritic
-    from trainer.ddpg import ddpg_update
-    from trainer.fused_update import Batch, FusedUpdate, Hyper
+    from trainer.fused_update import FusedUpdate
     from trainer.networks import Actor, Critic
+    from trainer.update import Batch, Hyper, td_update
 
     torch.set_num_threads(args.threads)
     g = torch.Generator().manual_seed(0)
@@ -42,12 +42,11 @@ def run(args: argparse.Namespace) -> int:
                      torch.randn(n, generator=g), (torch.randn(n, 16, generator=g), goal), torch.zeros(n))
 
     data = [batch() for _ in range(8)]
-    hyper = Hyper(gamma=0.99, tau=0.005, max_grad_norm=1.0, preact_penalty=0.01, min_over_critics=False)
+    hyper = Hyper(gamma=0.99, tau=0.005, max_grad_norm=1.0, preact_penalty=0.01)
     plain_pair = pair()
 
     def plain(b: Batch) -> Any:
-        return ddpg_update(plain_pair, b.inputs, b.action, b.reward, b.next_inputs, b.done, gamma=0.99, tau=0.005,
-                           max_grad_norm=1.0, preact_penalty=0.01)
+        return td_update([plain_pair], [b], hyper)
 
     def autocast(b: Batch) -> Any:
         with torch.autocast("cpu", torch.bfloat16):

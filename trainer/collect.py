@@ -1,0 +1,128 @@
+"""The collection tick that training and evaluation share: N environments stepped in lockstep.
+
+One tick: every running environment's action is computed and sent; ``between`` runs while the
+bridges simulate (training learns there, so simulation and transport overlap with learning);
+then every environment's step is received. :meth:`Collector.advance` books a received step into
+its episode. What to do about a bridge that went away (retry, drop, rediscover) is the caller's
+supervision: a tick only reports which environments failed.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+from hddpg.sim_link import LinkTimeout
+from trainer.env import Frame, MazeNavEnv, Step
+
+
+@dataclass
+class Episode:
+    """One environment's episode as it runs: its latest frame and what it collected."""
+
+    seed: int
+    frame: Frame
+    steps: int = 0
+    score: float = 0.0
+    """The flat score of SPEC section 3 (the sum of the environment's rewards)."""
+    ret: float = 0.0
+    """The sum of the rewards the agent learned from (its own, for HDDPG the low level's)."""
+    path: float = 0.0
+    points: list[tuple[float, float]] = field(default_factory=list)
+    yaws: list[float] = field(default_factory=list)
+    subgoals: list[tuple[float, float] | None] = field(default_factory=list)
+    """The subgoal held at each step, when the tick was asked to record it."""
+    event: str | None = None
+    """What ended it (goal, collision, timeout), once it has ended."""
+
+
+@dataclass
+class Tick:
+    """What one tick returned: each environment's action and step, the environments whose step
+    did not come, what ``between`` returned, and where the time went."""
+
+    actions: dict[int, Any]
+    steps: dict[int, Step]
+    failed: list[tuple[int, LinkTimeout]]
+    between: Any
+    seconds_acting: float
+    seconds_between: float
+    seconds_waiting: float
+
+
+class Collector:
+    """Running episodes over ``envs`` (a ``None`` environment is an empty slot)."""
+
+    def __init__(self, envs: list[MazeNavEnv | None]) -> None:
+        self.envs = envs
+        self.episodes: list[Episode | None] = [None] * len(envs)
+
+    def start(self, slot: int, seed: int) -> Episode:
+        """Reset the environment of ``slot`` (seeded) and begin its episode."""
+        frame = self.envs[slot].reset_frame(seed=seed)  # type: ignore[union-attr]
+        episode = self.episodes[slot] = Episode(seed, frame, points=[(frame.odom.x, frame.odom.y)],
+                                                yaws=[frame.odom.yaw])
+        return episode
+
+    def active(self) -> list[int]:
+        """Slots with a running episode."""
+        return [i for i, e in enumerate(self.episodes) if e is not None]
+
+    def tick(self, act: Callable[[int, Frame], Any], *, between: Callable[[int], Any] | None = None,
+             subgoal: Callable[[int], tuple[float, float] | None] | None = None,
+             tolerate_faults: bool = False) -> Tick:
+        """Act in, send to, and receive from every running environment (module docstring).
+        ``act`` returning None sends nothing (another process commands the robot); ``subgoal``
+        records each episode's current subgoal; with ``tolerate_faults`` an environment whose
+        step does not come is reported in :attr:`Tick.failed` instead of raising."""
+        active = self.active()
+        t0 = time.perf_counter()
+        actions = {i: act(i, self.episodes[i].frame) for i in active}  # type: ignore[union-attr]
+        if subgoal is not None:
+            for i in active:
+                self.episodes[i].subgoals.append(subgoal(i))  # type: ignore[union-attr]
+        for i in active:
+            if actions[i] is not None:
+                self.envs[i].send(actions[i])  # type: ignore[union-attr]
+        t1 = time.perf_counter()
+        result = between(len(active)) if between is not None else None
+        t2 = time.perf_counter()
+        steps: dict[int, Step] = {}
+        failed: list[tuple[int, LinkTimeout]] = []
+        for i in active:
+            try:
+                steps[i] = self.envs[i].receive_step()  # type: ignore[union-attr]
+            except LinkTimeout as err:
+                if not tolerate_faults:
+                    raise
+                failed.append((i, err))
+        return Tick(actions, steps, failed, result, t1 - t0, t2 - t1, time.perf_counter() - t2)
+
+    def advance(self, slot: int, step: Step) -> Episode | None:
+        """Book ``step`` into the episode of ``slot``; the episode when the step ended it."""
+        episode = self.episodes[slot]
+        assert episode is not None, f"no episode runs in slot {slot}"
+        prev, nxt = episode.frame.odom, step.frame.odom
+        episode.steps += 1
+        episode.score += step.reward
+        episode.path += math.hypot(nxt.x - prev.x, nxt.y - prev.y)
+        episode.points.append((nxt.x, nxt.y))
+        episode.yaws.append(nxt.yaw)
+        episode.frame = step.frame
+        if step.terminated or step.truncated:
+            episode.event = step.frame.event
+            self.episodes[slot] = None
+            return episode
+        return None
+
+    def abandon(self, slot: int) -> bool:
+        """Forget the episode of ``slot`` (its bridge went away); True if one was running."""
+        running = self.episodes[slot] is not None
+        self.episodes[slot] = None
+        return running
+
+    def abandon_all(self) -> int:
+        """Forget every running episode; how many there were."""
+        return sum(self.abandon(i) for i in range(len(self.episodes)))

@@ -1,0 +1,120 @@
+"""What the flat baselines share (DDPG, D4PG, TD3): one replay buffer of flat transitions (the
+low-level state with the final goal in place of a subgoal), per-environment action noise, and
+the update schedule. A subclass builds its networks and :class:`trainer.update.Update`, and
+defines :meth:`FlatAgent.choose` (its deterministic action) and :meth:`FlatAgent.update_step`
+(one update on freshly sampled batches).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+from trainer.acting import action_scale, clip_action
+from trainer.actor_critic import UpdateSchedule
+from trainer.buffers import LOW_FIELDS, ReplayBuffer, low_spec
+from trainer.compute import device_of
+from trainer.config import TrainConfig
+from trainer.env import COLLISION, Frame
+from trainer.noise import OUNoise
+from trainer.state import load_state, save_state
+from trainer.update import Batch, Update
+
+
+class FlatAgent:
+    """The flat task's acting, storing and learning schedule."""
+
+    name = "flat"
+    STATE = ("buffer", "updates", "schedule", "rng", "noise")
+    """Attributes a checkpoint saves (:mod:`trainer.state`); subclasses add their own."""
+
+    def __init__(self, cfg: TrainConfig, n_envs: int, seed: int, workspace: list[float]) -> None:
+        self.cfg = cfg
+        self.device = device_of(cfg.run.device)
+        self.obs_spec = cfg.obs.spec()
+        self.buffer = ReplayBuffer(cfg.learn.buffer_size, low_spec(self.obs_spec.low_dim))
+        self.rng = np.random.default_rng(seed)
+        self.noise = [self.exploration(seed + i) for i in range(n_envs)]
+        self.scale = action_scale(cfg.task)
+        self.schedule = UpdateSchedule(cfg.learn.updates_per_step)
+        self.updates = 0
+        self.update: Update
+
+    def exploration(self, seed: int) -> OUNoise:
+        """The action noise of one environment: Ornstein-Uhlenbeck, as in the authors' baselines."""
+        return OUNoise(2, self.cfg.noise.ou_theta, self.cfg.noise.ou_sigma, seed=seed)
+
+    def choose(self, obs: np.ndarray, goal: tuple[float, float]) -> np.ndarray:
+        """The deterministic action for a flat observation."""
+        raise NotImplementedError
+
+    def update_step(self) -> dict[str, float]:
+        """One update on batches sampled now; its scalars."""
+        raise NotImplementedError
+
+    # ------------------------------------------------------------------ acting and storing
+    def start_episode(self, env: int, frame: Frame) -> None:
+        self.noise[env].reset()
+
+    def act(self, env: int, frame: Frame, *, explore: bool = True) -> np.ndarray:
+        a = self.choose(frame.flat_obs, frame.goal)
+        if explore:
+            a = a + self.noise[env]() * self.scale.numpy()
+        return clip_action(a, self.cfg.task)
+
+    def observe(self, env: int, frame: Frame, action: np.ndarray, reward: float, nxt: Frame,
+                terminal: bool, *, store: bool = True) -> float:
+        """Store the flat transition; returns the reward the agent learns from (the flat score's)."""
+        if store:
+            self.buffer.add(obs=frame.flat_obs, goal=frame.goal, action=action, reward=reward,
+                            next_obs=nxt.flat_obs, done=float(terminal), pose=frame.pose,
+                            next_pose=nxt.pose, collided=float(nxt.event == COLLISION),
+                            terminal=float(terminal), next=-1, remaining=-1)
+        return reward
+
+    def end_episode(self, env: int) -> None:
+        """Nothing to adapt: the action noise has a fixed scale."""
+
+    def subgoal(self, env: int) -> None:
+        """A flat agent follows no subgoal."""
+        return None
+
+    # ------------------------------------------------------------------ learning
+    def learn(self, new_steps: int) -> dict[str, float]:
+        """The updates ``new_steps`` collected steps pay for (none until the buffer holds a batch)."""
+        n = self.schedule.due(new_steps)
+        if len(self.buffer) < max(self.cfg.learn.batch_size, self.cfg.learn.warmup):
+            return {}
+        out: dict[str, float] = {}
+        for _ in range(n):
+            out = self.update_step()
+            self.updates += 1
+        return out
+
+    def sample(self) -> Batch:
+        """A uniformly sampled minibatch on the learning device."""
+        lc = self.cfg.learn
+        fields = self.buffer.tensors(self.buffer.sample_indices(lc.batch_size, self.rng), LOW_FIELDS)
+        return Batch.low(fields, lc.reward_scale, self.device)
+
+    # ------------------------------------------------------------------ bookkeeping
+    def sigma(self) -> dict[str, float]:
+        return {"sigma": self.noise[0].sigma}
+
+    def compile_seconds(self) -> float:
+        return self.update.compile_s
+
+    def episode_stats(self, env: int) -> dict[str, float]:
+        """Nothing beyond the runner's own episode statistics."""
+        return {}
+
+    def state_dict(self) -> dict[str, Any]:
+        return save_state(self, self.STATE)
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        load_state(self, self.STATE, state)
+
+    def policies(self) -> dict[str, torch.nn.Module]:
+        raise NotImplementedError

@@ -1,0 +1,49 @@
+"""TD3 (Fujimoto et al. 2018, https://arxiv.org/abs/1802.09477) on the flat task: one actor, a
+twin critic whose smaller value is the target, target-policy smoothing, and the actor (and the
+targets) updated every ``learn.policy_delay`` critic updates; Gaussian exploration noise
+(``noise.gaussian_sigma`` on the normalised action). Everything else is the flat baselines'.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from trainer.acting import act
+from trainer.actor_critic import ActorCritic
+from trainer.config import TrainConfig
+from trainer.flat_agent import FlatAgent
+from trainer.networks import low_networks
+from trainer.noise import GaussianNoise
+from trainer.update import Update, smoothing_noise
+
+
+class TD3Agent(FlatAgent):
+    """Twin-delayed DDPG."""
+
+    name = "td3"
+    STATE = (*FlatAgent.STATE, "ac", "generator")
+
+    def __init__(self, cfg: TrainConfig, n_envs: int, seed: int, workspace: list[float]) -> None:
+        super().__init__(cfg, n_envs, seed, workspace)
+        lc = cfg.learn
+        self.ac = ActorCritic(*low_networks(self.obs_spec.low_dim, cfg.task, layer_norm=lc.layer_norm, twin=True,
+                                            device=self.device), lc.lr_actor, lc.lr_critic)
+        self.generator = torch.Generator().manual_seed(seed)
+        self.update = Update(cfg, [self.ac], device=self.device)
+
+    def exploration(self, seed: int) -> GaussianNoise:
+        return GaussianNoise(2, self.cfg.noise.gaussian_sigma, seed=seed)
+
+    def choose(self, obs: np.ndarray, goal: tuple[float, float]) -> np.ndarray:
+        return act(self.ac.actor, obs, goal)
+
+    def update_step(self) -> dict[str, float]:
+        nc = self.cfg.noise
+        noise = smoothing_noise(self.cfg.learn.batch_size, self.ac.actor.scale, nc.smoothing_noise,
+                                nc.smoothing_clip, self.generator)
+        delayed = (self.updates + 1) % self.cfg.learn.policy_delay == 0
+        return self.update([self.sample()], [noise], update_actor=delayed)[0]
+
+    def policies(self) -> dict[str, torch.nn.Module]:
+        return {"low": self.ac.actor}
