@@ -98,8 +98,10 @@ def test_offline_evaluation_of_the_recording_agrees_with_the_live_run(live_run):
     superseded = live["dropped"].get("scan_superseded", 0)
     if superseded:
         # the machine stalled the live server for more than a scan period: it acted on the newest
-        # scan and superseded the others (docs/safety.md, floods), which offline replay handles all
-        assert report["scans_decoded"] == live["scans"] + superseded
+        # scan and superseded the others (docs/safety.md, floods), which offline replay handles,
+        # those inside the window of the stamps the server handled (one superseded before its
+        # first or after its last handled scan lies outside)
+        assert live["scans"] <= report["scans_decoded"] <= live["scans"] + superseded
         return
     assert report["score"] == pytest.approx(live["score"], abs=1e-6)
     assert report["scored_steps"] == live["scored_steps"]
