@@ -110,10 +110,10 @@ def check(path: Path, public_key: Path | None = None) -> dict[str, Any]:
                 raise DeployError(f"{path}: {name} does not match its sha256 in {MANIFEST}")
         bundle = Bundle.load(root / "bundle", trusted_key=public_key)
         action = bundle.low(np.zeros((1, bundle.obs_spec.low_dim), np.float32), np.zeros((1, 2), np.float32))
-        report: dict[str, Any] = {"tarball": str(path), "files": len(expected), "kind": bundle.manifest["kind"],
+        report: dict[str, Any] = {"tarball": str(path), "files": len(expected), "kind": bundle.manifest.kind,
                                   "signed_by": bundle.signer, "low_action": [round(float(v), 6) for v in action[0]]}
         if bundle.hierarchical:
-            sub = bundle.high(np.array([[0.5, 0.5, *bundle.manifest["goal"]]], np.float32))
+            sub = bundle.high(np.array([[0.5, 0.5, *bundle.manifest.goal]], np.float32))
             report["high_subgoal"] = [round(float(v), 6) for v in sub[0]]
         report["ok"] = True
         return report

@@ -2,9 +2,9 @@
 
 A bundle is a folder::
 
-    policy.yaml    the manifest: observation spec and normalisation, action limits, subgoal
-                   radius and rules, thresholds, workspace, goal, the training config, versions,
-                   and the sha256 of each model
+    policy.yaml    the manifest (:class:`hddpg.manifest.Manifest`): observation spec and
+                   columns, action limits, subgoal radius and rule, thresholds, workspace, goal,
+                   the training config, versions, and the sha256 of each model
     low.onnx       (state[B,16], goal[B,2]) -> action[B,2]      (v, w) in the policy limits
     high.onnx      state[B,4] -> subgoal[B,2]                   HDDPG only; absolute (x, y)
     MODEL_CARD.md  how it was trained, its figures, the command that reproduces it (optional)
@@ -25,12 +25,13 @@ from typing import Any
 
 import numpy as np
 import torch
-import yaml
 
 import hddpg
 from hddpg.errors import HddpgError
+from hddpg.manifest import Manifest, ModelFile, TrainingRecord
+from hddpg.task import Workspace
 from policy_server import signing
-from policy_server.bundle import MANIFEST, MANIFEST_VERSION, seal, sha256_of, sign
+from policy_server.bundle import seal, sha256_of, sign
 from trainer.checkpoint import load_checkpoint
 
 OPSET = 17
@@ -128,90 +129,59 @@ def export_bundle(checkpoint: Path, out: Path, *, samples: int = 10_000, seed: i
 
     state = load_checkpoint(checkpoint)
     agent, cfg = load_agent(checkpoint, 1)
-    raw_cfg = state["config"]
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)
     policies = agent.policies()
-    kind = "hierarchical" if "high" in policies else "flat"
     low_buffer = state["agent"].get("low_buffer") or state["agent"]["buffer"]
-    models: dict[str, Any] = {}
+    low_state, low_goal = _low_inputs(samples, rng, state["config"], low_buffer["data"])
+    exports = {"low": ("action", {"state": low_state, "goal": low_goal})}
+    if "high" in policies:
+        exports["high"] = ("subgoal", {"state": _high_inputs(samples, rng, state["agent"]["high_buffer"]["data"])})
+    models: dict[str, ModelFile] = {}
     diffs: dict[str, float] = {}
-
-    low_state, low_goal = _low_inputs(samples, rng, raw_cfg, low_buffer["data"])
-    low_path = out / "low.onnx"
-    _export(policies["low"], (torch.from_numpy(low_state[:1]), torch.from_numpy(low_goal[:1])),
-            ["state", "goal"], "action", low_path)
-    diffs["low"] = _compare(low_path, policies["low"], {"state": low_state, "goal": low_goal})
-    models["low"] = {"file": low_path.name, "inputs": {"state": [None, cfg.obs.n_beams + 6], "goal": [None, 2]},
-                     "outputs": {"action": [None, 2]}}
-    if kind == "hierarchical":
-        high_state = _high_inputs(samples, rng, state["agent"]["high_buffer"]["data"])
-        high_path = out / "high.onnx"
-        _export(policies["high"], (torch.from_numpy(high_state[:1]),), ["state"], "subgoal", high_path)
-        diffs["high"] = _compare(high_path, policies["high"], {"state": high_state})
-        models["high"] = {"file": high_path.name, "inputs": {"state": [None, 4]}, "outputs": {"subgoal": [None, 2]}}
-    for name, m in models.items():
-        onnx.checker.check_model(onnx.load(str(out / m["file"])), full_check=True)
-        m["sha256"] = sha256_of(out / m["file"])
+    for name, (output, feeds) in exports.items():
+        path = out / f"{name}.onnx"
+        _export(policies[name], tuple(torch.from_numpy(v[:1]) for v in feeds.values()), list(feeds), output, path)
+        diffs[name] = _compare(path, policies[name], feeds)
+        onnx.checker.check_model(onnx.load(str(path)), full_check=True)
         if diffs[name] > tolerance:
             raise ExportError(f"{name}.onnx differs from torch by {diffs[name]:.2e} > {tolerance:.0e}")
-    manifest = {
-        "format": MANIFEST_VERSION,
-        "kind": kind,
-        "algo": cfg.run.algo,
-        "created": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
-        "models": models,
-        "observation": {
-            "low": {"layout": ["beams / range_max"] * cfg.obs.n_beams
-                    + ["prev_v", "prev_w", "heading_to_subgoal", "distance_to_subgoal", "goal_x", "goal_y"],
-                    "n_beams": cfg.obs.n_beams, "fov_deg": [-90.0, 90.0], "range_max": cfg.obs.range_max,
-                    "beam_mode": cfg.obs.beam_mode,
-                    "beam_pick": "inf, nan and <= 0 read as range_max; 'nearest': the beam nearest each "
-                                 "angle; 'sector_min': the smallest range within half the spacing"},
-            "high": {"layout": ["x", "y", "goal_x", "goal_y"]},
-        },
-        "action": {"v": [0.0, cfg.task.v_max], "w": [-cfg.task.w_max, cfg.task.w_max]},
-        "subgoal": {"radius": cfg.hierarchy.subgoal_radius, "steps": cfg.hierarchy.subgoal_steps,
-                    "rule": "a new subgoal when the current one is reached or after `steps` low-level steps"},
-        "thresholds": {"reach_radius": cfg.task.reach_radius, "collision_range": 0.13},
-        "workspace": list(state["workspace"]),
-        "goal": list(state["goal"]),
-        "maze": state.get("maze"),
-        "training": _training_record(checkpoint, state["progress"], raw_cfg),
-        "metrics": metrics or {},
-        "versions": {"hddpg": hddpg.__version__, "torch": str(torch.__version__), "onnx": onnx.__version__,
-                     "onnxruntime": onnxruntime.__version__, "opset": OPSET,
-                     "python": platform.python_version()},
-    }
-    (out / MANIFEST).write_text(yaml.safe_dump(manifest, sort_keys=False))
-    return {"bundle": str(out), "kind": kind, "samples": samples,
-            "max_abs_diff": diffs, "models": {k: m["sha256"] for k, m in models.items()}}
+        models[name] = ModelFile(file=path.name, inputs={k: [None, v.shape[1]] for k, v in feeds.items()},
+                                 outputs={output: [None, 2]}, sha256=sha256_of(path))
+    manifest = Manifest(
+        kind="hierarchical" if "high" in models else "flat", algo=cfg.run.algo,
+        created=dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"), models=models,
+        observation=cfg.obs.spec(), task=cfg.task_spec(), workspace=Workspace(*state["workspace"]),
+        goal=tuple(state["goal"]), maze=state.get("maze"),
+        training=_training_record(checkpoint, state["progress"], state["config"]), metrics=metrics or {},
+        versions={"hddpg": hddpg.__version__, "torch": str(torch.__version__), "onnx": onnx.__version__,
+                  "onnxruntime": onnxruntime.__version__, "opset": OPSET, "python": platform.python_version()})
+    manifest.write(out)
+    return {"bundle": str(out), "kind": manifest.kind, "samples": samples,
+            "max_abs_diff": diffs, "models": {k: m.sha256 for k, m in models.items()}}
 
 
-def _training_record(checkpoint: Path, progress: dict[str, Any], raw_cfg: dict[str, Any]) -> dict[str, Any]:
+def _training_record(checkpoint: Path, progress: dict[str, Any], raw_cfg: dict[str, Any]) -> TrainingRecord:
     """What the manifest says about the run: size, training-time SR and AS, wall time, config."""
     episodes = max(progress["episodes"], 1)
-    return {"checkpoint": str(checkpoint), "episodes": progress["episodes"], "steps": progress["steps"],
-            "train_sr": round(progress["successes"] / episodes, 4),
-            "as": round(progress["score_sum"] / episodes, 2),
-            "wall_s": round(progress["wall"], 1), "config": raw_cfg}
+    return TrainingRecord(checkpoint=str(checkpoint), episodes=progress["episodes"], steps=progress["steps"],
+                          train_sr=round(progress["successes"] / episodes, 4),
+                          average_score=round(progress["score_sum"] / episodes, 2),
+                          wall_s=round(progress["wall"], 1), config=raw_cfg)
 
 
 def model_card(bundle: Path, command: str = "", shown: Path | None = None) -> Path:
     """Write ``MODEL_CARD.md`` beside a bundle's manifest: how it was trained, its figures,
     the command that reproduces it; ``shown`` is the bundle's path as the card names it."""
     shown = shown or bundle
-    m = yaml.safe_load((bundle / MANIFEST).read_text())
-    metrics, t = m.get("metrics") or {}, m["training"]
-    cfg = t["config"]
+    m = Manifest.read(bundle)
+    metrics, t = m.metrics, m.training
+    cfg = t.config
     lines = [f"# {shown.name}", "",
-             f"{m['algo'].upper()} policy for maze `{m.get('maze')}`, goal {m['goal']}, "
-             f"exported {m['created']}.", "",
+             f"{m.algo.upper()} policy for maze `{m.maze}`, goal {list(m.goal)}, exported {m.created}.", "",
              "## Training", "",
-             f"- scenario {cfg['run']['scenario']}, {t['episodes']} episodes, "
-             f"{t['steps']} steps, seed {cfg['run']['seed']}",
-             f"- with exploration noise: train_sr {t.get('train_sr', 'n/a')}, AS {t.get('as', 'n/a')}, "
-             f"{t.get('wall_s', 'n/a')} s of wall time",
+             f"- scenario {cfg['run']['scenario']}, {t.episodes} episodes, {t.steps} steps, seed {cfg['run']['seed']}",
+             f"- with exploration noise: train_sr {t.train_sr}, AS {t.average_score}, {t.wall_s} s of wall time",
              "- config: the `training.config` section of `policy.yaml`"]
     if command:
         lines += ["", "Reproduce:", "", "```sh", command, "```"]
@@ -224,8 +194,8 @@ def model_card(bundle: Path, command: str = "", shown: Path | None = None) -> Pa
                   f"time-outs {metrics.get('timeouts')}"]
     else:
         lines.append("- not evaluated")
-    lines += ["", "## Files", ""] + [f"- `{v['file']}` sha256 `{v['sha256']}`" for v in m["models"].values()]
-    lines += ["", "Serve it: `hddpg serve --bundle " + str(shown) + f" --goal {m['goal'][0]},{m['goal'][1]}`", ""]
+    lines += ["", "## Files", ""] + [f"- `{v.file}` sha256 `{v.sha256}`" for v in m.models.values()]
+    lines += ["", "Serve it: `hddpg serve --bundle " + str(shown) + f" --goal {m.goal[0]},{m.goal[1]}`", ""]
     out = bundle / "MODEL_CARD.md"
     out.write_text("\n".join(lines))
     return out

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import onnx
 import torch
-import yaml
 from onnx import numpy_helper
 
+from hddpg.manifest import Manifest
 from trainer.d4pg import ChosenAction
 from trainer.networks import Actor, Critic, HighActor
 
@@ -22,24 +22,23 @@ def _state_dict(path: Path) -> dict[str, torch.Tensor]:
 
 def actors_from_bundle(bundle: Path) -> dict[str, torch.nn.Module]:
     """The bundle's actors as torch modules with the same weights."""
-    manifest = yaml.safe_load((bundle / "policy.yaml").read_text())
-    cfg = manifest["training"]["config"]
-    obs_dim = manifest["observation"]["low"]["n_beams"] + 6
+    manifest = Manifest.read(bundle)
+    cfg = manifest.training.config
+    obs_dim, task = manifest.observation.low_dim, manifest.task
 
     def actor() -> Actor:
-        return Actor(obs_dim, 2, manifest["action"]["v"][1], manifest["action"]["w"][1],
-                     layer_norm=cfg["learn"].get("layer_norm", False))
+        return Actor(obs_dim, 2, task.v_max, task.w_max, layer_norm=cfg["learn"].get("layer_norm", False))
 
     low: torch.nn.Module = actor()
-    if manifest["algo"] == "d4pg":  # both actors and the critics choosing between them
+    if manifest.algo == "d4pg":  # both actors and the critics choosing between them
         low = ChosenAction([actor(), actor()], [Critic(obs_dim, 2, 2), Critic(obs_dim, 2, 2)])
-    low.load_state_dict(_state_dict(bundle / manifest["models"]["low"]["file"]), strict=False)
+    low.load_state_dict(_state_dict(bundle / manifest.models["low"].file), strict=False)
     actors: dict[str, torch.nn.Module] = {"low": low.eval()}
-    if "high" in manifest["models"]:
-        high = HighActor(4, manifest["subgoal"]["radius"], manifest["workspace"],
+    if manifest.hierarchical:
+        high = HighActor(4, task.subgoal_radius, manifest.workspace.as_list(),
                          layer_norm=cfg["learn"].get("layer_norm", False),
                          min_distance=cfg["hierarchy"].get("min_subgoal_distance", 0.0),
                          goal_frame=cfg["hierarchy"].get("subgoal_frame", "world") == "goal")
-        high.load_state_dict(_state_dict(bundle / manifest["models"]["high"]["file"]), strict=False)
+        high.load_state_dict(_state_dict(bundle / manifest.models["high"].file), strict=False)
         actors["high"] = high.eval()
     return actors

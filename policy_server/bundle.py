@@ -1,5 +1,5 @@
-"""Policy bundles on the serving side: verify the bundle, load ``policy.yaml``, and run the
-actors with onnxruntime (one thread each, CPU).
+"""Policy bundles on the serving side: verify the bundle, load ``policy.yaml`` (a
+:class:`hddpg.manifest.Manifest`), and run the actors with onnxruntime (one thread each, CPU).
 
 Integrity: ``policy.yaml`` lists each model's sha256, and ``SHA256SUMS`` lists the sha256 of
 every file of the bundle, ``policy.yaml`` and ``MODEL_CARD.md`` included; a file that is not
@@ -17,15 +17,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from hddpg.errors import HddpgError
+from hddpg.manifest import MANIFEST, Manifest, ManifestError
 from hddpg.observation import ObservationSpec
 from hddpg.task import TaskSpec, Workspace
 from policy_server import signing
 
-MANIFEST = "policy.yaml"
-MANIFEST_VERSION = 1
 SUMS = "SHA256SUMS"
 SIGNATURE = "SHA256SUMS.sig"
 _SUM_LINE = re.compile(r"([0-9a-f]{64})  ([A-Za-z0-9][A-Za-z0-9._-]*)")
@@ -145,7 +143,7 @@ class Bundle:
     key's fingerprint when the signature was checked."""
 
     path: Path
-    manifest: dict[str, Any]
+    manifest: Manifest
     sessions: dict[str, Any]
     signer: str | None = None
 
@@ -161,53 +159,43 @@ class Bundle:
             raise BundleError(f"{root}: not a policy bundle (no {MANIFEST})")
         signer = verify_signature(root, Path(trusted_key)) if trusted_key else None
         try:
-            manifest = yaml.safe_load(manifest_path.read_text())
-        except yaml.YAMLError as err:
-            raise BundleError(f"{manifest_path}: not valid YAML ({err})") from err
-        if not isinstance(manifest, dict) or manifest.get("format") != MANIFEST_VERSION:
-            raise BundleError(f"{manifest_path}: expected a manifest of format {MANIFEST_VERSION}")
-        models = manifest.get("models") or {}
-        if "low" not in models:
-            raise BundleError(f"{manifest_path}: no 'low' model listed")
-        for model in models.values():
-            file = root / model["file"]
+            manifest = Manifest.read(root)
+        except ManifestError as err:
+            raise BundleError(str(err)) from err
+        for model in manifest.models.values():
+            file = root / model.file
             if not file.is_file():
                 raise BundleError(f"{file}: listed in {MANIFEST} but missing")
             digest = sha256_of(file)
-            if digest != model.get("sha256"):
+            if digest != model.sha256:
                 raise BundleError(f"{file}: sha256 {digest[:12]}... does not match the manifest's "
-                                  f"{str(model.get('sha256'))[:12]}...; refusing a tampered or stale bundle")
+                                  f"{model.sha256[:12]}...; refusing a tampered or stale bundle")
         listed = verify_checksums(root)
-        for model in models.values():
-            if model["file"] not in listed:
-                raise BundleError(f"{manifest_path}: model file {model['file']!r} is not a file of the bundle "
+        for model in manifest.models.values():
+            if model.file not in listed:
+                raise BundleError(f"{manifest_path}: model file {model.file!r} is not a file of the bundle "
                                   f"listed in {SUMS}")
         options = ort.SessionOptions()
         options.intra_op_num_threads = 1
         options.inter_op_num_threads = 1
-        sessions = {name: _session(root / model["file"], options) for name, model in models.items()}
+        sessions = {name: _session(root / model.file, options) for name, model in manifest.models.items()}
         return cls(root, manifest, sessions, signer)
 
     @property
     def hierarchical(self) -> bool:
-        return "high" in self.sessions
+        return self.manifest.hierarchical
 
     @property
     def obs_spec(self) -> ObservationSpec:
-        low = self.manifest["observation"]["low"]
-        return ObservationSpec(n_beams=int(low["n_beams"]), range_max=float(low["range_max"]),
-                               beam_mode=str(low.get("beam_mode", "nearest")))
+        return self.manifest.observation
 
     @property
     def task(self) -> TaskSpec:
-        a, s, t = self.manifest["action"], self.manifest["subgoal"], self.manifest["thresholds"]
-        return TaskSpec(v_max=float(a["v"][1]), w_max=float(a["w"][1]), subgoal_radius=float(s["radius"]),
-                        subgoal_steps=int(s["steps"]), reach_radius=float(t["reach_radius"]),
-                        collision_range=float(t["collision_range"]))
+        return self.manifest.task
 
     @property
     def workspace(self) -> Workspace:
-        return Workspace(*self.manifest["workspace"])
+        return self.manifest.workspace
 
     def low(self, state: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """(v, w) for a batch of low-level states and (sub)goals (float32 in, float32 out)."""

@@ -75,7 +75,7 @@ def evaluate_recording(path: str | Path, bundle_path: str | Path, *, goal: tuple
                            f"{held or 'no messages'}")
     opened = time.perf_counter()
     bundle = Bundle.load(bundle_path)
-    goal = goal or tuple(bundle.manifest["goal"])  # type: ignore[assignment]
+    goal = goal or bundle.manifest.goal
     ctl = NavigationController(bundle, config or ServeConfig(), goal=goal)
     started = time.perf_counter()
     actions: list[tuple[float, float, float, int]] = []  # (t, v, w, scan stamp) the policy would command

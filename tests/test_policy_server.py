@@ -55,7 +55,7 @@ def _feed(ctl, now, x=0.5, y=0.5, stamp=None):
 
 # ---------------------------------------------------------------- bundle
 def test_bundle_loads_and_runs_both_models(bundle):
-    assert bundle.hierarchical and bundle.manifest["kind"] == "hierarchical"
+    assert bundle.hierarchical and bundle.manifest.kind == "hierarchical"
     a = bundle.low(np.zeros((3, 16), np.float32), np.zeros((3, 2), np.float32))
     assert a.shape == (3, 2)
     assert bundle.high(np.zeros((5, 4), np.float32)).shape == (5, 2)

@@ -4,10 +4,10 @@ limits, and one server driven through episode after episode of the real sim with
 
 from __future__ import annotations
 
-import copy
 import json
 import math
 import queue
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -115,9 +115,8 @@ def test_a_repeated_scan_is_answered_once(bundle):
 
 # ---------------------------------------------------------------- hard limits
 def test_commands_are_clamped_to_the_hardware_whatever_the_bundle_says(bundle):
-    forged = Bundle(bundle.path, copy.deepcopy(bundle.manifest), bundle.sessions)
-    forged.manifest["action"]["v"] = [0.0, 5.0]
-    forged.manifest["action"]["w"] = [-9.0, 9.0]
+    task = replace(bundle.task, v_max=5.0, w_max=9.0)
+    forged = Bundle(bundle.path, replace(bundle.manifest, task=task), bundle.sessions)
     forged.low = lambda state, goal: np.array([[4.4, -7.0]], np.float32)  # a model changed to speed
     ctl = NavigationController(forged, ServeConfig(), goal=(-2.5, 2.5))
     cmd = Robot(ctl).step(0.5, 0.5)
