@@ -20,7 +20,8 @@
   ``*bench`` modules the ``hddpg bench`` entries.
 
 The trainer never steps the simulator itself: it talks to ``hddpg sim`` over Zenoh (of
-:mod:`sim_bridge` it uses only the process launcher, the mazes and the realism configuration).
+:mod:`sim_bridge` it uses only the process launcher, the mazes and their drawings, and the
+realism configuration).
 """
 
 __all__: list[str] = []
