@@ -17,11 +17,11 @@ from typing import Any, Protocol
 
 import numpy as np
 import torch
-import yaml
 from tqdm import tqdm
 
 from hddpg.config import from_dict
 from hddpg.errors import ConfigError
+from hddpg.manifest import MANIFEST, Manifest, ManifestError
 from trainer.bridges import Bridges
 from trainer.checkpoint import load_checkpoint
 from trainer.config import TrainConfig
@@ -77,15 +77,16 @@ def load_agent(checkpoint: Path, n_envs: int) -> tuple[Agent, TrainConfig]:
 
 def bundle_config(bundle: Path) -> TrainConfig:
     """The training config a bundle's manifest records (else the defaults toward its goal)."""
-    manifest_path = bundle / "policy.yaml"
-    if not manifest_path.is_file():
-        raise ConfigError(f"--bundle {bundle}: not a policy bundle (no policy.yaml)")
-    manifest = yaml.safe_load(manifest_path.read_text())
-    recorded = (manifest.get("training") or {}).get("config")
-    if recorded:
-        return from_dict(TrainConfig, recorded)
+    if not (bundle / MANIFEST).is_file():
+        raise ConfigError(f"--bundle {bundle}: not a policy bundle (no {MANIFEST})")
+    try:
+        manifest = Manifest.read(bundle)
+    except ManifestError as err:
+        raise ConfigError(f"--bundle {bundle}: {err}") from None
+    if manifest.training.config:
+        return from_dict(TrainConfig, manifest.training.config)
     cfg = TrainConfig()
-    cfg.run.algo, cfg.run.goal = manifest.get("algo", cfg.run.algo), list(manifest["goal"])
+    cfg.run.algo, cfg.run.goal = manifest.algo, list(manifest.goal)
     return cfg
 
 
