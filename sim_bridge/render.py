@@ -16,13 +16,15 @@ def draw_maze(maze: Maze, path: str | Path, *, pose: tuple[float, float, float] 
               trajectory: Sequence[tuple[float, float]] | None = None,
               subgoals: Sequence[tuple[float, float]] | None = None,
               paths: Sequence[tuple[Sequence[tuple[float, float]], str, str]] = (),
+              pairs: Sequence[tuple[tuple[float, float], tuple[float, float], str]] = (),
               title: str | None = None) -> Path:
     """Draw ``maze`` to a PNG at ``path``; optionally a robot pose with its lidar beams
-    (counter-clockwise from the robot's front), a trajectory, subgoals, and ``paths`` given as
-    (points, colour, label) with one legend entry per label (e.g. evaluation episodes)."""
+    (counter-clockwise from the robot's front), a trajectory, subgoals, ``paths`` given as
+    (points, colour, label) with one legend entry per label (e.g. evaluation episodes), and
+    ``pairs`` of (start, goal, colour): each episode's own start (a dot) and goal (a star)."""
     fig, ax = maze_figure()
     draw_maze_on(ax, maze, pose=pose, ranges=ranges, lidar_offset=lidar_offset, range_max=range_max,
-                 trajectory=trajectory, subgoals=subgoals, paths=paths, title=title)
+                 trajectory=trajectory, subgoals=subgoals, paths=paths, pairs=pairs, title=title)
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
@@ -48,6 +50,7 @@ def draw_maze_on(ax: Any, maze: Maze, *, pose: tuple[float, float, float] | None
                  trajectory: Sequence[tuple[float, float]] | None = None,
                  subgoals: Sequence[tuple[float, float]] | None = None,
                  paths: Sequence[tuple[Sequence[tuple[float, float]], str, str]] = (),
+                 pairs: Sequence[tuple[tuple[float, float], tuple[float, float], str]] = (),
                  title: str | None = None) -> None:
     """What :func:`draw_maze` draws, on the matplotlib axes ``ax``."""
     x_min, x_max, y_min, y_max = maze.bounds
@@ -74,6 +77,9 @@ def draw_maze_on(ax: Any, maze: Maze, *, pose: tuple[float, float, float] | None
         ax.plot(p[:, 0], p[:, 1], "-", color=colour, lw=1.0, alpha=0.6, zorder=4,
                 label=None if label in labelled else label)
         labelled.add(label)
+    for (sx, sy), (gx, gy), colour in pairs:
+        ax.plot(sx, sy, "o", color=colour, ms=4, zorder=5)
+        ax.plot(gx, gy, "*", color=colour, mec="0.2", mew=0.5, ms=10, zorder=5)
     if subgoals is not None and len(subgoals):
         g = np.asarray(subgoals)
         ax.plot(g[:, 0], g[:, 1], "x", color="tab:purple", ms=8, mew=2, zorder=6, label="subgoals")

@@ -42,6 +42,11 @@ class RunConfig:
                                     min=0.0)
     start_jitter_yaw: float = option(0.0, "training start yaw drawn within +- this (rad)", min=0.0)
     goal: list[float] = option([], "a goal [x, y] in place of the scenario's target (empty: the scenario's)")
+    anywhere: bool = option(False, "each episode starts in a random free cell of the maze with a random yaw and "
+                                   "drives to another random free cell, in place of the scenario's start and "
+                                   "target (HIRO's AntMaze protocol; trainer/episode_draw.py)")
+    anywhere_max_cells: int = option(0, "run.anywhere: goals at most this many cell moves along the maze's "
+                                        "shortest path from the start (0: anywhere)", min=0)
     torch_threads: int = option(0, "torch intra-op threads (0: this training's share of the cores it may use, "
                                    "less one for its bridges; at least 1)", min=0)
     device: str = option("auto", "where the networks learn: cpu, cuda, or auto (cuda when torch sees a GPU)",

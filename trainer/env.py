@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -25,6 +25,9 @@ from hddpg.observation import Beams, ObservationSpec, high_observation, low_obse
 from hddpg.sim_link import SimLink, StepMessages
 from hddpg.task import TaskSpec, distance, progress_reward
 from trainer.randomization import RealismDraw
+
+if TYPE_CHECKING:
+    from trainer.episode_draw import MazeDraw
 
 COLLISION = "collision"
 GOAL = "goal"
@@ -98,10 +101,13 @@ class MazeNavEnv(gym.Env):
     def __init__(self, link: SimLink, *, scenario: int = 1, max_steps: int | None = None,
                  spec: ObservationSpec | None = None, task: TaskSpec | None = None,
                  start_jitter_xy: float = 0.0, start_jitter_yaw: float = 0.0,
-                 options: dict[str, Any] | None = None, realism: RealismDraw | None = None) -> None:
-        """``realism`` draws each episode's realism values (domain randomisation)."""
+                 options: dict[str, Any] | None = None, realism: RealismDraw | None = None,
+                 anywhere: MazeDraw | None = None) -> None:
+        """``realism`` draws each episode's realism values (domain randomisation), ``anywhere``
+        each episode's start and goal over the maze (in place of the scenario's)."""
         self.link = link
         self.realism = realism
+        self.anywhere = anywhere
         self.scenario = scenario
         self.max_steps = max_steps
         self.obs_spec = spec or ObservationSpec()
@@ -142,6 +148,8 @@ class MazeNavEnv(gym.Env):
             request["seed"] = int(seed)
         if self.realism is not None:
             request["realism"] = self.realism.draw(seed)
+        if self.anywhere is not None:
+            request.update(self.anywhere.draw(seed))
         request.update(self.options)
         request.update(options or {})
         if "goal" in request:
@@ -155,8 +163,14 @@ class MazeNavEnv(gym.Env):
 
     @property
     def episode_record(self) -> dict[str, Any]:
-        """What the episode log adds for this episode: the realism values the sim used."""
-        return {"realism": self.link.episode_info.get("realism")} if self.realism is not None else {}
+        """What the episode log adds for this episode: the realism values the sim used, the start
+        and goal drawn anywhere in the maze."""
+        info, record = self.link.episode_info, {}
+        if self.realism is not None:
+            record["realism"] = info.get("realism")
+        if self.anywhere is not None:
+            record["start"], record["goal"] = info.get("start"), info.get("goal")
+        return record
 
     def send(self, action: np.ndarray) -> None:
         """Publish the command of this step (clipped to the policy limits)."""

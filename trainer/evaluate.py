@@ -31,6 +31,10 @@ from trainer.collect import Collector
 from trainer.runner import make_envs
 
 
+PAIR_STEPS = 1000
+"""Steps an episode of a random start/goal pair may take (``evaluate --pairs``)."""
+
+
 class Policy(Protocol):
     """What the episode loop drives: who acts in each environment."""
 
@@ -94,11 +98,13 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
              seed: int | None = None, envs: int = 1, connect: list[str] | None = None,
              listen: list[str] | None = None, scenario: int | None = None, max_steps: int | None = None,
              plot: Path | None = None, gif: Path | None = None, quiet: bool = False, sim_config: list[Path] | None = None,
-             sim_set: list[str] | None = None) -> dict[str, Any]:
+             sim_set: list[str] | None = None, pairs: int | None = None) -> dict[str, Any]:
     """Run the deterministic policy of a ``checkpoint`` (from this process) or of a ``bundle``
     (served by ``hddpg serve`` processes) for ``episodes`` episodes; the metrics (a progress bar
     on stderr unless ``quiet``), with ``plot`` a PNG of every episode's path and the subgoals on
-    the maze, with ``gif`` an animated GIF of the first episode."""
+    the maze, with ``gif`` an animated GIF of the first episode. ``pairs`` N evaluates N seeded
+    random start/goal pairs over the maze instead (:mod:`trainer.episode_draw`), each at most
+    ``max_steps`` (default :data:`PAIR_STEPS`) long."""
     if (checkpoint is None) == (bundle is None):
         raise ConfigError("evaluate takes exactly one of a checkpoint and a bundle")
     sim_args = embedded_sim_args(sim_config or [], sim_set or [], connect or listen)
@@ -110,6 +116,13 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
         source = {"bundle": str(bundle)}
     if scenario is not None:
         cfg.run.scenario = scenario
+    if pairs is not None:
+        if pairs < 1:
+            raise ConfigError(f"--pairs must be a positive number of start/goal pairs, got {pairs}")
+        cfg.run.anywhere, cfg.run.anywhere_max_cells, cfg.run.goal = True, 0, []
+        episodes, max_steps = pairs, max_steps or PAIR_STEPS
+    else:
+        cfg.run.anywhere = False  # the scenario's start and goal, whatever the training drew
     cfg.realism.randomize = False  # the sim as configured (--sim-config, --set), never a training draw
     ec = cfg.eval
     episodes = episodes or ec.episodes
@@ -131,7 +144,8 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
             policy.close()
     finally:
         bridges.close()
-    result = summarise(records, **source, seed=seed, algo=cfg.run.algo, scenario=cfg.run.scenario)
+    where = {"pairs": len(records)} if pairs is not None else {"scenario": cfg.run.scenario}
+    result = summarise(records, **source, seed=seed, algo=cfg.run.algo, **where)
     if sim_args:
         result["sim_config"] = [str(f) for f in sim_config or []]
         result["sim_set"] = list(sim_set or [])
@@ -190,7 +204,8 @@ def run_episodes(policy: Policy, envs: list[MazeNavEnv], episodes: int, seed: in
                 continue
             records.append({"steps": episode.steps, "score": episode.score, "path": episode.path,
                             "seed": episode.seed, "points": episode.points, "yaws": episode.yaws,
-                            "subgoals": episode.subgoals, "event": episode.event})
+                            "subgoals": episode.subgoals, "event": episode.event,
+                            "goal": list(episode.frame.goal), "anywhere": envs[i].anywhere is not None})
             bar.update(1)
             bar.set_postfix(SR=f"{sum(r['event'] == GOAL for r in records) / len(records):.0%}", refresh=False)
     return records[:episodes]

@@ -14,6 +14,9 @@ existing FILE is replaced only with --force.
 --recording --bundle: runs the bundle over every recorded scan and odometry message, offline and
 as fast as possible, through the policy server's controller; compares its actions with the
 recorded cmd_vel and reports the trajectory's metrics. Needs no torch.
+--pairs N: anywhere in the maze instead of the scenario: N seeded pairs, each from a random free
+cell with a random yaw to another random free cell, at most 1000 steps (--max-steps); --plot
+marks each pair's start and goal in its outcome's colour.
 --sim-config FILE / --set KEY=VALUE: the embedded sim's configuration, for instance the
 realistic TurtleBot3 (sim_bridge/configs/realistic.yaml); the result names them.
 
@@ -21,6 +24,7 @@ examples:
   hddpg evaluate --checkpoint runs/hddpg_s1/trial_0/checkpoint.pt --episodes 100 --seed 1 --json
   hddpg evaluate --bundle models/hddpg_s1 --episodes 20 --seed 1 --plot eval.png --json
   hddpg evaluate --bundle models/hddpg_s1 --sim-config sim_bridge/configs/realistic.yaml --json
+  hddpg evaluate --bundle models/hddpg_s1 --pairs 100 --seed 1 --plot pairs.png --json
   hddpg evaluate --bundle models/hddpg_s1 --set odom.xy_noise_std=0.02 --episodes 50 --json
   hddpg evaluate --recording run.mcap --bundle models/hddpg_s1 --plot run.png --json
   hddpg evaluate --recording ../shared/data/real_tb3/sesasr_yousefh112_lab07_real_17_22_58 \
@@ -53,6 +57,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", type=int, help="episodes (default: the config's eval.episodes, 100)")
     parser.add_argument("--seed", type=int, help="seed of the first episode's start jitter")
     parser.add_argument("--scenario", type=int, choices=(1, 2, 3), help="scenario (default: the policy's)")
+    parser.add_argument("--pairs", type=int, metavar="N",
+                        help="N seeded random start/goal pairs over the maze (a random free cell and yaw to a "
+                             "random free cell, at most 1000 steps unless --max-steps) instead of the scenario")
     parser.add_argument("--max-steps", type=int, help="steps per episode (default: the scenario's)")
     parser.add_argument("--envs", type=int, default=1, help="environments evaluated at once")
     parser.add_argument("--sim-config", action="append", default=[], type=Path, metavar="FILE",
@@ -92,6 +99,6 @@ def run(args: argparse.Namespace) -> int:
     result = evaluate(args.checkpoint, bundle=args.bundle, episodes=args.episodes, seed=args.seed,
                       envs=args.envs, connect=args.connect, listen=args.listen, scenario=args.scenario,
                       max_steps=args.max_steps, plot=args.plot, gif=args.gif, quiet=args.quiet,
-                      sim_config=args.sim_config, sim_set=args.sim_set)
+                      sim_config=args.sim_config, sim_set=args.sim_set, pairs=args.pairs)
     emit(result, args.json)
     return 0

@@ -105,7 +105,8 @@ def plot(paths: list[Path], out: Path, window: int = 20) -> Path:
 def plot_paths(maze: Maze, episodes: list[dict[str, Any]], out: Path, title: str) -> Path:
     """Write the paths of evaluation ``episodes`` (records with ``points`` and ``event``) on
     ``maze`` to the PNG ``out``, coloured by outcome, with the subgoals the high level chose
-    (records' ``subgoals``); atomically."""
+    (records' ``subgoals``) and, for episodes drawn anywhere in the maze, each one's start and
+    goal in its outcome's colour; atomically."""
     from sim_bridge.animation import distinct
     from sim_bridge.render import draw_maze
 
@@ -113,7 +114,9 @@ def plot_paths(maze: Maze, episodes: list[dict[str, Any]], out: Path, title: str
     paths = [(e["points"], OUTCOME_COLOURS.get(e["event"], "0.5"), f"{e['event']} ({counts[e['event']]})")
              for e in episodes]
     chosen = [g for e in episodes for g in distinct(e.get("subgoals", []))]
+    pairs = [(tuple(e["points"][0]), tuple(e["goal"]), OUTCOME_COLOURS.get(e["event"], "0.5"))
+             for e in episodes] if any(e.get("anywhere") for e in episodes) else []
     tmp = out.with_name(f".{out.stem}.partial{out.suffix}")
-    draw_maze(maze, tmp, paths=paths, subgoals=chosen, title=title)
+    draw_maze(maze, tmp, paths=paths, subgoals=chosen, pairs=pairs, title=title)
     os.replace(tmp, out)
     return out

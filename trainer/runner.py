@@ -31,6 +31,7 @@ from trainer.checkpoint import CHECKPOINT, EPISODES, EpisodeLog, load_checkpoint
 from trainer.compute import thread_count
 from trainer.config import TrainConfig
 from trainer.env import COLLISION, GOAL, TIMEOUT, MazeNavEnv
+from trainer.episode_draw import anywhere_draw
 from trainer.interrupt import StopRequest
 from trainer.randomization import from_config as realism_draw
 
@@ -71,7 +72,7 @@ def make_env(cfg: TrainConfig, link: Any, *, jitter: tuple[float, float], max_st
     goal = {"goal": list(cfg.run.goal)} if cfg.run.goal else None
     return MazeNavEnv(link, scenario=cfg.run.scenario, max_steps=max_steps, spec=cfg.obs.spec(),
                       task=cfg.task_spec(), start_jitter_xy=jitter[0], start_jitter_yaw=jitter[1], options=goal,
-                      realism=realism_draw(cfg.realism))
+                      realism=realism_draw(cfg.realism), anywhere=anywhere_draw(cfg))
 
 
 def make_envs(cfg: TrainConfig, links: list, *, jitter: tuple[float, float],

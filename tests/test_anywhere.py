@@ -1,0 +1,66 @@
+"""Anywhere in the maze: seeded start/goal draws over the free cells, training on them (on a maze
+of the user's own), and ``hddpg evaluate --pairs`` of a served bundle."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+from serving import BUNDLE
+from sim_bridge.maze import load_maze, parse_maze
+from test_maze import SMALL  # a maze of one's own: two by two cells
+from trainer.checkpoint import read_episodes
+from trainer.episode_draw import MazeDraw
+
+
+def test_draws_are_seeded_reachable_and_within_the_cell_limit():
+    maze = load_maze("paper")
+    draw = MazeDraw(maze)
+    assert len(draw.cells) == 92  # the paper maze's cells reachable from its start (8 are walled in)
+    pairs = [draw.draw(seed) for seed in range(200)]
+    assert pairs[:20] == [draw.draw(seed) for seed in range(20)]  # the same seed, the same pair
+    starts = {tuple(p["start"][:2]) for p in pairs}
+    assert len(starts) > 60 and len({tuple(p["goal"]) for p in pairs}) > 60
+    for p in pairs:
+        start, goal = maze.cell_of(*p["start"][:2]), maze.cell_of(*p["goal"])
+        assert start != goal and -math.pi <= p["start"][2] <= math.pi
+        assert tuple(p["start"][:2]) == maze.cell_center(*start)  # at cell centres, off the walls
+    near = MazeDraw(maze, max_cells=2)
+    for seed in range(100):
+        p = near.draw(seed)
+        start, goal = maze.cell_of(*p["start"][:2]), maze.cell_of(*p["goal"])
+        assert 1 <= near.moves(start)[goal] <= 2
+
+
+def test_training_anywhere_on_a_maze_of_ones_own(tmp_path: Path):
+    maze_file = tmp_path / "own.yaml"
+    maze_file.write_text(SMALL)
+    maze = parse_maze(SMALL)
+    out = tmp_path / "run"
+    r = subprocess.run([sys.executable, "-m", "hddpg", "train", "--algo", "hddpg", "--episodes", "6",
+                        "--max-steps", "40", "--set", f"bridge.maze={maze_file}", "--set", "run.anywhere=true",
+                        "--set", "learn.batch_size=16", "--out", str(out), "--quiet", "--json"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    episodes = read_episodes(out / "trial_0" / "episodes.jsonl")
+    assert len(episodes) == 6 and json.loads(r.stdout.splitlines()[-1])["trials"][0]["updates"] > 0
+    pairs = {(tuple(e["start"][:2]), tuple(e["goal"])) for e in episodes}
+    assert len(pairs) > 2  # not the scenario's one start and goal
+    for e in episodes:
+        assert maze.cell_of(*e["start"][:2]) != maze.cell_of(*e["goal"])
+        assert all(0.0 < v < 2.0 for v in (*e["start"][:2], *e["goal"]))
+
+
+def test_evaluate_pairs_of_a_served_bundle_with_a_picture(tmp_path: Path):
+    plot = tmp_path / "pairs.png"
+    r = subprocess.run([sys.executable, "-m", "hddpg", "evaluate", "--bundle", str(BUNDLE), "--pairs", "3",
+                        "--seed", "4", "--max-steps", "60", "--plot", str(plot), "--quiet", "--json"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    result = json.loads(r.stdout)
+    assert result["pairs"] == result["episodes"] == 3 and "scenario" not in result
+    assert result["collisions"] + result["timeouts"] + round(result["eval_sr"] * 3) == 3
+    assert plot.stat().st_size > 10_000

@@ -1,0 +1,55 @@
+"""Episodes anywhere in the maze (``run.anywhere``, HIRO's AntMaze protocol): each episode
+starts at the centre of a random free cell with a random yaw and drives to the centre of another
+random free cell, optionally within a number of cells along the maze's shortest path (a
+curriculum's stage). Drawn from the episode's seed, so a seeded run or evaluation sees the same
+pairs again. The sim's reset takes the pair as ``start`` and ``goal``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from sim_bridge.maze import Maze, load_maze
+from trainer.config import TrainConfig
+
+
+class MazeDraw:
+    """Start and goal cells over the cells reachable from the maze's start."""
+
+    def __init__(self, maze: Maze, *, max_cells: int = 0) -> None:
+        """``max_cells``: goals at most this many cell moves from the start cell (0: anywhere)."""
+        self.maze = maze
+        self.max_cells = max_cells
+        reach = maze.bfs(maze.cell_of(*maze.start[:2]))
+        self.cells = [(int(i), int(j)) for i, j in zip(*np.nonzero(reach >= 0))]
+        self._moves: dict[tuple[int, int], np.ndarray] = {}
+
+    def moves(self, cell: tuple[int, int]) -> np.ndarray:
+        """Cell moves along the shortest path from ``cell`` to every cell (cached)."""
+        if cell not in self._moves:
+            self._moves[cell] = self.maze.bfs(cell)
+        return self._moves[cell]
+
+    def goals_from(self, cell: tuple[int, int]) -> list[tuple[int, int]]:
+        """The cells a goal may be drawn from when the episode starts in ``cell``."""
+        d = self.moves(cell)
+        return [c for c in self.cells if d[c] > 0 and (self.max_cells == 0 or d[c] <= self.max_cells)]
+
+    def draw(self, seed: int | None) -> dict[str, Any]:
+        """The reset fields ``start`` ([x, y, yaw]) and ``goal`` ([x, y]) of an episode."""
+        rng = np.random.default_rng(None if seed is None else [int(seed), 0x6D617A65])
+        start = self.cells[int(rng.integers(len(self.cells)))]
+        goals = self.goals_from(start)
+        goal = goals[int(rng.integers(len(goals)))]
+        yaw = float(rng.uniform(-math.pi, math.pi))
+        return {"start": [*self.maze.cell_center(*start), yaw], "goal": list(self.maze.cell_center(*goal))}
+
+
+def anywhere_draw(cfg: TrainConfig) -> MazeDraw | None:
+    """The draw ``run.anywhere`` asks for, over the maze ``bridge.maze`` (None when off)."""
+    if not cfg.run.anywhere:
+        return None
+    return MazeDraw(load_maze(cfg.bridge.maze), max_cells=cfg.run.anywhere_max_cells)
