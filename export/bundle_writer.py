@@ -29,12 +29,15 @@ import torch
 import hddpg
 from hddpg.errors import HddpgError
 from hddpg.manifest import Manifest, ModelFile, TrainingRecord
-from hddpg.task import Workspace
+from hddpg.observation import HIGH_DIM, ObservationSpec
+from hddpg.task import TaskSpec, Workspace
 from policy_server import signing
 from policy_server.bundle import seal, sha256_of, sign
 from trainer.checkpoint import load_checkpoint
 
 OPSET = 17
+SAMPLE_SCALE = 5.0
+"""Inputs drawn for the ONNX-against-torch comparison lie within +-this (m) where a column is unbounded."""
 
 
 class ExportError(HddpgError):
@@ -49,15 +52,14 @@ def _export(model: torch.nn.Module, inputs: tuple[torch.Tensor, ...], names: lis
                       dynamo=False)
 
 
-def _low_inputs(n: int, rng: np.random.Generator, cfg: dict[str, Any], buffer: dict[str, np.ndarray]
-                ) -> tuple[np.ndarray, np.ndarray]:
-    nb, t = cfg["obs"]["n_beams"], cfg["task"]
+def _low_inputs(n: int, rng: np.random.Generator, spec: ObservationSpec, task: TaskSpec,
+                buffer: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` low-level inputs: half drawn uniformly within each column's bounds (unbounded ones
+    within the workspace's scale, +-5 m), half stored states of the run."""
+    low, high = spec.low_bounds(task.v_max, task.w_max)
     half = n // 2
-    state = np.concatenate([
-        rng.uniform(0, 1, (half, nb)), rng.uniform(0, t["v_max"], (half, 1)),
-        rng.uniform(-t["w_max"], t["w_max"], (half, 1)), rng.uniform(-np.pi, np.pi, (half, 1)),
-        rng.uniform(0, 3, (half, 1)), rng.uniform(-5, 5, (half, 2))], axis=1)
-    goal = rng.uniform(-5, 5, (half, 2))
+    state = rng.uniform(np.maximum(low, -SAMPLE_SCALE), np.minimum(high, SAMPLE_SCALE), (half, spec.low_dim))
+    goal = rng.uniform(-SAMPLE_SCALE, SAMPLE_SCALE, (half, 2))
     stored = len(buffer["obs"])
     idx = rng.integers(0, stored, n - half) if stored else rng.integers(0, half, n - half)
     run_state = buffer["obs"][idx] if stored else state[idx]
@@ -68,7 +70,7 @@ def _low_inputs(n: int, rng: np.random.Generator, cfg: dict[str, Any], buffer: d
 
 def _high_inputs(n: int, rng: np.random.Generator, buffer: dict[str, np.ndarray]) -> np.ndarray:
     half = n // 2
-    state = rng.uniform(-5, 5, (half, 4))
+    state = rng.uniform(-SAMPLE_SCALE, SAMPLE_SCALE, (half, HIGH_DIM))
     stored = len(buffer["state"])
     idx = rng.integers(0, stored, n - half) if stored else rng.integers(0, half, n - half)
     return np.concatenate([state, buffer["state"][idx] if stored else state[idx]]).astype(np.float32)
@@ -133,7 +135,7 @@ def export_bundle(checkpoint: Path, out: Path, *, samples: int = 10_000, seed: i
     rng = np.random.default_rng(seed)
     policies = agent.policies()
     low_buffer = state["agent"].get("low_buffer") or state["agent"]["buffer"]
-    low_state, low_goal = _low_inputs(samples, rng, state["config"], low_buffer["data"])
+    low_state, low_goal = _low_inputs(samples, rng, cfg.obs.spec(), cfg.task_spec(), low_buffer["data"])
     exports = {"low": ("action", {"state": low_state, "goal": low_goal})}
     if "high" in policies:
         exports["high"] = ("subgoal", {"state": _high_inputs(samples, rng, state["agent"]["high_buffer"]["data"])})

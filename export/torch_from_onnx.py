@@ -1,6 +1,7 @@
-"""Torch actors rebuilt from a bundle's ONNX weights (for comparisons such as ``hddpg bench
-serve``): the exported initializers keep the torch parameter names. A D4PG bundle's low model
-is its whole deterministic policy (:class:`trainer.d4pg.ChosenAction`)."""
+"""Torch policies rebuilt from a bundle's ONNX weights (for comparisons such as ``hddpg bench
+serve``): the exported initializers keep the torch parameter names of the agent's
+``policies()``, so any registered algorithm rebuilds (a D4PG bundle's low model is its whole
+deterministic policy, :class:`trainer.d4pg.ChosenAction`)."""
 
 from __future__ import annotations
 
@@ -10,9 +11,10 @@ import onnx
 import torch
 from onnx import numpy_helper
 
+from hddpg.config import from_dict
 from hddpg.manifest import Manifest
-from trainer.d4pg import ChosenAction
-from trainer.networks import Actor, Critic, HighActor
+from trainer.agent import make_agent
+from trainer.config import TrainConfig
 
 
 def _state_dict(path: Path) -> dict[str, torch.Tensor]:
@@ -21,24 +23,13 @@ def _state_dict(path: Path) -> dict[str, torch.Tensor]:
 
 
 def actors_from_bundle(bundle: Path) -> dict[str, torch.nn.Module]:
-    """The bundle's actors as torch modules with the same weights."""
+    """The bundle's policies as torch modules with the same weights: the networks its algorithm's
+    agent builds under the training config the manifest records, loaded from the ONNX files."""
     manifest = Manifest.read(bundle)
-    cfg = manifest.training.config
-    obs_dim, task = manifest.observation.low_dim, manifest.task
-
-    def actor() -> Actor:
-        return Actor(obs_dim, 2, task.v_max, task.w_max, layer_norm=cfg["learn"].get("layer_norm", False))
-
-    low: torch.nn.Module = actor()
-    if manifest.algo == "d4pg":  # both actors and the critics choosing between them
-        low = ChosenAction([actor(), actor()], [Critic(obs_dim, 2, 2), Critic(obs_dim, 2, 2)])
-    low.load_state_dict(_state_dict(bundle / manifest.models["low"].file), strict=False)
-    actors: dict[str, torch.nn.Module] = {"low": low.eval()}
-    if manifest.hierarchical:
-        high = HighActor(4, task.subgoal_radius, manifest.workspace.as_list(),
-                         layer_norm=cfg["learn"].get("layer_norm", False),
-                         min_distance=cfg["hierarchy"].get("min_subgoal_distance", 0.0),
-                         goal_frame=cfg["hierarchy"].get("subgoal_frame", "world") == "goal")
-        high.load_state_dict(_state_dict(bundle / manifest.models["high"].file), strict=False)
-        actors["high"] = high.eval()
-    return actors
+    cfg = from_dict(TrainConfig, manifest.training.config)
+    cfg.run.device, cfg.learn.update_path = "cpu", "plain"
+    policies = make_agent(cfg, 1, 0, manifest.workspace.as_list()).policies()
+    for name, module in policies.items():
+        module.load_state_dict(_state_dict(bundle / manifest.models[name].file), strict=False)
+        module.eval()
+    return policies

@@ -119,9 +119,29 @@ def _observation(data: Any) -> ObservationSpec:
     if "fov_deg" in low:
         values["fov_min_deg"], values["fov_max_deg"] = _floats(data, "observation.low.fov_deg", 2)
     try:
-        return ObservationSpec(**values)
+        spec = ObservationSpec(**values)
     except (TypeError, ValueError) as err:
         raise ManifestError(f"'observation.low': {err}") from None
+    _check_layout(low.get("layout"), spec.low_columns, "observation.low.layout")
+    _check_layout((data["observation"].get("high") or {}).get("layout"), HIGH_COLUMNS, "observation.high.layout")
+    return spec
+
+
+OLD_COLUMN_NAMES = {"heading_to_subgoal": "subgoal_heading", "distance_to_subgoal": "subgoal_distance"}
+"""Column names of manifests written before the layout's names were the observation's own."""
+
+
+def _check_layout(layout: Any, columns: tuple[str, ...], path: str) -> None:
+    """A manifest's column layout, if it lists one, is the observation builder's (older names and
+    the old ``beams / range_max`` rows accepted); else the policy was trained on other inputs."""
+    if layout is None:
+        return
+    if not isinstance(layout, list) or len(layout) != len(columns):
+        raise ManifestError(f"'{path}': expected the {len(columns)} columns {list(columns)}, got {layout!r}")
+    for k, (name, want) in enumerate(zip(layout, columns)):
+        name = OLD_COLUMN_NAMES.get(name, name)
+        if name != want and not (name == "beams / range_max" and want.startswith("beam_")):
+            raise ManifestError(f"'{path}': column {k} is {name!r}, but this version builds {want!r} there")
 
 
 def _task_block(task: TaskSpec) -> dict[str, Any]:

@@ -17,17 +17,14 @@ import numpy as np
 from hddpg.messages import Odom, Scan
 from hddpg.task import heading_to, distance
 
-LOW_DIM = 16
-"""Low-level state with the paper's 10 beams: beams, previous v and w, heading and distance to
-the subgoal, final goal (``n_beams + 6`` in general)."""
 LOW_TAIL = ("prev_v", "prev_w", "subgoal_heading", "subgoal_distance", "goal_x", "goal_y")
-"""The low-level state's columns after the beams, in order."""
+"""The low-level state's columns after the beams (``n_beams`` of them, 10 in the paper), in order."""
 HIGH_COLUMNS = ("x", "y", "goal_x", "goal_y")
 """High-level state: robot (x, y), final goal (x, y)."""
 HIGH_DIM = len(HIGH_COLUMNS)
-HIGH_POSITION = slice(0, 2)
+HIGH_POSITION = slice(HIGH_COLUMNS.index("x"), HIGH_COLUMNS.index("y") + 1)
 """The robot's (x, y) in a high-level state."""
-HIGH_GOAL = slice(2, 4)
+HIGH_GOAL = slice(HIGH_COLUMNS.index("goal_x"), HIGH_COLUMNS.index("goal_y") + 1)
 """The final goal's (x, y) in a high-level state."""
 
 
@@ -72,6 +69,16 @@ class ObservationSpec:
     def goal_columns(self) -> slice:
         """The final goal's (x, y) in a low-level state."""
         return slice(self.column("goal_x"), self.column("goal_y") + 1)
+
+    def low_bounds(self, v_max: float, w_max: float) -> tuple[np.ndarray, np.ndarray]:
+        """Each low-level column's (lowest, highest) value, float32: beams in [0, 1], the previous
+        command within the policy limits, the heading in [-pi, pi], the distance >= 0, the goal
+        anywhere."""
+        tail = {"prev_v": (0.0, v_max), "prev_w": (-w_max, w_max), "subgoal_heading": (-np.pi, np.pi),
+                "subgoal_distance": (0.0, np.inf), "goal_x": (-np.inf, np.inf), "goal_y": (-np.inf, np.inf)}
+        bounds = [(0.0, 1.0)] * self.n_beams + [tail[name] for name in LOW_TAIL]
+        low, high = np.array(bounds, dtype=np.float32).T
+        return low, high
 
     def as_dict(self) -> dict[str, float | int]:
         """The spec as plain values (for manifests)."""
@@ -169,19 +176,27 @@ def min_valid_range(ranges: np.ndarray) -> float:
 def low_observation(beams: Beams, prev_action: tuple[float, float], odom: Odom,
                     subgoal: tuple[float, float], goal: tuple[float, float],
                     spec: ObservationSpec) -> np.ndarray:
-    """The 16-value low-level state of the paper, float32.
-
-    ``[beams / range_max (10), prev v, prev w, heading to subgoal, distance to subgoal,
-    goal x, goal y]``. The flat task (DDPG, D4PG) passes the final goal as ``subgoal``.
+    """The 16-value low-level state of the paper, float32: the beams divided by ``range_max``,
+    then the :data:`LOW_TAIL` columns (previous v and w, heading and distance to the subgoal,
+    final goal x and y). The flat task (DDPG, D4PG, TD3) passes the final goal as ``subgoal``.
     """
     heading = heading_to(odom.x, odom.y, odom.yaw, subgoal[0], subgoal[1])
     dist = distance(odom.x, odom.y, subgoal[0], subgoal[1])
+    tail = {"prev_v": prev_action[0], "prev_w": prev_action[1], "subgoal_heading": heading,
+            "subgoal_distance": dist, "goal_x": goal[0], "goal_y": goal[1]}
     out = np.empty(spec.low_dim, dtype=np.float64)
     out[: spec.n_beams] = beams.ranges / spec.range_max
-    out[spec.n_beams:] = (prev_action[0], prev_action[1], heading, dist, goal[0], goal[1])
+    out[spec.n_beams:] = [tail[name] for name in LOW_TAIL]
     return out.astype(np.float32)
 
 
 def high_observation(odom: Odom, goal: tuple[float, float]) -> np.ndarray:
     """The 4-value high-level state: robot (x, y) and final goal (x, y), float32."""
-    return np.array((odom.x, odom.y, goal[0], goal[1]), dtype=np.float32)
+    return high_state((odom.x, odom.y), goal)
+
+
+def high_state(position: tuple[float, float], goal: tuple[float, float]) -> np.ndarray:
+    """A high-level state (:data:`HIGH_COLUMNS`) of a position and a goal, float32."""
+    out = np.empty(HIGH_DIM, dtype=np.float32)
+    out[HIGH_POSITION], out[HIGH_GOAL] = position, goal
+    return out

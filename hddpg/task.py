@@ -95,9 +95,23 @@ def high_reward(low_reward_sum: float, *, collided: bool, goal_reached: bool, sp
 
 def high_rewards(low_reward_sum: np.ndarray, *, collided: np.ndarray, goal_reached: np.ndarray,
                  spec: TaskSpec) -> np.ndarray:
-    """:func:`high_reward` for arrays of segments; a collision outweighs reaching the goal."""
-    r_h = np.where(collided, spec.high_collision_reward, np.where(goal_reached, spec.high_goal_reward, 0.0))
-    return r_h + spec.kappa * low_reward_sum
+    """:func:`high_reward` for arrays of segments."""
+    return high_bonuses(collided, goal_reached, spec) + weighted_low(low_reward_sum, spec)
+
+
+def high_bonuses(collided: np.ndarray, goal_reached: np.ndarray, spec: TaskSpec) -> np.ndarray:
+    """r^h of R^h: -500 on a collision, +1000 at the goal (a collision outweighs it), else 0."""
+    return np.where(collided, spec.high_collision_reward, np.where(goal_reached, spec.high_goal_reward, 0.0))
+
+
+def weighted_low(low_reward_sum: float | np.ndarray, spec: TaskSpec) -> float | np.ndarray:
+    """The low-level part of R^h: kappa times the segment's summed step rewards."""
+    return spec.kappa * low_reward_sum
+
+
+def within_reach(distances: np.ndarray, spec: TaskSpec) -> np.ndarray:
+    """:func:`reached` for arrays of distances to the (sub)goal."""
+    return distances < spec.reach_radius
 
 
 HIGH_REWARD_MODES = ("paper", "progress", "extrinsic")
@@ -139,6 +153,11 @@ def goal_shaping(weight: float, start: tuple[float, float], end: tuple[float, fl
     if weight == 0.0:
         return 0.0
     return weight * (distance(*start, *goal) - distance(*end, *goal))
+
+
+def goal_shapings(weight: float, start: np.ndarray, end: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """:func:`goal_shaping` for arrays of (x, y) rows."""
+    return weight * (np.hypot(*(start - goal).T) - np.hypot(*(end - goal).T))
 
 
 def subgoal_due(subgoal: tuple[float, float] | None, steps_on_subgoal: int, x: float, y: float,

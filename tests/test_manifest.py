@@ -64,7 +64,10 @@ def test_what_the_first_manifests_left_out_takes_its_default(plain: dict):
     (lambda m: m["models"].pop("low"), "no 'low' model listed"),
     (lambda m: m["models"].pop("high"), r"a hierarchical policy with the models \['low'\]"),
     (lambda m: m["models"]["low"].pop("sha256"), "no 'models.low.sha256'"),
-    (lambda m: m["observation"]["low"].update(n_beams=12), r"16 columns, but the observation has 18 \(12 beams\)"),
+    (lambda m: m["observation"]["low"].update(n_beams=12, layout=None),
+     r"16 columns, but the observation has 18 \(12 beams\)"),
+    (lambda m: m["observation"]["low"].update(n_beams=12), r"observation.low.layout': expected the 18 columns"),
+    (lambda m: m["observation"]["low"]["layout"].reverse(), r"column 0 is 'goal_y', but this version builds 'beam_0'"),
     (lambda m: m["observation"]["low"].update(beam_mode="widest"), "'observation.low': beam_mode must be"),
     (lambda m: m["training"].pop("as"), "no 'training.as'"),
 ])

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hddpg.messages import Odom, Scan
-from hddpg.observation import (HIGH_DIM, LOW_DIM, ObservationSpec, ScanError, high_observation,
+from hddpg.observation import (HIGH_DIM, ObservationSpec, ScanError, high_observation,
                                low_observation, min_valid_range, pick_beams)
 from hddpg.task import TaskSpec, Workspace, clip_subgoal, heading_to, high_reward, progress_reward
 
@@ -98,7 +98,7 @@ def test_low_observation_layout():
     beams = pick_beams(_scan(np.full(360, 1.75)), SPEC)
     odom = Odom(0, 1.0, 1.0, math.pi / 2, 0.1, 0.0)
     obs = low_observation(beams, (0.1, -0.5), odom, (0.0, 1.0), (-2.5, 2.5), SPEC)
-    assert obs.dtype == np.float32 and obs.shape == (LOW_DIM,)
+    assert obs.dtype == np.float32 and obs.shape == (16,) == (ObservationSpec().low_dim,)
     assert obs[:10] == pytest.approx([0.5] * 10)
     assert obs[10:12] == pytest.approx([0.1, -0.5])
     assert obs[12] == pytest.approx(math.pi / 2)   # subgoal to the left: +90 degrees

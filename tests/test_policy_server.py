@@ -333,11 +333,12 @@ def test_the_server_imports_neither_torch_nor_mujoco():
 TRAINING_SIDE = ("torch", "mujoco", "sim_bridge", "trainer", "export")
 WALK = """
 import importlib, pkgutil, sys
-import policy_server
-for module in pkgutil.walk_packages(policy_server.__path__, "policy_server."):
+package = importlib.import_module(sys.argv[1])
+for module in pkgutil.walk_packages(package.__path__, sys.argv[1] + "."):
     importlib.import_module(module.name)
 print(" ".join(sorted({name.split(".")[0] for name in sys.modules})))
 """
+SERVING_SIDE = ("policy_server", "viewer", "deploy")
 
 
 def _imported_roots(source: Path) -> set[str]:
@@ -351,12 +352,14 @@ def _imported_roots(source: Path) -> set[str]:
     return roots
 
 
-def test_no_module_of_the_server_reaches_into_the_training_side():
-    """Every module under policy_server/ (benches too) imports without torch, the simulator, the
-    trainer or the exporter, and names none of them even in a function's lazy import."""
-    r = subprocess.run([sys.executable, "-c", WALK], capture_output=True, text=True, timeout=60)
+@pytest.mark.parametrize("package", SERVING_SIDE)
+def test_no_module_of_the_serving_side_reaches_into_the_training_side(package: str):
+    """Every module under policy_server/, viewer/ and deploy/ (benches too) imports without torch,
+    the simulator, the trainer or the exporter, and names none of them even in a function's lazy
+    import."""
+    r = subprocess.run([sys.executable, "-c", WALK, package], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert not set(r.stdout.split()) & set(TRAINING_SIDE)
     lazy = {str(path.relative_to(REPO)): sorted(_imported_roots(path) & set(TRAINING_SIDE))
-            for path in (REPO / "policy_server").rglob("*.py")}
+            for path in (REPO / package).rglob("*.py")}
     assert {name: roots for name, roots in lazy.items() if roots} == {}

@@ -15,7 +15,8 @@ from trainer.actor_critic import ActorCritic, UpdateSchedule, optimise
 from trainer.buffers import HighBuffer, ReplayBuffer, Segment, low_spec
 from trainer.config import TrainConfig
 from trainer.correction import candidate_subgoals, off_policy_correction, rebuild_low_obs
-from trainer.networks import TwinCritic, low_networks
+from trainer.networks import low_actor, low_networks
+from trainer.td3 import TwinCritic
 from trainer.update import Batch, Hyper, td_update
 from trainer.env import Frame
 from trainer.hddpg import HDDPGAgent
@@ -128,9 +129,7 @@ def test_d4pg_target_takes_the_minimum_over_both_pairs_critics():
 
 def test_td3_target_takes_the_smaller_twin_and_both_heads_learn():
     cfg = TrainConfig()
-    actor, critic = low_networks(16, cfg.task, twin=True)
-    assert isinstance(critic, TwinCritic)
-    ac = ActorCritic(actor, critic, 1e-3, 1e-3)
+    ac = ActorCritic(low_actor(16, cfg.task), TwinCritic(16, 2), 1e-3, 1e-3)
     _answering(ac.critic_target.q1, 5.0)
     _answering(ac.critic_target.q2, -3.0)
     _answering(ac.critic.q1, 0.0)

@@ -2,8 +2,8 @@
 
 One tick: every running environment's action is computed and sent; ``between`` runs while the
 bridges simulate (training learns there, so simulation and transport overlap with learning);
-then every environment's step is received. :meth:`Collector.advance` books a received step into
-its episode. What to do about a bridge that went away (retry, drop, rediscover) is the caller's
+then every environment's step is received. :meth:`Collector.book` hands each step to the agent
+(or policy) and books it into its episode. What to do about a bridge that went away (retry, drop, rediscover) is the caller's
 supervision: a tick only reports which environments failed.
 """
 
@@ -16,6 +16,9 @@ from typing import Any, Callable
 
 from hddpg.sim_link import LinkTimeout
 from trainer.env import Frame, MazeNavEnv, Step
+
+Observe = Callable[[int, Frame, Any, float, Frame, bool], "float | None"]
+"""``observe(env, frame, action, reward, next_frame, terminal)``: an agent's or a policy's."""
 
 
 @dataclass
@@ -41,12 +44,11 @@ class Episode:
 @dataclass
 class Tick:
     """What one tick returned: each environment's action and step, the environments whose step
-    did not come, what ``between`` returned, and where the time went."""
+    did not come, and where the time went."""
 
     actions: dict[int, Any]
     steps: dict[int, Step]
     failed: list[tuple[int, LinkTimeout]]
-    between: Any
     seconds_acting: float
     seconds_between: float
     seconds_waiting: float
@@ -70,7 +72,7 @@ class Collector:
         """Slots with a running episode."""
         return [i for i, e in enumerate(self.episodes) if e is not None]
 
-    def tick(self, act: Callable[[int, Frame], Any], *, between: Callable[[int], Any] | None = None,
+    def tick(self, act: Callable[[int, Frame], Any], *, between: Callable[[int], object] | None = None,
              subgoal: Callable[[int], tuple[float, float] | None] | None = None,
              tolerate_faults: bool = False) -> Tick:
         """Act in, send to, and receive from every running environment (module docstring).
@@ -87,7 +89,8 @@ class Collector:
             if actions[i] is not None:
                 self.envs[i].send(actions[i])  # type: ignore[union-attr]
         t1 = time.perf_counter()
-        result = between(len(active)) if between is not None else None
+        if between is not None:
+            between(len(active))
         t2 = time.perf_counter()
         steps: dict[int, Step] = {}
         failed: list[tuple[int, LinkTimeout]] = []
@@ -98,7 +101,18 @@ class Collector:
                 if not tolerate_faults:
                     raise
                 failed.append((i, err))
-        return Tick(actions, steps, failed, result, t1 - t0, t2 - t1, time.perf_counter() - t2)
+        return Tick(actions, steps, failed, t1 - t0, t2 - t1, time.perf_counter() - t2)
+
+    def book(self, tick: Tick, observe: Observe, finished: Callable[[int, Episode], None]) -> None:
+        """Hand each received step to ``observe`` (what it returns adds to the episode's
+        :attr:`Episode.ret`), book it (:meth:`advance`), and call ``finished`` at once for an
+        episode the step ended, before the next environment's step."""
+        for i, step in tick.steps.items():
+            episode = self.episodes[i]
+            assert episode is not None, f"no episode runs in slot {i}"
+            episode.ret += observe(i, episode.frame, tick.actions[i], step.reward, step.frame, step.terminated) or 0.0
+            if self.advance(i, step) is not None:
+                finished(i, episode)
 
     def advance(self, slot: int, step: Step) -> Episode | None:
         """Book ``step`` into the episode of ``slot``; the episode when the step ended it."""

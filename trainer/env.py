@@ -1,14 +1,14 @@
 """The maze task as a Gymnasium environment over Zenoh (lockstep), and the per-step frame the
 agents learn from.
 
-:class:`MazeNavEnv` is the flat task (DDPG, D4PG): observation = the 16-value low-level state
-with the final goal in place of a subgoal, reward = the flat score of SPEC section 3, terminated
-on collision or goal, truncated on time-out. It talks to one environment of ``hddpg sim``
-through :class:`hddpg.sim_link.SimLink`; observations come from the shared builder
-(:mod:`hddpg.observation`). The hierarchical task sits on top of the same frames
-(:mod:`trainer.hddpg`), reading :attr:`MazeNavEnv.frame` after each reset and step.
-:meth:`MazeNavEnv.send` and :meth:`MazeNavEnv.receive` split a step so that several
-environments step at once while the learner works.
+:class:`MazeNavEnv` is the flat task for Gymnasium users: observation = the 16-value low-level
+state with the final goal in place of a subgoal, reward = the flat score of SPEC section 3,
+terminated on collision or goal, truncated on time-out. It talks to one environment of ``hddpg
+sim`` through :class:`hddpg.sim_link.SimLink`; observations come from the shared builder
+(:mod:`hddpg.observation`). The trainer's agents take :class:`Frame` s instead
+(:meth:`MazeNavEnv.reset_frame`, :meth:`MazeNavEnv.receive_step`), from which each builds the
+state it needs; :meth:`MazeNavEnv.send` and :meth:`MazeNavEnv.receive_step` split a step so that
+several environments step at once while the learner works (:mod:`trainer.collect`).
 """
 
 from __future__ import annotations
@@ -114,10 +114,8 @@ class MazeNavEnv(gym.Env):
         self.task = task or TaskSpec()
         self.jitter = (start_jitter_xy, start_jitter_yaw)
         self.options = dict(options or {})
-        nb, t = self.obs_spec.n_beams, self.task
-        low = np.array([0.0] * nb + [0.0, -t.w_max, -np.pi, 0.0, -np.inf, -np.inf], np.float32)
-        high = np.array([1.0] * nb + [t.v_max, t.w_max, np.pi, np.inf, np.inf, np.inf], np.float32)
-        self.observation_space = gym.spaces.Box(low, high, dtype=np.float32)
+        self.observation_space = gym.spaces.Box(*self.obs_spec.low_bounds(self.task.v_max, self.task.w_max),
+                                                dtype=np.float32)
         self.velocity_space = gym.spaces.Box(np.array([0.0, -self.task.w_max], np.float32),
                                              np.array([self.task.v_max, self.task.w_max], np.float32))
         """The policy limits of a (v, w) command (the action space of the flat task)."""

@@ -27,7 +27,7 @@ from trainer.checkpoint import load_checkpoint
 from trainer.config import TrainConfig
 from trainer.env import COLLISION, GOAL, TIMEOUT, Frame, MazeNavEnv
 from trainer.agent import Agent, make_agent
-from trainer.collect import Collector
+from trainer.collect import Collector, Episode
 from trainer.runner import make_envs
 
 
@@ -190,24 +190,21 @@ def run_episodes(policy: Policy, envs: list[MazeNavEnv], episodes: int, seed: in
     collector = Collector(list(envs))
     records: list[dict[str, Any]] = []
     launched = 0
+
+    def finished(i: int, episode: Episode) -> None:
+        records.append({"steps": episode.steps, "score": episode.score, "path": episode.path,
+                        "seed": episode.seed, "points": episode.points, "yaws": episode.yaws,
+                        "subgoals": episode.subgoals, "event": episode.event,
+                        "goal": list(episode.frame.goal), "anywhere": envs[i].anywhere is not None})
+        bar.update(1)
+        bar.set_postfix(SR=f"{sum(r['event'] == GOAL for r in records) / len(records):.0%}", refresh=False)
+
     while len(records) < episodes:
         for i in range(len(envs)):
             if collector.episodes[i] is None and launched < episodes:
                 policy.start(i, collector.start(i, seed + launched).frame)
                 launched += 1
-        tick = collector.tick(policy.act, subgoal=policy.subgoal)
-        for i, step in tick.steps.items():
-            episode = collector.episodes[i]
-            assert episode is not None
-            policy.observe(i, episode.frame, tick.actions[i], step.reward, step.frame, step.terminated)
-            if collector.advance(i, step) is None:
-                continue
-            records.append({"steps": episode.steps, "score": episode.score, "path": episode.path,
-                            "seed": episode.seed, "points": episode.points, "yaws": episode.yaws,
-                            "subgoals": episode.subgoals, "event": episode.event,
-                            "goal": list(episode.frame.goal), "anywhere": envs[i].anywhere is not None})
-            bar.update(1)
-            bar.set_postfix(SR=f"{sum(r['event'] == GOAL for r in records) / len(records):.0%}", refresh=False)
+        collector.book(collector.tick(policy.act, subgoal=policy.subgoal), policy.observe, finished)
     return records[:episodes]
 
 

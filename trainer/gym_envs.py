@@ -7,7 +7,7 @@ session and stops the child. The ids are registered on importing this module: Gy
 no longer loads ``gymnasium.envs`` entry points, so either ``import trainer.gym_envs`` first or
 name the module in the id, ``gymnasium.make("trainer.gym_envs:hddpg/MazeNav-v0", scenario=2)``.
 
-- ``hddpg/MazeNav-v0``: the flat task of :class:`trainer.env.MazeNavEnv` (DDPG, D4PG).
+- ``hddpg/MazeNav-v0``: the flat task of :class:`trainer.env.MazeNavEnv` (DDPG, D4PG, TD3).
 - ``hddpg/MazeNavHierarchical-v0``: the two-level task of HDDPG. The action is a dict of the high
   level's ``subgoal`` (x, y: clipped to the subgoal radius around the robot and to the workspace)
   and the low level's ``velocity`` (v, w); the observation a dict of the ``high`` state (robot

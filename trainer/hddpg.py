@@ -27,9 +27,10 @@ import torch
 
 from hddpg.observation import HIGH_DIM, HIGH_GOAL, HIGH_POSITION
 from hddpg.task import (Workspace, clip_subgoal, distance, goal_shaping, high_reward, progress_reward, reached,
-                        segment_step_reward, subgoal_due)
+                        segment_step_reward, subgoal_due, weighted_low)
 from trainer.acting import act, action_scale, clip_action
 from trainer.actor_critic import ActorCritic, UpdateSchedule
+from trainer.board import HIGH_PREFIX
 from trainer.buffers import LOW_FIELDS, HighBuffer, ReplayBuffer, low_spec
 from trainer.compute import device_of
 from trainer.config import TrainConfig
@@ -192,7 +193,7 @@ class HDDPGAgent:
                                  _point(end, HIGH_POSITION), _point(start, HIGH_GOAL)))
         h = self.high_buffer.add_transition(
             self.low_buffer, seg.low_indices, state=start, subgoal=seg.subgoal, reward=r_high, next_state=end,
-            done=float(collided or goal_reached), low_part=self.task.kappa * seg.reward, collided=float(collided))
+            done=float(collided or goal_reached), low_part=weighted_low(seg.reward, self.task), collided=float(collided))
         self.high_links.append(env, h)
 
     # ------------------------------------------------------------------ 5. an episode ends
@@ -247,7 +248,7 @@ class HDDPGAgent:
         if len(self.high_buffer) >= (self.cfg.hierarchy.high_warmup or lc.batch_size):
             for _ in range(n_high):
                 high = self.high_update([self.high_batch()])[0]
-                out.update({f"high_{k}": v for k, v in high.items()})
+                out.update({f"{HIGH_PREFIX}{k}": v for k, v in high.items()})
                 self.high_updates += 1
         return out
 

@@ -21,8 +21,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from hddpg.observation import HIGH_GOAL, HIGH_POSITION, ObservationSpec
-from hddpg.task import TaskSpec, goal_shaping, high_rewards, progress_rewards, segment_step_rewards
+from hddpg.observation import HIGH_GOAL, HIGH_POSITION, ObservationSpec, high_state
+from hddpg.task import (TaskSpec, goal_shaping, goal_shapings, high_bonuses, high_rewards, progress_rewards,
+                        segment_step_rewards, weighted_low, within_reach)
 from trainer.buffers import ReplayBuffer
 
 
@@ -73,7 +74,7 @@ def relabel(buffer: ReplayBuffer, positions: np.ndarray, batch: dict[str, torch.
     h0, d0 = _subgoal_columns(pose, goal)
     h1, d1 = _subgoal_columns(next_pose, goal)
     collided = d["collided"][positions[rows]] > 0
-    arrived = d1 < task.reach_radius
+    arrived = within_reach(d1, task)
     reward = progress_rewards(d0, d1, collided=collided, arrived=arrived, spec=task)
     done = collided | arrived | (d["terminal"][positions[rows]] > 0)
     t_rows = torch.from_numpy(rows)
@@ -119,13 +120,12 @@ def relabel_high(buffer: ReplayBuffer, positions: np.ndarray, batch: dict[str, t
     goal = d["next_state"][cur, HIGH_POSITION]
     reached_pos = d["next_state"][positions[rows], HIGH_POSITION]
     collided = d["collided"][positions[rows]] > 0
-    arrived = (np.hypot(*(reached_pos - goal).T) < task.reach_radius) & ~collided
+    arrived = within_reach(np.hypot(*(reached_pos - goal).T), task) & ~collided
     start_pos = d["state"][positions[rows], HIGH_POSITION]
-    closer = np.hypot(*(start_pos - goal).T) - np.hypot(*(reached_pos - goal).T)
-    # the stored low part already carries kappa: R^h's extrinsic part over a zero segment sum
-    reward = (d["low_part"][positions[rows]]
-              + high_rewards(np.zeros(rows.size), collided=collided, goal_reached=arrived, spec=task)
-              + shaping * closer)
+    # R^h toward the new goal: the stored kappa-weighted low part, which does not depend on it,
+    # the new r^h and the new shaping
+    reward = (d["low_part"][positions[rows]] + high_bonuses(collided, arrived, task)
+              + goal_shapings(shaping, start_pos, reached_pos, goal))
     t_rows = torch.from_numpy(rows)
     g = torch.from_numpy(goal.astype(np.float32))
     for name in ("state", "next_state"):
@@ -175,13 +175,12 @@ def hindsight_windows(buffer: ReplayBuffer, episode: list[int], *, window: int, 
                                      goal_distances=(np.hypot(*(p0 - goal).T), np.hypot(*(p1 - goal).T)), spec=task)
         hit = bool(collided[-1])
         reached_goal = bool(ends_episode and d["terminal"][rows[-1]] > 0 and not hit)
-        state = np.array([*p0[0], *goal], np.float32)
-        next_state = np.array([*p1[-1], *goal], np.float32)
+        state, next_state = high_state(tuple(p0[0]), tuple(goal)), high_state(tuple(p1[-1]), tuple(goal))
         reward = (float(high_rewards(steps.sum(), collided=np.bool_(hit), goal_reached=np.bool_(reached_goal),
                                      spec=task))
                   + goal_shaping(shaping, tuple(map(float, state[HIGH_POSITION])),
                                  tuple(map(float, next_state[HIGH_POSITION])), tuple(map(float, goal))))
         out.append(HighTransition(list(idx[start:start + window]), dict(
             state=state, subgoal=subgoal.astype(np.float32), reward=reward, next_state=next_state,
-            done=float(hit or reached_goal), low_part=task.kappa * float(steps.sum()), collided=float(hit))))
+            done=float(hit or reached_goal), low_part=float(weighted_low(float(steps.sum()), task)), collided=float(hit))))
     return out

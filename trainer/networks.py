@@ -7,7 +7,6 @@
 - :class:`HighActor`: (x, y, goal x, goal y) -> 250 -> 250 -> a subgoal offset within the
   subgoal radius of the robot, returned as an absolute position clamped to the workspace.
 - :class:`HighCritic`: (high state, subgoal) -> 250 -> 250 -> 1.
-- :class:`TwinCritic`: two :class:`Critic` s side by side, (B, 2) values (TD3).
 """
 
 from __future__ import annotations
@@ -18,6 +17,8 @@ from typing import TYPE_CHECKING
 
 import torch
 from torch import nn
+
+from hddpg.observation import HIGH_GOAL, HIGH_POSITION
 
 if TYPE_CHECKING:
     from trainer.config import TaskConfig
@@ -115,7 +116,8 @@ class HighActor(nn.Module):
         """
         u = self.net(state) if u is None else u
         if self.goal_frame:
-            bearing = torch.atan2(state[..., 3] - state[..., 1], state[..., 2] - state[..., 0])
+            toward = state[..., HIGH_GOAL] - state[..., HIGH_POSITION]
+            bearing = torch.atan2(toward[..., 1], toward[..., 0])
             angle = bearing + math.pi * torch.tanh(u[..., 0])
             length = self.min_distance + (self.radius - self.min_distance) * torch.sigmoid(u[..., 1])
             return torch.stack([length * torch.cos(angle), length * torch.sin(angle)], dim=-1)
@@ -134,7 +136,7 @@ class HighActor(nn.Module):
     def act_and_preactivation(self, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The subgoal and the tanh's input."""
         u = self.net(state)
-        return torch.clamp(state[..., :2] + self.offset(state, u), self.low, self.high), u
+        return torch.clamp(state[..., HIGH_POSITION] + self.offset(state, u), self.low, self.high), u
 
 
 class HighCritic(nn.Module):
@@ -149,21 +151,13 @@ class HighCritic(nn.Module):
         return self.net(torch.cat([state, subgoal], dim=-1)).squeeze(-1)
 
 
-class TwinCritic(nn.Module):
-    """Two independent critics of the same inputs; their values side by side, shape (B, 2)."""
-
-    def __init__(self, state_dim: int, goal_dim: int, action_dim: int = 2) -> None:
-        super().__init__()
-        self.q1 = Critic(state_dim, goal_dim, action_dim)
-        self.q2 = Critic(state_dim, goal_dim, action_dim)
-
-    def forward(self, state: torch.Tensor, goal: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        return torch.stack([self.q1(state, goal, action), self.q2(state, goal, action)], dim=-1)
+def low_actor(obs_dim: int, task: "TaskConfig", *, layer_norm: bool = False) -> Actor:
+    """The low-level (or flat) actor of the paper within the task's action limits."""
+    return Actor(obs_dim, 2, task.v_max, task.w_max, layer_norm=layer_norm)
 
 
-def low_networks(obs_dim: int, task: "TaskConfig", *, layer_norm: bool = False, twin: bool = False,
-                 device: torch.device | None = None) -> tuple[Actor, nn.Module]:
-    """The low-level (or flat) actor and critic of the paper (a twin critic for TD3), on ``device``."""
-    actor = Actor(obs_dim, 2, task.v_max, task.w_max, layer_norm=layer_norm)
-    critic = (TwinCritic if twin else Critic)(obs_dim, 2, 2)
-    return actor.to(device), critic.to(device)
+def low_networks(obs_dim: int, task: "TaskConfig", *, layer_norm: bool = False,
+                 device: torch.device | None = None) -> tuple[Actor, Critic]:
+    """The low-level (or flat) actor and critic of the paper, on ``device``."""
+    actor = low_actor(obs_dim, task, layer_norm=layer_norm)
+    return actor.to(device), Critic(obs_dim, 2, 2).to(device)

@@ -1,5 +1,4 @@
-"""Exploration noise: Ornstein-Uhlenbeck action noise (the DDPG and D4PG baselines), Gaussian
-action noise (TD3) and adaptive
+"""Exploration noise: Ornstein-Uhlenbeck action noise (the DDPG and D4PG baselines) and adaptive
 parameter-space noise (HDDPG, Plappert et al. 2017, https://arxiv.org/abs/1706.01905)."""
 
 from __future__ import annotations
@@ -36,17 +35,6 @@ class OUNoise:
     def load_state_dict(self, d: dict[str, Any]) -> None:
         self.state[:] = d["state"]
         self.rng.bit_generator.state = d["rng"]
-
-
-class GaussianNoise(OUNoise):
-    """Uncorrelated noise, ``sigma * N(0, 1)`` per call (TD3)."""
-
-    def __init__(self, size: int, sigma: float = 0.1, seed: int | None = None) -> None:
-        super().__init__(size, theta=1.0, sigma=sigma, seed=seed)
-
-    def __call__(self) -> np.ndarray:
-        self.state[:] = self.sigma * self.rng.standard_normal(self.state.shape)
-        return self.state.copy()
 
 
 def perturbable(module: nn.Module) -> list[torch.Tensor]:

@@ -30,7 +30,7 @@ from trainer.collect import Collector, Episode
 from trainer.checkpoint import CHECKPOINT, EPISODES, EpisodeLog, load_checkpoint, save_atomic
 from trainer.compute import thread_count
 from trainer.config import TrainConfig
-from trainer.env import COLLISION, GOAL, TIMEOUT, MazeNavEnv
+from trainer.env import COLLISION, GOAL, TIMEOUT, Frame, MazeNavEnv
 from trainer.episode_draw import anywhere_draw
 from trainer.interrupt import StopRequest
 from trainer.randomization import from_config as realism_draw
@@ -99,7 +99,7 @@ def train_trial(cfg: TrainConfig, out: Path, trial: int, *, resume: bool, connec
             agent = make_agent(cfg, n, seed, bridges.maze["workspace"])
             progress = _resume(agent, ckpt_path, trial) if resume else Progress()
             episode_log = EpisodeLog(out / EPISODES, keep=progress.episodes if resume else None)
-            board = TrainingBoard(out, every=cfg.run.tensorboard_every, hierarchical=cfg.run.algo == "hddpg")
+            board = TrainingBoard(out, every=cfg.run.tensorboard_every, hierarchical="high" in agent.policies())
             try:
                 _loop(cfg, agent, envs, bridges, progress, episode_log, ckpt_path, seed, trial, quiet, stop, board)
             finally:
@@ -193,6 +193,21 @@ def _loop(cfg: TrainConfig, agent: Agent, envs: list[MazeNavEnv | None], bridges
         progress.aborted += running
         return int(running)
 
+    def observe(i: int, frame: Frame, action: Any, reward: float, nxt: Frame, terminal: bool) -> float:
+        progress.steps += 1
+        return agent.observe(i, frame, action, reward, nxt, terminal)
+
+    def finished(i: int, episode: Episode) -> None:
+        env = collector.envs[i]
+        record = _finish(agent, i, episode, progress, episode_log, started, env.link.namespace,
+                         env.episode_record)
+        board.episode(record, agent.sigma(), average_score=progress.score_sum / progress.episodes)
+        bar.update(1)
+        bar.set_postfix(_postfix(agent, progress), refresh=False)
+        if progress.episodes % cfg.run.checkpoint_every == 0:
+            progress.wall = time.monotonic() - started
+            _save(agent, progress, cfg, ckpt_path, trial, bridges.maze)
+
     try:
         while progress.episodes < cfg.run.episodes and not stop.signal:
             filled, emptied = bridges.sync()
@@ -231,22 +246,8 @@ def _loop(cfg: TrainConfig, agent: Agent, envs: list[MazeNavEnv | None], bridges
                 launched -= dropped
                 continue
             t4 = time.perf_counter()
-            for i, step in tick.steps.items():
-                episode = collector.episodes[i]
-                assert episode is not None
-                episode.ret += agent.observe(i, episode.frame, tick.actions[i], step.reward, step.frame, step.terminated)
-                progress.steps += 1
-                if collector.advance(i, step) is None:
-                    continue
-                env = collector.envs[i]
-                record = _finish(agent, i, episode, progress, episode_log, started, env.link.namespace,
-                                 env.episode_record)
-                board.episode(record, agent.sigma(), average_score=progress.score_sum / progress.episodes)
-                bar.update(1)
-                bar.set_postfix(_postfix(agent, progress), refresh=False)
-                if progress.episodes % cfg.run.checkpoint_every == 0:
-                    progress.wall = time.monotonic() - started
-                    _save(agent, progress, cfg, ckpt_path, trial, bridges.maze)
+
+            collector.book(tick, observe, finished)
             progress.time_agent += time.perf_counter() - t4
             if cfg.run.step_budget and progress.steps >= cfg.run.step_budget:
                 break
