@@ -65,3 +65,30 @@ def test_every_algorithm_keeps_the_contract_and_its_state_round_trips(algo: str)
     for a in (agent, restored):
         a.start_episode(0, frame)
     assert np.array_equal(agent.act(0, frame), restored.act(0, frame))
+
+
+@pytest.mark.parametrize("algo", ALGOS)
+def test_a_checkpoint_of_the_trainer_before_the_contract_still_loads(algo: str):
+    """Before agents saved their state by attribute name, the update schedules kept only their
+    credit (HDDPG's as a (low, high) pair) and HDDPG did not save its adaptation counter."""
+    agent = _agent(algo)
+    for env in range(2):
+        agent.start_episode(env, _frame(0.0))
+    agent.learn(3)
+    state = agent.state_dict()
+    if algo == "hddpg":
+        old = {k: v for k, v in state.items() if k not in ("low_schedule", "high_schedule", "steps_since_adapt")}
+        old["credit"] = (state["low_schedule"]["credit"], state["high_schedule"]["credit"])
+    else:
+        old = {k: v for k, v in state.items() if k != "schedule"}
+        old["credit"] = state["schedule"]["credit"]
+    restored = _agent(algo, seed=5)
+    restored.load_state_dict(old)
+    assert restored.state_dict().keys() == state.keys()
+
+
+def test_a_foreign_agent_state_is_refused_naming_the_checkpoint(tmp_path):
+    from trainer.checkpoint import CheckpointError, restore
+
+    with pytest.raises(CheckpointError, match=r"ckpt.pt: its agent state has no 'buffer'; it holds high, low"):
+        restore(_agent("ddpg"), {"low": {}, "high": {}}, tmp_path / "ckpt.pt")

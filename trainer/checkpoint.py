@@ -16,6 +16,7 @@ from typing import Any
 import torch
 
 from hddpg.errors import HddpgError
+from trainer.state import StateError
 
 CHECKPOINT = "checkpoint.pt"
 EPISODES = "episodes.jsonl"
@@ -43,6 +44,14 @@ def load_checkpoint(path: Path) -> dict[str, Any]:
         return torch.load(path, map_location="cpu", weights_only=False)
     except Exception as err:  # torch raises pickle, zip and runtime errors
         raise CheckpointError(f"{path}: not a readable checkpoint ({err})") from err
+
+
+def restore(agent: Any, state: dict[str, Any], path: Path) -> None:
+    """Load a checkpoint's agent state into ``agent``, or raise CheckpointError naming the file."""
+    try:
+        agent.load_state_dict(state)
+    except StateError as err:
+        raise CheckpointError(f"{path}: {err}") from None
 
 
 class EpisodeLog:

@@ -23,7 +23,7 @@ from hddpg.config import from_dict
 from hddpg.errors import ConfigError
 from hddpg.manifest import MANIFEST, Manifest, ManifestError
 from trainer.bridges import Bridges
-from trainer.checkpoint import load_checkpoint
+from trainer.checkpoint import load_checkpoint, restore
 from trainer.config import TrainConfig
 from trainer.env import COLLISION, GOAL, TIMEOUT, Frame, MazeNavEnv
 from trainer.agent import Agent, make_agent
@@ -75,7 +75,7 @@ def load_agent(checkpoint: Path, n_envs: int) -> tuple[Agent, TrainConfig]:
     state = load_checkpoint(checkpoint)
     cfg = from_dict(TrainConfig, state["config"])
     agent = make_agent(cfg, n_envs, cfg.run.seed, state["workspace"])
-    agent.load_state_dict(state["agent"])
+    restore(agent, state["agent"], checkpoint)
     return agent, cfg
 
 

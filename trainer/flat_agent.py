@@ -114,6 +114,8 @@ class FlatAgent:
         return save_state(self, self.STATE)
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
+        if "credit" in state and "schedule" not in state:  # written before the schedule saved itself
+            state = {**state, "schedule": {"credit": state["credit"]}}
         load_state(self, self.STATE, state)
 
     def policies(self) -> dict[str, torch.nn.Module]:

@@ -316,6 +316,9 @@ class HDDPGAgent:
         return save_state(self, self.STATE)
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
+        if "credit" in state and "low_schedule" not in state:  # written before the schedules saved themselves
+            low, high = state["credit"]
+            state = {"steps_since_adapt": 0, **state, "low_schedule": {"credit": low}, "high_schedule": {"credit": high}}
         load_state(self, self.STATE, state)
 
     def policies(self) -> dict[str, torch.nn.Module]:

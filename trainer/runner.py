@@ -27,7 +27,7 @@ from trainer.agent import Agent, make_agent
 from trainer.board import TrainingBoard
 from trainer.bridges import Bridges
 from trainer.collect import Collector, Episode
-from trainer.checkpoint import CHECKPOINT, EPISODES, EpisodeLog, load_checkpoint, save_atomic
+from trainer.checkpoint import CHECKPOINT, EPISODES, EpisodeLog, load_checkpoint, restore, save_atomic
 from trainer.compute import thread_count
 from trainer.config import TrainConfig
 from trainer.env import COLLISION, GOAL, TIMEOUT, Frame, MazeNavEnv
@@ -139,7 +139,7 @@ def _resume(agent: Agent, ckpt_path: Path, trial: int) -> Progress:
         log.warning("trial %d: no checkpoint at %s; starting it from episode 0", trial, ckpt_path)
         return Progress()
     state = load_checkpoint(ckpt_path)
-    agent.load_state_dict(state["agent"])
+    restore(agent, state["agent"], ckpt_path)
     random.setstate(state["random"])
     np.random.set_state(state["numpy"])
     torch.set_rng_state(state["torch"])

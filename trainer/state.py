@@ -10,6 +10,12 @@ from typing import Any, Iterable
 import numpy as np
 import torch
 
+from hddpg.errors import HddpgError
+
+
+class StateError(HddpgError):
+    """An agent's saved state does not fit the agent (another version or configuration)."""
+
 
 def save_state(owner: object, names: Iterable[str]) -> dict[str, Any]:
     """The state of ``owner``'s attributes ``names``."""
@@ -20,7 +26,8 @@ def load_state(owner: object, names: Iterable[str], state: dict[str, Any]) -> No
     """Restore ``owner``'s attributes ``names`` from :func:`save_state`'s output."""
     for name in names:
         if name not in state:
-            raise KeyError(f"the checkpoint's agent state has no {name!r} (written by another version?)")
+            raise StateError(f"its agent state has no {name!r}; it holds {', '.join(sorted(state))} "
+                             "(written by another version of the trainer?)")
         restored = _load(getattr(owner, name), state[name])
         if restored is not None:
             setattr(owner, name, restored)
@@ -48,7 +55,7 @@ def _load(current: Any, saved: Any) -> Any:
         current.set_state(saved)
     elif isinstance(current, (list, tuple)) and current and _stateful(current[0]):
         if len(current) != len(saved):
-            raise ValueError(f"the checkpoint holds {len(saved)} states for {len(current)} of them "
+            raise StateError(f"it holds {len(saved)} states for {len(current)} of them "
                              "(another number of environments?)")
         for c, s in zip(current, saved):
             _load(c, s)
