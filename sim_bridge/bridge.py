@@ -243,13 +243,13 @@ class SimBridge:
         slot.resets += 1
         slot.command, slot.command_time = Velocity(0.0, 0.0), -1e9
         info = {"ok": True, "event": "reset", "namespace": slot.namespace, "maze": self.maze.name,
-                "scenario": req.scenario, "goal": list(req.goal), "start": [pose.x, pose.y, pose.yaw],
+                "scenario": req.scenario, "goal": _listed(req.goal), "start": [pose.x, pose.y, pose.yaw],
                 "max_steps": req.max_steps, "episode": slot.sim.episode, "stamp_ns": slot.sim.time_ns,
                 "seed": seed, "realism": req.realism}
         if reply is not None:
             reply.reply(keys.join(slot.namespace, keys.SIM_RESET), json.dumps(info).encode())
         slot.publishers["events"].put(json.dumps(info).encode())
-        if slot.visuals is not None:
+        if slot.visuals is not None and slot.sim.goal is not None:
             slot.visuals.goal(slot.sim.time_ns, slot.sim.goal)
         self._publish(slot, slot.sim.observe(), with_scan=True)
 
@@ -259,7 +259,7 @@ class SimBridge:
             pubs["events"].put(json.dumps({
                 "event": r.event, "cause": r.cause, "namespace": slot.namespace,
                 "episode": slot.sim.episode, "step": r.step, "stamp_ns": r.time_ns,
-                "pose": [r.pose.x, r.pose.y, r.pose.yaw], "goal": list(slot.sim.goal),
+                "pose": [r.pose.x, r.pose.y, r.pose.yaw], "goal": _listed(slot.sim.goal),
                 "min_range": r.min_range}).encode())
         pubs["odom"].put(encode_odom(r.time_ns, r.pose.x, r.pose.y, r.pose.yaw, r.v, r.w))
         if slot.visuals is not None:
@@ -295,3 +295,8 @@ def _reply_error(query: zenoh.Query, error: str) -> None:
         query.reply_err(json.dumps({"ok": False, "error": error}).encode())
     except zenoh.ZError as err:
         log.warning("could not send the error reply (%s): %s", err, error)
+
+
+def _listed(point: tuple[float, float] | None) -> list[float] | None:
+    """A point as JSON (None stays None: an episode without a goal)."""
+    return None if point is None else list(point)

@@ -3,7 +3,8 @@
 Fields (all optional; an empty request resets to the bridge's scenario at the maze's start):
 
 - ``scenario``: scenario number of the maze (sets goal and max_steps), or
-- ``goal``: ``[x, y]`` inside the maze;
+- ``goal``: ``[x, y]`` inside the maze, or ``null``: no goal, the episode ends only on a
+  collision or a time-out (a tour: the goals come from elsewhere, one after another);
 - ``start``: ``[x, y, yaw]`` (default: the maze's start pose);
 - ``seed``: integer in [0, 2**63) seeding start jitter and sensor noise;
 - ``max_steps``: integer episode length before a time-out, in [1, 100000];
@@ -60,7 +61,7 @@ class ResetRequest:
     """A validated reset request."""
 
     scenario: int | None
-    goal: tuple[float, float]
+    goal: tuple[float, float] | None
     start: tuple[float, float, float]
     seed: int | None
     max_steps: int
@@ -134,11 +135,14 @@ def parse_reset(payload: bytes, maze: Maze, default_scenario: int) -> ResetReque
         max_steps = maze.scenarios[scenario].max_steps
     else:
         g = data["goal"]
-        if not isinstance(g, list) or len(g) != 2:
-            raise ResetError(f"'goal' must be [x, y], got {g!r}")
-        goal = (_finite(g[0], "goal x"), _finite(g[1], "goal y"))
-        if not maze.inside(*goal):
-            raise ResetError(f"'goal' {list(goal)} lies outside the maze bounds {list(maze.bounds)}")
+        if g is None:
+            goal = None
+        elif not isinstance(g, list) or len(g) != 2:
+            raise ResetError(f"'goal' must be [x, y] or null, got {g!r}")
+        else:
+            goal = (_finite(g[0], "goal x"), _finite(g[1], "goal y"))
+            if not maze.inside(*goal):
+                raise ResetError(f"'goal' {list(goal)} lies outside the maze bounds {list(maze.bounds)}")
         max_steps = 500
     if "max_steps" in data:
         max_steps = _integer(data["max_steps"], "max_steps", 1, MAX_STEPS,

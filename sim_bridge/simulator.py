@@ -85,7 +85,8 @@ class MazeSim:
         self._ray_geom = np.zeros(0, dtype=np.int32)
         self._apply_realism(self.realism)
         self._clock_offset = 0.0
-        self.goal: tuple[float, float] = maze.targets[next(iter(maze.targets))]
+        self.goal: tuple[float, float] | None = maze.targets[next(iter(maze.targets))]
+        """The episode's goal (None: the episode ends only on a collision or a time-out)."""
         self.max_steps = 500
         self.step_count = 0
         self.episode = 0
@@ -157,7 +158,7 @@ class MazeSim:
         return float(v), float(qv[2])
 
     # ------------------------------------------------------------------ episodes
-    def reset(self, *, goal: tuple[float, float], start: tuple[float, float, float] | None = None,
+    def reset(self, *, goal: tuple[float, float] | None, start: tuple[float, float, float] | None = None,
               seed: int | None = None, max_steps: int = 500, jitter_xy: float = 0.0,
               jitter_yaw: float = 0.0, realism: dict[str, Any] | None = None) -> Pose:
         """Start a new episode at ``start`` (default: the maze's), optionally jittered.
@@ -198,7 +199,7 @@ class MazeSim:
         self._odometry.reset((x, y, yaw), rng)
         self._odom_time = self.time
         self._command = (0.0, 0.0)
-        self.goal = (float(goal[0]), float(goal[1]))
+        self.goal = None if goal is None else (float(goal[0]), float(goal[1]))
         self.max_steps = int(max_steps)
         self.step_count = 0
         self.episode += 1
@@ -296,7 +297,7 @@ class MazeSim:
                 event, cause = COLLISION, "contact"
             elif min_range < self.config.task.collision_range:
                 event, cause = COLLISION, "lidar"
-            elif math.hypot(self.goal[0] - x, self.goal[1] - y) < self.config.task.reach_radius:
+            elif self.goal is not None and math.hypot(self.goal[0] - x, self.goal[1] - y) < self.config.task.reach_radius:
                 event = GOAL
             elif self.step_count >= self.max_steps:
                 event = TIMEOUT

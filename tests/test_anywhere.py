@@ -9,6 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from serving import BUNDLE
 from sim_bridge.maze import load_maze, parse_maze
 from test_maze import SMALL  # a maze of one's own: two by two cells
@@ -63,4 +65,31 @@ def test_evaluate_pairs_of_a_served_bundle_with_a_picture(tmp_path: Path):
     result = json.loads(r.stdout)
     assert result["pairs"] == result["episodes"] == 3 and "scenario" not in result
     assert result["collisions"] + result["timeouts"] + round(result["eval_sr"] * 3) == 3
+    assert plot.stat().st_size > 10_000
+
+
+def test_a_reset_without_a_goal_ends_only_on_collision_or_time_out():
+    from sim_bridge.reset import ResetError, parse_reset
+
+    maze = load_maze("paper")
+    req = parse_reset(b'{"goal": null, "max_steps": 3000}', maze, 1)
+    assert req.goal is None and req.max_steps == 3000 and req.scenario is None
+    with pytest.raises(ResetError, match=r"'goal' must be \[x, y\] or null, got 'S2'"):
+        parse_reset(b'{"goal": "S2"}', maze, 1)
+
+
+def test_a_tour_sends_goal_after_goal_to_one_running_server(tmp_path: Path):
+    plot = tmp_path / "tour.png"
+    r = subprocess.run([sys.executable, "-m", "hddpg", "evaluate", "--bundle", str(BUNDLE), "--tour", "3",
+                        "--seed", "2", "--max-steps", "40", "--plot", str(plot), "--quiet", "--json"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    result = json.loads(r.stdout)
+    assert result["tour"] == 3 and len(result["goals"]) == 3
+    assert result["reached"] + result["collision"] + result["timeout"] + result["not_tried"] == 3
+    maze = load_maze("paper")
+    assert MazeDraw(maze).tour(2, 3, maze.start[:2]) == [tuple(g["goal"]) for g in result["goals"]]
+    # 40 steps (8 m at most) per goal: each goal tried was reached or timed out, or the tour hit a wall
+    tried = [g for g in result["goals"] if g["outcome"] != "not_tried"]
+    assert tried and all(0 < g["steps"] <= 40 for g in tried)
     assert plot.stat().st_size > 10_000

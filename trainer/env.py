@@ -153,7 +153,9 @@ class MazeNavEnv(gym.Env):
         if "goal" in request:
             request.pop("scenario", None)
         msg = self.link.reset(request)
-        self.goal = tuple(self.link.episode_info["goal"])  # type: ignore[assignment]
+        goal = self.link.episode_info["goal"]
+        if goal is not None:  # an episode without a goal (a tour) keeps the one set from outside
+            self.goal = (float(goal[0]), float(goal[1]))
         self.frame = frame_of(msg, (0.0, 0.0), self.goal, self.obs_spec)
         self.steps = 0
         self._sent = None

@@ -2,7 +2,8 @@
 starts at the centre of a random free cell with a random yaw and drives to the centre of another
 random free cell, optionally within a number of cells along the maze's shortest path (a
 curriculum's stage). Drawn from the episode's seed, so a seeded run or evaluation sees the same
-pairs again. The sim's reset takes the pair as ``start`` and ``goal``.
+pairs again. The sim's reset takes the pair as ``start`` and ``goal``. A tour
+(``evaluate --tour``) draws goals one after another the same way.
 """
 
 from __future__ import annotations
@@ -46,6 +47,17 @@ class MazeDraw:
         goal = goals[int(rng.integers(len(goals)))]
         yaw = float(rng.uniform(-math.pi, math.pi))
         return {"start": [*self.maze.cell_center(*start), yaw], "goal": list(self.maze.cell_center(*goal))}
+
+    def tour(self, seed: int, n: int, start: tuple[float, float]) -> list[tuple[float, float]]:
+        """``n`` goals in turn from ``start``: each the centre of a random cell other than the
+        previous goal's (within ``max_cells`` moves of it, if set)."""
+        rng = np.random.default_rng([int(seed), 0x746F7572])
+        cell, goals = self.maze.cell_of(*start), []
+        for _ in range(n):
+            choices = self.goals_from(cell)
+            cell = choices[int(rng.integers(len(choices)))]
+            goals.append(self.maze.cell_center(*cell))
+        return goals
 
 
 def anywhere_draw(cfg: TrainConfig) -> MazeDraw | None:

@@ -14,6 +14,9 @@ existing FILE is replaced only with --force.
 --recording --bundle: runs the bundle over every recorded scan and odometry message, offline and
 as fast as possible, through the policy server's controller; compares its actions with the
 recorded cmd_vel and reports the trajectory's metrics. Needs no torch.
+--tour N (with --bundle): goal after goal on one running server, no reset: N seeded goals in
+turn from the maze's start, each next one sent when the robot comes within l_b of the current
+one; prints reached / collisions / time-outs per goal (--plot: the path and the goals).
 --pairs N: anywhere in the maze instead of the scenario: N seeded pairs, each from a random free
 cell with a random yaw to another random free cell, at most 1000 steps (--max-steps); --plot
 marks each pair's start and goal in its outcome's colour.
@@ -25,6 +28,7 @@ examples:
   hddpg evaluate --bundle models/hddpg_s1 --episodes 20 --seed 1 --plot eval.png --json
   hddpg evaluate --bundle models/hddpg_s1 --sim-config sim_bridge/configs/realistic.yaml --json
   hddpg evaluate --bundle models/hddpg_s1 --pairs 100 --seed 1 --plot pairs.png --json
+  hddpg evaluate --bundle models/hddpg_s1 --tour 10 --seed 1 --plot tour.png --json
   hddpg evaluate --bundle models/hddpg_s1 --set odom.xy_noise_std=0.02 --episodes 50 --json
   hddpg evaluate --recording run.mcap --bundle models/hddpg_s1 --plot run.png --json
   hddpg evaluate --recording ../shared/data/real_tb3/sesasr_yousefh112_lab07_real_17_22_58 \
@@ -57,6 +61,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", type=int, help="episodes (default: the config's eval.episodes, 100)")
     parser.add_argument("--seed", type=int, help="seed of the first episode's start jitter")
     parser.add_argument("--scenario", type=int, choices=(1, 2, 3), help="scenario (default: the policy's)")
+    parser.add_argument("--tour", type=int, metavar="N",
+                        help="with --bundle: one running server, N seeded goals in turn from the maze's start "
+                             "(each next one from where the robot stands; at most 1000 steps each unless --max-steps)")
     parser.add_argument("--pairs", type=int, metavar="N",
                         help="N seeded random start/goal pairs over the maze (a random free cell and yaw to a "
                              "random free cell, at most 1000 steps unless --max-steps) instead of the scenario")
@@ -90,6 +97,19 @@ def run(args: argparse.Namespace) -> int:
     if args.gif is not None:
         refuse_existing(args.gif, args.force, "GIF")
 
+    if args.tour is not None:
+        from trainer.evaluate import embedded_sim_args
+        from trainer.tour import evaluate_tour
+
+        if args.bundle is None or args.checkpoint is not None or args.pairs is not None:
+            raise ConfigError("--tour runs a served bundle goal after goal: give --bundle DIR (no --checkpoint, "
+                              "no --pairs)")
+        emit(evaluate_tour(args.bundle, args.tour, seed=1 if args.seed is None else args.seed,
+                           steps_per_goal=args.max_steps or 1000, connect=args.connect, listen=args.listen,
+                           plot=args.plot, quiet=args.quiet,
+                           sim_args=embedded_sim_args(args.sim_config, args.sim_set, args.connect or args.listen)),
+             args.json)
+        return 0
     if args.checkpoint is not None and args.bundle is not None:
         raise ConfigError("--checkpoint and --bundle: give one (a bundle alone is evaluated in the sim)")
     if args.checkpoint is None and args.bundle is None:

@@ -90,8 +90,13 @@ class ServedPolicy:
 
     def start(self, slot: int, frame: Frame) -> None:
         """A new episode: its goal to the server."""
-        self._episode_start[slot], self._subgoals[slot] = frame.odom.stamp_ns, None
-        self._goals[slot].put(encode_goal(time.time_ns(), *frame.goal, frame_id="odom"))
+        self._episode_start[slot] = frame.odom.stamp_ns
+        self.send_goal(slot, frame.goal)
+
+    def send_goal(self, slot: int, goal: tuple[float, float]) -> None:
+        """A goal on the server's ``goal_pose`` (the next one of a tour, without a reset)."""
+        self._subgoals[slot] = None
+        self._goals[slot].put(encode_goal(time.time_ns(), *goal, frame_id="odom"))
 
     def act(self, slot: int, frame: Frame) -> None:
         """Nothing to send: the server commands the robot."""
