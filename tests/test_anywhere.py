@@ -56,13 +56,17 @@ def test_training_anywhere_on_a_maze_of_ones_own(tmp_path: Path):
         assert all(0.0 < v < 2.0 for v in (*e["start"][:2], *e["goal"]))
 
 
-def test_evaluate_pairs_of_a_served_bundle_with_a_picture(tmp_path: Path):
-    plot = tmp_path / "pairs.png"
-    r = subprocess.run([sys.executable, "-m", "hddpg", "evaluate", "--bundle", str(BUNDLE), "--pairs", "3",
-                        "--seed", "4", "--max-steps", "60", "--plot", str(plot), "--quiet", "--json"],
+def _evaluate_bundle(*args: str) -> dict:
+    """``hddpg evaluate --bundle`` of the shipped bundle with ``args``; its JSON result."""
+    r = subprocess.run([sys.executable, "-m", "hddpg", "evaluate", "--bundle", str(BUNDLE), *args, "--quiet", "--json"],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
-    result = json.loads(r.stdout)
+    return json.loads(r.stdout)
+
+
+def test_evaluate_pairs_of_a_served_bundle_with_a_picture(tmp_path: Path):
+    plot = tmp_path / "pairs.png"
+    result = _evaluate_bundle("--pairs", "3", "--seed", "4", "--max-steps", "60", "--plot", str(plot))
     assert result["pairs"] == result["episodes"] == 3 and "scenario" not in result
     assert result["collisions"] + result["timeouts"] + round(result["eval_sr"] * 3) == 3
     assert plot.stat().st_size > 10_000
@@ -80,11 +84,7 @@ def test_a_reset_without_a_goal_ends_only_on_collision_or_time_out():
 
 def test_a_tour_sends_goal_after_goal_to_one_running_server(tmp_path: Path):
     plot = tmp_path / "tour.png"
-    r = subprocess.run([sys.executable, "-m", "hddpg", "evaluate", "--bundle", str(BUNDLE), "--tour", "3",
-                        "--seed", "2", "--max-steps", "40", "--plot", str(plot), "--quiet", "--json"],
-                       capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stderr[-2000:]
-    result = json.loads(r.stdout)
+    result = _evaluate_bundle("--tour", "3", "--seed", "2", "--max-steps", "40", "--plot", str(plot))
     assert result["tour"] == 3 and len(result["goals"]) == 3
     assert result["reached"] + result["collision"] + result["timeout"] + result["not_tried"] == 3
     maze = load_maze("paper")
