@@ -14,7 +14,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Callable
 
-from hddpg.sim_link import LinkTimeout
+from hddpg.sim_link import LinkError, LinkTimeout
 from trainer.env import Frame, MazeNavEnv, Step
 
 Observe = Callable[[int, Frame, Any, float, Frame, bool], "float | None"]
@@ -67,6 +67,25 @@ class Collector:
         episode = self.episodes[slot] = Episode(seed, frame, points=[(frame.odom.x, frame.odom.y)],
                                                 yaws=[frame.odom.yaw])
         return episode
+
+    def fill(self, launched: int, total: int, seed_of: Callable[[int], int], begin: Callable[[int, Frame], None],
+             on_fault: Callable[[int, LinkError], None] | None = None) -> int:
+        """Start an episode (seeded ``seed_of(launched)``) in every free slot while fewer than
+        ``total`` were launched, ``begin`` each with its first frame; returns the new number
+        launched. A reset that fails goes to ``on_fault`` (without one it raises)."""
+        for i, env in enumerate(self.envs):
+            if self.episodes[i] is not None or env is None or launched >= total:
+                continue
+            try:
+                episode = self.start(i, seed_of(launched))
+            except LinkError as err:
+                if on_fault is None:
+                    raise
+                on_fault(i, err)
+                continue
+            launched += 1
+            begin(i, episode.frame)
+        return launched
 
     def active(self) -> list[int]:
         """Slots with a running episode."""

@@ -200,10 +200,7 @@ def run_episodes(policy: Policy, envs: list[MazeNavEnv], episodes: int, seed: in
         bar.set_postfix(SR=f"{sum(r['event'] == GOAL for r in records) / len(records):.0%}", refresh=False)
 
     while len(records) < episodes:
-        for i in range(len(envs)):
-            if collector.episodes[i] is None and launched < episodes:
-                policy.start(i, collector.start(i, seed + launched).frame)
-                launched += 1
+        launched = collector.fill(launched, episodes, lambda k: seed + k, policy.start)
         collector.book(collector.tick(policy.act, subgoal=policy.subgoal), policy.observe, finished)
     return records[:episodes]
 

@@ -193,6 +193,13 @@ def _loop(cfg: TrainConfig, agent: Agent, envs: list[MazeNavEnv | None], bridges
         progress.aborted += running
         return int(running)
 
+    def reset_failed(slot: int, err: LinkError) -> None:
+        """A reset the bridge did not answer: a fault, or in discovery mode a bridge to drop."""
+        if not bridges.discover:
+            raise LinkTimeout(str(err)) from err
+        bridges.drop(slot, str(err))
+        collector.envs[slot] = None
+
     def observe(i: int, frame: Frame, action: Any, reward: float, nxt: Frame, terminal: bool) -> float:
         progress.steps += 1
         return agent.observe(i, frame, action, reward, nxt, terminal)
@@ -216,19 +223,8 @@ def _loop(cfg: TrainConfig, agent: Agent, envs: list[MazeNavEnv | None], bridges
             for i in filled:
                 collector.envs[i] = make_env(cfg, bridges.slots[i], jitter=jitter, max_steps=cfg.run.max_steps)
             try:
-                for i, env in enumerate(collector.envs):
-                    if collector.episodes[i] is not None or env is None or launched >= cfg.run.episodes:
-                        continue
-                    try:
-                        episode = collector.start(i, seed * 100_003 + launched)
-                    except LinkError as err:
-                        if not bridges.discover:
-                            raise LinkTimeout(str(err)) from err
-                        bridges.drop(i, str(err))
-                        collector.envs[i] = None
-                        continue
-                    launched += 1
-                    agent.start_episode(i, episode.frame)
+                launched = collector.fill(launched, cfg.run.episodes, lambda k: seed * 100_003 + k,
+                                          agent.start_episode, reset_failed)
                 if not collector.active():
                     _wait_for_bridges(bridges)
                     continue
