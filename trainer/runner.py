@@ -180,9 +180,10 @@ def _loop(cfg: TrainConfig, agent: Agent, envs: list[MazeNavEnv | None], bridges
     launched = progress.episodes
 
     def learn(n_active: int) -> dict[str, float]:
+        asked = time.perf_counter() - t_started  # before the first update (and its compiling)
         learned = agent.learn(n_active)
         if learned and progress.learn_from_step < 0:
-            progress.learn_from_step, progress.learn_from_wall = progress.steps, time.perf_counter() - t_started
+            progress.learn_from_step, progress.learn_from_wall = progress.steps, asked
         board.learned(learned, agent.updates, progress.steps)
         return learned
 
