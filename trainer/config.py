@@ -78,15 +78,15 @@ class LearnConfig:
                                    "toward a position reached later (0: none, as in the paper)", min=0.0, max=1.0)
     policy_delay: int = option(2, "TD3: critic updates per actor (and target) update", min=1)
     update_path: str = option("plain", "fused: each update as one torch.compile'd graph (trainer/fused_update.py; "
-                                       "compiling takes 10-60 s; learned scenario 1 worse in this session's "
-                                       "trials, docs/training.md); plain: the eager path, op by op; auto: fused "
-                                       "when a trial may run fused_from_steps steps",
+                                       "1.35x faster, compiling takes 10-60 s; it learned scenario 1 as the "
+                                       "plain path did over three seeds each, docs/training.md); plain: the eager "
+                                       "path, op by op; auto: fused when a trial may run fused_from_steps steps",
                               choices=("auto", "fused", "plain"))
     fused_from_steps: int = option(20_000, "update_path auto: the trial's step budget (run.step_budget, else "
                                            "episodes x max_steps) from which compiling pays back", min=0)
     matmul_dtype: str = option("fp32", "dtype of the updates' matrix products (fused updates only): fp32, bf16 "
-                                       "(fp32 weights, Adam state, losses and targets; 2x faster here but it "
-                                       "learned scenario 1 worse, docs/training.md), or auto (bf16 on CPUs with "
+                                       "(fp32 weights, Adam state, losses and targets; 1.9x faster here; one of "
+                                       "two scenario-1 seeds learned, docs/training.md), or auto (bf16 on CPUs with "
                                        "AMX-BF16 and on GPUs with bf16)", choices=("auto", "bf16", "fp32"))
 
 

@@ -3,7 +3,7 @@ run:
   scenario: 1
   episodes: 400
   max_steps: 500
-  seed: 2
+  seed: 1
   trials: 1
   envs: 1
   checkpoint_every: 10
@@ -30,7 +30,7 @@ learn:
   reward_scale: 1.0
   her_high_ratio: 0.0
   her_ratio: 0.8
-  update_path: auto
+  update_path: fused
   fused_from_steps: 20000
   matmul_dtype: fp32
 noise:
