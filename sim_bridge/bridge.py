@@ -97,6 +97,10 @@ class SimBridge:
         self.config = config
         self.mode = mode
         self.speed = speed
+        self.resyncs = 0
+        """Times realtime mode fell more than a second behind its schedule and started it anew."""
+        self.max_lag_s = 0.0
+        """The furthest realtime mode has been behind its schedule (wall seconds)."""
         self.seed = seed
         self.command_timeout = command_timeout
         self._inbox: queue.SimpleQueue[tuple[EnvSlot, str, Any]] = queue.SimpleQueue()
@@ -167,11 +171,13 @@ class SimBridge:
                 self._tick_realtime(slot, end_of_period=count % ticks_per_scan == 0)
             deadline += wall_tick
             delay = deadline - time.monotonic()
+            self.max_lag_s = max(self.max_lag_s, -delay)
             if delay > 0:
                 stop.wait(delay)
             elif delay < -1.0:
                 log.warning("realtime: %.2f s behind schedule at speed %.1f; resynchronising",
                             -delay, self.speed)
+                self.resyncs += 1
                 deadline = time.monotonic()
 
     def _tick_realtime(self, slot: EnvSlot, *, end_of_period: bool) -> None:
@@ -270,7 +276,8 @@ class SimBridge:
 
     def stats(self, slot: EnvSlot) -> dict[str, Any]:
         """Counters of one environment (what ``<ns>/sim/stats`` replies)."""
-        return {"namespace": slot.namespace, "mode": self.mode, "speed": self.speed,
+        return {"namespace": slot.namespace, "mode": self.mode, "speed": self.speed, "resyncs": self.resyncs,
+                "max_lag_s": round(self.max_lag_s, 3),
                 "commands": slot.commands, "steps": slot.steps, "resets": slot.resets,
                 "episode": slot.sim.episode, "episode_step": slot.sim.step_count,
                 "done": slot.sim.done, "last_event": slot.sim.last_event,
