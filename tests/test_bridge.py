@@ -215,8 +215,12 @@ def test_realtime_mode_runs_on_the_clock_and_stale_commands_count_as_zero():
                     s.declare_subscriber("rt/scan", lambda smp: scans.append(
                         (time.monotonic(), decode_scan(smp.payload.to_bytes()).stamp_ns)))]
             wait_until(lambda: len(scans) > 150, "150 scans (30 s of sim time)")
-            received, odom_stamps = list(scans), [o.stamp_ns for o in odoms]
+            received = list(scans)
             stamps = [stamp for _, stamp in received]
+            # scan and odometry come through two subscriptions, in no order across them: wait for
+            # the odometry of the last scan before comparing
+            wait_until(lambda: odoms and odoms[-1].stamp_ns >= stamps[-1], "the odometry of the last scan")
+            odom_stamps = [o.stamp_ns for o in list(odoms)]
             # realtime publishers drop rather than block when the link is congested (a busy
             # machine): a gap is a whole number of periods, and nearly every one is a single period
             for found, period in ((stamps, 200_000_000), (odom_stamps, 50_000_000)):
