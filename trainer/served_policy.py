@@ -45,11 +45,11 @@ class ServedPolicy:
         self._goals = [session.declare_publisher(keys.join(ns, "goal_pose")) for ns in names]
         self._subgoals: list[tuple[float, float] | None] = [None] * len(names)
         self._episode_start = [0] * len(names)
-        self._subgoal_subs = [declare_latched_subscriber(session, keys.join(ns, keys.POLICY_SUBGOAL),
+        self._subs = [declare_latched_subscriber(session, keys.join(ns, keys.POLICY_SUBGOAL),
                                                          lambda s, i=i: self._on_subgoal(i, s.payload.to_bytes()))
                               for i, ns in enumerate(names)]
         self._shown = [threading.Event() for _ in names]  # a server's markers reached this process
-        self._subgoal_subs += [session.declare_subscriber(keys.join(ns, keys.POLICY_MARKERS),
+        self._subs += [session.declare_subscriber(keys.join(ns, keys.POLICY_MARKERS),
                                                           lambda s, i=i: self._shown[i].set())
                                for i, ns in enumerate(names)]
         try:
@@ -116,15 +116,15 @@ class ServedPolicy:
         return self._subgoals[slot]
 
     def close(self) -> None:
-        """Stop the servers and undeclare the goal publishers."""
+        """Stop the servers; undeclare the goal publishers and the subgoal and marker subscribers."""
         for server in self.servers:
             server.stop()
         for pub in self._goals:
             pub.undeclare()
         self._goals = []
-        for sub in self._subgoal_subs:
+        for sub in self._subs:
             sub.undeclare()
-        self._subgoal_subs = []
+        self._subs = []
         if self._logs is not None:
             self._logs.cleanup()
             self._logs = None

@@ -9,6 +9,7 @@ goal is sent; a collision ends the tour.
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 from typing import Any
 
@@ -16,8 +17,14 @@ from tqdm import tqdm
 
 from hddpg.errors import ConfigError
 from hddpg.task import TaskSpec, distance
+from sim_bridge.maze import Maze, load_maze
+from sim_bridge.render import draw_maze
 from trainer.bridges import Bridges
 from trainer.env import COLLISION, MazeNavEnv
+from trainer.episode_draw import MazeDraw
+from trainer.evaluate import bundle_config
+from trainer.plot import OUTCOME_COLOURS
+from trainer.runner import make_envs
 from trainer.served_policy import ServedPolicy
 
 REACHED, TIMED_OUT, COLLIDED, NOT_TRIED = "reached", "timeout", "collision", "not_tried"
@@ -62,11 +69,6 @@ def evaluate_tour(bundle: Path, tour: int, *, seed: int = 1, steps_per_goal: int
                   quiet: bool = False, sim_args: tuple[str, ...] = ()) -> dict[str, Any]:
     """A tour of ``tour`` seeded goals (:meth:`trainer.episode_draw.MazeDraw.tour`) from the maze's
     start for the served ``bundle``; reached, collisions, time-outs and each goal's outcome."""
-    from sim_bridge.maze import load_maze
-    from trainer.episode_draw import MazeDraw
-    from trainer.evaluate import bundle_config
-    from trainer.runner import make_envs
-
     if tour < 1:
         raise ConfigError(f"--tour must be a positive number of goals, got {tour}")
     cfg = bundle_config(bundle)
@@ -93,13 +95,8 @@ def evaluate_tour(bundle: Path, tour: int, *, seed: int = 1, steps_per_goal: int
     return result
 
 
-def _plot(maze: Any, points: list[tuple[float, float]], result: dict[str, Any], out: Path) -> Path:
+def _plot(maze: Maze, points: list[tuple[float, float]], result: dict[str, Any], out: Path) -> Path:
     """The tour's path on the maze, each goal a star in its outcome's colour (atomically)."""
-    import os
-
-    from sim_bridge.render import draw_maze
-    from trainer.plot import OUTCOME_COLOURS
-
     colours = {REACHED: OUTCOME_COLOURS["goal"], COLLIDED: OUTCOME_COLOURS["collision"],
                TIMED_OUT: OUTCOME_COLOURS["timeout"], NOT_TRIED: "0.6"}
     starts = [tuple(points[0])] + [tuple(g["goal"]) for g in result["goals"][:-1]]
