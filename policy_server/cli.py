@@ -10,11 +10,14 @@ Publishing 'true' on [NS/]policy/estop latches zero velocity; only an explicit '
 Every state change is logged; no scan for a few seconds is a warning naming the key. Against a
 lockstep sim (hddpg sim), the zero command sent with that warning makes the sim take its first step.
 Status JSON is published on [NS/]policy/status; a liveliness token on [NS/]policy/alive.
+With --localize the odometry's drift is corrected on every scan by matching it against the map
+(nav_msgs/OccupancyGrid on [NS/]map, latched, as hddpg sim and a ROS map_server publish it).
 
 examples:
   hddpg serve --bundle models/hddpg_s1 --goal -2.5,2.5 --namespace sim
   hddpg serve --bundle models/hddpg_s1 --goal -2.5,2.5 --connect tcp/192.168.1.20:7447
   hddpg serve --bundle models/hddpg_s1 --goal 1.0,0.5 --feed rmw --domain 0
+  hddpg serve --bundle models/hddpg_s1 --goal -2.5,2.5 --namespace sim --localize
 """
 
 from __future__ import annotations
@@ -41,6 +44,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--twist-stamped", action="store_true",
                         help="publish geometry_msgs/msg/TwistStamped on cmd_vel (ROS 2 Jazzy robots; "
                              "= --set cmd_type=twist_stamped)")
+    parser.add_argument("--localize", action="store_true",
+                        help="correct the odometry's drift against the map on [NS/]map (an OccupancyGrid; "
+                             "= --set localize.enabled=true)")
     parser.add_argument("--config", action="append", default=[], metavar="FILE",
                         help="YAML serve config (see policy_server/configs/default.yaml)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -64,6 +70,8 @@ def run(args: argparse.Namespace) -> int:
     from policy_server.server import PolicyServer
 
     serve_cfg = cfgmod.load(ServeConfig, args.config, args.set)
+    if args.localize:
+        serve_cfg.localize.enabled = True
     bundle = Bundle.load(args.bundle, trusted_key=args.public_key or serve_cfg.trusted_key or None)
     try:
         controller = NavigationController(bundle, serve_cfg, goal=args.goal)

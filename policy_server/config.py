@@ -2,9 +2,36 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from hddpg.config import option
+
+
+@dataclass
+class LocalizeConfig:
+    """Scan-to-map correction of the odometry's drift (:mod:`policy_server.localizer`)."""
+
+    enabled: bool = option(False, "correct the odometry against the map: the pose the policies, the arrival stop "
+                                  "and the status use is the odometry moved by a scan-to-map match (needs the "
+                                  "map on map_key; until it comes the robot stays stopped, state 'no_map')")
+    map_key: str = option("map", "key of the nav_msgs/msg/OccupancyGrid, under the namespace (latched: a map "
+                                 "published before the server started is fetched); its frame is the odometry's "
+                                 "at the start")
+    lidar_x: float = option(-0.064, "the lidar's position ahead of base_footprint (m; TurtleBot3 Waffle: 0.064 "
+                                    "behind)")
+    stride: int = option(2, "match every stride-th valid beam", min=1)
+    iterations: int = option(6, "Gauss-Newton steps per scan", min=1)
+    inlier_distance: float = option(0.10, "beam endpoints farther than this from the walls (m) are left out",
+                                    min=0.01)
+    min_inliers: float = option(0.6, "a match counts only when this share of the valid beams ends on walls",
+                                min=0.0, max=1.0)
+    max_rms: float = option(0.03, "a match counts only when its inliers lie this close to the walls (RMS, m)",
+                            min=0.001)
+    max_step: float = option(0.15, "a match that moves the pose farther than this (m) from the corrected "
+                                   "odometry is refused", min=0.0)
+    prior_sigma: float = option(0.05, "the prior's spread (m, rad): it holds what a scan cannot see, such as "
+                                      "the position along a corridor", min=0.001)
+    gain: float = option(0.5, "share of each accepted match taken into the correction", min=0.01, max=1.0)
 
 
 @dataclass
@@ -39,3 +66,4 @@ class ServeConfig:
                                        "send a zero command (which wakes a lockstep sim)", min=0.1)
     trusted_key: str = option("", "ed25519 public key (PEM): serve only bundles signed by it "
                                   "(empty: any bundle whose SHA256SUMS matches)")
+    localize: LocalizeConfig = field(default_factory=LocalizeConfig)

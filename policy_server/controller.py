@@ -14,6 +14,10 @@ a jumped stream as a new origin (counted, and reported in the status); without f
 odometry the watchdog commands a stop (state ``stale``); an emergency stop latches zero until
 cleared; at the goal (``arrival_margin`` inside the reach radius by odometry, so that the robot is
 inside it in truth too) the robot stops and the state becomes ``goal_reached``.
+
+With ``localize.enabled`` the pose is the odometry corrected against the map by
+:mod:`policy_server.localizer` on every scan: the policies, the arrival stop, the score and the
+status use it; until the map has come the robot stays stopped (state ``no_map``).
 """
 
 from __future__ import annotations
@@ -26,16 +30,17 @@ from typing import Any
 import numpy as np
 
 from hddpg.errors import DecodeError
-from hddpg.messages import Odom, decode_goal, decode_odom, decode_scan
+from hddpg.messages import Odom, Scan, decode_goal, decode_grid, decode_odom, decode_scan
 from hddpg.observation import (Beams, ScanError, high_observation, low_observation,
                                min_valid_range, pick_beams)
 from hddpg.task import Workspace, clip_subgoal, distance, progress_reward, reached, subgoal_due
 from policy_server.bundle import Bundle
 from policy_server.config import ServeConfig
+from policy_server.localizer import MapLocalizer
 from policy_server.odometry_filter import FilterLimits, OdometryFilter, Verdict, finite
 
-WAITING, RUNNING, STALE, ESTOP, GOAL_REACHED, NO_GOAL, REACQUIRING = (
-    "waiting", "running", "stale", "estop", "goal_reached", "no_goal", "reacquiring")
+WAITING, RUNNING, STALE, ESTOP, GOAL_REACHED, NO_GOAL, REACQUIRING, NO_MAP = (
+    "waiting", "running", "stale", "estop", "goal_reached", "no_goal", "reacquiring", "no_map")
 
 
 @dataclass(frozen=True)
@@ -49,7 +54,7 @@ class Command:
     high_ran: bool = False
 
 
-STOP = {reason: Command(0.0, 0.0, reason) for reason in (STALE, ESTOP, GOAL_REACHED, NO_GOAL, REACQUIRING)}
+STOP = {reason: Command(0.0, 0.0, reason) for reason in (STALE, ESTOP, GOAL_REACHED, NO_GOAL, REACQUIRING, NO_MAP)}
 
 
 class NavigationController:
@@ -78,6 +83,8 @@ class NavigationController:
         self.steps_on_subgoal = 0
         self.prev_action = (0.0, 0.0)
         self.odom: Odom | None = None
+        self.localizer: MapLocalizer | None = None
+        self.pose: Odom | None = None  # the pose of the last decision: the odometry, or its localised correction
         self.last_scan_at = -math.inf
         self.last_odom_at = -math.inf
         self.estop = False
@@ -139,6 +146,19 @@ class NavigationController:
                                 f"(the frame of the robot's odometry; the server does not transform goals)")
         return self.set_goal(g.x, g.y)
 
+    def on_map_payload(self, payload: bytes) -> tuple[bool, str]:
+        """An OccupancyGrid to localise against (with ``localize.enabled``; ignored otherwise)."""
+        if not self.config.localize.enabled:
+            return False, "map ignored: localisation is off"
+        try:
+            self.localizer = MapLocalizer(decode_grid(payload), self.config.localize)
+        except (DecodeError, ValueError) as err:
+            self.dropped["map_malformed"] += 1
+            return False, f"map refused: {err}"
+        m = self.localizer
+        rows, cols = m.field.shape
+        return True, f"map of {cols} x {rows} cells at {m.resolution} m in frame '{m.frame_id}': localising"
+
     def set_estop(self, on: bool) -> None:
         """Latch (or clear) the emergency stop."""
         self.estop = on
@@ -177,6 +197,8 @@ class NavigationController:
         self.steps_on_subgoal = 0
         self.prev_action = (0.0, 0.0)
         self._restart_score()
+        if self.localizer is not None:
+            self.localizer.reset()
         if self.arrived or self.state == GOAL_REACHED:
             self.arrived = False
             self.state = RUNNING
@@ -212,15 +234,31 @@ class NavigationController:
         collided = self.min_range < self.task.collision_range
         self.lidar_collisions += int(collided and not self._in_collision)
         self._in_collision = collided
-        if self.odom is not None and not self.odometry.suspect:
-            self._score(self.odom, collided)
-        if self.odom is None or now - self.last_odom_at > self.config.stale_after:
+        fresh = self.odom is not None and now - self.last_odom_at <= self.config.stale_after
+        pose = self._locate(scan) if fresh and not self.odometry.suspect else None
+        if pose is not None:
+            self._score(pose, collided)
+        if not fresh:
             self.dropped["scan_without_odom"] += 1
             return self._stop(STALE) if self.odom is not None else None
         if self.odometry.suspect:
             self.dropped["scan_on_rejected_odom"] += 1
             return self._stop(ESTOP if self.estop else REACQUIRING)
-        return self.decide(beams, self.odom)
+        if pose is None:
+            return self._stop(ESTOP if self.estop else NO_MAP)
+        return self.decide(beams, pose)
+
+    def _locate(self, scan: Scan) -> Odom | None:
+        """The pose at this scan: the odometry, or with localisation its correction against the
+        map (None while the map has not come)."""
+        assert self.odom is not None
+        if not self.config.localize.enabled:
+            self.pose = self.odom
+        elif self.localizer is None:
+            return None
+        else:
+            self.pose = self.localizer.update(self.odom, scan)
+        return self.pose
 
     def _score(self, odom: Odom, collided: bool) -> None:
         """The flat score of SPEC section 3 toward the goal, one term per scan, until the first
@@ -290,7 +328,8 @@ class NavigationController:
     def status(self) -> dict[str, Any]:
         """The state as JSON-able values (what the server publishes on its status key)."""
         lat = np.array(self.latencies) if self.latencies else np.zeros(0)
-        pose = None if self.odom is None else [self.odom.x, self.odom.y, self.odom.yaw]
+        here = self.pose if self.config.localize.enabled else self.odom
+        pose = None if here is None else [here.x, here.y, here.yaw]
         return {
             "state": self.state, "goal": list(self.goal) if self.goal else None,
             "subgoal": list(self.subgoal) if self.subgoal else None, "pose": pose,
@@ -307,4 +346,12 @@ class NavigationController:
             "reacquisitions": self.reacquisitions, "last_reacquisition": self.last_reacquisition,
             "limits": {"v": self.v_max, "w": self.w_max},
             "last_refusal": self.last_refusal or None,
+            "localization": self._localization(),
         }
+
+    def _localization(self) -> dict[str, Any] | None:
+        if not self.config.localize.enabled:
+            return None
+        if self.localizer is None:
+            return {"map": False}
+        return {"map": True, **self.localizer.status()}

@@ -18,7 +18,7 @@ from collections import Counter, deque
 
 Item = tuple[str, bytes | None, float]  # kind, payload (None: a Zenoh delete), arrival
 
-DEPTHS = {"scan": 1, "odom": 32, "goal": 8, "estop": 32}
+DEPTHS = {"scan": 1, "odom": 32, "goal": 8, "estop": 32, "map": 1}
 
 
 class Inbox:

@@ -28,7 +28,9 @@ from typing import Any
 
 import zenoh
 
+from hddpg import keys
 from hddpg.messages import encode_twist, encode_twist_stamped
+from hddpg.zenoh_link import declare_latched_subscriber
 from policy_server.controller import Command, NavigationController
 from policy_server.feeds import Feed, RmwAttachment
 from policy_server.inbox import Inbox
@@ -95,11 +97,16 @@ class PolicyServer:
             put("estop", None if deleted else sample.payload.to_bytes(), now())
 
         self._subs.append(session.declare_subscriber(feed.estop, on_estop))
+        namespace = feed.status.removesuffix("policy/status").rstrip("/")
+        self.map_key = keys.join(namespace, controller.config.localize.map_key)
+        if controller.config.localize.enabled:
+            self._subs.append(declare_latched_subscriber(session, self.map_key,
+                                                         lambda s: put("map", s.payload.to_bytes(), now())))
         self._cmd = session.declare_publisher(feed.cmd_vel, express=True,
                                               allowed_destination=zenoh.Locality.REMOTE)
         self._status = session.declare_publisher(feed.status)
         self._token = session.liveliness().declare_token(feed.alive)
-        self._visuals = PolicyVisuals(session, feed.status.removesuffix("policy/status").rstrip("/"),
+        self._visuals = PolicyVisuals(session, namespace,
                                       frame_id=controller.config.goal_frame, reach_radius=controller.task.reach_radius)
         self.commands = 0
         self._last_status = 0.0
@@ -149,8 +156,9 @@ class PolicyServer:
                   "estop": "emergency stop latched: stopped until an explicit clear",
                   "no_goal": "no goal: stopped until one comes on goal_pose",
                   "reacquiring": "odometry jumped: stopped until it is consistent again",
-                  "waiting": "waiting for the first scan and odometry", "stopped": "shut down"}.get(state, "")
-        (log.warning if state in ("stale", "estop", "reacquiring") else log.info)("%s -> %s: %s", before or "start",
+                  "waiting": "waiting for the first scan and odometry", "stopped": "shut down",
+                  "no_map": f"localisation is on: stopped until a map comes on '{self.map_key}'"}.get(state, "")
+        (log.warning if state in ("stale", "estop", "reacquiring", "no_map") else log.info)("%s -> %s: %s", before or "start",
                                                                                   state, detail)
 
     def handle(self, kind: str, payload: bytes | None, arrival: float) -> None:
@@ -162,6 +170,10 @@ class PolicyServer:
                 self.publish(cmd, arrival, c.last_scan_stamp)
         elif kind == "odom":
             c.on_odom_payload(payload, arrival)
+        elif kind == "map":
+            ok, reason = c.on_map_payload(payload)
+            (log.info if ok else log.warning)("%s: %s", self.map_key, reason)
+            self.publish_status()
         elif kind == "goal":
             ok, reason = c.on_goal_payload(payload)
             (log.info if ok else log.warning)("goal_pose: %s", reason)

@@ -98,15 +98,18 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
              seed: int | None = None, envs: int = 1, connect: list[str] | None = None,
              listen: list[str] | None = None, scenario: int | None = None, max_steps: int | None = None,
              plot: Path | None = None, gif: Path | None = None, quiet: bool = False, sim_config: list[Path] | None = None,
-             sim_set: list[str] | None = None, pairs: int | None = None) -> dict[str, Any]:
+             sim_set: list[str] | None = None, pairs: int | None = None,
+             serve_set: list[str] | None = None) -> dict[str, Any]:
     """Run the deterministic policy of a ``checkpoint`` (from this process) or of a ``bundle``
     (served by ``hddpg serve`` processes) for ``episodes`` episodes; the metrics (a progress bar
     on stderr unless ``quiet``), with ``plot`` a PNG of every episode's path and the subgoals on
     the maze, with ``gif`` an animated GIF of the first episode. ``pairs`` N evaluates N seeded
     random start/goal pairs over the maze instead (:mod:`trainer.episode_draw`), each at most
-    ``max_steps`` (default :data:`PAIR_STEPS`) long."""
+    ``max_steps`` (default :data:`PAIR_STEPS`) long. ``serve_set`` overrides the servers' config
+    (``KEY=VALUE``, a bundle only)."""
     if (checkpoint is None) == (bundle is None):
         raise ConfigError("evaluate takes exactly one of a checkpoint and a bundle")
+    serve_set = served_overrides(serve_set, bundle)
     sim_args = embedded_sim_args(sim_config or [], sim_set or [], connect or listen)
     if checkpoint is not None:
         agent, cfg = load_agent(checkpoint, envs)
@@ -136,7 +139,8 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
             from trainer.served_policy import ServedPolicy
 
             endpoints = [bridges.proc.endpoint] if bridges.proc else (bridges.connect or bridges.listen)
-            policy = ServedPolicy(bundle, bridges.session, run_envs, endpoints)  # type: ignore[arg-type]
+            policy = ServedPolicy(bundle, bridges.session, run_envs, endpoints,  # type: ignore[arg-type]
+                                  serve_set=serve_set)
         try:
             with tqdm(total=episodes, disable=quiet, unit="ep", desc="evaluate", dynamic_ncols=True) as bar:
                 records = run_episodes(policy, run_envs, episodes, seed, bar)  # type: ignore[arg-type]
@@ -149,6 +153,8 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
     if sim_args:
         result["sim_config"] = [str(f) for f in sim_config or []]
         result["sim_set"] = list(sim_set or [])
+    if serve_set:
+        result["serve_set"] = list(serve_set)
     if plot is not None:
         from sim_bridge.maze import load_maze
         from trainer.plot import plot_paths
@@ -179,6 +185,19 @@ def embedded_sim_args(files: list[Path], overrides: list[str], elsewhere: list[s
 
     cfg.load(SimConfig, list(files), list(overrides))
     return (*(a for f in files for a in ("--config", str(f))), *(a for o in overrides for a in ("--set", o)))
+
+
+def served_overrides(overrides: list[str] | None, bundle: Path | None) -> tuple[str, ...]:
+    """The servers' ``--set`` overrides, checked here first (a ConfigError naming the key)."""
+    if not overrides:
+        return ()
+    if bundle is None:
+        raise ConfigError("--serve-set configures the servers of a served bundle: give --bundle DIR")
+    from hddpg import config as cfg
+    from policy_server.config import ServeConfig
+
+    cfg.load(ServeConfig, [], list(overrides))
+    return tuple(overrides)
 
 
 def run_episodes(policy: Policy, envs: list[MazeNavEnv], episodes: int, seed: int,

@@ -27,6 +27,8 @@ examples:
   hddpg evaluate --checkpoint runs/hddpg_s1/trial_0/checkpoint.pt --episodes 100 --seed 1 --json
   hddpg evaluate --bundle models/hddpg_s1 --episodes 20 --seed 1 --plot eval.png --json
   hddpg evaluate --bundle models/hddpg_s1 --sim-config sim_bridge/configs/realistic.yaml --json
+  hddpg evaluate --bundle models/hddpg_s1 --sim-config sim_bridge/configs/realistic.yaml \
+      --serve-set localize.enabled=true --json
   hddpg evaluate --bundle models/hddpg_s1 --pairs 100 --seed 1 --plot pairs.png --json
   hddpg evaluate --bundle models/hddpg_s1 --tour 10 --seed 1 --plot tour.png --json
   hddpg evaluate --bundle models/hddpg_s1 --set odom.xy_noise_std=0.02 --episodes 50 --json
@@ -73,6 +75,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="YAML config of the embedded sim (repeatable; e.g. sim_bridge/configs/realistic.yaml)")
     parser.add_argument("--set", dest="sim_set", action="append", default=[], metavar="KEY=VALUE",
                         help="override one value of the embedded sim's config, e.g. odom.xy_noise_std=0.02")
+    parser.add_argument("--serve-set", action="append", default=[], metavar="KEY=VALUE",
+                        help="with --bundle: override a value of the servers' config, e.g. "
+                             "localize.enabled=true (see policy_server/configs/default.yaml)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     add_zenoh_arguments(parser, default_namespace="sim", without_flags=EMBEDDED_SIM)
@@ -106,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
                               "no --pairs)")
         emit(evaluate_tour(args.bundle, args.tour, seed=1 if args.seed is None else args.seed,
                            steps_per_goal=args.max_steps or 1000, connect=args.connect, listen=args.listen,
-                           plot=args.plot, quiet=args.quiet,
+                           plot=args.plot, quiet=args.quiet, serve_set=args.serve_set,
                            sim_args=embedded_sim_args(args.sim_config, args.sim_set, args.connect or args.listen)),
              args.json)
         return 0
@@ -119,6 +124,7 @@ def run(args: argparse.Namespace) -> int:
     result = evaluate(args.checkpoint, bundle=args.bundle, episodes=args.episodes, seed=args.seed,
                       envs=args.envs, connect=args.connect, listen=args.listen, scenario=args.scenario,
                       max_steps=args.max_steps, plot=args.plot, gif=args.gif, quiet=args.quiet,
-                      sim_config=args.sim_config, sim_set=args.sim_set, pairs=args.pairs)
+                      sim_config=args.sim_config, sim_set=args.sim_set, pairs=args.pairs,
+                      serve_set=args.serve_set)
     emit(result, args.json)
     return 0

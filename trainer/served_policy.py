@@ -35,11 +35,13 @@ class ServedPolicy:
     each episode's goal."""
 
     def __init__(self, bundle: Path, session: zenoh.Session, envs: list[MazeNavEnv], endpoints: list[str],
-                 *, timeout: float = 60.0) -> None:
-        """Start one server per environment and wait until each drives its sim."""
+                 *, timeout: float = 60.0, serve_set: tuple[str, ...] = ()) -> None:
+        """Start one server per environment (``serve_set``: their ``--set KEY=VALUE`` overrides)
+        and wait until each drives its sim."""
         self._logs: tempfile.TemporaryDirectory[str] | None = tempfile.TemporaryDirectory(prefix="hddpg-serve-")
         names = [env.link.namespace for env in envs]
-        self.servers = [ServerProcess(bundle, namespace=ns, connect=endpoints,
+        extra = tuple(a for kv in serve_set for a in ("--set", kv))
+        self.servers = [ServerProcess(bundle, namespace=ns, connect=endpoints, extra_args=extra,
                                       log_path=Path(self._logs.name) / f"serve-{i}.log")
                         for i, ns in enumerate(names)]
         self._goals = [session.declare_publisher(keys.join(ns, "goal_pose")) for ns in names]

@@ -22,7 +22,7 @@ from sim_bridge.render import draw_maze
 from trainer.bridges import Bridges
 from trainer.env import COLLISION, MazeNavEnv
 from trainer.episode_draw import MazeDraw
-from trainer.evaluate import bundle_config
+from trainer.evaluate import bundle_config, served_overrides
 from trainer.plot import OUTCOME_COLOURS
 from trainer.runner import make_envs
 from trainer.served_policy import ServedPolicy
@@ -66,11 +66,13 @@ def run_tour(policy: ServedPolicy, env: MazeNavEnv, goals: list[tuple[float, flo
 
 def evaluate_tour(bundle: Path, tour: int, *, seed: int = 1, steps_per_goal: int = 1000,
                   connect: list[str] | None = None, listen: list[str] | None = None, plot: Path | None = None,
-                  quiet: bool = False, sim_args: tuple[str, ...] = ()) -> dict[str, Any]:
+                  quiet: bool = False, sim_args: tuple[str, ...] = (),
+                  serve_set: list[str] | None = None) -> dict[str, Any]:
     """A tour of ``tour`` seeded goals (:meth:`trainer.episode_draw.MazeDraw.tour`) from the maze's
     start for the served ``bundle``; reached, collisions, time-outs and each goal's outcome."""
     if tour < 1:
         raise ConfigError(f"--tour must be a positive number of goals, got {tour}")
+    serve_args = served_overrides(serve_set, bundle)
     cfg = bundle_config(bundle)
     cfg.run.anywhere, cfg.realism.randomize = False, False
     maze = load_maze(cfg.bridge.maze)
@@ -79,7 +81,8 @@ def evaluate_tour(bundle: Path, tour: int, *, seed: int = 1, steps_per_goal: int
     try:
         envs = make_envs(cfg, bridges.open(), jitter=(cfg.eval.jitter_xy, cfg.eval.jitter_yaw), max_steps=None)
         endpoints = [bridges.proc.endpoint] if bridges.proc else (bridges.connect or bridges.listen)
-        policy = ServedPolicy(bundle, bridges.session, envs, endpoints)  # type: ignore[arg-type]
+        policy = ServedPolicy(bundle, bridges.session, envs, endpoints,  # type: ignore[arg-type]
+                              serve_set=serve_args)
         try:
             with tqdm(total=tour, disable=quiet, unit="goal", desc="tour", dynamic_ncols=True) as bar:
                 result = run_tour(policy, envs[0], goals, seed=seed, steps_per_goal=steps_per_goal,  # type: ignore[arg-type]

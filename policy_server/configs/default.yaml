@@ -16,3 +16,15 @@ goal_frame: odom        # goal_pose in any other frame (RViz sends 'map') is ref
 cmd_type: twist         # or twist_stamped (ROS 2 Jazzy robots)
 quiet_warning: 3.0      # s without a scan: a console warning naming the key, and a zero command
 trusted_key: ""         # ed25519 public key (PEM): serve only bundles signed by it; "": checksums only
+localize:               # scan-to-map correction of the odometry's drift (hddpg serve --localize)
+  enabled: false        # on: the pose is the odometry corrected against the map; stopped ('no_map') until it comes
+  map_key: map          # nav_msgs/OccupancyGrid under the namespace (latched), in the odometry's frame at the start
+  lidar_x: -0.064       # m: the lidar ahead of base_footprint (TurtleBot3 Waffle: 0.064 m behind)
+  stride: 2             # match every 2nd valid beam
+  iterations: 6         # Gauss-Newton steps per scan
+  inlier_distance: 0.1  # m: endpoints farther from the walls are left out
+  min_inliers: 0.6      # share of valid beams that must end on walls for a match to count
+  max_rms: 0.03         # m: the inliers' RMS distance from the walls for a match to count
+  max_step: 0.15        # m: a match moving the pose farther from the corrected odometry is refused
+  prior_sigma: 0.05     # m, rad: the prior holding what a scan cannot see (along a corridor)
+  gain: 0.5             # share of each accepted match taken into the correction
