@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -145,19 +146,31 @@ def segment_step_rewards(mode: str, r_low: np.ndarray, *, arrived: np.ndarray, c
     raise ValueError(f"high reward mode must be one of {HIGH_REWARD_MODES}, got {mode!r}")
 
 
+Measure = Callable[[np.ndarray, np.ndarray], np.ndarray]
+"""Distances between rows of points and rows of goals (default: Euclidean)."""
+
+
+def euclidean(points: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    """Straight-line distances between rows of (x, y) points and goals."""
+    d = np.atleast_2d(np.asarray(points, dtype=np.float64) - np.asarray(goals, dtype=np.float64))
+    return np.hypot(d[:, 0], d[:, 1])
+
+
 def goal_shaping(weight: float, start: tuple[float, float], end: tuple[float, float],
-                 goal: tuple[float, float]) -> float:
+                 goal: tuple[float, float], measure: Measure | None = None) -> float:
     """``weight`` times the decrease of the distance to ``goal`` from ``start`` to ``end``
     (potential-based shaping, Ng et al. 1999: it guides exploration without changing the optimal
-    policy)."""
+    policy), measured by ``measure``."""
     if weight == 0.0:
         return 0.0
-    return weight * (distance(*start, *goal) - distance(*end, *goal))
+    return float(goal_shapings(weight, np.array([start]), np.array([end]), np.array([goal]), measure)[0])
 
 
-def goal_shapings(weight: float, start: np.ndarray, end: np.ndarray, goal: np.ndarray) -> np.ndarray:
+def goal_shapings(weight: float, start: np.ndarray, end: np.ndarray, goal: np.ndarray,
+                  measure: Measure | None = None) -> np.ndarray:
     """:func:`goal_shaping` for arrays of (x, y) rows."""
-    return weight * (np.hypot(*(start - goal).T) - np.hypot(*(end - goal).T))
+    m = measure or euclidean
+    return weight * (m(start, goal) - m(end, goal))
 
 
 def subgoal_due(subgoal: tuple[float, float] | None, steps_on_subgoal: int, x: float, y: float,

@@ -47,6 +47,11 @@ class RunConfig:
                                    "target (HIRO's AntMaze protocol; trainer/episode_draw.py)")
     anywhere_max_cells: int = option(0, "run.anywhere: goals at most this many cell moves along the maze's "
                                         "shortest path from the start (0: anywhere)", min=0)
+    anywhere_grow: float = option(0.0, "run.anywhere with anywhere_max_cells: the bound grows by one cell move "
+                                       "whenever the success rate of the last anywhere_window episodes reaches "
+                                       "this, until it spans the maze (trainer/curriculum.py; 0: a fixed bound)",
+                                  min=0.0, max=1.0)
+    anywhere_window: int = option(50, "run.anywhere_grow: episodes whose success rate decides a growth", min=1)
     torch_threads: int = option(0, "torch intra-op threads (0: this training's share of the cores it may use, "
                                    "less one for its bridges; at least 1)", min=0)
     device: str = option("auto", "where the networks learn: cpu, cuda, or auto (cuda when torch sees a GPU)",
@@ -77,6 +82,11 @@ class LearnConfig:
     her_ratio: float = option(0.0, "HDDPG: share of sampled low-level transitions relabelled in hindsight "
                                    "toward a position reached later (0: none, as in the paper)", min=0.0, max=1.0)
     policy_delay: int = option(2, "TD3: critic updates per actor (and target) update", min=1)
+    goal_distance: str = option("euclidean", "distance to the final goal in the learned rewards (the flat "
+                                             "agents' reward, HDDPG's extrinsic high reward and goal shaping): "
+                                             "euclidean (the paper), or geodesic, the maze's shortest path "
+                                             "(Habitat PointNav's reward; trainer/geodesic.py). The metrics "
+                                             "stay Euclidean", choices=("euclidean", "geodesic"))
     update_path: str = option("plain", "fused: each update as one torch.compile'd graph (trainer/fused_update.py; "
                                        "1.35x faster, compiling takes 10-60 s; it learned scenario 1 as the "
                                        "plain path did over three seeds each, docs/training.md); plain: the eager "

@@ -12,12 +12,14 @@ from typing import Any
 import numpy as np
 import torch
 
+from hddpg.task import progress_reward
 from trainer.acting import action_scale, clip_action
 from trainer.actor_critic import UpdateSchedule
 from trainer.buffers import LOW_FIELDS, ReplayBuffer, low_spec
 from trainer.compute import device_of
 from trainer.config import TrainConfig
-from trainer.env import COLLISION, Frame
+from trainer.env import COLLISION, GOAL, Frame
+from trainer.geodesic import goal_distance
 from trainer.noise import OUNoise
 from trainer.state import load_state, save_state
 from trainer.update import Batch, Update
@@ -38,6 +40,9 @@ class FlatAgent:
         self.rng = np.random.default_rng(seed)
         self.noise = [self.exploration(seed + i) for i in range(n_envs)]
         self.scale = action_scale(cfg.task)
+        self.task = cfg.task_spec()
+        self.goal_distance = (None if cfg.learn.goal_distance == "euclidean"
+                              else goal_distance(cfg.learn.goal_distance, cfg.bridge.maze))
         self.schedule = UpdateSchedule(cfg.learn.updates_per_step)
         self.updates = 0
         self.update: Update
@@ -66,7 +71,12 @@ class FlatAgent:
 
     def observe(self, env: int, frame: Frame, action: np.ndarray, reward: float, nxt: Frame,
                 terminal: bool, *, store: bool = True) -> float:
-        """Store the flat transition; returns the reward the agent learns from (the flat score's)."""
+        """Store the flat transition; returns the reward the agent learns from: the flat score's,
+        or with ``learn.goal_distance`` geodesic the same reward on the maze's shortest path."""
+        if self.goal_distance is not None:
+            before, after = self.goal_distance(np.array([frame.pose[:2], nxt.pose[:2]]), np.array(frame.goal))
+            reward = progress_reward(float(before), float(after), collided=nxt.event == COLLISION,
+                                     arrived=nxt.event == GOAL, spec=self.task)
         if store:
             self.buffer.add(obs=frame.flat_obs, goal=frame.goal, action=action, reward=reward,
                             next_obs=nxt.flat_obs, done=float(terminal), pose=frame.pose,

@@ -36,6 +36,7 @@ from trainer.compute import device_of
 from trainer.config import TrainConfig
 from trainer.correction import off_policy_correction
 from trainer.env import COLLISION, GOAL, Frame
+from trainer.geodesic import goal_distance
 from trainer.hindsight import EpisodeLinks, hindsight_windows, relabel, relabel_high
 from trainer.networks import HighActor, HighCritic, low_networks
 from trainer.noise import ParameterNoise, actor_copies
@@ -74,6 +75,7 @@ class HDDPGAgent:
         self.task = cfg.task_spec()
         self.obs_spec = cfg.obs.spec()
         self.workspace = Workspace(*workspace)
+        self.goal_distance = goal_distance(lc.goal_distance, cfg.bridge.maze)
         self.device = device = device_of(cfg.run.device)
         self.low = ActorCritic(*low_networks(self.obs_spec.low_dim, cfg.task, layer_norm=lc.layer_norm, device=device),
                                lc.lr_actor, lc.lr_critic)
@@ -174,10 +176,11 @@ class HDDPGAgent:
                                         terminal=float(terminal), next=-1, remaining=-1)
             self.links.append(env, index)
         seg.low_indices.append(index)
-        g = frame.goal
+        before, after = self.goal_distance(np.array([[frame.odom.x, frame.odom.y], [nxt.odom.x, nxt.odom.y]]),
+                                           np.array(frame.goal))
         seg.reward += segment_step_reward(
             self.cfg.hierarchy.high_reward, r_low, arrived=arrived, collided=collided, spec=task,
-            goal_progress=(distance(frame.odom.x, frame.odom.y, *g), distance(nxt.odom.x, nxt.odom.y, *g)))
+            goal_progress=(float(before), float(after)))
         self.counts[env]["subgoals_reached"] += int(arrived)
         if nxt.event is not None or subgoal_due(sg, len(seg.low_indices), nxt.odom.x, nxt.odom.y, task):
             if store:
@@ -190,7 +193,7 @@ class HDDPGAgent:
         start, end = seg.start_state, nxt.high_obs
         r_high = (high_reward(seg.reward, collided=collided, goal_reached=goal_reached, spec=self.task)
                   + goal_shaping(self.cfg.hierarchy.goal_shaping, _point(start, HIGH_POSITION),
-                                 _point(end, HIGH_POSITION), _point(start, HIGH_GOAL)))
+                                 _point(end, HIGH_POSITION), _point(start, HIGH_GOAL), self.goal_distance))
         h = self.high_buffer.add_transition(
             self.low_buffer, seg.low_indices, state=start, subgoal=seg.subgoal, reward=r_high, next_state=end,
             done=float(collided or goal_reached), low_part=weighted_low(seg.reward, self.task), collided=float(collided))
@@ -205,7 +208,8 @@ class HDDPGAgent:
         if hc.hindsight_window:
             for t in hindsight_windows(self.low_buffer, self.links.running[env], window=hc.hindsight_window,
                                        stride=hc.hindsight_stride, task=self.task, spec=self.obs_spec,
-                                       mode=hc.high_reward, shaping=hc.goal_shaping):
+                                       mode=hc.high_reward, shaping=hc.goal_shaping,
+                                       measure=self.goal_distance):
                 self.high_buffer.add_transition(self.low_buffer, t.low_indices, **t.fields)
         self.links.close(env, self.low_buffer)
         self.high_links.close(env, self.high_buffer)
@@ -271,7 +275,7 @@ class HDDPGAgent:
         b = self.high_buffer.tensors(pos, ("state", "reward", "next_state", "done"))
         if lc.her_high_ratio > 0:
             b = relabel_high(self.high_buffer, pos, b, self.rng, ratio=lc.her_high_ratio, task=self.task,
-                             shaping=self.cfg.hierarchy.goal_shaping)
+                             shaping=self.cfg.hierarchy.goal_shaping, measure=self.goal_distance)
         return Batch.high({**b, "subgoal": subgoal}, lc.reward_scale, self.device)
 
     def corrected_subgoals(self, positions: np.ndarray) -> torch.Tensor:

@@ -22,8 +22,8 @@ import numpy as np
 import torch
 
 from hddpg.observation import HIGH_GOAL, HIGH_POSITION, ObservationSpec, high_state
-from hddpg.task import (TaskSpec, goal_shaping, goal_shapings, high_bonuses, high_rewards, progress_rewards,
-                        segment_step_rewards, weighted_low, within_reach)
+from hddpg.task import (Measure, TaskSpec, euclidean, goal_shaping, goal_shapings, high_bonuses, high_rewards,
+                        progress_rewards, segment_step_rewards, weighted_low, within_reach)
 from trainer.buffers import ReplayBuffer
 
 
@@ -109,7 +109,7 @@ def _future(buffer: ReplayBuffer, positions: np.ndarray, rng: np.random.Generato
 
 def relabel_high(buffer: ReplayBuffer, positions: np.ndarray, batch: dict[str, torch.Tensor],
                  rng: np.random.Generator, *, ratio: float, task: TaskSpec,
-                 shaping: float = 0.0) -> dict[str, torch.Tensor]:
+                 shaping: float = 0.0, measure: Measure | None = None) -> dict[str, torch.Tensor]:
     """Hindsight for the high level: replay a share ``ratio`` of sampled transitions toward a final
     goal the robot reached later in the episode (``r^h``, the goal shaping and termination
     recomputed; the kappa-weighted low rewards do not depend on the final goal)."""
@@ -125,7 +125,7 @@ def relabel_high(buffer: ReplayBuffer, positions: np.ndarray, batch: dict[str, t
     # R^h toward the new goal: the stored kappa-weighted low part, which does not depend on it,
     # the new r^h and the new shaping
     reward = (d["low_part"][positions[rows]] + high_bonuses(collided, arrived, task)
-              + goal_shapings(shaping, start_pos, reached_pos, goal))
+              + goal_shapings(shaping, start_pos, reached_pos, goal, measure))
     t_rows = torch.from_numpy(rows)
     g = torch.from_numpy(goal.astype(np.float32))
     for name in ("state", "next_state"):
@@ -147,12 +147,15 @@ class HighTransition:
 
 
 def hindsight_windows(buffer: ReplayBuffer, episode: list[int], *, window: int, stride: int, task: TaskSpec,
-                      spec: ObservationSpec, mode: str, shaping: float) -> list[HighTransition]:
+                      spec: ObservationSpec, mode: str, shaping: float,
+                      measure: Measure | None = None) -> list[HighTransition]:
     """High-level transitions for windows of ``window`` steps every ``stride`` steps of a finished
     episode (its low-level indices, in order), each with the position reached at its end as the
     subgoal, which its last step reaches by construction. Its R^h is the live formula under the
     high reward ``mode`` (R^l toward that subgoal, or the progress toward the final goal), plus
-    the goal shaping; none if the episode's first step was overwritten."""
+    the goal shaping (distances to the final goal by ``measure``, default Euclidean); none if the
+    episode's first step was overwritten."""
+    to_goal = measure or euclidean
     d = buffer.data
     idx = np.asarray(episode, dtype=np.int64)
     if idx.size == 0 or not buffer.resident(idx[0]):
@@ -172,14 +175,14 @@ def hindsight_windows(buffer: ReplayBuffer, episode: list[int], *, window: int, 
         r_low = progress_rewards(np.hypot(*(p0 - subgoal).T), np.hypot(*(p1 - subgoal).T),
                                  collided=collided, arrived=arrived, spec=task)
         steps = segment_step_rewards(mode, r_low, arrived=arrived, collided=collided,
-                                     goal_distances=(np.hypot(*(p0 - goal).T), np.hypot(*(p1 - goal).T)), spec=task)
+                                     goal_distances=(to_goal(p0, goal), to_goal(p1, goal)), spec=task)
         hit = bool(collided[-1])
         reached_goal = bool(ends_episode and d["terminal"][rows[-1]] > 0 and not hit)
         state, next_state = high_state(tuple(p0[0]), tuple(goal)), high_state(tuple(p1[-1]), tuple(goal))
         reward = (float(high_rewards(steps.sum(), collided=np.bool_(hit), goal_reached=np.bool_(reached_goal),
                                      spec=task))
                   + goal_shaping(shaping, tuple(map(float, state[HIGH_POSITION])),
-                                 tuple(map(float, next_state[HIGH_POSITION])), tuple(map(float, goal))))
+                                 tuple(map(float, next_state[HIGH_POSITION])), tuple(map(float, goal)), measure))
         out.append(HighTransition(list(idx[start:start + window]), dict(
             state=state, subgoal=subgoal.astype(np.float32), reward=reward, next_state=next_state,
             done=float(hit or reached_goal), low_part=float(weighted_low(float(steps.sum()), task)), collided=float(hit))))

@@ -31,7 +31,8 @@ from trainer.checkpoint import CHECKPOINT, EPISODES, EpisodeLog, load_checkpoint
 from trainer.compute import thread_count
 from trainer.config import TrainConfig
 from trainer.env import COLLISION, GOAL, TIMEOUT, Frame, MazeNavEnv
-from trainer.episode_draw import anywhere_draw
+from trainer.curriculum import CellCurriculum
+from trainer.episode_draw import MazeDraw, anywhere_draw
 from trainer.interrupt import StopRequest
 from trainer.randomization import from_config as realism_draw
 
@@ -64,21 +65,34 @@ class Progress:
     """Seconds choosing actions, building observations and storing transitions."""
     learn_from_step: int = -1
     learn_from_wall: float = 0.0
+    curriculum: dict[str, Any] | None = None
+    """The cell curriculum's state (``run.anywhere_grow``)."""
 
 
-def make_env(cfg: TrainConfig, link: Any, *, jitter: tuple[float, float], max_steps: int | None) -> MazeNavEnv:
+def make_env(cfg: TrainConfig, link: Any, *, jitter: tuple[float, float], max_steps: int | None,
+             draw: MazeDraw | None = None) -> MazeNavEnv:
     """The flat-task environment of a link, with the run's scenario (or goal) and limits;
-    ``max_steps`` None leaves the episode length to the scenario."""
+    ``max_steps`` None leaves the episode length to the scenario; ``draw`` a start and goal
+    draw shared with other environments (default: the config's own, ``run.anywhere``)."""
     goal = {"goal": list(cfg.run.goal)} if cfg.run.goal else None
     return MazeNavEnv(link, scenario=cfg.run.scenario, max_steps=max_steps, spec=cfg.obs.spec(),
                       task=cfg.task_spec(), start_jitter_xy=jitter[0], start_jitter_yaw=jitter[1], options=goal,
-                      realism=realism_draw(cfg.realism), anywhere=anywhere_draw(cfg))
+                      realism=realism_draw(cfg.realism), anywhere=draw or anywhere_draw(cfg))
 
 
 def make_envs(cfg: TrainConfig, links: list, *, jitter: tuple[float, float],
-              max_steps: int | None) -> list[MazeNavEnv | None]:
+              max_steps: int | None, draw: MazeDraw | None = None) -> list[MazeNavEnv | None]:
     """Environments over the links (``None`` stays ``None``: an empty discovery slot)."""
-    return [None if link is None else make_env(cfg, link, jitter=jitter, max_steps=max_steps) for link in links]
+    return [None if link is None else make_env(cfg, link, jitter=jitter, max_steps=max_steps, draw=draw)
+            for link in links]
+
+
+def make_curriculum(cfg: TrainConfig) -> CellCurriculum | None:
+    """The cell curriculum ``run.anywhere_grow`` asks for (None: no growing bound)."""
+    draw = anywhere_draw(cfg)
+    if draw is None or not cfg.run.anywhere_grow or not cfg.run.anywhere_max_cells:
+        return None
+    return CellCurriculum(draw, threshold=cfg.run.anywhere_grow, window=cfg.run.anywhere_window)
 
 
 def train_trial(cfg: TrainConfig, out: Path, trial: int, *, resume: bool, connect: list[str],
@@ -94,14 +108,18 @@ def train_trial(cfg: TrainConfig, out: Path, trial: int, *, resume: bool, connec
     try:
         with StopRequest() as stop:
             links = bridges.open()
-            envs = make_envs(cfg, links, jitter=(cfg.run.start_jitter_xy, cfg.run.start_jitter_yaw),
-                             max_steps=cfg.run.max_steps)
             agent = make_agent(cfg, n, seed, bridges.maze["workspace"])
             progress = _resume(agent, ckpt_path, trial) if resume else Progress()
+            curriculum = make_curriculum(cfg)
+            if curriculum is not None:
+                curriculum.load(progress.curriculum)
+            envs = make_envs(cfg, links, jitter=(cfg.run.start_jitter_xy, cfg.run.start_jitter_yaw),
+                             max_steps=cfg.run.max_steps, draw=curriculum and curriculum.draw)
             episode_log = EpisodeLog(out / EPISODES, keep=progress.episodes if resume else None)
             board = TrainingBoard(out, every=cfg.run.tensorboard_every, hierarchical="high" in agent.policies())
             try:
-                _loop(cfg, agent, envs, bridges, progress, episode_log, ckpt_path, seed, trial, quiet, stop, board)
+                _loop(cfg, agent, envs, bridges, progress, episode_log, ckpt_path, seed, trial, quiet, stop, board,
+                      curriculum)
             finally:
                 episode_log.close()
                 board.close()
@@ -167,7 +185,7 @@ def _save(agent: Agent, progress: Progress, cfg: TrainConfig, path: Path, trial:
 
 def _loop(cfg: TrainConfig, agent: Agent, envs: list[MazeNavEnv | None], bridges: Bridges,
           progress: Progress, episode_log: EpisodeLog, ckpt_path: Path, seed: int, trial: int,
-          quiet: bool, stop: StopRequest, board: TrainingBoard) -> None:
+          quiet: bool, stop: StopRequest, board: TrainingBoard, curriculum: CellCurriculum | None = None) -> None:
     """Collect and learn until the trial's episodes are done, its step budget is spent or a stop
     is requested; then write the checkpoint. The collection tick is :mod:`trainer.collect`'s;
     this loop supervises the bridges around it (discovery, faults) and books the episodes."""
@@ -207,8 +225,13 @@ def _loop(cfg: TrainConfig, agent: Agent, envs: list[MazeNavEnv | None], bridges
 
     def finished(i: int, episode: Episode) -> None:
         env = collector.envs[i]
-        record = _finish(agent, i, episode, progress, episode_log, started, env.link.namespace,
-                         env.episode_record)
+        extra = env.episode_record
+        if curriculum is not None:
+            extra["max_cells"] = curriculum.cells
+            if curriculum.book(episode.event == GOAL):
+                log.info("curriculum: goals now up to %s cell moves away", curriculum.cells or "any number of")
+            progress.curriculum = curriculum.state()
+        record = _finish(agent, i, episode, progress, episode_log, started, env.link.namespace, extra)
         board.episode(record, agent.sigma(), average_score=progress.score_sum / progress.episodes)
         bar.update(1)
         bar.set_postfix(_postfix(agent, progress), refresh=False)
@@ -222,7 +245,8 @@ def _loop(cfg: TrainConfig, agent: Agent, envs: list[MazeNavEnv | None], bridges
             for i in emptied:
                 launched -= abandon(i)
             for i in filled:
-                collector.envs[i] = make_env(cfg, bridges.slots[i], jitter=jitter, max_steps=cfg.run.max_steps)
+                collector.envs[i] = make_env(cfg, bridges.slots[i], jitter=jitter, max_steps=cfg.run.max_steps,
+                                             draw=curriculum and curriculum.draw)
             try:
                 launched = collector.fill(launched, cfg.run.episodes, lambda k: seed * 100_003 + k,
                                           agent.start_episode, reset_failed)

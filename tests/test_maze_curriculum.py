@@ -1,0 +1,92 @@
+"""Means for the far targets and the maze-wide policy: the geodesic goal distance the training
+rewards may measure (``learn.goal_distance``) and the growing cell curriculum
+(``run.anywhere_grow``)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from hddpg.task import euclidean, goal_shapings
+from sim_bridge.maze import load_maze
+from test_maze import SMALL
+from trainer.checkpoint import read_episodes
+from trainer.curriculum import CellCurriculum
+from trainer.episode_draw import MazeDraw
+from trainer.geodesic import MazeGeodesic
+
+
+def test_the_geodesic_distance_follows_the_maze_not_the_straight_line():
+    maze = load_maze("paper")
+    geo = MazeGeodesic(maze)
+    start = np.array([maze.start[:2]])
+    for name in ("S1", "S2", "S3"):
+        goal = np.array([maze.targets[name]])
+        d = float(geo(start, goal)[0])
+        # longer than the straight line (a wall is in the way of each), at most the cell path
+        assert float(euclidean(start, goal)[0]) + 0.1 < d <= maze.path_length(name) * maze.cell_size
+        if name != "S1":  # the far targets lie far around the walls
+            assert d > 1.8 * float(euclidean(start, goal)[0])
+    assert abs(float(geo(np.array([[-2.4, 2.5]]), np.array([[-2.5, 2.5]]))[0]) - 0.1) < 1e-12  # one cell: straight
+
+
+def test_the_geodesic_distance_changes_little_step_by_step():
+    """Progress is paid per 0.1 s step (about 2 cm): between two nearby points with no wall between
+    them the distance changes by the step's length at most, within a cell, and by at most the
+    detour to the nearest portal (0.2 m with five per side) more where the step crosses a side."""
+    maze = load_maze("paper")
+    geo = MazeGeodesic(maze)
+    rng = np.random.default_rng(0)
+    p = rng.uniform(-4.9, 4.9, (4000, 2))
+    q = p + rng.normal(0.0, 0.02, p.shape)
+    free = np.array([not maze.crosses_wall(tuple(a), tuple(b)) for a, b in zip(p, q)])
+    goal = np.array([maze.targets["S3"]])
+    excess = (np.abs(geo(p, goal) - geo(q, goal)) - euclidean(p, q))[free]
+    same_cell = np.array([maze.cell_of(*a) == maze.cell_of(*b) for a, b in zip(p, q)])[free]
+    assert np.all(excess[same_cell] <= 1e-9)
+    assert np.all(excess <= 0.2 + 1e-9) and np.mean(excess > 1e-9) < 0.02
+
+
+def test_goal_shaping_measures_with_the_distance_it_is_given():
+    maze = load_maze("paper")
+    start, end, goal = np.array([[0.5, 0.5]]), np.array([[0.5, 1.5]]), np.array([[-2.5, 2.5]])
+    straight = goal_shapings(1.0, start, end, goal)
+    along_the_maze = goal_shapings(1.0, start, end, goal, MazeGeodesic(maze))
+    assert straight[0] > 0 and along_the_maze[0] != straight[0]
+
+
+def test_the_cell_curriculum_grows_on_success_and_resumes_where_it_was():
+    draw = MazeDraw(load_maze("paper"), max_cells=2)
+    cur = CellCurriculum(draw, threshold=0.5, window=4)
+    assert [cur.book(s) for s in (True, False, False, False)] == [False] * 4  # 1 of 4: stays at 2
+    assert cur.book(True) is False and cur.book(True) is True and cur.cells == 3  # 3 of the last 4
+    saved = cur.state()
+    again = CellCurriculum(MazeDraw(load_maze("paper"), max_cells=2), threshold=0.5, window=4)
+    again.load(saved)
+    assert again.cells == 3 and again.state() == saved
+    draw.max_cells = cur.span - 1
+    for _ in range(4):
+        cur.book(True)
+    assert cur.cells == 0  # spanning the maze: goals anywhere, and no more growth
+    assert cur.book(True) is False
+
+
+def test_training_with_the_curriculum_and_the_geodesic_reward(tmp_path: Path):
+    maze_file = tmp_path / "own.yaml"
+    maze_file.write_text(SMALL)
+    out = tmp_path / "run"
+    for algo in ("hddpg", "ddpg"):
+        r = subprocess.run([sys.executable, "-m", "hddpg", "train", "--algo", algo, "--episodes", "4",
+                            "--max-steps", "30", "--set", f"bridge.maze={maze_file}", "--set", "run.anywhere=true",
+                            "--set", "run.anywhere_max_cells=1", "--set", "run.anywhere_grow=0.5",
+                            "--set", "run.anywhere_window=2", "--set", "learn.goal_distance=geodesic",
+                            "--set", "learn.batch_size=16", "--out", str(out / algo), "--quiet", "--json"],
+                           capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr[-2000:]
+        assert json.loads(r.stdout.splitlines()[-1])["trials"][0]["updates"] > 0
+        episodes = read_episodes(out / algo / "trial_0" / "episodes.jsonl")
+        assert len(episodes) == 4 and all(e["max_cells"] in (0, 1, 2) for e in episodes)
