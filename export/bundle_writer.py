@@ -34,6 +34,7 @@ from hddpg.task import TaskSpec, Workspace
 from policy_server import signing
 from policy_server.bundle import seal, sha256_of, sign
 from trainer.checkpoint import load_checkpoint
+from trainer.periodic_eval import BEST
 
 OPSET = 17
 SAMPLE_SCALE = 5.0
@@ -184,6 +185,9 @@ def model_card(bundle: Path, command: str = "", shown: Path | None = None) -> Pa
              "## Training", "",
              f"- scenario {cfg['run']['scenario']}, {t.episodes} episodes, {t.steps} steps, seed {cfg['run']['seed']}",
              f"- with exploration noise: train_sr {t.train_sr}, AS {t.average_score}, {t.wall_s} s of wall time",
+             f"- checkpoint `{t.checkpoint}`: " + (
+                 "the best of the run's periodic deterministic evaluations (`best.json`, `evaluations.jsonl` "
+                 "beside it)" if Path(t.checkpoint).name == BEST else "the run's last"),
              "- config: the `training.config` section of `policy.yaml`"]
     if command:
         lines += ["", "Reproduce:", "", "```sh", command, "```"]

@@ -10,7 +10,9 @@ The x axis of every scalar is the trial's environment steps.
 - ``train/SR``, ``train/AS``: the trial's success rate and average score so far, per episode;
 - ``episode/*``: each episode's score, return, length, path length and event;
 - ``noise/*``: the exploration sigmas after each episode;
-- ``speed/steps_per_s``: environment steps per second since the previous episode's end.
+- ``speed/steps_per_s``: environment steps per second since the previous episode's end;
+- ``eval/*``: each periodic evaluation's eval_sr, AS, collisions and time-outs (``run.eval_every``);
+- ``curriculum/max_cells``: the cell curriculum's bound per episode (``run.anywhere_grow``; 0: none).
 
 The writer is torch's ``SummaryWriter`` (the ``tensorboard`` package, in the ``train`` extra).
 """
@@ -67,10 +69,20 @@ class TrainingBoard:
             w.add_scalar(f"episode/{key}", float(bool(record[key])), steps)
         for key, value in sigma.items():
             w.add_scalar(f"noise/{key}", float(value), steps)
+        if "max_cells" in record:
+            w.add_scalar("curriculum/max_cells", float(record["max_cells"]), steps)
         now = time.monotonic()
         if self._last is not None and now > self._last[1]:
             w.add_scalar("speed/steps_per_s", (steps - self._last[0]) / (now - self._last[1]), steps)
         self._last = (steps, now)
+
+    def evaluation(self, result: Mapping[str, Any]) -> None:
+        """After a periodic evaluation (:mod:`trainer.periodic_eval`)."""
+        if self._writer is None:
+            return
+        steps = int(result["total_steps"])
+        for key, tag in (("eval_sr", "SR"), ("as", "AS"), ("collisions", "collisions"), ("timeouts", "timeouts")):
+            self._writer.add_scalar(f"eval/{tag}", float(result[key]), steps)
 
     def close(self) -> None:
         if self._writer is not None:

@@ -37,6 +37,10 @@ class RunConfig:
     trials: int = option(1, "independent trials, run one after another", min=1)
     envs: int = option(1, "environments collected from in parallel (batched actions)", min=1)
     checkpoint_every: int = option(10, "episodes between checkpoints", min=1)
+    eval_every: int = option(0, "episodes between periodic deterministic evaluations; the best is kept as "
+                                "best.pt beside checkpoint.pt (trainer/periodic_eval.py; 0: none)", min=0)
+    eval_episodes: int = option(10, "run.eval_every: seeded deterministic episodes per evaluation (the "
+                                    "scenario's, or with run.anywhere start/goal pairs over the maze)", min=1)
     step_budget: int = option(0, "stop a trial after this many environment steps (0: no limit)", min=0)
     start_jitter_xy: float = option(0.0, "training start drawn within this radius of the maze start (m)",
                                     min=0.0)

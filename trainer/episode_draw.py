@@ -16,6 +16,9 @@ import numpy as np
 from sim_bridge.maze import Maze, load_maze
 from trainer.config import TrainConfig
 
+PAIR_STEPS = 1000
+"""Steps a start/goal pair is given in evaluation (``evaluate --pairs``, periodic evaluation)."""
+
 
 class MazeDraw:
     """Start and goal cells over the cells reachable from the maze's start."""

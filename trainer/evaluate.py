@@ -28,11 +28,8 @@ from trainer.config import TrainConfig
 from trainer.env import COLLISION, GOAL, TIMEOUT, Frame, MazeNavEnv
 from trainer.agent import Agent, make_agent
 from trainer.collect import Collector, Episode
+from trainer.episode_draw import PAIR_STEPS
 from trainer.runner import make_envs
-
-
-PAIR_STEPS = 1000
-"""Steps an episode of a random start/goal pair may take (``evaluate --pairs``)."""
 
 
 class Policy(Protocol):

@@ -34,6 +34,7 @@ from trainer.env import COLLISION, GOAL, TIMEOUT, Frame, MazeNavEnv
 from trainer.curriculum import CellCurriculum
 from trainer.episode_draw import MazeDraw, anywhere_draw
 from trainer.interrupt import StopRequest
+from trainer.periodic_eval import PeriodicEvaluation
 from trainer.randomization import from_config as realism_draw
 
 log = logging.getLogger("trainer")
@@ -67,6 +68,10 @@ class Progress:
     learn_from_wall: float = 0.0
     curriculum: dict[str, Any] | None = None
     """The cell curriculum's state (``run.anywhere_grow``)."""
+    evaluated_at: int = 0
+    """Training episodes at the last periodic evaluation (``run.eval_every``)."""
+    best_eval: dict[str, Any] | None = None
+    """The best periodic evaluation so far (kept as ``best.pt``)."""
 
 
 def make_env(cfg: TrainConfig, link: Any, *, jitter: tuple[float, float], max_steps: int | None,
@@ -118,8 +123,9 @@ def train_trial(cfg: TrainConfig, out: Path, trial: int, *, resume: bool, connec
             episode_log = EpisodeLog(out / EPISODES, keep=progress.episodes if resume else None)
             board = TrainingBoard(out, every=cfg.run.tensorboard_every, hierarchical="high" in agent.policies())
             try:
+                evaluation = PeriodicEvaluation(cfg, out, progress.best_eval) if cfg.run.eval_every else None
                 _loop(cfg, agent, envs, bridges, progress, episode_log, ckpt_path, seed, trial, quiet, stop, board,
-                      curriculum)
+                      curriculum, evaluation)
             finally:
                 episode_log.close()
                 board.close()
@@ -185,7 +191,8 @@ def _save(agent: Agent, progress: Progress, cfg: TrainConfig, path: Path, trial:
 
 def _loop(cfg: TrainConfig, agent: Agent, envs: list[MazeNavEnv | None], bridges: Bridges,
           progress: Progress, episode_log: EpisodeLog, ckpt_path: Path, seed: int, trial: int,
-          quiet: bool, stop: StopRequest, board: TrainingBoard, curriculum: CellCurriculum | None = None) -> None:
+          quiet: bool, stop: StopRequest, board: TrainingBoard, curriculum: CellCurriculum | None = None,
+          evaluation: PeriodicEvaluation | None = None) -> None:
     """Collect and learn until the trial's episodes are done, its step budget is spent or a stop
     is requested; then write the checkpoint. The collection tick is :mod:`trainer.collect`'s;
     this loop supervises the bridges around it (discovery, faults) and books the episodes."""
@@ -239,6 +246,17 @@ def _loop(cfg: TrainConfig, agent: Agent, envs: list[MazeNavEnv | None], bridges
             progress.wall = time.monotonic() - started
             _save(agent, progress, cfg, ckpt_path, trial, bridges.maze)
 
+    def evaluate() -> None:
+        """The periodic evaluation, once the running episodes have finished."""
+        assert evaluation is not None
+        progress.wall = time.monotonic() - started
+        result = evaluation.run(agent, bridges.slots, progress.episodes, progress.steps, make_env,
+                                lambda path: _save(agent, progress, cfg, path, trial, bridges.maze))
+        progress.evaluated_at, progress.best_eval = progress.episodes, evaluation.best
+        board.evaluation(result)
+        bar.write(f"evaluation at episode {progress.episodes}: eval_sr {result['eval_sr']:.2f} over "
+                  f"{result['episodes']} ({result['task']}); best at episode {result['best']}")
+
     try:
         while progress.episodes < cfg.run.episodes and not stop.signal:
             filled, emptied = bridges.sync()
@@ -247,11 +265,15 @@ def _loop(cfg: TrainConfig, agent: Agent, envs: list[MazeNavEnv | None], bridges
             for i in filled:
                 collector.envs[i] = make_env(cfg, bridges.slots[i], jitter=jitter, max_steps=cfg.run.max_steps,
                                              draw=curriculum and curriculum.draw)
+            pausing = evaluation is not None and evaluation.due(progress.episodes, progress.evaluated_at)
             try:
-                launched = collector.fill(launched, cfg.run.episodes, lambda k: seed * 100_003 + k,
-                                          agent.start_episode, reset_failed)
+                launched = collector.fill(launched, launched if pausing else cfg.run.episodes,
+                                          lambda k: seed * 100_003 + k, agent.start_episode, reset_failed)
                 if not collector.active():
-                    _wait_for_bridges(bridges)
+                    if pausing:
+                        evaluate()
+                    else:
+                        _wait_for_bridges(bridges)
                     continue
                 tick = collector.tick(agent.act, between=learn, tolerate_faults=bridges.discover)
                 for i, err in tick.failed:
@@ -272,6 +294,9 @@ def _loop(cfg: TrainConfig, agent: Agent, envs: list[MazeNavEnv | None], bridges
             progress.time_agent += time.perf_counter() - t4
             if cfg.run.step_budget and progress.steps >= cfg.run.step_budget:
                 break
+        if (evaluation is not None and not stop.signal and not collector.active()
+                and evaluation.due(progress.episodes, progress.evaluated_at)):
+            evaluate()  # the one due at the trial's last episode
         if stop.signal:
             progress.aborted += len(collector.active())  # running episodes are not resumed
         progress.wall = time.monotonic() - started

@@ -1,0 +1,77 @@
+"""Periodic deterministic evaluation during training (``run.eval_every``).
+
+A run's last checkpoint can be its worst policy (scenario 1, seed 0: eval_sr 0.57 after a better
+policy earlier). Every ``run.eval_every`` training episodes the loop lets the running episodes
+finish, then runs ``run.eval_episodes`` deterministic episodes of the task the trial is for, the
+same seeded ones each time: the scenario from the jittered start (``eval.*``), or with
+``run.anywhere`` seeded start/goal pairs over the whole maze (whatever bound a curriculum is at).
+Each evaluation is a line of ``evaluations.jsonl``; the best one (eval_sr, then AS) is kept as
+``best.pt`` beside the last ``checkpoint.pt``, with ``best.json``. ``hddpg export --checkpoint``
+takes either.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+from tqdm import tqdm
+
+from hddpg.overwrite import atomic_output
+from trainer.agent import Agent
+from trainer.config import TrainConfig
+from trainer.env import MazeNavEnv
+from trainer.episode_draw import PAIR_STEPS
+
+BEST, BEST_JSON, EVALUATIONS = "best.pt", "best.json", "evaluations.jsonl"
+
+
+def evaluation_config(cfg: TrainConfig) -> TrainConfig:
+    """What a periodic evaluation runs: the trial's task, deterministic, in the sim as configured
+    (no domain randomisation), over the whole maze when the trial draws pairs."""
+    out = copy.deepcopy(cfg)
+    out.run.anywhere_max_cells = 0
+    out.realism.randomize = False
+    return out
+
+
+class PeriodicEvaluation:
+    """When to evaluate, how, and which evaluation was the best so far."""
+
+    def __init__(self, cfg: TrainConfig, out: Path, best: dict[str, Any] | None = None) -> None:
+        self.cfg = evaluation_config(cfg)
+        self.every = cfg.run.eval_every
+        self.episodes = cfg.run.eval_episodes
+        self.out = out
+        self.best = best
+
+    def due(self, episodes: int, last_at: int) -> bool:
+        """Whether an evaluation is due after ``episodes`` training episodes (the last at ``last_at``)."""
+        return episodes // self.every > last_at // self.every
+
+    def run(self, agent: Agent, links: list[Any], episodes: int, steps: int,
+            make_env: Callable[..., MazeNavEnv], save_best: Callable[[Path], None]) -> dict[str, Any]:
+        """Evaluate ``agent`` on every live link; log it, and keep it as the best when it is."""
+        from trainer.evaluate import CheckpointPolicy, run_episodes, summarise
+
+        ec = self.cfg.eval
+        envs = [make_env(self.cfg, link, jitter=(ec.jitter_xy, ec.jitter_yaw),
+                         max_steps=PAIR_STEPS if self.cfg.run.anywhere else None) for link in links if link]
+        began = time.monotonic()
+        with tqdm(total=self.episodes, disable=True) as bar:
+            records = run_episodes(CheckpointPolicy(agent), envs, self.episodes, ec.seed, bar)
+        result = {"episode": episodes, "total_steps": steps,
+                  **summarise(records, task="pairs" if self.cfg.run.anywhere else f"scenario {self.cfg.run.scenario}"),
+                  "seconds": round(time.monotonic() - began, 1)}
+        if self.best is None or (result["eval_sr"], result["as"]) > (self.best["eval_sr"], self.best["as"]):
+            self.best = result
+            save_best(self.out / BEST)
+            with atomic_output(self.out / BEST_JSON) as tmp:
+                tmp.write_text(json.dumps(result, indent=2))
+        result["best"] = self.best["episode"]
+        with open(self.out / EVALUATIONS, "a") as f:
+            f.write(json.dumps(result) + "\n")
+        return result
