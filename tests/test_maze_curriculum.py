@@ -90,3 +90,13 @@ def test_training_with_the_curriculum_and_the_geodesic_reward(tmp_path: Path):
         assert json.loads(r.stdout.splitlines()[-1])["trials"][0]["updates"] > 0
         episodes = read_episodes(out / algo / "trial_0" / "episodes.jsonl")
         assert len(episodes) == 4 and all(e["max_cells"] in (0, 1, 2) for e in episodes)
+
+
+def test_a_pair_gets_steps_for_its_own_length():
+    maze = load_maze("paper")
+    draw = MazeDraw(maze, steps_per_move=60, max_steps=600)
+    for seed in range(50):
+        p = draw.draw(seed)
+        moves = int(draw.moves(maze.cell_of(*p["start"][:2]))[maze.cell_of(*p["goal"])])
+        assert p["max_steps"] == min(60 * (moves + 1), 600)
+    assert "max_steps" not in MazeDraw(maze).draw(1)  # the run's episode length for every pair

@@ -56,6 +56,9 @@ class RunConfig:
                                        "this, until it spans the maze (trainer/curriculum.py; 0: a fixed bound)",
                                   min=0.0, max=1.0)
     anywhere_window: int = option(50, "run.anywhere_grow: episodes whose success rate decides a growth", min=1)
+    anywhere_steps_per_move: int = option(0, "run.anywhere: an episode may take this many steps per cell move "
+                                             "between its start and goal, plus one move's worth, at most "
+                                             "max_steps (0: max_steps for every pair)", min=0)
     torch_threads: int = option(0, "torch intra-op threads (0: this training's share of the cores it may use, "
                                    "less one for its bridges; at least 1)", min=0)
     device: str = option("auto", "where the networks learn: cpu, cuda, or auto (cuda when torch sees a GPU)",

@@ -23,10 +23,14 @@ PAIR_STEPS = 1000
 class MazeDraw:
     """Start and goal cells over the cells reachable from the maze's start."""
 
-    def __init__(self, maze: Maze, *, max_cells: int = 0) -> None:
-        """``max_cells``: goals at most this many cell moves from the start cell (0: anywhere)."""
+    def __init__(self, maze: Maze, *, max_cells: int = 0, steps_per_move: int = 0, max_steps: int = 0) -> None:
+        """``max_cells``: goals at most this many cell moves from the start cell (0: anywhere);
+        ``steps_per_move``: each episode may take this many steps per cell move of its pair, plus
+        one move's worth, at most ``max_steps`` (0: the run's episode length)."""
         self.maze = maze
         self.max_cells = max_cells
+        self.steps_per_move = steps_per_move
+        self.max_steps = max_steps
         reach = maze.bfs(maze.cell_of(*maze.start[:2]))
         self.cells = [(int(i), int(j)) for i, j in zip(*np.nonzero(reach >= 0))]
         self._moves: dict[tuple[int, int], np.ndarray] = {}
@@ -49,7 +53,11 @@ class MazeDraw:
         goals = self.goals_from(start)
         goal = goals[int(rng.integers(len(goals)))]
         yaw = float(rng.uniform(-math.pi, math.pi))
-        return {"start": [*self.maze.cell_center(*start), yaw], "goal": list(self.maze.cell_center(*goal))}
+        out: dict[str, Any] = {"start": [*self.maze.cell_center(*start), yaw], "goal": list(self.maze.cell_center(*goal))}
+        if self.steps_per_move:
+            steps = self.steps_per_move * (int(self.moves(start)[goal]) + 1)
+            out["max_steps"] = min(steps, self.max_steps) if self.max_steps else steps
+        return out
 
     def tour(self, seed: int, n: int, start: tuple[float, float]) -> list[tuple[float, float]]:
         """``n`` goals in turn from ``start``: each the centre of a random cell other than the
@@ -67,4 +75,5 @@ def anywhere_draw(cfg: TrainConfig) -> MazeDraw | None:
     """The draw ``run.anywhere`` asks for, over the maze ``bridge.maze`` (None when off)."""
     if not cfg.run.anywhere:
         return None
-    return MazeDraw(load_maze(cfg.bridge.maze), max_cells=cfg.run.anywhere_max_cells)
+    return MazeDraw(load_maze(cfg.bridge.maze), max_cells=cfg.run.anywhere_max_cells,
+                    steps_per_move=cfg.run.anywhere_steps_per_move, max_steps=cfg.run.max_steps)

@@ -120,6 +120,7 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
         if pairs < 1:
             raise ConfigError(f"--pairs must be a positive number of start/goal pairs, got {pairs}")
         cfg.run.anywhere, cfg.run.anywhere_max_cells, cfg.run.goal = True, 0, []
+        cfg.run.anywhere_steps_per_move = 0  # every pair gets max_steps (PAIR_STEPS)
         episodes, max_steps = pairs, max_steps or PAIR_STEPS
     else:
         cfg.run.anywhere = False  # the scenario's start and goal, whatever the training drew

@@ -33,7 +33,7 @@ def evaluation_config(cfg: TrainConfig) -> TrainConfig:
     """What a periodic evaluation runs: the trial's task, deterministic, in the sim as configured
     (no domain randomisation), over the whole maze when the trial draws pairs."""
     out = copy.deepcopy(cfg)
-    out.run.anywhere_max_cells = 0
+    out.run.anywhere_max_cells = out.run.anywhere_steps_per_move = 0
     out.realism.randomize = False
     return out
 

@@ -3,7 +3,8 @@
 #       --seed 1 --out runs/maze
 # Each episode starts in a random free cell with a random yaw and drives to another one (HIRO's
 # AntMaze protocol), first at most two cell moves away; the bound grows by one move whenever half
-# of the last 50 episodes reached their goal (a curriculum). The high level's progress term is
+# of the last 50 episodes reached their goal (a curriculum); a pair gets steps for its length.
+# The high level's progress term is
 # measured along the maze (geodesic). Every 200 episodes, 20 seeded pairs over the whole maze are
 # evaluated deterministically and the best checkpoint is kept as best.pt (docs/training.md,
 # "The maze-wide policy", has what these runs showed).
@@ -14,6 +15,7 @@ run:
   anywhere_max_cells: 2
   anywhere_grow: 0.5
   anywhere_window: 50
+  anywhere_steps_per_move: 60   # a pair k cell moves apart gets 60 (k + 1) steps, at most max_steps
   eval_every: 200
   eval_episodes: 20
   checkpoint_every: 20
