@@ -4,8 +4,7 @@
 # Each episode starts in a random free cell with a random yaw and drives to another one (HIRO's
 # AntMaze protocol), first at most two cell moves away; the bound grows by one move whenever half
 # of the last 50 episodes reached their goal (a curriculum); a pair gets steps for its length.
-# The high level's progress term is
-# measured along the maze (geodesic). Every 200 episodes, 20 seeded pairs over the whole maze are
+# The high level's progress term is measured along the maze (geodesic). Every 200 episodes, 20 seeded pairs over the whole maze are
 # evaluated deterministically and the best checkpoint is kept as best.pt (docs/training.md,
 # "The maze-wide policy", has what these runs showed).
 run:
