@@ -240,3 +240,27 @@ def test_bench_paper_writes_the_tables_and_curves_and_keeps_finished_trials(tmp_
     assert json.loads(report.stdout)["missing"] == ["s1 ddpg trial 2", "s1 hddpg trial 2"]
     assert not (tmp_path / "runs" / "s1" / "ddpg" / "trial_1").exists()  # nothing was trained
     assert "Not run yet: s1 ddpg trial 2, s1 hddpg trial 2." in (tmp_path / "docs" / "results.md").read_text()
+
+
+def test_bench_paper_keeps_compact_results_that_a_new_machine_reports_from(tmp_path: Path):
+    """--keep DIR: the finished trials' compact results, committed, are enough for another clone
+    to build the page (and to skip those trials) without the run folders."""
+    def paper(out: Path, *extra: str) -> list[str]:
+        return [sys.executable, "-m", "hddpg", "bench", "paper", "--scenarios", "1", "--algos", "ddpg",
+                "--trials", "1", "--episodes", "2", "--eval-episodes", "2", "--set", "run.max_steps=15",
+                "--set", "learn.batch_size=16", "--out", str(out), "--keep", str(tmp_path / "kept"),
+                "--results", str(tmp_path / "docs" / "results.md"), "--quiet", "--json", *extra]
+
+    first = subprocess.run(paper(tmp_path / "runs"), capture_output=True, text=True, timeout=300)
+    assert first.returncode == 0, first.stderr[-2000:]
+    kept = tmp_path / "kept" / "s1" / "ddpg"
+    assert {p.name for p in (kept / "trial_0").iterdir()} >= {"result.json", "summary.json", "episodes.jsonl"}
+    assert (kept / "config.yaml").is_file() and not list(kept.rglob("*.pt"))
+    (tmp_path / "docs" / "results.md").unlink()
+    elsewhere = subprocess.run(paper(tmp_path / "other_machine", "--report-only"), capture_output=True, text=True,
+                               timeout=120)
+    assert elsewhere.returncode == 0, elsewhere.stderr[-2000:]
+    assert json.loads(elsewhere.stdout)["trials"] == json.loads(first.stdout)["trials"]
+    assert "| DDPG | SR |" in (tmp_path / "docs" / "results.md").read_text()
+    assert (tmp_path / "docs" / "curves_s1.png").stat().st_size > 10_000
+    assert not (tmp_path / "other_machine").exists()  # nothing was trained there

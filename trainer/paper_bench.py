@@ -4,7 +4,10 @@ by 100 deterministic evaluation episodes; then ``results.md`` with the paper's t
 learning curves.
 
 Interrupted runs resume where they stopped: finished trials are kept, a running one continues
-from its checkpoint.
+from its checkpoint. ``--keep DIR`` copies each finished trial's compact results (result.json,
+summary.json, episodes.jsonl, evaluations.jsonl, config.yaml) into DIR (e.g. under docs/results/,
+committed): a trial found there is not run again, and ``--report-only`` builds the page and the
+curves from them, so the protocol can be carried over several days and machines.
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import shutil
 import time
 from pathlib import Path
 from typing import Any
@@ -39,6 +43,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--eval-episodes", type=int, default=100, help="evaluation episodes per trial")
     parser.add_argument("--out", type=Path, required=True, help="folder of the runs")
     parser.add_argument("--results", type=Path, default=Path("docs/results.md"), help="results page to write")
+    parser.add_argument("--keep", type=Path, metavar="DIR",
+                        help="copy each finished trial's compact results here (e.g. docs/results/paper); trials "
+                             "found here count as finished")
     parser.add_argument("--report-only", action="store_true",
                         help="train nothing: write the page from the trials whose training finished "
                              "(evaluating those not evaluated yet)")
@@ -55,9 +62,13 @@ def _trial(args: argparse.Namespace, scenario: int, algo: str, trial: int) -> di
     from trainer.runner import train_trial
 
     folder = args.out / f"s{scenario}" / algo / f"trial_{trial}"
-    done = folder / "result.json"
-    if done.is_file():
-        return json.loads(done.read_text())
+    kept = _kept(args, scenario, algo, trial) if args.keep else None
+    if (folder / "result.json").is_file():
+        if kept is not None:
+            _keep(folder, kept)
+        return json.loads((folder / "result.json").read_text())
+    if kept is not None and (kept / "result.json").is_file():
+        return json.loads((kept / "result.json").read_text())
     overrides = list(args.set) + [f"run.seed={trial}"]
     if args.episodes:
         overrides.append(f"run.episodes={args.episodes}")
@@ -73,10 +84,39 @@ def _trial(args: argparse.Namespace, scenario: int, algo: str, trial: int) -> di
               "wall_time_s": summary["wall_time_s"], "eval_sr": ev["eval_sr"], "eval_as": ev["as"],
               "mean_episode_length": ev["mean_episode_length"], "collisions": ev["collisions"],
               "timeouts": ev["timeouts"], "session_s": round(time.monotonic() - started, 1)}
-    done.write_text(json.dumps(result, indent=2))
+    (folder / "result.json").write_text(json.dumps(result, indent=2))
+    if kept is not None:
+        _keep(folder, kept)
     log.info("s%d %s trial %d: train_sr %.3f AS %.1f eval_sr %.2f (%.0f s)", scenario, algo, trial,
              result["train_sr"], result["as"], result["eval_sr"], result["wall_time_s"])
     return result
+
+
+def _kept(args: argparse.Namespace, scenario: int, algo: str, trial: int) -> Path:
+    """Where ``--keep`` holds a trial's compact results."""
+    return args.keep / f"s{scenario}" / algo / f"trial_{trial}"
+
+
+COMPACT = ("result.json", "summary.json", "episodes.jsonl", "evaluations.jsonl", "best.json")
+"""A finished trial's files that ``--keep`` copies (no checkpoints, no event files)."""
+
+
+def _keep(folder: Path, kept: Path) -> None:
+    """Copy a finished trial's compact results (and its run's config) to ``kept``."""
+    kept.mkdir(parents=True, exist_ok=True)
+    for name in COMPACT:
+        if (folder / name).is_file():
+            shutil.copy2(folder / name, kept / name)
+    if (folder.parent / "config.yaml").is_file():
+        shutil.copy2(folder.parent / "config.yaml", kept.parent / "config.yaml")
+
+
+def _trial_folder(args: argparse.Namespace, scenario: int, algo: str, trial: int) -> Path:
+    """The folder holding a trial's results: its run folder, or the kept copy."""
+    folder = args.out / f"s{scenario}" / algo / f"trial_{trial}"
+    if args.keep and not (folder / "episodes.jsonl").is_file():
+        return _kept(args, scenario, algo, trial)
+    return folder
 
 
 def results_markdown(results: list[dict[str, Any]], args: argparse.Namespace) -> str:
@@ -128,12 +168,12 @@ def run(args: argparse.Namespace) -> int:
     for s in args.scenarios:
         for algo in args.algos:
             for t in range(args.trials):
-                folder = args.out / f"s{s}" / algo / f"trial_{t}"
+                folder = _trial_folder(args, s, algo, t)
                 if args.report_only and not any((folder / f).is_file() for f in ("result.json", "summary.json")):
                     missing.append(f"s{s} {algo} trial {t + 1}")
                     continue
                 results.append(_trial(args, s, algo, t))
-        finished = [args.out / f"s{s}" / r["algo"] / f"trial_{r['trial']}" for r in results if r["scenario"] == s]
+        finished = [_trial_folder(args, s, r["algo"], r["trial"]) for r in results if r["scenario"] == s]
         if finished:
             plot(finished, args.results.parent / f"curves_s{s}.png")
     args.results.parent.mkdir(parents=True, exist_ok=True)
