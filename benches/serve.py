@@ -6,6 +6,10 @@ The server runs as its own process (``hddpg serve``); this benchmark publishes s
 to it over loopback, one scan at a time, and waits for each command. ``latency_*`` is measured
 inside the server (arrival in the subscriber callback to the command's publication);
 ``round_trip_*`` adds both Zenoh hops as seen from here.
+
+``--localize`` measures the server twice in one run, as shipped and with ``--localize``, on the
+sim's scan and map at the maze's start (every scan matched against the map), and reports the
+localised figures beside the plain ones with their ratio.
 """
 
 from __future__ import annotations
@@ -30,6 +34,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of ``hddpg bench serve``."""
     parser.add_argument("--bundle", type=Path, default=DEFAULT_BUNDLE, help="policy bundle")
     parser.add_argument("--scans", type=int, default=3000, help="scans sent (default 3000)")
+    parser.add_argument("--localize", action="store_true",
+                        help="also measure the server with --localize (the sim's scans and map), in the same run")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -86,16 +92,33 @@ def _inference_ratio(bundle_path: Path, repeats: int = 3000) -> dict[str, float 
             "onnx_to_torch_ratio": round(onnx_us / torch_us, 3)}
 
 
-def run(args: argparse.Namespace) -> int:
-    """Measure and print the figures."""
+def _sim_scan_and_map() -> tuple[np.ndarray, dict[str, float], bytes]:
+    """The ideal lidar's ranges at the paper maze's start, its scan fields, and the maze's map."""
+    from hddpg.messages import encode_grid
+    from sim_bridge.config import SimConfig
+    from sim_bridge.maze import load_maze
+    from sim_bridge.simulator import MazeSim
+    from sim_bridge.visuals import MAP_RESOLUTION, occupancy
+
+    maze, cfg = load_maze("paper"), SimConfig()
+    sim = MazeSim(maze, cfg)
+    sim.reset(goal=maze.scenario_goal(1))
+    r = sim.observe()
+    cells, origin = occupancy(maze, cfg.walls.thickness)
+    return r.ranges, r.scan_fields, encode_grid(0, cells, resolution=MAP_RESOLUTION, origin=origin)
+
+
+def _measure(bundle: Path, scans: int, *, localize: bool) -> dict[str, object]:
+    """One server process: start-up, latency over ``scans`` scans, memory."""
     from hddpg.messages import encode_odom, encode_scan
-    from hddpg.zenoh_link import free_port, loopback, make_config, open_session
+    from hddpg.zenoh_link import declare_latched_publisher, free_port, loopback, make_config, open_session
 
     port = free_port()
     t0 = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-m", "hddpg", "serve", "--bundle", str(args.bundle),
+    proc = subprocess.Popen([sys.executable, "-m", "hddpg", "serve", "--bundle", str(bundle),
                              "--goal", "-2.5,2.5", "--namespace", "bench", "--listen", loopback(port),
-                             "--json"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+                             "--json", *(["--localize"] if localize else [])],
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     assert proc.stdout is not None
     ready = json.loads(proc.stdout.readline())
     startup = time.perf_counter() - t0
@@ -107,17 +130,27 @@ def run(args: argparse.Namespace) -> int:
             session.declare_subscriber("bench/policy/status", lambda s: statuses.put(s.payload.to_bytes()))]
     scan_pub = session.declare_publisher("bench/scan", express=True)
     odom_pub = session.declare_publisher("bench/odom", express=True)
+    map_pub = None
+    if localize:
+        sim_ranges, fields, grid = _sim_scan_and_map()
+        map_pub = declare_latched_publisher(session, "bench/map")
+        map_pub.put(grid)
+    else:
+        fields = {"angle_min": 0.0, "angle_increment": 2 * math.pi / 360, "range_min": 0.12, "range_max": 3.5,
+                  "scan_time": 0.2}
     time.sleep(0.5)
     rng = np.random.default_rng(1)
     rtts = []
     try:
-        for k in range(args.scans + 100):
+        for k in range(scans + 100):
             stamp = k * 50_000_000
-            ranges = rng.uniform(0.3, 4.0, 360).astype(np.float32)
-            ranges[ranges > 3.5] = np.inf
+            if localize:
+                ranges = sim_ranges
+            else:
+                ranges = rng.uniform(0.3, 4.0, 360).astype(np.float32)
+                ranges[ranges > 3.5] = np.inf
             odom_pub.put(encode_odom(stamp, 0.5 + 1e-4 * (k % 50), 0.5, 0.0, 0.1, 0.0))
-            payload = encode_scan(stamp, ranges, angle_min=0.0, angle_increment=2 * math.pi / 360,
-                                  range_min=0.12, range_max=3.5, scan_time=0.2)
+            payload = encode_scan(stamp, ranges, **fields)
             while not cmds.empty():
                 cmds.get()
             sent = time.perf_counter()
@@ -133,11 +166,13 @@ def run(args: argparse.Namespace) -> int:
     finally:
         for sub in subs:
             sub.undeclare()
+        if map_pub is not None:
+            map_pub.undeclare()
         session.close()
         proc.terminate()
         proc.wait(10)
     rt = np.array(rtts) * 1e3
-    result = {
+    out: dict[str, object] = {
         "scans": len(rtts),
         "latency_ms_p50": status.get("latency_p50_ms"),
         "latency_ms_p99": status.get("latency_p99_ms"),
@@ -146,8 +181,19 @@ def run(args: argparse.Namespace) -> int:
         "rss_mb": round(rss, 1),
         "peak_rss_mb": round(hwm, 1),
         "startup_s": round(startup, 3),
-        **_inference_ratio(args.bundle),
-        "bundle": str(args.bundle),
     }
+    if localize:
+        out["localization"] = status.get("localization")
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    """Measure and print the figures."""
+    result = _measure(args.bundle, args.scans, localize=False)
+    if args.localize:
+        loc = _measure(args.bundle, args.scans, localize=True)
+        result["localized"] = loc
+        result["localized_latency_ratio_p50"] = round(loc["latency_ms_p50"] / result["latency_ms_p50"], 2)  # type: ignore[operator]
+    result.update({**_inference_ratio(args.bundle), "bundle": str(args.bundle)})
     emit(result, args.json)
     return 0

@@ -38,7 +38,8 @@ class MapLocalizer:
         self.frame_id = grid.frame_id
         self.far = 2.0 * self.options.inlier_distance
         self.field = distance_field(occupied, grid.resolution, self.far)
-        self.grad_y, self.grad_x = np.gradient(self.field, grid.resolution)
+        grad_y, grad_x = np.gradient(self.field, grid.resolution)
+        self._layers = np.stack([self.field, grad_x, grad_y], axis=-1)  # sampled together, one lookup
         self.correction = np.zeros(3)  # (tx, ty, t_yaw): map pose = correction (+) odometry pose
         self.matches = 0
         self.rejected = 0
@@ -127,15 +128,12 @@ class MapLocalizer:
         inside = (u >= 0) & (v >= 0) & (u < cols - 1) & (v < rows - 1)
         i = np.clip(np.floor(v).astype(int), 0, rows - 2)
         j = np.clip(np.floor(u).astype(int), 0, cols - 2)
-        fu, fv = np.clip(u - j, 0, 1), np.clip(v - i, 0, 1)
-
-        def lerp(a: np.ndarray) -> np.ndarray:
-            top = a[i, j] * (1 - fu) + a[i, j + 1] * fu
-            bottom = a[i + 1, j] * (1 - fu) + a[i + 1, j + 1] * fu
-            return top * (1 - fv) + bottom * fv
-
-        return (np.where(inside, lerp(self.field), self.far), np.where(inside, lerp(self.grad_x), 0.0),
-                np.where(inside, lerp(self.grad_y), 0.0))
+        fu, fv = np.clip(u - j, 0, 1)[:, None], np.clip(v - i, 0, 1)[:, None]
+        a = self._layers
+        top = a[i, j] * (1 - fu) + a[i, j + 1] * fu
+        bottom = a[i + 1, j] * (1 - fu) + a[i + 1, j + 1] * fu
+        d, gx, gy = np.where(inside[:, None], top * (1 - fv) + bottom * fv, (self.far, 0.0, 0.0)).T
+        return d, gx, gy
 
 
 def distance_field(occupied: np.ndarray, resolution: float, far: float) -> np.ndarray:

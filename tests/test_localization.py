@@ -120,3 +120,13 @@ def test_a_bad_server_key_fails_before_anything_starts():
                    "localize.gain", "<= 1.0")
     one_line_error(hddpg("evaluate", "--checkpoint", "x.pt", "--serve-set", "localize.enabled=true", timeout=60),
                    "--serve-set configures the servers of a served bundle")
+
+
+def test_the_serve_bench_measures_the_localised_server_beside_the_plain_one():
+    r = hddpg("bench", "serve", "--scans", "30", "--localize", "--json", timeout=300)
+    assert r.returncode == 0, r.stderr
+    result = json.loads(r.stdout)
+    assert result["scans"] == result["localized"]["scans"] == 30
+    loc = result["localized"]["localization"]
+    assert loc["map"] is True and loc["matches"] > 0 and loc["rejected"] == 0
+    assert result["localized_latency_ratio_p50"] > 0
