@@ -72,6 +72,14 @@ def test_evaluate_pairs_of_a_served_bundle_with_a_picture(tmp_path: Path):
     assert plot.stat().st_size > 10_000
 
 
+def test_evaluate_pairs_within_a_number_of_cell_moves():
+    result = _evaluate_bundle("--pairs", "2", "--pair-cells", "2", "--seed", "4", "--max-steps", "30")
+    assert result["pairs"] == 2 and result["pair_cells"] == 2
+    r = subprocess.run([sys.executable, "-m", "hddpg", "evaluate", "--bundle", str(BUNDLE), "--pair-cells", "2"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "--pair-cells bounds the pairs of --pairs N" in r.stderr
+
+
 def test_a_reset_without_a_goal_ends_only_on_collision_or_time_out():
     from sim_bridge.reset import ResetError, parse_reset
 

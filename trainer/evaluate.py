@@ -95,14 +95,15 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
              seed: int | None = None, envs: int = 1, connect: list[str] | None = None,
              listen: list[str] | None = None, scenario: int | None = None, max_steps: int | None = None,
              plot: Path | None = None, gif: Path | None = None, quiet: bool = False, sim_config: list[Path] | None = None,
-             sim_set: list[str] | None = None, pairs: int | None = None,
+             sim_set: list[str] | None = None, pairs: int | None = None, pair_cells: int | None = None,
              serve_set: list[str] | None = None) -> dict[str, Any]:
     """Run the deterministic policy of a ``checkpoint`` (from this process) or of a ``bundle``
     (served by ``hddpg serve`` processes) for ``episodes`` episodes; the metrics (a progress bar
     on stderr unless ``quiet``), with ``plot`` a PNG of every episode's path and the subgoals on
     the maze, with ``gif`` an animated GIF of the first episode. ``pairs`` N evaluates N seeded
     random start/goal pairs over the maze instead (:mod:`trainer.episode_draw`), each at most
-    ``max_steps`` (default :data:`PAIR_STEPS`) long. ``serve_set`` overrides the servers' config
+    ``max_steps`` (default :data:`PAIR_STEPS`) long, with ``pair_cells`` K goals at most K cell moves
+    from their start. ``serve_set`` overrides the servers' config
     (``KEY=VALUE``, a bundle only)."""
     if (checkpoint is None) == (bundle is None):
         raise ConfigError("evaluate takes exactly one of a checkpoint and a bundle")
@@ -116,10 +117,13 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
         source = {"bundle": str(bundle)}
     if scenario is not None:
         cfg.run.scenario = scenario
+    if pair_cells is not None and (pairs is None or pair_cells < 1):
+        raise ConfigError(f"--pair-cells bounds the pairs of --pairs N: give --pairs, and a bound of at least "
+                          f"1 cell move (got {pair_cells})")
     if pairs is not None:
         if pairs < 1:
             raise ConfigError(f"--pairs must be a positive number of start/goal pairs, got {pairs}")
-        cfg.run.anywhere, cfg.run.anywhere_max_cells, cfg.run.goal = True, 0, []
+        cfg.run.anywhere, cfg.run.anywhere_max_cells, cfg.run.goal = True, pair_cells or 0, []
         cfg.run.anywhere_steps_per_move = 0  # every pair gets max_steps (PAIR_STEPS)
         episodes, max_steps = pairs, max_steps or PAIR_STEPS
     else:
@@ -146,7 +150,8 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
             policy.close()
     finally:
         bridges.close()
-    where = {"pairs": len(records)} if pairs is not None else {"scenario": cfg.run.scenario}
+    where = ({"pairs": len(records), **({"pair_cells": pair_cells} if pair_cells else {})} if pairs is not None
+             else {"scenario": cfg.run.scenario})
     result = summarise(records, **source, seed=seed, algo=cfg.run.algo, **where)
     if sim_args:
         result["sim_config"] = [str(f) for f in sim_config or []]

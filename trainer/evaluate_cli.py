@@ -69,6 +69,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--pairs", type=int, metavar="N",
                         help="N seeded random start/goal pairs over the maze (a random free cell and yaw to a "
                              "random free cell, at most 1000 steps unless --max-steps) instead of the scenario")
+    parser.add_argument("--pair-cells", type=int, metavar="K",
+                        help="with --pairs: goals at most K cell moves from their start along the maze's shortest "
+                             "path (default: anywhere)")
     parser.add_argument("--max-steps", type=int, help="steps per episode (default: the scenario's)")
     parser.add_argument("--envs", type=int, default=1, help="environments evaluated at once")
     parser.add_argument("--sim-config", action="append", default=[], type=Path, metavar="FILE",
@@ -124,7 +127,7 @@ def run(args: argparse.Namespace) -> int:
     result = evaluate(args.checkpoint, bundle=args.bundle, episodes=args.episodes, seed=args.seed,
                       envs=args.envs, connect=args.connect, listen=args.listen, scenario=args.scenario,
                       max_steps=args.max_steps, plot=args.plot, gif=args.gif, quiet=args.quiet,
-                      sim_config=args.sim_config, sim_set=args.sim_set, pairs=args.pairs,
+                      sim_config=args.sim_config, sim_set=args.sim_set, pairs=args.pairs, pair_cells=args.pair_cells,
                       serve_set=args.serve_set)
     emit(result, args.json)
     return 0
