@@ -136,14 +136,20 @@ def test_malformed_commands_do_not_stop_the_bridge(session, link):
     pub.put(encode_twist(float("nan"), 0.0))
     pub.put(encode_twist(0.1, float("inf")))
     pub.put(encode_twist(9.0, -9.0))
-    # a reset is handled after the commands above (the bridge serves its inbox in order) and
-    # waits for its own event and scan, past those the accepted commands caused
+    expected = {"not_cdr": 3, "truncated": 1, "wrong_type": 2, "non_finite": 2, "clipped": 1}
+
+    def rejected() -> dict[str, int]:
+        stats = link.query(keys.SIM_STATS)
+        return {k: stats["rejected"][k] - before["rejected"][k] for k in stats["rejected"]}
+
+    # every command above handled before the reset: Zenoh does not order a put and a later query
+    # of the same session, and a command handled after the reset would answer the step below
+    wait_until(lambda: rejected() == expected, "the bridge to count the nine commands")
     link.reset({})
     msg = link.step(0.2, 0.0)  # still serving
     assert msg.scan.stamp_ns > 0
     stats = link.query(keys.SIM_STATS)
-    rejected = {k: stats["rejected"][k] - before["rejected"][k] for k in stats["rejected"]}
-    assert rejected == {"not_cdr": 3, "truncated": 1, "wrong_type": 2, "non_finite": 2, "clipped": 1}
+    assert rejected() == expected
     assert stats["commands"] - before["commands"] == 4  # two stops, one clipped, one good
     pub.undeclare()
 
