@@ -139,6 +139,11 @@ def _measure(bundle: Path, scans: int, *, localize: bool) -> dict[str, object]:
         fields = {"angle_min": 0.0, "angle_increment": 2 * math.pi / 360, "range_min": 0.12, "range_max": 3.5,
                   "scan_time": 0.2}
     time.sleep(0.5)
+    if localize:  # measure the localising server only: wait until its status says the map came
+        deadline = time.monotonic() + 30.0
+        while not (json.loads(statuses.get(timeout=max(deadline - time.monotonic(), 0.01)))
+                   .get("localization") or {}).get("map"):
+            pass
     rng = np.random.default_rng(1)
     rtts = []
     try:
