@@ -94,18 +94,16 @@ def _inference_ratio(bundle_path: Path, repeats: int = 3000) -> dict[str, float 
 
 def _sim_scan_and_map() -> tuple[np.ndarray, dict[str, float], bytes]:
     """The ideal lidar's ranges at the paper maze's start, its scan fields, and the maze's map."""
-    from hddpg.messages import encode_grid
     from sim_bridge.config import SimConfig
     from sim_bridge.maze import load_maze
     from sim_bridge.simulator import MazeSim
-    from sim_bridge.visuals import MAP_RESOLUTION, occupancy
+    from sim_bridge.visuals import map_message
 
     maze, cfg = load_maze("paper"), SimConfig()
     sim = MazeSim(maze, cfg)
     sim.reset(goal=maze.scenario_goal(1))
     r = sim.observe()
-    cells, origin = occupancy(maze, cfg.walls.thickness)
-    return r.ranges, r.scan_fields, encode_grid(0, cells, resolution=MAP_RESOLUTION, origin=origin)
+    return r.ranges, r.scan_fields, map_message(maze, cfg.walls.thickness)
 
 
 def _measure(bundle: Path, scans: int, *, localize: bool) -> dict[str, object]:

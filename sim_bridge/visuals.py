@@ -60,6 +60,12 @@ def occupancy(maze: Maze, thickness: float, resolution: float = MAP_RESOLUTION,
     return np.where(walls, OCCUPIED, FREE).astype(np.int8), (ox, oy)
 
 
+def map_message(maze: Maze, thickness: float, stamp: int = 0) -> bytes:
+    """The maze's walls as the ``nav_msgs/msg/OccupancyGrid`` the sim publishes on ``map``."""
+    cells, origin = occupancy(maze, thickness)
+    return encode_grid(stamp, cells, resolution=MAP_RESOLUTION, origin=origin)
+
+
 def static_transforms(sim: MazeSim) -> list[FrameTransform]:
     """``map`` -> ``odom`` (identity) and ``base_footprint`` -> ``base_scan`` at the model's lidar site."""
     x, y, z = (float(v) for v in sim.model.site("lidar").pos)
@@ -78,8 +84,7 @@ class SimVisuals:
                          for name in ("tf_static", "map", keys.SIM_GOAL)}
         stamp = sim.time_ns
         self._latched["tf_static"].put(encode_tf(stamp, static_transforms(sim)))
-        cells, origin = occupancy(sim.maze, wall_thickness)
-        self._latched["map"].put(encode_grid(stamp, cells, resolution=MAP_RESOLUTION, origin=origin))
+        self._latched["map"].put(map_message(sim.maze, wall_thickness, stamp))
 
     def odometry(self, r: StepResult) -> None:
         """``odom`` -> ``base_footprint`` at the pose the odometry of ``r`` carries."""

@@ -22,16 +22,11 @@ from policy_server.controller import NO_MAP, RUNNING, NavigationController
 from sim_bridge.config import SimConfig
 from sim_bridge.maze import load_maze
 from sim_bridge.simulator import MazeSim
-from sim_bridge.visuals import occupancy
+from sim_bridge.visuals import map_message
 
 BUNDLE = REPO / "models" / "hddpg_s1"
 PRESET = REPO / "sim_bridge" / "configs" / "realistic.yaml"
 SLIPPERY = ["base.slip_std=0.06"]  # three times the preset's: ~5 % of the motion hidden from the odometry
-
-
-def _map_payload(maze, config: SimConfig) -> bytes:
-    cells, origin = occupancy(maze, config.walls.thickness)
-    return encode_grid(0, cells, resolution=0.05, origin=origin)
 
 
 def _drive(localize: bool, seed: int) -> tuple[str | None, list[float], list[float]]:
@@ -44,7 +39,7 @@ def _drive(localize: bool, seed: int) -> tuple[str | None, list[float], list[flo
     goal = maze.scenario_goal(1)
     ctl = NavigationController(Bundle.load(BUNDLE), ServeConfig(localize=LocalizeConfig(enabled=localize)), goal=goal)
     if localize:
-        assert ctl.on_map_payload(_map_payload(maze, config))[0]
+        assert ctl.on_map_payload(map_message(maze, config.walls.thickness))[0]
     sim.reset(goal=goal, seed=seed, max_steps=400, jitter_xy=0.1, jitter_yaw=0.785)
     r, t, odom_err, pose_err = sim.observe(), 0.0, [], []
     while r.event is None:
@@ -90,14 +85,14 @@ def test_with_localisation_on_the_robot_waits_for_the_map_and_refuses_a_bad_one(
     ok, reason = ctl.on_map_payload(empty)
     assert not ok and "no occupied cell" in reason
     maze = load_maze("paper")
-    assert ctl.on_map_payload(_map_payload(maze, SimConfig()))[0]
+    assert ctl.on_map_payload(map_message(maze, SimConfig().walls.thickness))[0]
     _scan(ctl, 2, 0.1)
     assert ctl.state == RUNNING and ctl.status()["localization"]["map"] is True
 
 
 def test_a_map_is_ignored_while_localisation_is_off():
     ctl = NavigationController(Bundle.load(BUNDLE), ServeConfig(), goal=(-2.5, 2.5))
-    ok, reason = ctl.on_map_payload(_map_payload(load_maze("paper"), SimConfig()))
+    ok, reason = ctl.on_map_payload(map_message(load_maze("paper"), SimConfig().walls.thickness))
     assert not ok and "localisation is off" in reason and ctl.localizer is None
     _scan(ctl, 1, 0.0)
     assert ctl.state == RUNNING and ctl.status()["localization"] is None
