@@ -19,6 +19,7 @@ import math
 import numpy as np
 
 from hddpg.messages import Grid, Odom, Scan
+from hddpg.task import wrap_angle
 from policy_server.config import LocalizeConfig
 
 
@@ -72,7 +73,7 @@ class MapLocalizer:
         self.last_rms = rms
         target = pose_difference(pose, (odom.x, odom.y, odom.yaw))
         delta = target - self.correction
-        delta[2] = wrap(delta[2])
+        delta[2] = wrap_angle(delta[2])
         self.correction += o.gain * delta
         return self.corrected(odom)
 
@@ -158,19 +159,14 @@ def _edge_distance(cells: np.ndarray, resolution: float, far: float) -> np.ndarr
     return np.minimum(np.maximum(out * resolution - resolution / 2, 0.0), far)
 
 
-def wrap(angle: float) -> float:
-    """``angle`` in [-pi, pi)."""
-    return (angle + math.pi) % (2 * math.pi) - math.pi
-
-
 def compose(t: np.ndarray | tuple[float, float, float], p: tuple[float, float, float]) -> tuple[float, float, float]:
     """The pose ``t (+) p``: ``p`` expressed in the frame that ``t`` maps it into."""
     c, s = math.cos(t[2]), math.sin(t[2])
-    return t[0] + c * p[0] - s * p[1], t[1] + s * p[0] + c * p[1], wrap(t[2] + p[2])
+    return t[0] + c * p[0] - s * p[1], t[1] + s * p[0] + c * p[1], wrap_angle(t[2] + p[2])
 
 
 def pose_difference(target: np.ndarray, p: tuple[float, float, float]) -> np.ndarray:
     """The transform ``t`` with ``t (+) p = target``."""
-    yaw = wrap(float(target[2]) - p[2])
+    yaw = wrap_angle(float(target[2]) - p[2])
     c, s = math.cos(yaw), math.sin(yaw)
     return np.array([target[0] - (c * p[0] - s * p[1]), target[1] - (s * p[0] + c * p[1]), yaw])

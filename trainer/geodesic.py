@@ -43,9 +43,10 @@ class MazeGeodesic:
                     if side in sides:
                         continue
                     (x0, y0), (x1, y1) = maze.cell_center(i, j), maze.cell_center(ni, nj)
-                    mx, my, c = (x0 + x1) / 2, (y0 + y1) / 2, maze.cell_size
+                    mx, my = (x0 + x1) / 2, (y0 + y1) / 2
                     sides[side] = list(range(len(points), len(points) + per_side))
-                    points += [(mx + t * c * (y1 - y0) / c, my + t * c * (x1 - x0) / c) for t in along]
+                    # along the side: across the line between the two centres, one cell long
+                    points += [(mx + t * (y1 - y0), my + t * (x1 - x0)) for t in along]
         self.points = np.array(points, dtype=np.float64).reshape(-1, 2)
         per_cell: list[list[int]] = [[] for _ in range(maze.cols * rows)]
         for side, ks in sides.items():
