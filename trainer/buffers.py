@@ -123,14 +123,26 @@ class HighBuffer(ReplayBuffer):
         return self.add(seg=seg, seg_len=len(segment), seg_first=segment[0], relabel_update=-1,
                         relabeled=values["subgoal"], next=-1, remaining=-1, **values)
 
+    def add_untried(self, *, state: np.ndarray, subgoal: tuple[float, float], reward: float) -> int:
+        """Store a subgoal that was never followed (a blocked proposal): a terminal transition
+        without a segment, which the off-policy correction leaves as it is."""
+        return self.add(state=state, subgoal=subgoal, reward=reward, next_state=state, done=1.0,
+                        seg=np.zeros(self.max_segment, dtype=np.int32), seg_len=0, seg_first=-1,
+                        relabeled=subgoal, relabel_update=-1, low_part=0.0, collided=0.0, next=-1, remaining=-1)
+
     def sample_resident(self, batch: int, low: ReplayBuffer, rng: np.random.Generator) -> np.ndarray:
-        """Positions of ``batch`` transitions whose segments are still in the low buffer."""
+        """Positions of ``batch`` transitions whose segments are still in the low buffer (or
+        that have none)."""
         n = len(self)
         pos = rng.integers(0, n, size=batch)
-        ok = low.resident(self.data["seg_first"][pos])
-        while not ok.all():  # rare: only once the low buffer has wrapped
-            pos[~ok] = rng.integers(0, n, size=int((~ok).sum()))
-            ok = low.resident(self.data["seg_first"][pos])
+
+        def ok() -> np.ndarray:
+            return (self.data["seg_len"][pos] == 0) | low.resident(self.data["seg_first"][pos])
+
+        good = ok()
+        while not good.all():  # rare: only once the low buffer has wrapped
+            pos[~good] = rng.integers(0, n, size=int((~good).sum()))
+            good = ok()
         return pos
 
     def segments(self, positions: np.ndarray, low: ReplayBuffer) -> Segment:

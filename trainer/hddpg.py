@@ -3,7 +3,8 @@ paper's Algorithm 1), as this agent runs it in each environment, top to bottom b
 
 1. an episode starts: perturb both actors with the current sigmas        :meth:`start_episode`
 2. a subgoal is due (start, reached, or 100 steps on it): the high actor
-   proposes one within 1 m of the robot (:func:`hddpg.task.subgoal_due`)  :meth:`act`
+   proposes one within 1 m of the robot (:func:`hddpg.task.subgoal_due`); optionally
+   tested against the maze's walls (:mod:`trainer.line_of_sight`)          :meth:`act`
 3. the low actor commands (v, w) toward the subgoal                       :meth:`act`
 4. store the low transition with R^l toward the subgoal; when the segment
    ends, the high transition with R^h = r^h + kappa * sum (:mod:`hddpg.task`) :meth:`observe`
@@ -28,6 +29,7 @@ import torch
 from hddpg.observation import HIGH_DIM, HIGH_GOAL, HIGH_POSITION
 from hddpg.task import (Workspace, clip_subgoal, distance, goal_shaping, high_reward, progress_reward, reached,
                         segment_step_reward, subgoal_due, weighted_low)
+from sim_bridge.maze import load_maze
 from trainer.acting import act, action_scale, clip_action
 from trainer.actor_critic import ActorCritic, UpdateSchedule
 from trainer.board import HIGH_PREFIX
@@ -38,10 +40,14 @@ from trainer.correction import off_policy_correction
 from trainer.env import COLLISION, GOAL, Frame
 from trainer.geodesic import goal_distance
 from trainer.hindsight import EpisodeLinks, hindsight_windows, relabel, relabel_high
+from trainer.line_of_sight import LineOfSight
 from trainer.networks import HighActor, HighCritic, low_networks
 from trainer.noise import ParameterNoise, actor_copies
 from trainer.state import load_state, save_state
 from trainer.update import Batch, Update, to_device
+
+UNBLOCK_DRAWS = 16
+"""Random subgoals drawn when a blocked proposal's clear part is too short to follow."""
 
 
 @dataclass
@@ -76,6 +82,8 @@ class HDDPGAgent:
         self.obs_spec = cfg.obs.spec()
         self.workspace = Workspace(*workspace)
         self.goal_distance = goal_distance(lc.goal_distance, cfg.bridge.maze)
+        self.sight = (LineOfSight(load_maze(cfg.bridge.maze), hc.subgoal_clearance)
+                      if hc.subgoal_test == "line_of_sight" else None)
         self.device = device = device_of(cfg.run.device)
         self.low = ActorCritic(*low_networks(self.obs_spec.low_dim, cfg.task, layer_norm=lc.layer_norm, device=device),
                                lc.lr_actor, lc.lr_critic)
@@ -92,7 +100,7 @@ class HDDPGAgent:
         self.low_copies = actor_copies(self.low.actor, n_envs)
         self.high_copies = actor_copies(self.high.actor, n_envs)
         self.segments = [SegmentState() for _ in range(n_envs)]
-        self.counts = [{"subgoals": 0, "subgoals_reached": 0} for _ in range(n_envs)]
+        self.counts = [self._no_counts() for _ in range(n_envs)]
         self.links = EpisodeLinks(n_envs)
         self.high_links = EpisodeLinks(n_envs)
         self.steps_since_adapt = 0
@@ -113,7 +121,7 @@ class HDDPGAgent:
         self.low_noise.perturb(self.low.actor, self.low_copies[env])
         self.high_noise.perturb(self.high.actor, self.high_copies[env])
         self.segments[env] = SegmentState()
-        self.counts[env] = {"subgoals": 0, "subgoals_reached": 0}
+        self.counts[env] = self._no_counts()
         self.links.drop(env)
         self.high_links.drop(env)
 
@@ -129,6 +137,8 @@ class HDDPGAgent:
             else:
                 actor = self.high_copies[env] if explore else self.high.actor
                 seg.subgoal = self.propose_subgoal(frame.high_obs, frame.odom.x, frame.odom.y, actor=actor)
+            if explore and self.sight is not None:
+                seg.subgoal = self.test_subgoal(env, frame, seg.subgoal)
             seg.start_state = frame.high_obs
             seg.low_indices, seg.reward, seg.needs_subgoal = [], 0.0, False
             self.counts[env]["subgoals"] += 1
@@ -151,6 +161,24 @@ class HDDPGAgent:
         angle = self.rng.uniform(-np.pi, np.pi)
         proposal = np.array([x + radius * np.cos(angle), y + radius * np.sin(angle)])
         return clip_subgoal(x, y, proposal, self.task, self.workspace)
+
+    def test_subgoal(self, env: int, frame: Frame, subgoal: tuple[float, float]) -> tuple[float, float]:
+        """The subgoal to follow in place of a training proposal (``hierarchy.subgoal_test``):
+        the proposal itself when its way is clear; else the proposal is stored as a terminal
+        high transition with ``blocked_subgoal_reward``, and its clear part is followed, or, when
+        that is too short, the longest clear part of a few random subgoals."""
+        here = (frame.odom.x, frame.odom.y)
+        if not self.sight.blocked(here, subgoal):
+            return subgoal
+        self.high_buffer.add_untried(state=frame.high_obs, subgoal=subgoal,
+                                     reward=self.cfg.hierarchy.blocked_subgoal_reward)
+        self.counts[env]["subgoals_blocked"] += 1
+        shortest = max(self.cfg.hierarchy.min_subgoal_distance, 2 * self.task.reach_radius)
+        clear = self.sight.clip(here, subgoal)
+        if distance(*here, *clear) >= shortest:
+            return clear
+        draws = [self.sight.clip(here, self.random_subgoal(*here)) for _ in range(UNBLOCK_DRAWS)]
+        return max(draws, key=lambda p: distance(*here, *p))
 
     def subgoal(self, env: int) -> tuple[float, float]:
         """The subgoal environment ``env`` is following."""
@@ -291,7 +319,7 @@ class HDDPGAgent:
             return torch.from_numpy(data["subgoal"][positions])
         stamp = data["relabel_update"][positions]
         stale = (stamp < 0) | (self.high_updates - stamp > cc.max_age) | (cc.max_age == 0)
-        todo = np.unique(positions[stale])
+        todo = np.unique(positions[stale & (data["seg_len"][positions] > 0)])  # untried ones keep theirs
         if todo.size:
             seg = self.high_buffer.segments(todo, self.low_buffer).to(self.device)
             t = to_device(self.high_buffer.tensors(todo, ("subgoal", "state", "next_state")), self.device)
@@ -312,8 +340,12 @@ class HDDPGAgent:
     def compile_seconds(self) -> float:
         return self.low_update.compile_s + self.high_update.compile_s
 
+    def _no_counts(self) -> dict[str, int]:
+        """An episode's subgoal counts before it starts (blocked ones only under a subgoal test)."""
+        return {"subgoals": 0, "subgoals_reached": 0, **({"subgoals_blocked": 0} if self.sight else {})}
+
     def episode_stats(self, env: int) -> dict[str, float]:
-        """Subgoals chosen and reached in this environment's episode."""
+        """Subgoals chosen, reached (and blocked) in this environment's episode."""
         return dict(self.counts[env])
 
     def state_dict(self) -> dict[str, Any]:

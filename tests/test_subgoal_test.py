@@ -1,0 +1,111 @@
+"""Subgoal testing against the maze's walls (hierarchy.subgoal_test: line_of_sight)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hddpg.messages import Odom
+from hddpg.observation import Beams, ObservationSpec
+from hddpg.task import distance
+from sim_bridge.maze import load_maze
+from trainer.config import TrainConfig
+from trainer.env import Frame
+from trainer.hddpg import HDDPGAgent
+from trainer.line_of_sight import LineOfSight
+
+MAZE = load_maze("paper")
+SIGHT = LineOfSight(MAZE, clearance=0.25)
+
+
+def _frame(x: float, y: float) -> Frame:
+    return Frame(beams=Beams(np.full(10, 1.0), 0, 0), odom=Odom(0, x, y, 0.0, 0.0, 0.0), prev_action=(0.0, 0.0),
+                 goal=(-2.5, 2.5), spec=ObservationSpec())
+
+
+def test_a_way_through_a_wall_is_blocked_and_an_open_one_is_not():
+    assert SIGHT.blocked((1.5, 0.5), (2.4, 0.5))          # the wall on x = 2 beside the start room
+    assert not SIGHT.blocked((0.5, 0.5), (0.5, -0.4))     # an open boundary
+    assert not SIGHT.blocked((0.5, 0.5), (1.2, 0.9))      # inside the start room
+
+
+def test_driving_along_a_wall_is_allowed_but_not_at_it():
+    # 0.1 m from the wall on x = 2: parallel to it keeps the robot's own distance
+    assert not SIGHT.blocked((1.9, 0.3), (1.9, 0.8))
+    assert SIGHT.blocked((1.7, 0.5), (1.9, 0.6))          # nearer than both the clearance and the robot
+
+
+def test_clip_keeps_the_clear_part_of_the_way():
+    clear = SIGHT.clip((0.5, 0.5), (1.5, 0.5))
+    assert clear == pytest.approx((1.5, 0.5))
+    cut = SIGHT.clip((1.2, 0.5), (2.2, 0.5))
+    assert cut[0] == pytest.approx(2.0 - 0.25, abs=1e-3) and cut[1] == pytest.approx(0.5)
+    assert not SIGHT.blocked((1.2, 0.5), cut)
+
+
+def _agent(test: str) -> HDDPGAgent:
+    cfg = TrainConfig()
+    cfg.hierarchy.subgoal_test = test
+    return HDDPGAgent(cfg, 1, seed=0, workspace=MAZE.workspace.as_list())
+
+
+def test_a_blocked_proposal_is_penalised_and_its_clear_part_followed(monkeypatch):
+    agent = _agent("line_of_sight")
+    f = _frame(1.2, 0.5)
+    monkeypatch.setattr(agent, "propose_subgoal", lambda *a, **k: (2.2, 0.5))
+    agent.start_episode(0, f)
+    agent.act(0, f)
+    h = agent.high_buffer.data
+    assert len(agent.high_buffer) == 1
+    assert (h["seg_len"][0], h["done"][0], h["reward"][0]) == (0, 1.0, -500.0)
+    assert h["subgoal"][0].tolist() == pytest.approx([2.2, 0.5])
+    followed = agent.subgoal(0)
+    assert followed[0] == pytest.approx(1.75, abs=1e-3) and not SIGHT.blocked((1.2, 0.5), followed)
+    assert agent.episode_stats(0)["subgoals_blocked"] == 1
+
+
+def test_a_proposal_with_too_short_a_clear_part_is_replaced_by_a_clear_random_one(monkeypatch):
+    agent = _agent("line_of_sight")
+    f = _frame(1.6, 0.5)  # 0.4 m from the wall: the way toward it is clear for only 0.15 m
+    monkeypatch.setattr(agent, "propose_subgoal", lambda *a, **k: (2.5, 0.5))
+    agent.start_episode(0, f)
+    agent.act(0, f)
+    followed = agent.subgoal(0)
+    assert distance(1.6, 0.5, *followed) >= 0.4 and not SIGHT.blocked((1.6, 0.5), followed)
+
+
+def test_blocked_proposals_keep_their_subgoal_through_the_correction_and_are_sampled(monkeypatch):
+    agent = _agent("line_of_sight")
+    f = _frame(1.2, 0.5)
+    monkeypatch.setattr(agent, "propose_subgoal", lambda *a, **k: (2.2, 0.5))
+    agent.start_episode(0, f)
+    agent.act(0, f)
+    for _ in range(100):  # the followed subgoal times out: a segment the correction relabels
+        agent.observe(0, f, np.array([0.0, 0.0]), 0.0, f, False)
+    agent.act(0, f)
+    seg_len = agent.high_buffer.data["seg_len"][: len(agent.high_buffer)]
+    assert seg_len.tolist() == [0, 100, 0]
+    positions = agent.high_buffer.sample_resident(64, agent.low_buffer, np.random.default_rng(0))
+    assert set(positions.tolist()) == {0, 1, 2}
+    corrected = agent.corrected_subgoals(np.array([0, 1, 2])).numpy()
+    assert agent.relabelled == 1                                 # only the followed segment
+    assert np.allclose(corrected[[0, 2]], [2.2, 0.5])
+
+
+def test_without_the_option_every_proposal_is_followed(monkeypatch):
+    agent = _agent("none")
+    f = _frame(1.2, 0.5)
+    monkeypatch.setattr(agent, "propose_subgoal", lambda *a, **k: (2.2, 0.5))
+    agent.start_episode(0, f)
+    agent.act(0, f)
+    assert agent.subgoal(0) == (2.2, 0.5) and len(agent.high_buffer) == 0
+    assert "subgoals_blocked" not in agent.episode_stats(0)
+
+
+def test_evaluation_follows_the_proposal_untested(monkeypatch):
+    agent = _agent("line_of_sight")
+    f = _frame(1.2, 0.5)
+    monkeypatch.setattr(agent, "propose_subgoal", lambda *a, **k: (2.2, 0.5))
+    agent.start_episode(0, f)
+    agent.act(0, f, explore=False)
+    assert agent.subgoal(0) == (2.2, 0.5) and len(agent.high_buffer) == 0

@@ -1,0 +1,76 @@
+"""Subgoal testing against the maze's walls (``hierarchy.subgoal_test: line_of_sight``).
+
+The maze-wide runs ended half their episodes in a collision, typically with the robot driving
+at a subgoal on the far side of a wall: the low level cannot reach it, and the high level only
+learns that from the collisions that follow. HAC tests subgoals by letting the low level try
+them without noise and penalising the misses; the simulator knows the maze, so training can
+test a proposal directly instead: a subgoal is *blocked* when the straight way to it crosses a
+wall, or comes nearer a wall than the clearance and nearer than the robot already is (driving
+along a wall is allowed, driving at one is not).
+
+While training, a blocked proposal is stored as a terminal high-level transition with a penalty
+(what the critic learns: that subgoal, from that state, is as bad as a collision), and the
+robot follows the proposal cut back to its clear part instead, so no episode is spent driving
+into the wall. The policies never see the maze; evaluation and serving test nothing.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sim_bridge.maze import Maze
+
+BISECTIONS = 12
+"""Bisection steps of :meth:`LineOfSight.clip` (the cut is within 1 m / 4096 of the clear end)."""
+
+
+def _point_segment(points: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
+    """Distances from each of ``points`` (n, 2) to each segment ``p0 p1`` (m, 2), shape (n, m)."""
+    d = p1 - p0
+    length2 = np.maximum(np.einsum("mk,mk->m", d, d), 1e-12)
+    rel = points[:, None, :] - p0[None, :, :]
+    t = np.clip(np.einsum("nmk,mk->nm", rel, d) / length2, 0.0, 1.0)
+    return np.hypot(*(rel - t[..., None] * d[None]).transpose(2, 0, 1))
+
+
+class LineOfSight:
+    """Whether the straight way from the robot to a subgoal is free of the maze's walls."""
+
+    def __init__(self, maze: Maze, clearance: float) -> None:
+        walls = np.array(maze.wall_segments(), dtype=np.float64).reshape(-1, 4)
+        self.p0, self.p1 = walls[:, :2], walls[:, 2:]
+        self.clearance = float(clearance)
+
+    def gap(self, a: tuple[float, float], b: tuple[float, float]) -> float:
+        """The smallest distance between the segment ``a b`` and a wall's centre line (0 where
+        they meet)."""
+        pa, pb = np.asarray(a, np.float64), np.asarray(b, np.float64)
+        ends = _point_segment(np.stack([pa, pb]), self.p0, self.p1).min(axis=0)
+        walls = np.minimum(_point_segment(self.p0, pa[None], pb[None])[:, 0],
+                           _point_segment(self.p1, pa[None], pb[None])[:, 0])
+        return float(np.where(self._crossings(pa, pb), 0.0, np.minimum(ends, walls)).min())
+
+    def _crossings(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Per wall: whether the segment ``a b`` meets it."""
+        def side(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+            return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
+        return ((side(self.p0, self.p1, a) * side(self.p0, self.p1, b) <= 0)
+                & (side(a, b, self.p0) * side(a, b, self.p1) <= 0))
+
+    def blocked(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
+        """True when the way from ``a`` (the robot) to ``b`` crosses a wall, or comes nearer a
+        wall than both the clearance and the robot's own distance from the walls."""
+        gap = self.gap(a, b)
+        return gap <= 0.0 or gap < min(self.clearance, self.gap(a, a)) - 1e-9
+
+    def clip(self, a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float]:
+        """The farthest point on the way from ``a`` toward ``b`` that is not blocked (``b`` when
+        the whole way is clear, ``a`` when none of it is)."""
+        if not self.blocked(a, b):
+            return float(b[0]), float(b[1])
+        lo, hi = 0.0, 1.0  # blocked grows with the length of the way: bisect its clear part
+        for _ in range(BISECTIONS):
+            mid = (lo + hi) / 2
+            point = (a[0] + mid * (b[0] - a[0]), a[1] + mid * (b[1] - a[1]))
+            lo, hi = (lo, mid) if self.blocked(a, point) else (mid, hi)
+        return float(a[0] + lo * (b[0] - a[0])), float(a[1] + lo * (b[1] - a[1]))
