@@ -43,18 +43,22 @@ def test_clip_keeps_the_clear_part_of_the_way():
     assert not SIGHT.blocked((1.2, 0.5), cut)
 
 
-def _agent(test: str) -> HDDPGAgent:
+def _proposing(monkeypatch, test: str, at: tuple[float, float], proposal: tuple[float, float], *,
+               explore: bool = True) -> HDDPGAgent:
+    """An agent under ``hierarchy.subgoal_test = test`` whose high actor proposes ``proposal``
+    from ``at``, after its first subgoal was chosen there."""
     cfg = TrainConfig()
     cfg.hierarchy.subgoal_test = test
-    return HDDPGAgent(cfg, 1, seed=0, workspace=MAZE.workspace.as_list())
+    agent = HDDPGAgent(cfg, 1, seed=0, workspace=MAZE.workspace.as_list())
+    monkeypatch.setattr(agent, "propose_subgoal", lambda *a, **k: proposal)
+    f = _frame(*at)
+    agent.start_episode(0, f)
+    agent.act(0, f, explore=explore)
+    return agent
 
 
 def test_a_blocked_proposal_is_penalised_and_its_clear_part_followed(monkeypatch):
-    agent = _agent("line_of_sight")
-    f = _frame(1.2, 0.5)
-    monkeypatch.setattr(agent, "propose_subgoal", lambda *a, **k: (2.2, 0.5))
-    agent.start_episode(0, f)
-    agent.act(0, f)
+    agent = _proposing(monkeypatch, "line_of_sight", (1.2, 0.5), (2.2, 0.5))
     h = agent.high_buffer.data
     assert len(agent.high_buffer) == 1
     assert (h["seg_len"][0], h["done"][0], h["reward"][0]) == (0, 1.0, -500.0)
@@ -65,21 +69,15 @@ def test_a_blocked_proposal_is_penalised_and_its_clear_part_followed(monkeypatch
 
 
 def test_a_proposal_with_too_short_a_clear_part_is_replaced_by_a_clear_random_one(monkeypatch):
-    agent = _agent("line_of_sight")
-    f = _frame(1.6, 0.5)  # 0.4 m from the wall: the way toward it is clear for only 0.15 m
-    monkeypatch.setattr(agent, "propose_subgoal", lambda *a, **k: (2.5, 0.5))
-    agent.start_episode(0, f)
-    agent.act(0, f)
+    # 0.4 m from the wall: the way toward it is clear for only 0.15 m
+    agent = _proposing(monkeypatch, "line_of_sight", (1.6, 0.5), (2.5, 0.5))
     followed = agent.subgoal(0)
     assert distance(1.6, 0.5, *followed) >= 0.4 and not SIGHT.blocked((1.6, 0.5), followed)
 
 
 def test_blocked_proposals_keep_their_subgoal_through_the_correction_and_are_sampled(monkeypatch):
-    agent = _agent("line_of_sight")
+    agent = _proposing(monkeypatch, "line_of_sight", (1.2, 0.5), (2.2, 0.5))
     f = _frame(1.2, 0.5)
-    monkeypatch.setattr(agent, "propose_subgoal", lambda *a, **k: (2.2, 0.5))
-    agent.start_episode(0, f)
-    agent.act(0, f)
     for _ in range(100):  # the followed subgoal times out: a segment the correction relabels
         agent.observe(0, f, np.array([0.0, 0.0]), 0.0, f, False)
     agent.act(0, f)
@@ -93,19 +91,11 @@ def test_blocked_proposals_keep_their_subgoal_through_the_correction_and_are_sam
 
 
 def test_without_the_option_every_proposal_is_followed(monkeypatch):
-    agent = _agent("none")
-    f = _frame(1.2, 0.5)
-    monkeypatch.setattr(agent, "propose_subgoal", lambda *a, **k: (2.2, 0.5))
-    agent.start_episode(0, f)
-    agent.act(0, f)
+    agent = _proposing(monkeypatch, "none", (1.2, 0.5), (2.2, 0.5))
     assert agent.subgoal(0) == (2.2, 0.5) and len(agent.high_buffer) == 0
     assert "subgoals_blocked" not in agent.episode_stats(0)
 
 
 def test_evaluation_follows_the_proposal_untested(monkeypatch):
-    agent = _agent("line_of_sight")
-    f = _frame(1.2, 0.5)
-    monkeypatch.setattr(agent, "propose_subgoal", lambda *a, **k: (2.2, 0.5))
-    agent.start_episode(0, f)
-    agent.act(0, f, explore=False)
+    agent = _proposing(monkeypatch, "line_of_sight", (1.2, 0.5), (2.2, 0.5), explore=False)
     assert agent.subgoal(0) == (2.2, 0.5) and len(agent.high_buffer) == 0
