@@ -44,11 +44,14 @@ def test_clip_keeps_the_clear_part_of_the_way():
 
 
 def _proposing(monkeypatch, test: str, at: tuple[float, float], proposal: tuple[float, float], *,
-               explore: bool = True) -> HDDPGAgent:
-    """An agent under ``hierarchy.subgoal_test = test`` whose high actor proposes ``proposal``
-    from ``at``, after its first subgoal was chosen there."""
+               explore: bool = True, **hierarchy: str) -> HDDPGAgent:
+    """An agent under ``hierarchy.subgoal_test = test`` (and the other ``hierarchy`` options
+    given) whose high actor proposes ``proposal`` from ``at``, after its first subgoal was
+    chosen there."""
     cfg = TrainConfig()
     cfg.hierarchy.subgoal_test = test
+    for key, value in hierarchy.items():
+        setattr(cfg.hierarchy, key, value)
     agent = HDDPGAgent(cfg, 1, seed=0, workspace=MAZE.workspace.as_list())
     monkeypatch.setattr(agent, "propose_subgoal", lambda *a, **k: proposal)
     f = _frame(*at)
@@ -57,11 +60,13 @@ def _proposing(monkeypatch, test: str, at: tuple[float, float], proposal: tuple[
     return agent
 
 
-def test_a_blocked_proposal_is_penalised_and_its_clear_part_followed(monkeypatch):
-    agent = _proposing(monkeypatch, "line_of_sight", (1.2, 0.5), (2.2, 0.5))
+@pytest.mark.parametrize("penalty, reward", [("share", -500.0 * 0.45), ("full", -500.0)])
+def test_a_blocked_proposal_is_penalised_and_its_clear_part_followed(monkeypatch, penalty, reward):
+    agent = _proposing(monkeypatch, "line_of_sight", (1.2, 0.5), (2.2, 0.5), blocked_subgoal_penalty=penalty)
     h = agent.high_buffer.data
     assert len(agent.high_buffer) == 1
-    assert (h["seg_len"][0], h["done"][0], h["reward"][0]) == (0, 1.0, -500.0)
+    # 1 m toward the wall on x = 2, clear up to 0.25 m before it: 0.45 of the way is blocked
+    assert (h["seg_len"][0], h["done"][0]) == (0, 1.0) and h["reward"][0] == pytest.approx(reward, rel=1e-3)
     assert h["subgoal"][0].tolist() == pytest.approx([2.2, 0.5])
     followed = agent.subgoal(0)
     assert followed[0] == pytest.approx(1.75, abs=1e-3) and not SIGHT.blocked((1.2, 0.5), followed)

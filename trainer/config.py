@@ -162,7 +162,11 @@ class HierarchyConfig:
     subgoal_clearance: float = option(0.25, "subgoal_test: the way to a subgoal must stay this far from the walls' "
                                             "centre lines, or as far as the robot already is (m)", min=0.0)
     blocked_subgoal_reward: float = option(-500.0, "subgoal_test: the high-level reward of a blocked proposal "
-                                                   "(a collision's r^h by default)")
+                                                   "(a collision's r^h by default), see blocked_subgoal_penalty")
+    blocked_subgoal_penalty: str = option("share", "subgoal_test: 'share' pays blocked_subgoal_reward times the "
+                                                   "blocked share of the way (a slope the actor's gradient can "
+                                                   "follow out of the wall), 'full' pays all of it",
+                                          choices=("share", "full"))
 
 
 @dataclass

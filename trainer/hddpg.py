@@ -165,16 +165,19 @@ class HDDPGAgent:
     def test_subgoal(self, env: int, frame: Frame, subgoal: tuple[float, float]) -> tuple[float, float]:
         """The subgoal to follow in place of a training proposal (``hierarchy.subgoal_test``):
         the proposal itself when its way is clear; else the proposal is stored as a terminal
-        high transition with ``blocked_subgoal_reward``, and its clear part is followed, or, when
+        high transition with ``blocked_subgoal_reward`` (times the way's blocked share, under
+        ``blocked_subgoal_penalty: share``), and its clear part is followed, or, when
         that is too short, the longest clear part of a few random subgoals."""
+        hc = self.cfg.hierarchy
         here = (frame.odom.x, frame.odom.y)
         if not self.sight.blocked(here, subgoal):
             return subgoal
-        self.high_buffer.add_untried(state=frame.high_obs, subgoal=subgoal,
-                                     reward=self.cfg.hierarchy.blocked_subgoal_reward)
-        self.counts[env]["subgoals_blocked"] += 1
-        shortest = max(self.cfg.hierarchy.min_subgoal_distance, 2 * self.task.reach_radius)
         clear = self.sight.clip(here, subgoal)
+        share = 1.0 - distance(*here, *clear) / max(distance(*here, *subgoal), 1e-9)
+        self.high_buffer.add_untried(state=frame.high_obs, subgoal=subgoal, reward=hc.blocked_subgoal_reward * (
+            share if hc.blocked_subgoal_penalty == "share" else 1.0))
+        self.counts[env]["subgoals_blocked"] += 1
+        shortest = max(hc.min_subgoal_distance, 2 * self.task.reach_radius)
         if distance(*here, *clear) >= shortest:
             return clear
         draws = [self.sight.clip(here, self.random_subgoal(*here)) for _ in range(UNBLOCK_DRAWS)]
