@@ -35,6 +35,20 @@ class LocalizeConfig:
 
 
 @dataclass
+class SightConfig:
+    """The subgoal filter on the map (:mod:`policy_server.subgoal_sight`)."""
+
+    mode: str = option("auto", "replace a subgoal whose straight way crosses a wall on the map by its clear part "
+                               "(hddpg/sight.py): 'auto' does for bundles trained with hierarchy.subgoal_test, "
+                               "'on' for any, 'off' never; while on, the map on localize.map_key is needed and "
+                               "the robot stays stopped until it comes (state 'no_map')",
+                       choices=("auto", "on", "off"))
+    clearance: float = option(0.30, "the way must stay this far from the walls' surface, or as far as the robot "
+                                    "already is (m; training's 0.35 m from the centre lines of 0.1 m walls)",
+                              min=0.0)
+
+
+@dataclass
 class ServeConfig:
     """Safety and reporting settings of ``hddpg serve``."""
 
@@ -67,3 +81,4 @@ class ServeConfig:
     trusted_key: str = option("", "ed25519 public key (PEM): serve only bundles signed by it "
                                   "(empty: any bundle whose SHA256SUMS matches)")
     localize: LocalizeConfig = field(default_factory=LocalizeConfig)
+    sight: SightConfig = field(default_factory=SightConfig)

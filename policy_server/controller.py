@@ -33,11 +33,13 @@ from hddpg.errors import DecodeError
 from hddpg.messages import Odom, Scan, decode_goal, decode_grid, decode_odom, decode_scan
 from hddpg.observation import (Beams, ScanError, high_observation, low_observation,
                                min_valid_range, pick_beams)
+from hddpg.sight import clear_subgoal, shortest_subgoal
 from hddpg.task import Workspace, clip_subgoal, distance, progress_reward, reached, subgoal_due
 from policy_server.bundle import Bundle
 from policy_server.config import ServeConfig
 from policy_server.localizer import MapLocalizer
 from policy_server.odometry_filter import FilterLimits, OdometryFilter, Verdict, finite
+from policy_server.subgoal_sight import GridSight
 
 WAITING, RUNNING, STALE, ESTOP, GOAL_REACHED, NO_GOAL, REACQUIRING, NO_MAP = (
     "waiting", "running", "stale", "estop", "goal_reached", "no_goal", "reacquiring", "no_map")
@@ -84,6 +86,9 @@ class NavigationController:
         self.prev_action = (0.0, 0.0)
         self.odom: Odom | None = None
         self.localizer: MapLocalizer | None = None
+        self.sight_on = subgoal_filter_on(bundle, self.config.sight.mode)
+        self.sight: GridSight | None = None
+        self.subgoals_cut = 0
         self.pose: Odom | None = None  # the pose of the last decision: the odometry, or its localised correction
         self.last_scan_at = -math.inf
         self.last_odom_at = -math.inf
@@ -146,18 +151,32 @@ class NavigationController:
                                 f"(the frame of the robot's odometry; the server does not transform goals)")
         return self.set_goal(g.x, g.y)
 
+    @property
+    def needs_map(self) -> bool:
+        """Whether the server acts on a map: to localise, or to filter subgoals."""
+        return self.config.localize.enabled or self.sight_on
+
+    def map_users(self) -> str:
+        """What the map is needed for, in words ('localisation and the subgoal filter')."""
+        return " and ".join(name for name, on in (("localisation", self.config.localize.enabled),
+                                                   ("the subgoal filter", self.sight_on)) if on)
+
     def on_map_payload(self, payload: bytes) -> tuple[bool, str]:
-        """An OccupancyGrid to localise against (with ``localize.enabled``; ignored otherwise)."""
-        if not self.config.localize.enabled:
-            return False, "map ignored: localisation is off"
+        """An OccupancyGrid to localise against (``localize.enabled``) and to filter subgoals on
+        (``sight``); ignored when neither is on."""
+        if not self.needs_map:
+            return False, "map ignored: localisation and the subgoal filter are off"
         try:
-            self.localizer = MapLocalizer(decode_grid(payload), self.config.localize)
+            grid = decode_grid(payload)
+            localizer = MapLocalizer(grid, self.config.localize) if self.config.localize.enabled else None
+            sight = GridSight(grid, self.config.sight.clearance) if self.sight_on else None
         except (DecodeError, ValueError) as err:
             self.dropped["map_malformed"] += 1
             return False, f"map refused: {err}"
-        m = self.localizer
-        rows, cols = m.field.shape
-        return True, f"map of {cols} x {rows} cells at {m.resolution} m in frame '{m.frame_id}': localising"
+        self.localizer, self.sight = localizer, sight
+        rows, cols = grid.cells.shape
+        uses = " and ".join(u for u, on in (("localising", localizer), ("filtering subgoals", sight)) if on)
+        return True, f"map of {cols} x {rows} cells at {grid.resolution} m in frame '{grid.frame_id}': {uses}"
 
     def set_estop(self, on: bool) -> None:
         """Latch (or clear) the emergency stop."""
@@ -252,6 +271,8 @@ class NavigationController:
         """The pose at this scan: the odometry, or with localisation its correction against the
         map (None while the map has not come)."""
         assert self.odom is not None
+        if self.sight_on and self.sight is None:
+            return None
         if not self.config.localize.enabled:
             self.pose = self.odom
         elif self.localizer is None:
@@ -292,6 +313,11 @@ class NavigationController:
                 proposal = self.bundle.high(high_observation(odom, self.goal)[None])[0]
                 self.subgoal = (clip_subgoal(odom.x, odom.y, proposal, self.task, self.workspace)
                                 if np.all(np.isfinite(proposal)) else (odom.x, odom.y))
+                if self.sight is not None:
+                    clear = clear_subgoal(self.sight, (odom.x, odom.y), self.subgoal,
+                                          shortest_subgoal(self.task.reach_radius))
+                    self.subgoals_cut += clear != self.subgoal
+                    self.subgoal = clear
                 self.steps_on_subgoal = 0
                 self.high_runs += 1
                 high_ran = True
@@ -347,6 +373,7 @@ class NavigationController:
             "limits": {"v": self.v_max, "w": self.w_max},
             "last_refusal": self.last_refusal or None,
             "localization": self._localization(),
+            "subgoal_filter": ({"map": self.sight is not None, "cut": self.subgoals_cut} if self.sight_on else None),
         }
 
     def _localization(self) -> dict[str, Any] | None:
@@ -355,3 +382,12 @@ class NavigationController:
         if self.localizer is None:
             return {"map": False}
         return {"map": True, **self.localizer.status()}
+
+
+def subgoal_filter_on(bundle: Bundle, mode: str) -> bool:
+    """Whether ``sight.mode`` filters this bundle's subgoals: 'auto' for a hierarchical bundle
+    trained with ``hierarchy.subgoal_test`` on."""
+    if mode != "auto":
+        return mode == "on" and bundle.hierarchical
+    trained = bundle.manifest.training.config.get("hierarchy", {}).get("subgoal_test", "none")
+    return bundle.hierarchical and trained != "none"

@@ -99,7 +99,7 @@ class PolicyServer:
         self._subs.append(session.declare_subscriber(feed.estop, on_estop))
         namespace = feed.status.removesuffix("policy/status").rstrip("/")
         self.map_key = keys.join(namespace, controller.config.localize.map_key)
-        if controller.config.localize.enabled:
+        if controller.needs_map:
             self._subs.append(declare_latched_subscriber(session, self.map_key,
                                                          lambda s: put("map", s.payload.to_bytes(), now())))
         self._cmd = session.declare_publisher(feed.cmd_vel, express=True,
@@ -157,7 +157,7 @@ class PolicyServer:
                   "no_goal": "no goal: stopped until one comes on goal_pose",
                   "reacquiring": "odometry jumped: stopped until it is consistent again",
                   "waiting": "waiting for the first scan and odometry", "stopped": "shut down",
-                  "no_map": f"localisation is on: stopped until a map comes on '{self.map_key}'"}.get(state, "")
+                  "no_map": f"{c.map_users()} on: stopped until a map comes on '{self.map_key}'"}.get(state, "")
         (log.warning if state in ("stale", "estop", "reacquiring", "no_map") else log.info)("%s -> %s: %s", before or "start",
                                                                                   state, detail)
 

@@ -93,7 +93,7 @@ def test_with_localisation_on_the_robot_waits_for_the_map_and_refuses_a_bad_one(
 def test_a_map_is_ignored_while_localisation_is_off():
     ctl = NavigationController(Bundle.load(BUNDLE), ServeConfig(), goal=(-2.5, 2.5))
     ok, reason = ctl.on_map_payload(map_message(load_maze("paper"), SimConfig().walls.thickness))
-    assert not ok and "localisation is off" in reason and ctl.localizer is None
+    assert not ok and "are off" in reason and ctl.localizer is None
     _scan(ctl, 1, 0.0)
     assert ctl.state == RUNNING and ctl.status()["localization"] is None
 

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
 from hddpg.messages import Odom
 from hddpg.observation import Beams, ObservationSpec
+from hddpg.sight import clear_subgoal
 from hddpg.task import distance
 from sim_bridge.maze import load_maze
 from trainer.config import TrainConfig
@@ -60,24 +63,32 @@ def _proposing(monkeypatch, test: str, at: tuple[float, float], proposal: tuple[
     return agent
 
 
-@pytest.mark.parametrize("penalty, reward", [("share", -500.0 * 0.45), ("full", -500.0)])
+@pytest.mark.parametrize("penalty, reward", [("share", -500.0 * 0.55), ("full", -500.0)])
 def test_a_blocked_proposal_is_penalised_and_its_clear_part_followed(monkeypatch, penalty, reward):
     agent = _proposing(monkeypatch, "line_of_sight", (1.2, 0.5), (2.2, 0.5), blocked_subgoal_penalty=penalty)
     h = agent.high_buffer.data
     assert len(agent.high_buffer) == 1
-    # 1 m toward the wall on x = 2, clear up to 0.25 m before it: 0.45 of the way is blocked
+    # 1 m toward the wall on x = 2, clear up to 0.35 m before it (the default clearance): 0.55 is blocked
     assert (h["seg_len"][0], h["done"][0]) == (0, 1.0) and h["reward"][0] == pytest.approx(reward, rel=1e-3)
     assert h["subgoal"][0].tolist() == pytest.approx([2.2, 0.5])
     followed = agent.subgoal(0)
-    assert followed[0] == pytest.approx(1.75, abs=1e-3) and not SIGHT.blocked((1.2, 0.5), followed)
+    assert followed[0] == pytest.approx(1.65, abs=1e-3) and not SIGHT.blocked((1.2, 0.5), followed)
     assert agent.episode_stats(0)["subgoals_blocked"] == 1
 
 
-def test_a_proposal_with_too_short_a_clear_part_is_replaced_by_a_clear_random_one(monkeypatch):
-    # 0.4 m from the wall: the way toward it is clear for only 0.15 m
-    agent = _proposing(monkeypatch, "line_of_sight", (1.6, 0.5), (2.5, 0.5))
+def test_a_proposal_with_too_short_a_clear_part_turns_to_the_nearest_clear_direction(monkeypatch):
+    # 0.5 m from the wall on x = 2: the way toward it is clear for only 0.15 m
+    agent = _proposing(monkeypatch, "line_of_sight", (1.5, 0.5), (2.5, 0.5))
     followed = agent.subgoal(0)
-    assert distance(1.6, 0.5, *followed) >= 0.4 and not SIGHT.blocked((1.6, 0.5), followed)
+    sight = LineOfSight(MAZE, clearance=0.35)
+    assert distance(1.5, 0.5, *followed) >= 0.4 and not sight.blocked((1.5, 0.5), followed)
+    assert clear_subgoal(sight, (1.5, 0.5), (2.5, 0.5), 0.4) == followed      # the shared rule
+    turned = math.degrees(math.atan2(followed[1] - 0.5, followed[0] - 1.5))
+    assert 15 <= abs(turned) <= 120                                            # turned away, not back
+
+
+def test_a_clear_proposal_is_followed_as_it_is():
+    assert clear_subgoal(SIGHT, (0.5, 0.5), (1.2, 0.9), 0.4) == (1.2, 0.9)
 
 
 def test_blocked_proposals_keep_their_subgoal_through_the_correction_and_are_sampled(monkeypatch):
@@ -101,6 +112,6 @@ def test_without_the_option_every_proposal_is_followed(monkeypatch):
     assert "subgoals_blocked" not in agent.episode_stats(0)
 
 
-def test_evaluation_follows_the_proposal_untested(monkeypatch):
+def test_evaluation_follows_the_clear_part_without_storing_anything(monkeypatch):
     agent = _proposing(monkeypatch, "line_of_sight", (1.2, 0.5), (2.2, 0.5), explore=False)
-    assert agent.subgoal(0) == (2.2, 0.5) and len(agent.high_buffer) == 0
+    assert agent.subgoal(0)[0] == pytest.approx(1.65, abs=1e-3) and len(agent.high_buffer) == 0

@@ -154,13 +154,16 @@ class HierarchyConfig:
                                              "subgoal region with this probability (0: never)", min=0.0, max=1.0)
     high_warmup: int = option(0, "high-level transitions before the high level learns (0: one batch, as in "
                                  "the paper; smaller values sample with repetition)", min=0)
-    subgoal_test: str = option("none", "while training, test each new subgoal against the maze's walls: "
-                                       "'line_of_sight' stores a blocked proposal as a terminal high transition "
-                                       "with blocked_subgoal_reward and follows its clear part instead "
+    subgoal_test: str = option("none", "test each new subgoal against the maze's walls: 'line_of_sight' follows "
+                                       "a blocked proposal's clear part instead (hddpg/sight.py; evaluation too, "
+                                       "and the policy server on a map) and, while training, stores the proposal "
+                                       "as a terminal high transition with blocked_subgoal_reward "
                                        "(trainer/line_of_sight.py); 'none': follow every proposal, as in the paper",
                                choices=("none", "line_of_sight"))
-    subgoal_clearance: float = option(0.25, "subgoal_test: the way to a subgoal must stay this far from the walls' "
-                                            "centre lines, or as far as the robot already is (m)", min=0.0)
+    subgoal_clearance: float = option(0.35, "subgoal_test: the way to a subgoal must stay this far from the walls' "
+                                            "centre lines, or as far as the robot already is (m; the Waffle's "
+                                            "half-diagonal, 0.21 m, and half a 0.1 m wall are 0.26 m: at 0.25 "
+                                            "the robot grazed walls with a corner)", min=0.0)
     blocked_subgoal_reward: float = option(-500.0, "subgoal_test: the high-level reward of a blocked proposal "
                                                    "(a collision's r^h by default), see blocked_subgoal_penalty")
     blocked_subgoal_penalty: str = option("share", "subgoal_test: 'share' pays blocked_subgoal_reward times the "

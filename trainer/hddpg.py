@@ -27,6 +27,7 @@ import numpy as np
 import torch
 
 from hddpg.observation import HIGH_DIM, HIGH_GOAL, HIGH_POSITION
+from hddpg.sight import clear_subgoal, shortest_subgoal
 from hddpg.task import (Workspace, clip_subgoal, distance, goal_shaping, high_reward, progress_reward, reached,
                         segment_step_reward, subgoal_due, weighted_low)
 from sim_bridge.maze import load_maze
@@ -46,8 +47,6 @@ from trainer.noise import ParameterNoise, actor_copies
 from trainer.state import load_state, save_state
 from trainer.update import Batch, Update, to_device
 
-UNBLOCK_DRAWS = 16
-"""Random subgoals drawn when a blocked proposal's clear part is too short to follow."""
 
 
 @dataclass
@@ -137,8 +136,8 @@ class HDDPGAgent:
             else:
                 actor = self.high_copies[env] if explore else self.high.actor
                 seg.subgoal = self.propose_subgoal(frame.high_obs, frame.odom.x, frame.odom.y, actor=actor)
-            if explore and self.sight is not None:
-                seg.subgoal = self.test_subgoal(env, frame, seg.subgoal)
+            if self.sight is not None:
+                seg.subgoal = self.test_subgoal(env, frame, seg.subgoal, explore=explore)
             seg.start_state = frame.high_obs
             seg.low_indices, seg.reward, seg.needs_subgoal = [], 0.0, False
             self.counts[env]["subgoals"] += 1
@@ -162,26 +161,24 @@ class HDDPGAgent:
         proposal = np.array([x + radius * np.cos(angle), y + radius * np.sin(angle)])
         return clip_subgoal(x, y, proposal, self.task, self.workspace)
 
-    def test_subgoal(self, env: int, frame: Frame, subgoal: tuple[float, float]) -> tuple[float, float]:
-        """The subgoal to follow in place of a training proposal (``hierarchy.subgoal_test``):
-        the proposal itself when its way is clear; else the proposal is stored as a terminal
-        high transition with ``blocked_subgoal_reward`` (times the way's blocked share, under
-        ``blocked_subgoal_penalty: share``), and its clear part is followed, or, when
-        that is too short, the longest clear part of a few random subgoals."""
+    def test_subgoal(self, env: int, frame: Frame, subgoal: tuple[float, float], *, explore: bool
+                     ) -> tuple[float, float]:
+        """The subgoal to follow in place of a proposal under ``hierarchy.subgoal_test``
+        (:func:`hddpg.sight.clear_subgoal`, the rule the policy server follows on a map). While
+        training, a blocked proposal is also stored as a terminal high transition with
+        ``blocked_subgoal_reward`` (times the way's blocked share, under
+        ``blocked_subgoal_penalty: share``)."""
         hc = self.cfg.hierarchy
         here = (frame.odom.x, frame.odom.y)
         if not self.sight.blocked(here, subgoal):
             return subgoal
-        clear = self.sight.clip(here, subgoal)
-        share = 1.0 - distance(*here, *clear) / max(distance(*here, *subgoal), 1e-9)
-        self.high_buffer.add_untried(state=frame.high_obs, subgoal=subgoal, reward=hc.blocked_subgoal_reward * (
-            share if hc.blocked_subgoal_penalty == "share" else 1.0))
+        if explore:
+            clear = self.sight.clip(here, subgoal)
+            share = 1.0 - distance(*here, *clear) / max(distance(*here, *subgoal), 1e-9)
+            self.high_buffer.add_untried(state=frame.high_obs, subgoal=subgoal, reward=hc.blocked_subgoal_reward * (
+                share if hc.blocked_subgoal_penalty == "share" else 1.0))
         self.counts[env]["subgoals_blocked"] += 1
-        shortest = max(hc.min_subgoal_distance, 2 * self.task.reach_radius)
-        if distance(*here, *clear) >= shortest:
-            return clear
-        draws = [self.sight.clip(here, self.random_subgoal(*here)) for _ in range(UNBLOCK_DRAWS)]
-        return max(draws, key=lambda p: distance(*here, *p))
+        return clear_subgoal(self.sight, here, subgoal, shortest_subgoal(self.task.reach_radius))
 
     def subgoal(self, env: int) -> tuple[float, float]:
         """The subgoal environment ``env`` is following."""

@@ -8,10 +8,12 @@ test a proposal directly instead: a subgoal is *blocked* when the straight way t
 wall, or comes nearer a wall than the clearance and nearer than the robot already is (driving
 along a wall is allowed, driving at one is not).
 
-While training, a blocked proposal is stored as a terminal high-level transition with a penalty
-(what the critic learns: that subgoal, from that state, is as bad as a collision), and the
-robot follows the proposal cut back to its clear part instead, so no episode is spent driving
-into the wall. The policies never see the maze; evaluation and serving test nothing.
+The robot follows a blocked proposal's clear part instead (:func:`hddpg.sight.clear_subgoal`),
+so no episode is spent driving into the wall; while training, the proposal is also stored as a
+terminal high-level transition with a penalty (what the critic learns: that subgoal, from that
+state, is about as bad as a collision). The policies never see the maze. Evaluation follows the
+same rule, and so does the policy server, on the robot's map (:mod:`policy_server.subgoal_sight`):
+the closed loop that is measured and deployed is the one that was trained.
 """
 
 from __future__ import annotations

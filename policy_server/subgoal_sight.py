@@ -1,0 +1,69 @@
+"""The policy server's subgoal filter on the robot's map (``sight.*`` of the serve config).
+
+A bundle trained with ``hierarchy.subgoal_test: line_of_sight`` learned, and was evaluated, in
+a closed loop where a subgoal whose straight way crosses a wall is replaced by its clear part
+(:func:`hddpg.sight.clear_subgoal`). On a robot the maze's walls are the map's occupied cells,
+so the server applies the same rule on the latched ``nav_msgs/msg/OccupancyGrid``: the way is
+sampled every half cell against the distance from the walls' surface, and it is blocked when it
+reaches a wall, or comes nearer one than the clearance and nearer than the robot already is.
+Outside the map counts as a wall.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hddpg.messages import Grid
+from policy_server.localizer import distance_field
+
+OCCUPIED = 50
+"""Cells at or above this occupancy are walls (ROS map_server's default threshold, 0.65, is
+stricter; the sim publishes 0 and 100)."""
+
+
+class GridSight:
+    """Line of sight on an occupancy grid (the :class:`hddpg.sight.Sight` the server uses)."""
+
+    def __init__(self, grid: Grid, clearance: float) -> None:
+        if grid.resolution <= 0 or grid.cells.ndim != 2 or grid.cells.size == 0:
+            raise ValueError(f"map: an occupancy grid with cells and a resolution > 0 is needed, got "
+                             f"{grid.cells.shape} cells at {grid.resolution} m")
+        self.clearance = float(clearance)
+        self.resolution = grid.resolution
+        self.origin = grid.origin
+        self.far = self.clearance + 2 * grid.resolution
+        self.field = distance_field(grid.cells >= OCCUPIED, grid.resolution, self.far)
+
+    def _distance(self, points: np.ndarray) -> np.ndarray:
+        """Distance from the walls' surface at world points (the nearest cell; -far off the map)."""
+        j = np.floor((points[:, 0] - self.origin[0]) / self.resolution).astype(int)
+        i = np.floor((points[:, 1] - self.origin[1]) / self.resolution).astype(int)
+        rows, cols = self.field.shape
+        inside = (i >= 0) & (j >= 0) & (i < rows) & (j < cols)
+        return np.where(inside, self.field[np.clip(i, 0, rows - 1), np.clip(j, 0, cols - 1)], -self.far)
+
+    def _way(self, a: tuple[float, float], b: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
+        """Points every half cell from ``a`` to ``b`` (both included) and which of them are too
+        near a wall."""
+        n = max(2, int(math.ceil(math.hypot(b[0] - a[0], b[1] - a[1]) / (self.resolution / 2))) + 1)
+        t = np.linspace(0.0, 1.0, n)[:, None]
+        points = np.asarray(a) + t * (np.asarray(b) - np.asarray(a))
+        d = self._distance(points)
+        allowed = min(self.clearance, float(d[0]))
+        return points, (d <= 0.0) | (d < allowed - 1e-9)
+
+    def blocked(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
+        """True when the way from ``a`` (the robot) to ``b`` reaches a wall, or comes nearer one
+        than both the clearance and the robot's own distance from the walls."""
+        return bool(self._way(a, b)[1].any())
+
+    def clip(self, a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float]:
+        """The farthest sampled point before the way from ``a`` toward ``b`` is blocked."""
+        points, bad = self._way(a, b)
+        if not bad.any():
+            return float(b[0]), float(b[1])
+        first = int(np.argmax(bad))
+        x, y = points[max(first - 1, 0)]
+        return float(x), float(y)

@@ -1,0 +1,72 @@
+"""The policy server's subgoal filter on the map (sight.*): the trainer's line-of-sight rule on
+an occupancy grid."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from conftest import REPO
+from hddpg.messages import decode_grid, encode_odom, encode_scan
+from policy_server.bundle import Bundle
+from policy_server.config import ServeConfig, SightConfig
+from policy_server.controller import NO_MAP, RUNNING, NavigationController
+from policy_server.subgoal_sight import GridSight
+from sim_bridge.config import SimConfig
+from sim_bridge.maze import load_maze
+from sim_bridge.visuals import map_message
+from trainer.line_of_sight import LineOfSight
+
+BUNDLE = REPO / "models" / "hddpg_s1"
+MAZE = load_maze("paper")
+MAP = map_message(MAZE, SimConfig().walls.thickness)
+
+
+def test_the_grid_rule_agrees_with_the_maze_rule_it_stands_in_for():
+    grid = GridSight(decode_grid(MAP), clearance=0.30)       # from the surface of 0.1 m walls ...
+    maze = LineOfSight(MAZE, clearance=0.35)                  # ... is 0.35 m from their centre lines
+    rng = np.random.default_rng(0)
+    starts = rng.uniform(-4.7, 4.7, size=(1000, 2))
+    starts = starts[[maze.gap(tuple(p), tuple(p)) > 0.4 for p in starts]]
+    angles = rng.uniform(-math.pi, math.pi, len(starts))
+    ends = starts + rng.uniform(0.5, 1.0, (len(starts), 1)) * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    same = [grid.blocked(tuple(a), tuple(b)) == maze.blocked(tuple(a), tuple(b)) for a, b in zip(starts, ends)]
+    assert len(same) > 300 and np.mean(same) > 0.95
+    for a, b in zip(starts[:100], ends[:100]):  # a cut way ends where the maze rule cuts it, within a cell
+        g, m = grid.clip(tuple(a), tuple(b)), maze.clip(tuple(a), tuple(b))
+        assert not grid.blocked(tuple(a), g)
+        assert math.dist(g, m) < 0.12 or grid.blocked(tuple(a), tuple(b)) != maze.blocked(tuple(a), tuple(b))
+
+
+def _scan(ctl: NavigationController, stamp: int, now: float, x: float, y: float):
+    ctl.on_odom_payload(encode_odom(stamp, x, y, 0.0, 0.0, 0.0), now)
+    return ctl.on_scan_payload(encode_scan(stamp, np.full(360, 1.0, dtype=np.float32), angle_min=0.0,
+                                           angle_increment=2 * math.pi / 360, range_min=0.12, range_max=3.5,
+                                           scan_time=0.2), now)
+
+
+def test_the_filter_waits_for_the_map_then_cuts_a_subgoal_through_a_wall(monkeypatch):
+    bundle = Bundle.load(BUNDLE)
+    monkeypatch.setattr(bundle, "high", lambda state: np.array([[2.2, 0.5]], dtype=np.float32))
+    ctl = NavigationController(bundle, ServeConfig(sight=SightConfig(mode="on")), goal=(4.5, 0.5))
+    cmd = _scan(ctl, 1, 0.0, 1.2, 0.5)
+    assert ctl.state == NO_MAP and (cmd.v, cmd.w) == (0.0, 0.0)
+    assert ctl.status()["subgoal_filter"] == {"map": False, "cut": 0}
+    ok, reason = ctl.on_map_payload(MAP)
+    assert ok and "filtering subgoals" in reason and ctl.localizer is None
+    _scan(ctl, 2, 0.1, 1.2, 0.5)
+    assert ctl.state == RUNNING and ctl.status()["subgoal_filter"] == {"map": True, "cut": 1}
+    x, y = ctl.subgoal
+    assert x == pytest.approx(1.65, abs=0.06) and y == pytest.approx(0.5)   # 0.3 m before the wall's surface
+    assert not LineOfSight(MAZE, 0.3).blocked((1.2, 0.5), ctl.subgoal)
+
+
+def test_auto_filters_only_bundles_trained_with_the_subgoal_test():
+    ctl = NavigationController(Bundle.load(BUNDLE), ServeConfig(), goal=(-2.5, 2.5))   # trained without it
+    assert not ctl.sight_on and not ctl.needs_map and ctl.status()["subgoal_filter"] is None
+    ok, reason = ctl.on_map_payload(MAP)
+    assert not ok and "are off" in reason
+    _scan(ctl, 1, 0.0, 0.5, 0.5)
+    assert ctl.state == RUNNING
