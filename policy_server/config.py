@@ -40,9 +40,9 @@ class SightConfig:
 
     mode: str = option("auto", "replace a subgoal whose straight way crosses a wall on the map by its clear part "
                                "(hddpg/sight.py): 'auto' does for bundles trained with hierarchy.subgoal_test, "
-                               "'on' for any, 'off' never; while on, the map on localize.map_key is needed and "
+                               "'always' for any hierarchical bundle, 'never' does not; while on, the map on localize.map_key is needed and "
                                "the robot stays stopped until it comes (state 'no_map')",
-                       choices=("auto", "on", "off"))
+                       choices=("auto", "always", "never"))
     clearance: float = option(0.30, "the way must stay this far from the walls' surface, or as far as the robot "
                                     "already is (m; training's 0.35 m from the centre lines of 0.1 m walls)",
                               min=0.0)

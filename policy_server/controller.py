@@ -388,6 +388,6 @@ def subgoal_filter_on(bundle: Bundle, mode: str) -> bool:
     """Whether ``sight.mode`` filters this bundle's subgoals: 'auto' for a hierarchical bundle
     trained with ``hierarchy.subgoal_test`` on."""
     if mode != "auto":
-        return mode == "on" and bundle.hierarchical
+        return mode == "always" and bundle.hierarchical
     trained = bundle.manifest.training.config.get("hierarchy", {}).get("subgoal_test", "none")
     return bundle.hierarchical and trained != "none"

@@ -3,14 +3,19 @@ an occupancy grid."""
 
 from __future__ import annotations
 
+import json
 import math
+
+import shutil
 
 import numpy as np
 import pytest
+import yaml
 
+from cli_run import hddpg
 from conftest import REPO
 from hddpg.messages import decode_grid, encode_odom, encode_scan
-from policy_server.bundle import Bundle
+from policy_server.bundle import MANIFEST, Bundle, seal
 from policy_server.config import ServeConfig, SightConfig
 from policy_server.controller import NO_MAP, RUNNING, NavigationController
 from policy_server.subgoal_sight import GridSight
@@ -50,7 +55,7 @@ def _scan(ctl: NavigationController, stamp: int, now: float, x: float, y: float)
 def test_the_filter_waits_for_the_map_then_cuts_a_subgoal_through_a_wall(monkeypatch):
     bundle = Bundle.load(BUNDLE)
     monkeypatch.setattr(bundle, "high", lambda state: np.array([[2.2, 0.5]], dtype=np.float32))
-    ctl = NavigationController(bundle, ServeConfig(sight=SightConfig(mode="on")), goal=(4.5, 0.5))
+    ctl = NavigationController(bundle, ServeConfig(sight=SightConfig(mode="always")), goal=(4.5, 0.5))
     cmd = _scan(ctl, 1, 0.0, 1.2, 0.5)
     assert ctl.state == NO_MAP and (cmd.v, cmd.w) == (0.0, 0.0)
     assert ctl.status()["subgoal_filter"] == {"map": False, "cut": 0}
@@ -63,10 +68,31 @@ def test_the_filter_waits_for_the_map_then_cuts_a_subgoal_through_a_wall(monkeyp
     assert not LineOfSight(MAZE, 0.3).blocked((1.2, 0.5), ctl.subgoal)
 
 
-def test_auto_filters_only_bundles_trained_with_the_subgoal_test():
+def test_auto_filters_only_bundles_trained_with_the_subgoal_test(tmp_path):
     ctl = NavigationController(Bundle.load(BUNDLE), ServeConfig(), goal=(-2.5, 2.5))   # trained without it
     assert not ctl.sight_on and not ctl.needs_map and ctl.status()["subgoal_filter"] is None
     ok, reason = ctl.on_map_payload(MAP)
     assert not ok and "are off" in reason
     _scan(ctl, 1, 0.0, 0.5, 0.5)
     assert ctl.state == RUNNING
+    tested = tmp_path / "tested"  # the same bundle, as if trained with the subgoal test
+    shutil.copytree(BUNDLE, tested)
+    manifest = yaml.safe_load((tested / MANIFEST).read_text())
+    manifest["training"]["config"]["hierarchy"]["subgoal_test"] = "line_of_sight"
+    (tested / MANIFEST).write_text(yaml.safe_dump(manifest, sort_keys=False))
+    seal(tested, force=True)
+    ctl = NavigationController(Bundle.load(tested), ServeConfig(), goal=(-2.5, 2.5))
+    assert ctl.sight_on and ctl.needs_map
+    _scan(ctl, 1, 0.0, 0.5, 0.5)
+    assert ctl.state == NO_MAP
+    assert not NavigationController(Bundle.load(tested), ServeConfig(sight=SightConfig(mode="never"))).sight_on
+
+
+def test_a_served_bundle_with_the_filter_fetches_the_map_and_drives():
+    """`hddpg serve --set sight.mode=always` subscribes to the sim's latched map over Zenoh: without
+    it the robot would stay stopped in no_map and every episode would time out."""
+    r = hddpg("evaluate", "--bundle", str(BUNDLE), "--episodes", "2", "--seed", "1", "--quiet", "--json",
+              "--serve-set", "sight.mode=always", timeout=300)
+    assert r.returncode == 0, r.stderr
+    result = json.loads(r.stdout)
+    assert result["serve_set"] == ["sight.mode=always"] and result["eval_sr"] == 1.0
