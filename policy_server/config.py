@@ -43,9 +43,9 @@ class SightConfig:
                                "'always' for any hierarchical bundle, 'never' does not; while on, the map on localize.map_key is needed and "
                                "the robot stays stopped until it comes (state 'no_map')",
                        choices=("auto", "always", "never"))
-    clearance: float = option(0.30, "the way must stay this far from the walls' surface, or as far as the robot "
-                                    "already is (m; training's 0.35 m from the centre lines of 0.1 m walls)",
-                              min=0.0)
+    clearance: float = option(0.35, "a subgoal must lie this far from the walls' surface, and its way stay as far, "
+                                    "or as far as the robot already is (m; training's 0.40 m from the centre "
+                                    "lines of 0.1 m walls)", min=0.0)
 
 
 @dataclass

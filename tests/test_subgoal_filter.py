@@ -30,11 +30,11 @@ MAP = map_message(MAZE, SimConfig().walls.thickness)
 
 
 def test_the_grid_rule_agrees_with_the_maze_rule_it_stands_in_for():
-    grid = GridSight(decode_grid(MAP), clearance=0.30)       # from the surface of 0.1 m walls ...
-    maze = LineOfSight(MAZE, clearance=0.35)                  # ... is 0.35 m from their centre lines
+    grid = GridSight(decode_grid(MAP), clearance=0.35)       # from the surface of 0.1 m walls ...
+    maze = LineOfSight(MAZE, clearance=0.40)                  # ... is 0.40 m from their centre lines
     rng = np.random.default_rng(0)
     starts = rng.uniform(-4.7, 4.7, size=(1000, 2))
-    starts = starts[[maze.gap(tuple(p), tuple(p)) > 0.4 for p in starts]]
+    starts = starts[[maze.gap(tuple(p), tuple(p)) > 0.45 for p in starts]]
     angles = rng.uniform(-math.pi, math.pi, len(starts))
     ends = starts + rng.uniform(0.5, 1.0, (len(starts), 1)) * np.stack([np.cos(angles), np.sin(angles)], axis=1)
     same = [grid.blocked(tuple(a), tuple(b)) == maze.blocked(tuple(a), tuple(b)) for a, b in zip(starts, ends)]
@@ -64,8 +64,8 @@ def test_the_filter_waits_for_the_map_then_cuts_a_subgoal_through_a_wall(monkeyp
     _scan(ctl, 2, 0.1, 1.2, 0.5)
     assert ctl.state == RUNNING and ctl.status()["subgoal_filter"] == {"map": True, "cut": 1}
     x, y = ctl.subgoal
-    assert x == pytest.approx(1.65, abs=0.06) and y == pytest.approx(0.5)   # 0.3 m before the wall's surface
-    assert not LineOfSight(MAZE, 0.3).blocked((1.2, 0.5), ctl.subgoal)
+    assert x == pytest.approx(1.6, abs=0.06) and y == pytest.approx(0.5)   # 0.35 m before the wall's surface
+    assert not LineOfSight(MAZE, 0.35).blocked((1.2, 0.5), ctl.subgoal)
 
 
 def test_auto_filters_only_bundles_trained_with_the_subgoal_test(tmp_path):

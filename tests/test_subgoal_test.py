@@ -32,10 +32,10 @@ def test_a_way_through_a_wall_is_blocked_and_an_open_one_is_not():
     assert not SIGHT.blocked((0.5, 0.5), (1.2, 0.9))      # inside the start room
 
 
-def test_driving_along_a_wall_is_allowed_but_not_at_it():
-    # 0.1 m from the wall on x = 2: parallel to it keeps the robot's own distance
-    assert not SIGHT.blocked((1.9, 0.3), (1.9, 0.8))
-    assert SIGHT.blocked((1.7, 0.5), (1.9, 0.6))          # nearer than both the clearance and the robot
+def test_a_robot_too_near_a_wall_may_leave_but_no_subgoal_lies_near_one():
+    # 0.1 m from the wall on x = 2: leaving along it keeps the robot's own distance
+    assert not SIGHT.blocked((1.9, 0.3), (1.5, 0.6))
+    assert SIGHT.blocked((1.9, 0.3), (1.9, 0.6))           # a subgoal 0.1 m from the wall
 
 
 def test_clip_keeps_the_clear_part_of_the_way():
@@ -63,16 +63,16 @@ def _proposing(monkeypatch, test: str, at: tuple[float, float], proposal: tuple[
     return agent
 
 
-@pytest.mark.parametrize("penalty, reward", [("share", -500.0 * 0.55), ("full", -500.0)])
+@pytest.mark.parametrize("penalty, reward", [("share", -500.0 * 0.6), ("full", -500.0)])
 def test_a_blocked_proposal_is_penalised_and_its_clear_part_followed(monkeypatch, penalty, reward):
     agent = _proposing(monkeypatch, "line_of_sight", (1.2, 0.5), (2.2, 0.5), blocked_subgoal_penalty=penalty)
     h = agent.high_buffer.data
     assert len(agent.high_buffer) == 1
-    # 1 m toward the wall on x = 2, clear up to 0.35 m before it (the default clearance): 0.55 is blocked
+    # 1 m toward the wall on x = 2, clear up to 0.4 m before it (the default clearance): 0.6 is blocked
     assert (h["seg_len"][0], h["done"][0]) == (0, 1.0) and h["reward"][0] == pytest.approx(reward, rel=1e-3)
     assert h["subgoal"][0].tolist() == pytest.approx([2.2, 0.5])
     followed = agent.subgoal(0)
-    assert followed[0] == pytest.approx(1.65, abs=1e-3) and not SIGHT.blocked((1.2, 0.5), followed)
+    assert followed[0] == pytest.approx(1.6, abs=1e-3) and not SIGHT.blocked((1.2, 0.5), followed)
     assert agent.episode_stats(0)["subgoals_blocked"] == 1
 
 
@@ -80,7 +80,7 @@ def test_a_proposal_with_too_short_a_clear_part_turns_to_the_nearest_clear_direc
     # 0.5 m from the wall on x = 2: the way toward it is clear for only 0.15 m
     agent = _proposing(monkeypatch, "line_of_sight", (1.5, 0.5), (2.5, 0.5))
     followed = agent.subgoal(0)
-    sight = LineOfSight(MAZE, clearance=0.35)
+    sight = LineOfSight(MAZE, clearance=0.4)
     assert distance(1.5, 0.5, *followed) >= 0.4 and not sight.blocked((1.5, 0.5), followed)
     assert clear_subgoal(sight, (1.5, 0.5), (2.5, 0.5), 0.4) == followed      # the shared rule
     turned = math.degrees(math.atan2(followed[1] - 0.5, followed[0] - 1.5))
@@ -114,4 +114,4 @@ def test_without_the_option_every_proposal_is_followed(monkeypatch):
 
 def test_evaluation_follows_the_clear_part_without_storing_anything(monkeypatch):
     agent = _proposing(monkeypatch, "line_of_sight", (1.2, 0.5), (2.2, 0.5), explore=False)
-    assert agent.subgoal(0)[0] == pytest.approx(1.65, abs=1e-3) and len(agent.high_buffer) == 0
+    assert agent.subgoal(0)[0] == pytest.approx(1.6, abs=1e-3) and len(agent.high_buffer) == 0

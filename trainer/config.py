@@ -160,10 +160,11 @@ class HierarchyConfig:
                                        "as a terminal high transition with blocked_subgoal_reward "
                                        "(trainer/line_of_sight.py); 'none': follow every proposal, as in the paper",
                                choices=("none", "line_of_sight"))
-    subgoal_clearance: float = option(0.35, "subgoal_test: the way to a subgoal must stay this far from the walls' "
-                                            "centre lines, or as far as the robot already is (m; the Waffle's "
-                                            "half-diagonal, 0.21 m, and half a 0.1 m wall are 0.26 m: at 0.25 "
-                                            "the robot grazed walls with a corner)", min=0.0)
+    subgoal_clearance: float = option(0.40, "subgoal_test: a subgoal must lie this far from the walls' centre lines, "
+                                            "and its way stay as far, or as far as the robot already is (m; the "
+                                            "Waffle's half-diagonal, 0.21 m, and half a 0.1 m wall are 0.26 m, and "
+                                            "a subgoal counts as reached 0.2 m short: at 0.25 the robot grazed walls "
+                                            "with a corner)", min=0.0)
     blocked_subgoal_reward: float = option(-500.0, "subgoal_test: the high-level reward of a blocked proposal "
                                                    "(a collision's r^h by default), see blocked_subgoal_penalty")
     blocked_subgoal_penalty: str = option("share", "subgoal_test: 'share' pays blocked_subgoal_reward times the "

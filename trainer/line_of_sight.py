@@ -4,9 +4,9 @@ The maze-wide runs ended half their episodes in a collision, typically with the 
 at a subgoal on the far side of a wall: the low level cannot reach it, and the high level only
 learns that from the collisions that follow. HAC tests subgoals by letting the low level try
 them without noise and penalising the misses; the simulator knows the maze, so training can
-test a proposal directly instead: a subgoal is *blocked* when the straight way to it crosses a
-wall, or comes nearer a wall than the clearance and nearer than the robot already is (driving
-along a wall is allowed, driving at one is not).
+test a proposal directly instead: a subgoal is *blocked* when it lies nearer a wall than the
+clearance, or the straight way to it crosses a wall or comes nearer one than the clearance and
+nearer than the robot already is (a robot that is too near a wall may leave along it).
 
 The robot follows a blocked proposal's clear part instead (:func:`hddpg.sight.clear_subgoal`),
 so no episode is spent driving into the wall; while training, the proposal is also stored as a
@@ -18,12 +18,17 @@ the closed loop that is measured and deployed is the one that was trained.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from sim_bridge.maze import Maze
 
 BISECTIONS = 12
 """Bisection steps of :meth:`LineOfSight.clip` (the cut is within 1 m / 4096 of the clear end)."""
+
+STEP = 0.02
+"""Steps (m) back from a cut way's clear end to a point the clearance away from the walls."""
 
 
 def _point_segment(points: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
@@ -60,19 +65,30 @@ class LineOfSight:
                 & (side(a, b, self.p0) * side(a, b, self.p1) <= 0))
 
     def blocked(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
-        """True when the way from ``a`` (the robot) to ``b`` crosses a wall, or comes nearer a
-        wall than both the clearance and the robot's own distance from the walls."""
+        """True when ``b`` lies nearer a wall than the clearance, or the way from ``a`` (the
+        robot) to it crosses a wall or comes nearer one than both the clearance and the robot's
+        own distance from the walls (a robot too near a wall may still leave along it)."""
+        return self.gap(b, b) < self.clearance or self._way_blocked(a, b)
+
+    def _way_blocked(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
         gap = self.gap(a, b)
         return gap <= 0.0 or gap < min(self.clearance, self.gap(a, a)) - 1e-9
 
     def clip(self, a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float]:
-        """The farthest point on the way from ``a`` toward ``b`` that is not blocked (``b`` when
-        the whole way is clear, ``a`` when none of it is)."""
+        """The farthest point toward ``b`` (in steps of :data:`STEP`) that is not blocked: ``b``
+        when nothing is, ``a`` when no point is clear."""
         if not self.blocked(a, b):
             return float(b[0]), float(b[1])
-        lo, hi = 0.0, 1.0  # blocked grows with the length of the way: bisect its clear part
+        lo, hi = 0.0, 1.0  # the way's own rule grows with its length: bisect its clear part
         for _ in range(BISECTIONS):
             mid = (lo + hi) / 2
-            point = (a[0] + mid * (b[0] - a[0]), a[1] + mid * (b[1] - a[1]))
-            lo, hi = (lo, mid) if self.blocked(a, point) else (mid, hi)
-        return float(a[0] + lo * (b[0] - a[0])), float(a[1] + lo * (b[1] - a[1]))
+            lo, hi = (lo, mid) if self._way_blocked(a, self._along(a, b, mid)) else (mid, hi)
+        step = STEP / max(math.dist(a, b), 1e-9)
+        t = lo
+        while t > 0.0 and self.gap(self._along(a, b, t), self._along(a, b, t)) < self.clearance:
+            t -= step  # back along the clear way to a point as far from the walls as the clearance
+        return self._along(a, b, t) if t > 0.0 else (float(a[0]), float(a[1]))
+
+    @staticmethod
+    def _along(a: tuple[float, float], b: tuple[float, float], t: float) -> tuple[float, float]:
+        return float(a[0] + t * (b[0] - a[0])), float(a[1] + t * (b[1] - a[1]))
