@@ -28,10 +28,7 @@ class MapLocalizer:
 
     def __init__(self, grid: Grid, options: LocalizeConfig | None = None) -> None:
         self.options = options or LocalizeConfig()
-        if grid.resolution <= 0 or grid.cells.ndim != 2 or grid.cells.size == 0:
-            raise ValueError(f"map: an occupancy grid with cells and a resolution > 0 is needed, got "
-                             f"{grid.cells.shape} cells at {grid.resolution} m")
-        occupied = grid.cells >= 50
+        occupied = occupied_cells(grid)
         if not occupied.any():
             raise ValueError("map: the occupancy grid has no occupied cell to match scans against")
         self.resolution = grid.resolution
@@ -135,6 +132,19 @@ class MapLocalizer:
         bottom = a[i + 1, j] * (1 - fu) + a[i + 1, j + 1] * fu
         d, gx, gy = np.where(inside[:, None], top * (1 - fv) + bottom * fv, (self.far, 0.0, 0.0)).T
         return d, gx, gy
+
+
+OCCUPIED = 50
+"""Cells at or above this occupancy are walls (ROS map_server's default threshold, 0.65, is
+stricter; the sim publishes 0 and 100)."""
+
+
+def occupied_cells(grid: Grid) -> np.ndarray:
+    """The grid's wall cells, or a ValueError when it has no cells or no resolution."""
+    if grid.resolution <= 0 or grid.cells.ndim != 2 or grid.cells.size == 0:
+        raise ValueError(f"map: an occupancy grid with cells and a resolution > 0 is needed, got "
+                         f"{grid.cells.shape} cells at {grid.resolution} m")
+    return grid.cells >= OCCUPIED
 
 
 def distance_field(occupied: np.ndarray, resolution: float, far: float) -> np.ndarray:

@@ -16,25 +16,19 @@ import math
 import numpy as np
 
 from hddpg.messages import Grid
-from policy_server.localizer import distance_field
-
-OCCUPIED = 50
-"""Cells at or above this occupancy are walls (ROS map_server's default threshold, 0.65, is
-stricter; the sim publishes 0 and 100)."""
+from policy_server.localizer import distance_field, occupied_cells
 
 
 class GridSight:
     """Line of sight on an occupancy grid (the :class:`hddpg.sight.Sight` the server uses)."""
 
     def __init__(self, grid: Grid, clearance: float) -> None:
-        if grid.resolution <= 0 or grid.cells.ndim != 2 or grid.cells.size == 0:
-            raise ValueError(f"map: an occupancy grid with cells and a resolution > 0 is needed, got "
-                             f"{grid.cells.shape} cells at {grid.resolution} m")
+        walls = occupied_cells(grid)
         self.clearance = float(clearance)
         self.resolution = grid.resolution
         self.origin = grid.origin
         self.far = self.clearance + 2 * grid.resolution
-        self.field = distance_field(grid.cells >= OCCUPIED, grid.resolution, self.far)
+        self.field = distance_field(walls, grid.resolution, self.far)
 
     def _distance(self, points: np.ndarray) -> np.ndarray:
         """Distance from the walls' surface at world points (the nearest cell; -far off the map)."""

@@ -48,7 +48,6 @@ from trainer.state import load_state, save_state
 from trainer.update import Batch, Update, to_device
 
 
-
 @dataclass
 class SegmentState:
     """The subgoal an environment is following and what its segment has collected."""
