@@ -152,6 +152,11 @@ class HierarchyConfig:
     hindsight_stride: int = option(5, "steps between the starts of those windows", min=1)
     random_subgoal_prob: float = option(0.0, "while training, each new subgoal is drawn uniformly in the "
                                              "subgoal region with this probability (0: never)", min=0.0, max=1.0)
+    position_features: int = option(0, "the high actor and critic see each coordinate (robot, final goal, "
+                                       "subgoal) scaled to [-1, 1] and through sin and cos at this many "
+                                       "frequencies, periods from the workspace's span down (Fourier "
+                                       "features; trainer/networks.py PositionFeatures); 0: the raw "
+                                       "coordinates, as in the paper", min=0)
     high_warmup: int = option(0, "high-level transitions before the high level learns (0: one batch, as in "
                                  "the paper; smaller values sample with repetition)", min=0)
     subgoal_test: str = option("none", "test each new subgoal against the maze's walls: 'line_of_sight' follows "

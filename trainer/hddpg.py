@@ -86,8 +86,10 @@ class HDDPGAgent:
         self.low = ActorCritic(*low_networks(self.obs_spec.low_dim, cfg.task, layer_norm=lc.layer_norm, device=device),
                                lc.lr_actor, lc.lr_critic)
         high_actor = HighActor(HIGH_DIM, hc.subgoal_radius, workspace, layer_norm=lc.layer_norm,
-                               min_distance=hc.min_subgoal_distance, goal_frame=hc.subgoal_frame == "goal")
-        self.high = ActorCritic(high_actor.to(device), HighCritic(HIGH_DIM).to(device), lc.lr_actor, lc.lr_critic)
+                               min_distance=hc.min_subgoal_distance, goal_frame=hc.subgoal_frame == "goal",
+                               position_features=hc.position_features)
+        high_critic = HighCritic(HIGH_DIM, workspace=workspace, position_features=hc.position_features)
+        self.high = ActorCritic(high_actor.to(device), high_critic.to(device), lc.lr_actor, lc.lr_critic)
         self.low_update = Update(cfg, [self.low], device=device)
         self.high_update = Update(cfg, [self.high], device=device)
         self.low_buffer = ReplayBuffer(lc.buffer_size, low_spec(self.obs_spec.low_dim))

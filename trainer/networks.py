@@ -7,6 +7,8 @@
 - :class:`HighActor`: (x, y, goal x, goal y) -> 250 -> 250 -> a subgoal offset within the
   subgoal radius of the robot, returned as an absolute position clamped to the workspace.
 - :class:`HighCritic`: (high state, subgoal) -> 250 -> 250 -> 1.
+- :class:`PositionFeatures`: optionally, the high networks see their coordinates through sines
+  and cosines (``hierarchy.position_features``).
 """
 
 from __future__ import annotations
@@ -42,6 +44,37 @@ def mlp(n_in: int, n_out: int, hidden: int = HIDDEN, layer_norm: bool = False) -
         layers += [nn.Linear(a, b)] + ([nn.LayerNorm(b)] if layer_norm else []) + [nn.ReLU()]
     layers.append(nn.Linear(hidden, n_out))
     return nn.Sequential(*layers)
+
+
+class PositionFeatures(nn.Module):
+    """Coordinates (x, y, x, y, ...) in metres -> each one scaled to [-1, 1] over the workspace,
+    followed by ``sin(pi k u)`` and ``cos(pi k u)`` for ``k = 1 .. frequencies`` (Fourier features,
+    Tancik et al. 2020: periods from the workspace's span down to span / frequencies).
+
+    The high critic's value over the maze changes sharply across a wall (two points 1 m apart
+    may be 13 cells apart by the maze), which a ReLU network on the raw coordinates smooths over.
+    ``frequencies=0`` is the identity, the paper's raw input.
+    """
+
+    def __init__(self, n_coords: int, workspace: list[float], frequencies: int = 0) -> None:
+        super().__init__()
+        self.frequencies = int(frequencies)
+        x_min, x_max, y_min, y_max = workspace
+        centre = torch.tensor([(x_min + x_max) / 2, (y_min + y_max) / 2], dtype=torch.float32)
+        half = torch.tensor([(x_max - x_min) / 2, (y_max - y_min) / 2], dtype=torch.float32)
+        repeat = (n_coords + 1) // 2
+        self.register_buffer("centre", centre.repeat(repeat)[:n_coords], persistent=False)
+        self.register_buffer("half_span", half.repeat(repeat)[:n_coords], persistent=False)
+        self.register_buffer("k", torch.arange(1, self.frequencies + 1, dtype=torch.float32) * math.pi,
+                             persistent=False)
+        self.out_dim = n_coords * (1 + 2 * self.frequencies) if self.frequencies else n_coords
+
+    def forward(self, coords: torch.Tensor) -> torch.Tensor:
+        if not self.frequencies:
+            return coords
+        u = (coords - self.centre) / self.half_span
+        angles = (u[..., :, None] * self.k).flatten(-2)
+        return torch.cat([u, torch.sin(angles), torch.cos(angles)], dim=-1)
 
 
 class Actor(nn.Module):
@@ -91,9 +124,11 @@ class HighActor(nn.Module):
     """
 
     def __init__(self, state_dim: int, radius: float, workspace: list[float],
-                 layer_norm: bool = False, min_distance: float = 0.0, goal_frame: bool = False) -> None:
+                 layer_norm: bool = False, min_distance: float = 0.0, goal_frame: bool = False,
+                 position_features: int = 0) -> None:
         super().__init__()
-        self.net = mlp(state_dim, 2, layer_norm=layer_norm)
+        self.features = PositionFeatures(state_dim, workspace, position_features)
+        self.net = mlp(self.features.out_dim, 2, layer_norm=layer_norm)
         self.radius = float(radius)
         self.min_distance = float(min_distance)
         self.goal_frame = goal_frame
@@ -114,7 +149,7 @@ class HighActor(nn.Module):
         ``min_distance + (radius - min_distance) * sigmoid(u1)``; an untrained actor then
         proposes subgoals toward the goal.
         """
-        u = self.net(state) if u is None else u
+        u = self.net(self.features(state)) if u is None else u
         if self.goal_frame:
             toward = state[..., HIGH_GOAL] - state[..., HIGH_POSITION]
             bearing = torch.atan2(toward[..., 1], toward[..., 0])
@@ -135,20 +170,23 @@ class HighActor(nn.Module):
 
     def act_and_preactivation(self, state: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The subgoal and the tanh's input."""
-        u = self.net(state)
+        u = self.net(self.features(state))
         return torch.clamp(state[..., HIGH_POSITION] + self.offset(state, u), self.low, self.high), u
 
 
 class HighCritic(nn.Module):
-    """Q_h(high state, subgoal)."""
+    """Q_h(high state, subgoal); ``position_features`` as :class:`HighActor`'s."""
 
-    def __init__(self, state_dim: int, goal_dim: int = 2) -> None:
+    def __init__(self, state_dim: int, goal_dim: int = 2, workspace: list[float] | None = None,
+                 position_features: int = 0) -> None:
         super().__init__()
-        self.net = mlp(state_dim + goal_dim, 1)
+        self.features = PositionFeatures(state_dim + goal_dim, workspace or [-1.0, 1.0, -1.0, 1.0],
+                                         position_features)
+        self.net = mlp(self.features.out_dim, 1)
         xavier_init(self)
 
     def forward(self, state: torch.Tensor, subgoal: torch.Tensor) -> torch.Tensor:
-        return self.net(torch.cat([state, subgoal], dim=-1)).squeeze(-1)
+        return self.net(self.features(torch.cat([state, subgoal], dim=-1))).squeeze(-1)
 
 
 def low_actor(obs_dim: int, task: "TaskConfig", *, layer_norm: bool = False) -> Actor:
