@@ -40,6 +40,13 @@ def _high_pair(seed: int) -> ActorCritic:
     return ActorCritic(HighActor(4, 1.0, [-5, 5, -5, 5], min_distance=0.5, goal_frame=True), HighCritic(4), 1e-3, 1e-3)
 
 
+def _high_pair_features(seed: int) -> ActorCritic:
+    torch.manual_seed(seed)
+    ws = [-5, 5, -5, 5]
+    return ActorCritic(HighActor(4, 1.0, ws, min_distance=0.5, goal_frame=True, position_features=8),
+                       HighCritic(4, workspace=ws, position_features=8), 1e-3, 1e-3)
+
+
 def _low_batch(g: torch.Generator) -> Batch:
     def r(*shape):
         return torch.randn(*shape, generator=g)
@@ -60,7 +67,7 @@ def _plain(ac: ActorCritic, b: Batch) -> dict[str, float]:
     return td_update([ac], [b], HYPER)[0]
 
 
-@pytest.mark.parametrize("make", [_low_pair, _high_pair], ids=["low", "high"])
+@pytest.mark.parametrize("make", [_low_pair, _high_pair, _high_pair_features], ids=["low", "high", "high-features"])
 def test_the_fused_update_is_the_plain_update(float64, make):
     plain = make(1)
     fused_pair = copy.deepcopy(plain)
@@ -68,7 +75,7 @@ def test_the_fused_update_is_the_plain_update(float64, make):
     g = torch.Generator().manual_seed(0)
     for _ in range(20):
         b = _low_batch(g)
-        if make is _high_pair:
+        if make is not _low_pair:
             b = Batch((b.inputs[0][:, :4],), b.action, b.reward, (b.next_inputs[0][:, :4],), b.done)
         want = _plain(plain, b)
         got = fused([b])[0]
