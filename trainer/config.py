@@ -49,6 +49,10 @@ class RunConfig:
     anywhere: bool = option(False, "each episode starts in a random free cell of the maze with a random yaw and "
                                    "drives to another random free cell, in place of the scenario's start and "
                                    "target (HIRO's AntMaze protocol; trainer/episode_draw.py)")
+    anywhere_to_target: bool = option(False, "run.anywhere: every episode drives to the scenario's target (run.goal "
+                                             "when set) and only the start is drawn, within anywhere_max_cells "
+                                             "of it (a reverse curriculum, Florensa et al. 2017); the periodic "
+                                             "evaluation runs the scenario from the maze's start")
     anywhere_max_cells: int = option(0, "run.anywhere: goals at most this many cell moves along the maze's "
                                         "shortest path from the start (0: anywhere)", min=0)
     anywhere_grow: float = option(0.0, "run.anywhere with anywhere_max_cells: the bound grows by one cell move "

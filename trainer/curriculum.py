@@ -21,7 +21,7 @@ class CellCurriculum:
         self.draw = draw
         self.threshold = threshold
         self.recent: deque[bool] = deque(maxlen=window)
-        self.span = int(max(np.max(draw.moves(c)) for c in draw.cells))
+        self.span = draw.span()
         """The most cell moves between two reachable cells: a bound this large is no bound."""
 
     @property

@@ -1,7 +1,9 @@
 """Episodes anywhere in the maze (``run.anywhere``, HIRO's AntMaze protocol): each episode
 starts at the centre of a random free cell with a random yaw and drives to the centre of another
 random free cell, optionally within a number of cells along the maze's shortest path (a
-curriculum's stage). Drawn from the episode's seed, so a seeded run or evaluation sees the same
+curriculum's stage). With a fixed ``target`` (``run.anywhere_to_target``) only the start is
+drawn, within the bound of the target: a reverse curriculum (Florensa et al. 2017) whose last
+stage holds the maze's start. Drawn from the episode's seed, so a seeded run or evaluation sees the same
 pairs again. The sim's reset takes the pair as ``start`` and ``goal``. A tour
 (``evaluate --tour``) draws goals one after another the same way.
 """
@@ -23,11 +25,14 @@ PAIR_STEPS = 1000
 class MazeDraw:
     """Start and goal cells over the cells reachable from the maze's start."""
 
-    def __init__(self, maze: Maze, *, max_cells: int = 0, steps_per_move: int = 0, max_steps: int = 0) -> None:
+    def __init__(self, maze: Maze, *, max_cells: int = 0, steps_per_move: int = 0, max_steps: int = 0,
+                 target: tuple[float, float] | None = None) -> None:
         """``max_cells``: goals at most this many cell moves from the start cell (0: anywhere);
         ``steps_per_move``: each episode may take this many steps per cell move of its pair, plus
-        one move's worth, at most ``max_steps`` (0: the run's episode length)."""
+        one move's worth, at most ``max_steps`` (0: the run's episode length); ``target``: every
+        episode's goal, the start drawn within ``max_cells`` moves of it (None: goals drawn too)."""
         self.maze = maze
+        self.target = target
         self.max_cells = max_cells
         self.steps_per_move = steps_per_move
         self.max_steps = max_steps
@@ -46,14 +51,27 @@ class MazeDraw:
         d = self.moves(cell)
         return [c for c in self.cells if d[c] > 0 and (self.max_cells == 0 or d[c] <= self.max_cells)]
 
+    def span(self) -> int:
+        """The most cell moves a pair can be apart (to the target, when it is fixed)."""
+        if self.target is not None:
+            return int(np.max(self.moves(self.maze.cell_of(*self.target))))
+        return int(max(np.max(self.moves(c)) for c in self.cells))
+
     def draw(self, seed: int | None) -> dict[str, Any]:
         """The reset fields ``start`` ([x, y, yaw]) and ``goal`` ([x, y]) of an episode."""
         rng = np.random.default_rng(None if seed is None else [int(seed), 0x6D617A65])
-        start = self.cells[int(rng.integers(len(self.cells)))]
-        goals = self.goals_from(start)
-        goal = goals[int(rng.integers(len(goals)))]
+        if self.target is None:
+            start = self.cells[int(rng.integers(len(self.cells)))]
+            goals = self.goals_from(start)
+            goal = goals[int(rng.integers(len(goals)))]
+            goal_point = list(self.maze.cell_center(*goal))
+        else:  # the moves are symmetric: the cells within the bound of the target
+            goal = self.maze.cell_of(*self.target)
+            starts = self.goals_from(goal)
+            start = starts[int(rng.integers(len(starts)))]
+            goal_point = [float(v) for v in self.target]
         yaw = float(rng.uniform(-math.pi, math.pi))
-        out: dict[str, Any] = {"start": [*self.maze.cell_center(*start), yaw], "goal": list(self.maze.cell_center(*goal))}
+        out: dict[str, Any] = {"start": [*self.maze.cell_center(*start), yaw], "goal": goal_point}
         if self.steps_per_move:
             steps = self.steps_per_move * (int(self.moves(start)[goal]) + 1)
             out["max_steps"] = min(steps, self.max_steps) if self.max_steps else steps
@@ -75,5 +93,9 @@ def anywhere_draw(cfg: TrainConfig) -> MazeDraw | None:
     """The draw ``run.anywhere`` asks for, over the maze ``bridge.maze`` (None when off)."""
     if not cfg.run.anywhere:
         return None
-    return MazeDraw(load_maze(cfg.bridge.maze), max_cells=cfg.run.anywhere_max_cells,
-                    steps_per_move=cfg.run.anywhere_steps_per_move, max_steps=cfg.run.max_steps)
+    maze = load_maze(cfg.bridge.maze)
+    target = None
+    if cfg.run.anywhere_to_target:
+        target = tuple(cfg.run.goal) if cfg.run.goal else maze.scenario_goal(cfg.run.scenario)
+    return MazeDraw(maze, max_cells=cfg.run.anywhere_max_cells, steps_per_move=cfg.run.anywhere_steps_per_move,
+                    max_steps=cfg.run.max_steps, target=target)

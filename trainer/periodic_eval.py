@@ -31,9 +31,11 @@ BEST, BEST_JSON, EVALUATIONS = "best.pt", "best.json", "evaluations.jsonl"
 
 def evaluation_config(cfg: TrainConfig) -> TrainConfig:
     """What a periodic evaluation runs: the trial's task, deterministic, in the sim as configured
-    (no domain randomisation), over the whole maze when the trial draws pairs."""
+    (no domain randomisation), over the whole maze when the trial draws pairs, the scenario from the
+    maze's start when it drives to the scenario's target."""
     out = copy.deepcopy(cfg)
     out.run.anywhere_max_cells = out.run.anywhere_steps_per_move = 0
+    out.run.anywhere = out.run.anywhere and not out.run.anywhere_to_target
     out.realism.randomize = False
     return out
 
