@@ -100,3 +100,36 @@ def test_a_pair_gets_steps_for_its_own_length():
         moves = int(draw.moves(maze.cell_of(*p["start"][:2]))[maze.cell_of(*p["goal"])])
         assert p["max_steps"] == min(60 * (moves + 1), 600)
     assert "max_steps" not in MazeDraw(maze).draw(1)  # the run's episode length for every pair
+
+
+def test_a_reverse_curriculum_draws_starts_around_a_fixed_target():
+    maze = load_maze("paper")
+    s2 = maze.targets["S2"]
+    draw = MazeDraw(maze, max_cells=3, target=s2)
+    around = maze.bfs(maze.cell_of(*s2))
+    for seed in range(60):
+        p = draw.draw(seed)
+        assert p["goal"] == list(s2)
+        assert 0 < around[maze.cell_of(*p["start"][:2])] <= 3
+    start_cell = maze.cell_of(*maze.start[:2])
+    assert draw.span() == int(around.max()) >= around[start_cell] == maze.path_length("S2")
+    cur = CellCurriculum(draw, threshold=0.5, window=2)
+    draw.max_cells = cur.span - 1
+    cur.book(True), cur.book(True)
+    assert cur.cells == 0  # the last stage: any start, the maze's own among them
+    assert any(maze.cell_of(*draw.draw(seed)["start"][:2]) == start_cell for seed in range(400))
+
+
+def test_training_toward_the_scenario_target_evaluates_the_scenario(tmp_path: Path):
+    out = tmp_path / "run"
+    r = subprocess.run([sys.executable, "-m", "hddpg", "train", "--algo", "hddpg", "--scenario", "2",
+                        "--episodes", "4", "--max-steps", "30", "--set", "run.anywhere=true",
+                        "--set", "run.anywhere_to_target=true", "--set", "run.anywhere_max_cells=2",
+                        "--set", "run.eval_every=2", "--set", "run.eval_episodes=1",
+                        "--set", "learn.batch_size=16", "--out", str(out), "--quiet", "--json"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    episodes = read_episodes(out / "trial_0" / "episodes.jsonl")
+    assert [e["goal"] for e in episodes] == [[-2.5, 4.5]] * 4
+    evaluations = [json.loads(line) for line in (out / "trial_0" / "evaluations.jsonl").read_text().splitlines()]
+    assert [e["task"] for e in evaluations] == ["scenario 2"] * 2
