@@ -3,9 +3,11 @@ subgoal test, :mod:`trainer.line_of_sight`, and the policy server's subgoal filt
 
 A *sight* knows whether the straight way from the robot to a point is blocked and how far along
 it the way is clear. The rule is the same wherever it runs: follow the proposal when its way is
-clear; else its clear part, when that is at least ``shortest`` long; else the clear part of the
-direction nearest the proposal's (15 degree steps to either side, at the proposal's length) that
-is long enough; else the longest clear part found.
+clear; else the final goal, when the proposal's way passes within reach of it and the way to the
+goal is clear (a goal 0.5 m from walls would otherwise only be approached by proposals that
+overshoot it into the clearance); else its clear part, when that is at least ``shortest`` long;
+else the clear part of the direction nearest the proposal's (15 degree steps to either side, at
+the proposal's length) that is long enough; else the longest clear part found.
 """
 
 from __future__ import annotations
@@ -32,10 +34,24 @@ class Sight(Protocol):
     def clip(self, a: Point, b: Point) -> Point: ...
 
 
-def clear_subgoal(sight: Sight, here: Point, proposal: Point, shortest: float) -> Point:
-    """The subgoal to follow in place of ``proposal`` from ``here`` (the rule above)."""
+def passes_goal(sight: Sight, here: Point, proposal: Point, goal: Point, reach: float) -> bool:
+    """Whether the straight way from ``here`` to ``proposal`` passes within ``reach`` of ``goal``
+    and the way to the goal itself is clear."""
+    dx, dy = proposal[0] - here[0], proposal[1] - here[1]
+    t = ((goal[0] - here[0]) * dx + (goal[1] - here[1]) * dy) / max(dx * dx + dy * dy, 1e-12)
+    t = min(max(t, 0.0), 1.0)
+    nearest = math.hypot(here[0] + t * dx - goal[0], here[1] + t * dy - goal[1])
+    return nearest < reach and not sight.blocked(here, goal)
+
+
+def clear_subgoal(sight: Sight, here: Point, proposal: Point, shortest: float,
+                  goal: Point | None = None, reach: float = 0.0) -> Point:
+    """The subgoal to follow in place of ``proposal`` from ``here`` toward the final ``goal``
+    (reached within ``reach``; the rule above)."""
     if not sight.blocked(here, proposal):
         return proposal
+    if goal is not None and passes_goal(sight, here, proposal, goal, reach):
+        return float(goal[0]), float(goal[1])
     dx, dy = proposal[0] - here[0], proposal[1] - here[1]
     length, heading = math.hypot(dx, dy), math.atan2(dy, dx)
     best, best_length = here, 0.0

@@ -315,7 +315,8 @@ class NavigationController:
                                 if np.all(np.isfinite(proposal)) else (odom.x, odom.y))
                 if self.sight is not None:
                     clear = clear_subgoal(self.sight, (odom.x, odom.y), self.subgoal,
-                                          shortest_subgoal(self.task.reach_radius))
+                                          shortest_subgoal(self.task.reach_radius), self.goal,
+                                          self.task.reach_radius)
                     self.subgoals_cut += clear != self.subgoal
                     self.subgoal = clear
                 self.steps_on_subgoal = 0

@@ -68,6 +68,15 @@ def test_the_filter_waits_for_the_map_then_cuts_a_subgoal_through_a_wall(monkeyp
     assert not LineOfSight(MAZE, 0.35).blocked((1.2, 0.5), ctl.subgoal)
 
 
+def test_the_filter_leads_a_proposal_that_passes_the_goal_to_the_goal(monkeypatch):
+    bundle = Bundle.load(BUNDLE)
+    monkeypatch.setattr(bundle, "high", lambda state: np.array([[-2.1, 4.52]], dtype=np.float32))
+    ctl = NavigationController(bundle, ServeConfig(sight=SightConfig(mode="always")), goal=(-2.5, 4.5))
+    ctl.on_map_payload(MAP)
+    _scan(ctl, 1, 0.0, -3.0, 4.5)      # the proposal overshoots S2 into the clearance of the wall behind it
+    assert ctl.subgoal == (-2.5, 4.5) and ctl.status()["subgoal_filter"]["cut"] == 1
+
+
 def test_auto_filters_only_bundles_trained_with_the_subgoal_test(tmp_path):
     ctl = NavigationController(Bundle.load(BUNDLE), ServeConfig(), goal=(-2.5, 2.5))   # trained without it
     assert not ctl.sight_on and not ctl.needs_map and ctl.status()["subgoal_filter"] is None

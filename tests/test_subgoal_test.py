@@ -21,9 +21,9 @@ MAZE = load_maze("paper")
 SIGHT = LineOfSight(MAZE, clearance=0.25)
 
 
-def _frame(x: float, y: float) -> Frame:
+def _frame(x: float, y: float, goal: tuple[float, float] = (-2.5, 2.5)) -> Frame:
     return Frame(beams=Beams(np.full(10, 1.0), 0, 0), odom=Odom(0, x, y, 0.0, 0.0, 0.0), prev_action=(0.0, 0.0),
-                 goal=(-2.5, 2.5), spec=ObservationSpec())
+                 goal=goal, spec=ObservationSpec())
 
 
 def test_a_way_through_a_wall_is_blocked_and_an_open_one_is_not():
@@ -47,7 +47,7 @@ def test_clip_keeps_the_clear_part_of_the_way():
 
 
 def _proposing(monkeypatch, test: str, at: tuple[float, float], proposal: tuple[float, float], *,
-               explore: bool = True, **hierarchy: str) -> HDDPGAgent:
+               explore: bool = True, goal: tuple[float, float] = (-2.5, 2.5), **hierarchy: str) -> HDDPGAgent:
     """An agent under ``hierarchy.subgoal_test = test`` (and the other ``hierarchy`` options
     given) whose high actor proposes ``proposal`` from ``at``, after its first subgoal was
     chosen there."""
@@ -57,7 +57,7 @@ def _proposing(monkeypatch, test: str, at: tuple[float, float], proposal: tuple[
         setattr(cfg.hierarchy, key, value)
     agent = HDDPGAgent(cfg, 1, seed=0, workspace=MAZE.workspace.as_list())
     monkeypatch.setattr(agent, "propose_subgoal", lambda *a, **k: proposal)
-    f = _frame(*at)
+    f = _frame(*at, goal=goal)
     agent.start_episode(0, f)
     agent.act(0, f, explore=explore)
     return agent
@@ -115,3 +115,17 @@ def test_without_the_option_every_proposal_is_followed(monkeypatch):
 def test_evaluation_follows_the_clear_part_without_storing_anything(monkeypatch):
     agent = _proposing(monkeypatch, "line_of_sight", (1.2, 0.5), (2.2, 0.5), explore=False)
     assert agent.subgoal(0)[0] == pytest.approx(1.6, abs=1e-3) and len(agent.high_buffer) == 0
+
+
+def test_a_proposal_whose_way_passes_the_final_goal_leads_to_it_unpenalised(monkeypatch):
+    # S2 lies 0.5 m from three walls: a proposal 0.9 m east of the robot overshoots it into the
+    # clearance of the wall on x = -2, but its way passes the goal
+    s2 = MAZE.targets["S2"]
+    agent = _proposing(monkeypatch, "line_of_sight", (-3.0, 4.5), (-2.1, 4.52), goal=s2)
+    assert agent.subgoal(0) == s2 and len(agent.high_buffer) == 0
+    assert agent.episode_stats(0)["subgoals_blocked"] == 0
+    sight = LineOfSight(MAZE, clearance=0.4)
+    assert clear_subgoal(sight, (-3.0, 4.5), (-2.1, 4.52), 0.4, s2, 0.2) == s2        # the shared rule
+    missing = clear_subgoal(sight, (-3.0, 4.5), (-2.4, 4.9), 0.4, s2, 0.2)           # passes 0.28 m wide
+    assert missing != s2 and not sight.blocked((-3.0, 4.5), missing)
+    assert clear_subgoal(sight, (-3.0, 4.5), (-2.1, 4.52), 0.4) != s2                 # no goal given

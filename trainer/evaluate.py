@@ -124,6 +124,7 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
         if pairs < 1:
             raise ConfigError(f"--pairs must be a positive number of start/goal pairs, got {pairs}")
         cfg.run.anywhere, cfg.run.anywhere_max_cells, cfg.run.goal = True, pair_cells or 0, []
+        cfg.run.anywhere_to_target = False  # goals drawn too, whatever the training drove to
         cfg.run.anywhere_steps_per_move = 0  # every pair gets max_steps (PAIR_STEPS)
         episodes, max_steps = pairs, max_steps or PAIR_STEPS
     else:

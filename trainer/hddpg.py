@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from hddpg.observation import HIGH_DIM, HIGH_GOAL, HIGH_POSITION
-from hddpg.sight import clear_subgoal, shortest_subgoal
+from hddpg.sight import clear_subgoal, passes_goal, shortest_subgoal
 from hddpg.task import (Workspace, clip_subgoal, distance, goal_shaping, high_reward, progress_reward, reached,
                         segment_step_reward, subgoal_due, weighted_low)
 from sim_bridge.maze import load_maze
@@ -168,11 +168,14 @@ class HDDPGAgent:
         (:func:`hddpg.sight.clear_subgoal`, the rule the policy server follows on a map). While
         training, a blocked proposal is also stored as a terminal high transition with
         ``blocked_subgoal_reward`` (times the way's blocked share, under
-        ``blocked_subgoal_penalty: share``)."""
+        ``blocked_subgoal_penalty: share``); one whose way passes the final goal is not blocked:
+        the robot follows it to the goal."""
         hc = self.cfg.hierarchy
-        here = (frame.odom.x, frame.odom.y)
+        here, goal, reach = (frame.odom.x, frame.odom.y), frame.goal, self.task.reach_radius
         if not self.sight.blocked(here, subgoal):
             return subgoal
+        if passes_goal(self.sight, here, subgoal, goal, reach):
+            return float(goal[0]), float(goal[1])
         if explore:
             clear = self.sight.clip(here, subgoal)
             share = 1.0 - distance(*here, *clear) / max(distance(*here, *subgoal), 1e-9)
