@@ -31,7 +31,7 @@ SUBCOMMANDS: list[tuple[str, str, str]] = [
     ("replay", "policy_server.replay_cli", "publish a recording onto Zenoh with its timing"),
     ("view", "viewer.cli", "forward a sim's or a robot's Zenoh keys to the Foxglove app (live view)"),
     ("router", "hddpg.router_cli", "run a Zenoh router (to join bridges and trainers on several machines)"),
-    ("bench", "hddpg.bench", "measure speed: sim, train, update, serve, safety, replay, paper"),
+    ("bench", "hddpg.bench", "measure speed: sim, train, update, serve, safety, replay; paper, value-fit"),
 ]
 
 BENCHES: list[tuple[str, str, str]] = [
@@ -42,6 +42,7 @@ BENCHES: list[tuple[str, str, str]] = [
     ("safety", "policy_server.safety_bench", "policy server stops: feed loss, odometry jumps, a scan flood"),
     ("replay", "benches.replay", "replay throughput and offline evaluation speed"),
     ("paper", "trainer.paper_bench", "the paper's protocol: trials, evaluation, results.md and curves"),
+    ("value-fit", "trainer.value_fit_bench", "whether the high networks can hold the maze's value: raw or Fourier inputs"),
 ]
 
 

@@ -88,3 +88,14 @@ def test_the_option_reaches_the_agent_and_the_exported_high_model(tmp_path: Path
 def test_a_negative_frequency_count_is_refused():
     with pytest.raises(Exception, match="position_features"):
         load(TrainConfig, [config_file("hddpg", 2)], ["hierarchy.position_features=-1"])
+
+
+def test_the_value_fit_bench_compares_both_inputs_on_every_target():
+    from trainer.value_fit_bench import measure
+
+    result = measure("paper", frequencies=4, steps=30, starts=2, seed=0)
+    assert set(result["fits"]) == {"S1", "S2", "S3", "pairs"}
+    for name, row in result["fits"].items():
+        assert {"raw", "fourier", "mae_ratio_raw_over_fourier"} <= set(row)
+        assert row["raw"]["mae_m"] > 0 and row["fourier"]["p95_m"] >= row["fourier"]["mae_m"]
+        assert "pairs_routed" in row["fourier"] if name == "pairs" else isinstance(row["raw"]["from_start"], bool)
