@@ -129,3 +129,12 @@ def test_a_proposal_whose_way_passes_the_final_goal_leads_to_it_unpenalised(monk
     missing = clear_subgoal(sight, (-3.0, 4.5), (-2.4, 4.9), 0.4, s2, 0.2)           # passes 0.28 m wide
     assert missing != s2 and not sight.blocked((-3.0, 4.5), missing)
     assert clear_subgoal(sight, (-3.0, 4.5), (-2.1, 4.52), 0.4) != s2                 # no goal given
+
+
+def test_a_blocked_proposal_may_bootstrap_from_the_state_it_was_made_in(monkeypatch):
+    """A terminal -300 beats a future valued below it; bootstrapped, the proposal costs its
+    penalty on top of what the state is worth."""
+    agent = _proposing(monkeypatch, "line_of_sight", (1.2, 0.5), (2.2, 0.5), blocked_subgoal_bootstrap=True)
+    h = agent.high_buffer.data
+    assert (h["seg_len"][0], h["done"][0]) == (0, 0.0) and h["reward"][0] == pytest.approx(-300.0, rel=1e-3)
+    assert np.array_equal(h["next_state"][0], h["state"][0])

@@ -123,10 +123,12 @@ class HighBuffer(ReplayBuffer):
         return self.add(seg=seg, seg_len=len(segment), seg_first=segment[0], relabel_update=-1,
                         relabeled=values["subgoal"], next=-1, remaining=-1, **values)
 
-    def add_untried(self, *, state: np.ndarray, subgoal: tuple[float, float], reward: float) -> int:
-        """Store a subgoal that was never followed (a blocked proposal): a terminal transition
-        without a segment, which the off-policy correction leaves as it is."""
-        return self.add(state=state, subgoal=subgoal, reward=reward, next_state=state, done=1.0,
+    def add_untried(self, *, state: np.ndarray, subgoal: tuple[float, float], reward: float,
+                    terminal: bool = True) -> int:
+        """Store a subgoal that was never followed (a blocked proposal): a transition without a
+        segment, which the off-policy correction leaves as it is, back to the same state (terminal,
+        or bootstrapped from that state)."""
+        return self.add(state=state, subgoal=subgoal, reward=reward, next_state=state, done=float(terminal),
                         seg=np.zeros(self.max_segment, dtype=np.int32), seg_len=0, seg_first=-1,
                         relabeled=subgoal, relabel_update=-1, low_part=0.0, collided=0.0, next=-1, remaining=-1)
 

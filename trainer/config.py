@@ -180,6 +180,11 @@ class HierarchyConfig:
                                                    "blocked share of the way (a slope the actor's gradient can "
                                                    "follow out of the wall), 'full' pays all of it",
                                           choices=("share", "full"))
+    blocked_subgoal_bootstrap: bool = option(False, "subgoal_test: store a blocked proposal as a step that leaves the "
+                                                    "robot where it stands (next state = its state, bootstrapped) "
+                                                    "instead of a terminal one: a terminal penalty is worth more than "
+                                                    "a future valued below it, so far from the goal the actor came to "
+                                                    "prefer blocked proposals")
 
 
 @dataclass

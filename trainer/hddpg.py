@@ -168,7 +168,8 @@ class HDDPGAgent:
         (:func:`hddpg.sight.clear_subgoal`, the rule the policy server follows on a map). While
         training, a blocked proposal is also stored as a terminal high transition with
         ``blocked_subgoal_reward`` (times the way's blocked share, under
-        ``blocked_subgoal_penalty: share``); one whose way passes the final goal is not blocked:
+        ``blocked_subgoal_penalty: share``; bootstrapped from the same state under
+        ``blocked_subgoal_bootstrap``); one whose way passes the final goal is not blocked:
         the robot follows it to the goal."""
         hc = self.cfg.hierarchy
         here, goal, reach = (frame.odom.x, frame.odom.y), frame.goal, self.task.reach_radius
@@ -180,7 +181,7 @@ class HDDPGAgent:
             clear = self.sight.clip(here, subgoal)
             share = 1.0 - distance(*here, *clear) / max(distance(*here, *subgoal), 1e-9)
             self.high_buffer.add_untried(state=frame.high_obs, subgoal=subgoal, reward=hc.blocked_subgoal_reward * (
-                share if hc.blocked_subgoal_penalty == "share" else 1.0))
+                share if hc.blocked_subgoal_penalty == "share" else 1.0), terminal=not hc.blocked_subgoal_bootstrap)
         self.counts[env]["subgoals_blocked"] += 1
         return clear_subgoal(self.sight, here, subgoal, shortest_subgoal(self.task.reach_radius))
 

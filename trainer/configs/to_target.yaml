@@ -5,7 +5,8 @@
 # most two cell moves away; the bound grows by one move whenever half of the last 30 episodes reached
 # the target, until the maze's start is among the starts (Florensa et al. 2017). A start k moves
 # away gets 60 (k + 1) steps, at most the scenario's. The progress term is measured along the maze,
-# subgoals are tested against its walls, and the high networks see Fourier features of their
+# subgoals are tested against its walls (a blocked proposal costs its penalty on top of what the
+# state is worth, not a terminal one), and the high networks see Fourier features of their
 # coordinates. Every 50 episodes, 10 seeded episodes of the scenario from the maze's start are
 # evaluated deterministically and the best checkpoint is kept as best.pt (docs/training.md).
 run:
@@ -23,3 +24,4 @@ learn:
 hierarchy:
   subgoal_test: line_of_sight
   position_features: 8
+  blocked_subgoal_bootstrap: true
