@@ -264,3 +264,43 @@ def test_bench_paper_keeps_compact_results_that_a_new_machine_reports_from(tmp_p
     assert "| DDPG | SR |" in (tmp_path / "docs" / "results.md").read_text()
     assert (tmp_path / "docs" / "curves_s1.png").stat().st_size > 10_000
     assert not (tmp_path / "other_machine").exists()  # nothing was trained there
+
+
+def test_a_run_may_start_from_another_runs_networks(tmp_path):
+    """run.init_from: the networks (and their targets) of a checkpoint, with fresh buffers and
+    counters; another algorithm's checkpoint, or other network shapes, are refused by name."""
+    import torch
+
+    from hddpg.config import load, to_dict
+    from trainer.agent import make_agent
+    from trainer.checkpoint import CheckpointError, save_atomic, warm_start
+    from trainer.config import TrainConfig, config_file
+    from trainer.runner import Progress
+
+    ws = [-4.7, 4.7, -4.7, 4.7]
+
+    def saved(algo: str, overrides: list[str], path):
+        cfg = load(TrainConfig, [config_file(algo, 1)], overrides)
+        agent = make_agent(cfg, 1, 0, ws)
+        with torch.no_grad():
+            for module in agent.policies().values():
+                for p in module.parameters():
+                    p.add_(1.0)
+        save_atomic({"agent": agent.state_dict(), "progress": Progress().__dict__, "config": to_dict(cfg),
+                     "workspace": ws, "goal": [-2.5, 2.5], "maze": "paper"}, path)
+        return agent
+
+    source = saved("hddpg", [], tmp_path / "hddpg.pt")
+    fresh = make_agent(load(TrainConfig, [config_file("hddpg", 3)], []), 1, 7, ws)
+    warm_start(fresh, tmp_path / "hddpg.pt")
+    for name in ("low", "high"):
+        for mine, theirs in zip(getattr(fresh, name).state_dict()["actor"].values(),
+                                getattr(source, name).state_dict()["actor"].values()):
+            assert torch.equal(mine, theirs)
+    assert len(fresh.low_buffer) == 0 and fresh.updates == 0
+    saved("ddpg", [], tmp_path / "ddpg.pt")
+    with pytest.raises(CheckpointError, match="a ddpg checkpoint cannot start a hddpg run"):
+        warm_start(fresh, tmp_path / "ddpg.pt")
+    featured = make_agent(load(TrainConfig, [config_file("hddpg", 3)], ["hierarchy.position_features=4"]), 1, 0, ws)
+    with pytest.raises(CheckpointError, match="do not fit this run's config"):
+        warm_start(featured, tmp_path / "hddpg.pt")

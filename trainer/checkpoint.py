@@ -16,7 +16,7 @@ from typing import Any
 import torch
 
 from hddpg.errors import HddpgError
-from trainer.state import StateError
+from trainer.state import StateError, load_state
 
 CHECKPOINT = "checkpoint.pt"
 EPISODES = "episodes.jsonl"
@@ -44,6 +44,19 @@ def load_checkpoint(path: Path) -> dict[str, Any]:
         return torch.load(path, map_location="cpu", weights_only=False)
     except Exception as err:  # torch raises pickle, zip and runtime errors
         raise CheckpointError(f"{path}: not a readable checkpoint ({err})") from err
+
+
+def warm_start(agent: Any, path: Path) -> None:
+    """Start ``agent``'s networks, their targets and optimisers from the checkpoint at ``path``
+    (``run.init_from``): same algorithm, same network shapes; buffers, noise and counters stay new."""
+    state = load_checkpoint(path)
+    algo = state.get("config", {}).get("run", {}).get("algo")
+    if algo != agent.name:
+        raise CheckpointError(f"run.init_from {path}: a {algo} checkpoint cannot start a {agent.name} run")
+    try:
+        load_state(agent, agent.NETWORKS, state["agent"])
+    except (StateError, RuntimeError) as err:  # torch names the mismatched tensors
+        raise CheckpointError(f"run.init_from {path}: its networks do not fit this run's config ({err})") from None
 
 
 def restore(agent: Any, state: dict[str, Any], path: Path) -> None:

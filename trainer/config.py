@@ -46,6 +46,10 @@ class RunConfig:
                                     min=0.0)
     start_jitter_yaw: float = option(0.0, "training start yaw drawn within +- this (rad)", min=0.0)
     goal: list[float] = option([], "a goal [x, y] in place of the scenario's target (empty: the scenario's)")
+    init_from: str = option("", "start the networks (actors, critics, their targets and optimisers) from this "
+                                "checkpoint of the same algorithm and network shapes; replay buffers, noise and "
+                                "counters start new (fine-tuning, e.g. a maze-wide policy toward one target; "
+                                "empty: fresh networks)")
     anywhere: bool = option(False, "each episode starts in a random free cell of the maze with a random yaw and "
                                    "drives to another random free cell, in place of the scenario's start and "
                                    "target (HIRO's AntMaze protocol; trainer/episode_draw.py)")

@@ -45,6 +45,7 @@ class D4PGAgent(FlatAgent):
 
     name = "d4pg"
     STATE = (*FlatAgent.STATE, "pairs", "generator")
+    NETWORKS = ("pairs",)
 
     def __init__(self, cfg: TrainConfig, n_envs: int, seed: int, workspace: list[float]) -> None:
         super().__init__(cfg, n_envs, seed, workspace)

@@ -23,6 +23,8 @@ class DDPGAgent(FlatAgent):
 
     name = "ddpg"
     STATE = (*FlatAgent.STATE, "ac")
+    NETWORKS = ("ac",)
+    """The learned networks (with their targets and optimisers) a warm start takes over."""
 
     def __init__(self, cfg: TrainConfig, n_envs: int, seed: int, workspace: list[float]) -> None:
         super().__init__(cfg, n_envs, seed, workspace)

@@ -30,6 +30,7 @@ class FlatAgent:
 
     name = "flat"
     STATE = ("buffer", "updates", "schedule", "rng", "noise")
+    NETWORKS: tuple[str, ...] = ()
     """Attributes a checkpoint saves (:mod:`trainer.state`); subclasses add their own."""
 
     def __init__(self, cfg: TrainConfig, n_envs: int, seed: int, workspace: list[float]) -> None:

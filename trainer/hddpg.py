@@ -72,6 +72,8 @@ class HDDPGAgent:
     STATE = ("low", "high", "low_buffer", "high_buffer", "low_noise", "high_noise", "rng", "generator",
              "updates", "high_updates", "relabelled", "low_schedule", "high_schedule", "steps_since_adapt")
     """Attributes a checkpoint saves (:mod:`trainer.state`)."""
+    NETWORKS = ("low", "high")
+    """The learned networks (with their targets and optimisers) a warm start takes over."""
 
     def __init__(self, cfg: TrainConfig, n_envs: int, seed: int, workspace: list[float]) -> None:
         self.cfg = cfg

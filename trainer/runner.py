@@ -27,7 +27,7 @@ from trainer.agent import Agent, make_agent
 from trainer.board import TrainingBoard
 from trainer.bridges import Bridges
 from trainer.collect import Collector, Episode
-from trainer.checkpoint import CHECKPOINT, EPISODES, EpisodeLog, load_checkpoint, restore, save_atomic
+from trainer.checkpoint import CHECKPOINT, EPISODES, EpisodeLog, load_checkpoint, restore, save_atomic, warm_start
 from trainer.compute import thread_count
 from trainer.config import TrainConfig
 from trainer.env import COLLISION, GOAL, TIMEOUT, Frame, MazeNavEnv
@@ -114,6 +114,9 @@ def train_trial(cfg: TrainConfig, out: Path, trial: int, *, resume: bool, connec
         with StopRequest() as stop:
             links = bridges.open()
             agent = make_agent(cfg, n, seed, bridges.maze["workspace"])
+            if cfg.run.init_from and not (resume and ckpt_path.exists()):
+                warm_start(agent, Path(cfg.run.init_from))
+                log.info("trial %d: networks from %s", trial, cfg.run.init_from)
             progress = _resume(agent, ckpt_path, trial) if resume else Progress()
             curriculum = make_curriculum(cfg)
             if curriculum is not None:

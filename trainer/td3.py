@@ -48,6 +48,7 @@ class TD3Agent(FlatAgent):
 
     name = "td3"
     STATE = (*FlatAgent.STATE, "ac", "generator")
+    NETWORKS = ("ac",)
 
     def __init__(self, cfg: TrainConfig, n_envs: int, seed: int, workspace: list[float]) -> None:
         super().__init__(cfg, n_envs, seed, workspace)
