@@ -189,12 +189,22 @@ def model_card(bundle: Path, command: str = "", shown: Path | None = None) -> Pa
                  "the best of the run's periodic deterministic evaluations (`best.json`, `evaluations.jsonl` "
                  "beside it)" if Path(t.checkpoint).name == BEST else "the run's last"),
              "- config: the `training.config` section of `policy.yaml`"]
+    run = cfg["run"]
+    if run.get("anywhere"):
+        lines.insert(-1, "- episodes from random free cells to " + (
+            "the scenario's target (a reverse curriculum, `run.anywhere_to_target`)" if run.get("anywhere_to_target")
+            else "random free cells (`run.anywhere`)") + (
+            f", first at most {run['anywhere_max_cells']} cell moves apart, growing" if run.get("anywhere_grow") else ""))
     if command:
         lines += ["", "Reproduce:", "", "```sh", command, "```"]
     lines += ["", "## Evaluation", ""]
     if "eval_sr" in metrics:
-        lines += [f"- eval_sr {metrics['eval_sr']} over {metrics.get('episodes')} deterministic episodes "
-                  f"(start jittered by 0.1 m, yaw in [-pi/4, pi/4], seed {metrics.get('seed')})",
+        where = (f"{metrics['pairs']} random start/goal pairs" if "pairs" in metrics
+                 else f"{metrics.get('episodes')} deterministic episodes of scenario {metrics.get('scenario')} "
+                      f"(start jittered by 0.1 m, yaw in [-pi/4, pi/4], seed {metrics.get('seed')})")
+        how = (", this bundle served by `hddpg serve` against `hddpg sim`, each its own process" if "bundle" in metrics
+               else f", on checkpoint `{metrics['checkpoint']}`" if "checkpoint" in metrics else "")
+        lines += [f"- eval_sr {metrics['eval_sr']} over {where}{how}",
                   f"- AS {round(metrics['as'], 2) if 'as' in metrics else 'n/a'}, mean episode length "
                   f"{metrics.get('mean_episode_length')}, collisions {metrics.get('collisions')}, "
                   f"time-outs {metrics.get('timeouts')}"]

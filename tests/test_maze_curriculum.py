@@ -133,3 +133,15 @@ def test_training_toward_the_scenario_target_evaluates_the_scenario(tmp_path: Pa
     assert [e["goal"] for e in episodes] == [[-2.5, 4.5]] * 4
     evaluations = [json.loads(line) for line in (out / "trial_0" / "evaluations.jsonl").read_text().splitlines()]
     assert [e["task"] for e in evaluations] == ["scenario 2"] * 2
+    # the card of its bundle says how the episodes were drawn and where the figures were measured
+    metrics = tmp_path / "served.json"
+    metrics.write_text(json.dumps({"bundle": "b", "scenario": 2, "episodes": 100, "seed": 1, "eval_sr": 0.93,
+                                   "as": 1.0, "mean_episode_length": 300, "collisions": 2, "timeouts": 5}))
+    r = subprocess.run([sys.executable, "-m", "hddpg", "export", "--checkpoint", str(out / "trial_0" / "best.pt"),
+                        "--out", str(tmp_path / "bundle"), "--samples", "100", "--metrics", str(metrics),
+                        "--card", "hddpg train ...", "--json"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    card = (tmp_path / "bundle" / "MODEL_CARD.md").read_text()
+    assert "to the scenario's target (a reverse curriculum, `run.anywhere_to_target`)" in card
+    assert "eval_sr 0.93 over 100 deterministic episodes of scenario 2" in card
+    assert "served by `hddpg serve` against `hddpg sim`" in card
