@@ -145,3 +145,11 @@ def test_training_toward_the_scenario_target_evaluates_the_scenario(tmp_path: Pa
     assert "to the scenario's target (a reverse curriculum, `run.anywhere_to_target`)" in card
     assert "eval_sr 0.93 over 100 deterministic episodes of scenario 2" in card
     assert "served by `hddpg serve` against `hddpg sim`" in card
+
+
+def test_a_reverse_curriculum_without_draws_over_the_maze_is_refused(tmp_path: Path):
+    r = subprocess.run([sys.executable, "-m", "hddpg", "train", "--scenario", "2", "--set",
+                        "run.anywhere_to_target=true", "--out", str(tmp_path / "run")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0 and "needs run.anywhere: true" in r.stderr
+    assert not (tmp_path / "run").exists()

@@ -55,6 +55,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def build_config(args: argparse.Namespace):  # -> TrainConfig
     """The run's config: the shipped file, then --config files, then flags and --set."""
     from hddpg import config as cfgmod
+    from hddpg.errors import ConfigError
     from trainer.config import TrainConfig, config_file
 
     overrides = list(args.set)
@@ -68,7 +69,11 @@ def build_config(args: argparse.Namespace):  # -> TrainConfig
     if args.discover:
         overrides.append("bridge.discover=true")
     files = [config_file(args.algo, args.scenario), *args.config]
-    return cfgmod.load(TrainConfig, files, overrides)
+    cfg = cfgmod.load(TrainConfig, files, overrides)
+    if cfg.run.anywhere_to_target and not cfg.run.anywhere:
+        raise ConfigError("run.anywhere_to_target draws each episode's start over the maze: it needs "
+                          "run.anywhere: true (trainer/configs/to_target.yaml sets both)")
+    return cfg
 
 
 def run(args: argparse.Namespace) -> int:
