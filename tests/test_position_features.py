@@ -91,9 +91,14 @@ def test_a_negative_frequency_count_is_refused():
 
 
 def test_the_value_fit_bench_compares_both_inputs_on_every_target():
-    from trainer.value_fit_bench import measure
+    import json
+    import subprocess
+    import sys
 
-    result = measure("paper", frequencies=4, steps=30, starts=2, seed=0)
+    r = subprocess.run([sys.executable, "-m", "hddpg", "bench", "value-fit", "--frequencies", "4", "--steps", "30",
+                        "--starts", "2", "--json"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    result = json.loads(r.stdout.splitlines()[-1])
     assert set(result["fits"]) == {"S1", "S2", "S3", "pairs"}
     for name, row in result["fits"].items():
         assert {"raw", "fourier", "mae_ratio_raw_over_fourier"} <= set(row)

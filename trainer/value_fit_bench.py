@@ -139,7 +139,7 @@ def measure(maze: str, frequencies: int, steps: int, starts: int, seed: int) -> 
 def run(args: argparse.Namespace) -> int:
     result = measure(args.maze, args.frequencies, args.steps, args.starts, args.seed)
     if args.json:
-        emit(result)
+        emit(result, True)
         return 0
     print(f"geodesic value fits on maze '{result['maze']}' (2 x 250 ReLU, {result['steps']} steps per target)")
     print(f"{'goal':<6} {'input':<8} {'MAE m':>6} {'p95 m':>6}  greedy routing")
