@@ -101,6 +101,6 @@ def test_the_value_fit_bench_compares_both_inputs_on_every_target():
     result = json.loads(r.stdout.splitlines()[-1])
     assert set(result["fits"]) == {"S1", "S2", "S3", "pairs"}
     for name, row in result["fits"].items():
-        assert {"raw", "fourier", "mae_ratio_raw_over_fourier"} <= set(row)
+        assert {"raw", "fourier", "mae_ratio_raw_over_fourier"} <= set(row) and row["exact_routed"] == 1.0
         assert row["raw"]["mae_m"] > 0 and row["fourier"]["p95_m"] >= row["fourier"]["mae_m"]
         assert "pairs_routed" in row["fourier"] if name == "pairs" else isinstance(row["raw"]["from_start"], bool)

@@ -7,7 +7,8 @@ apart by the maze, so the value is sharp where the walls are. This fits the high
 coordinates (the paper) and on their Fourier features (``hierarchy.position_features``), with the
 same samples and steps, and reports the fit's error and whether greedy 0.75 m moves downhill on
 the fitted value, never through a wall, route the robot to the goal: from the maze's start to each
-scenario's target, from random starts to each target, and over random start/goal pairs.
+scenario's target, from random starts to each target, and over random start/goal pairs (the
+exact distance, as a check of the routing test itself, routes them all on the paper maze).
 """
 
 from __future__ import annotations
@@ -131,8 +132,16 @@ def measure(maze: str, frequencies: int, steps: int, starts: int, seed: int) -> 
             row["pairs_routed"] = float(np.mean([problem.greedy_reaches(value, s, g) for s, g in pairs]))
             row["from_start"] = {t: problem.greedy_reaches(value, start, g) for t, g in targets.items()}
         rows.setdefault(name, {})["fourier" if k else "raw"] = row
-    for row in rows.values():
+    exact = _Problem(maze, seed)  # the routing test itself, on the exact distance
+    for name, row in rows.items():
         row["mae_ratio_raw_over_fourier"] = round(row["raw"]["mae_m"] / max(row["fourier"]["mae_m"], 1e-9), 2)
+        target = targets.get(name)
+        if target is not None:
+            routed = [exact.greedy_reaches(exact.geodesic, s, target) for s in exact.points(starts)]
+        else:
+            routed = [exact.greedy_reaches(exact.geodesic, s, g)
+                      for s, g in zip(exact.points(2 * starts), exact.points(2 * starts))]
+        row["exact_routed"] = float(np.mean(routed))
     return {"maze": maze, "frequencies": frequencies, "steps": steps, "fits": rows}
 
 
@@ -149,5 +158,6 @@ def run(args: argparse.Namespace) -> int:
             routed = (f"pairs {r['pairs_routed']:.2f}, from the start: {r['from_start']}" if name == "pairs" else
                       f"from the start {'yes' if r['from_start'] else 'no'}, random starts {r['from_random_starts']:.2f}")
             print(f"{name:<6} {kind:<8} {r['mae_m']:>6.2f} {r['p95_m']:>6.2f}  {routed}")
-        print(f"{'':<6} MAE raw / fourier = {row['mae_ratio_raw_over_fourier']:.2f}")
+        print(f"{'':<6} MAE raw / fourier = {row['mae_ratio_raw_over_fourier']:.2f}; "
+              f"the exact distance routes {row['exact_routed']:.2f} of the same kind of starts")
     return 0
