@@ -194,7 +194,8 @@ def model_card(bundle: Path, command: str = "", shown: Path | None = None) -> Pa
         lines.insert(-1, "- episodes from random free cells to " + (
             "the scenario's target (a reverse curriculum, `run.anywhere_to_target`)" if run.get("anywhere_to_target")
             else "random free cells (`run.anywhere`)") + (
-            f", first at most {run['anywhere_max_cells']} cell moves apart, growing" if run.get("anywhere_grow") else ""))
+            f", first at most {run['anywhere_max_cells']} cell moves apart, growing"
+            if run.get("anywhere_grow") else ""))
     if command:
         lines += ["", "Reproduce:", "", "```sh", command, "```"]
     lines += ["", "## Evaluation", ""]

@@ -42,7 +42,8 @@ BENCHES: list[tuple[str, str, str]] = [
     ("safety", "policy_server.safety_bench", "policy server stops: feed loss, odometry jumps, a scan flood"),
     ("replay", "benches.replay", "replay throughput and offline evaluation speed"),
     ("paper", "trainer.paper_bench", "the paper's protocol: trials, evaluation, results.md and curves"),
-    ("value-fit", "trainer.value_fit_bench", "whether the high networks can hold the maze's value: raw or Fourier inputs"),
+    ("value-fit", "trainer.value_fit_bench",
+     "whether the high networks can hold the maze's value: raw or Fourier inputs"),
 ]
 
 

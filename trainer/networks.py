@@ -180,6 +180,8 @@ class HighCritic(nn.Module):
     def __init__(self, state_dim: int, goal_dim: int = 2, workspace: list[float] | None = None,
                  position_features: int = 0) -> None:
         super().__init__()
+        if position_features and workspace is None:
+            raise ValueError("HighCritic: position_features scale the coordinates to the workspace; give it")
         self.features = PositionFeatures(state_dim + goal_dim, workspace or [-1.0, 1.0, -1.0, 1.0],
                                          position_features)
         self.net = mlp(self.features.out_dim, 1)

@@ -155,8 +155,9 @@ def run(args: argparse.Namespace) -> int:
     for name, row in result["fits"].items():
         for kind in ("raw", "fourier"):
             r = row[kind]
-            routed = (f"pairs {r['pairs_routed']:.2f}, from the start: {r['from_start']}" if name == "pairs" else
-                      f"from the start {'yes' if r['from_start'] else 'no'}, random starts {r['from_random_starts']:.2f}")
+            routed = (f"pairs {r['pairs_routed']:.2f}, from the start: {r['from_start']}" if name == "pairs"
+                      else f"from the start {'yes' if r['from_start'] else 'no'}, "
+                           f"random starts {r['from_random_starts']:.2f}")
             print(f"{name:<6} {kind:<8} {r['mae_m']:>6.2f} {r['p95_m']:>6.2f}  {routed}")
         print(f"{'':<6} MAE raw / fourier = {row['mae_ratio_raw_over_fourier']:.2f}; "
               f"the exact distance routes {row['exact_routed']:.2f} of the same kind of starts")
