@@ -113,8 +113,8 @@ def measure(maze: str, frequencies: int, steps: int, starts: int, seed: int) -> 
 
     torch.set_num_threads(1)
     probe = _Problem(maze, seed)
-    targets = {name: np.array(probe.maze.scenario_goal(k)) for k, name in
-               ((k, probe.maze.scenarios[k].target) for k in sorted(probe.maze.scenarios))}
+    targets = {probe.maze.scenarios[k].target: np.array(probe.maze.scenario_goal(k))
+               for k in sorted(probe.maze.scenarios)}
     start = np.array(probe.maze.start[:2])
     rows: dict[str, dict[str, Any]] = {}
     jobs = [(name, k) for name in targets for k in (0, frequencies)] + [("pairs", k) for k in (0, frequencies)]
