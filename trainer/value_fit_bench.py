@@ -106,6 +106,15 @@ def _errors(problem: _Problem, value: Any, target: np.ndarray | None) -> dict[st
     return {"mae_m": round(float(error.mean()), 3), "p95_m": round(float(np.quantile(error, 0.95)), 3)}
 
 
+def _routed(problem: _Problem, value: Any, target: np.ndarray | None, starts: int) -> float:
+    """The share of ``starts`` random starts that greedy moves on ``value`` route to ``target``,
+    or (``target`` None) of ``2 * starts`` random start/goal pairs."""
+    if target is not None:
+        return float(np.mean([problem.greedy_reaches(value, s, target) for s in problem.points(starts)]))
+    pairs = zip(problem.points(2 * starts), problem.points(2 * starts))
+    return float(np.mean([problem.greedy_reaches(value, s, g) for s, g in pairs]))
+
+
 def measure(maze: str, frequencies: int, steps: int, starts: int, seed: int) -> dict[str, Any]:
     """Every fit, for the raw input and the Fourier features, on the same samples."""
     import torch
@@ -125,23 +134,15 @@ def measure(maze: str, frequencies: int, steps: int, starts: int, seed: int) -> 
         row: dict[str, Any] = _errors(problem, value, target)
         if target is not None:
             row["from_start"] = problem.greedy_reaches(value, start, target)
-            row["from_random_starts"] = float(np.mean([problem.greedy_reaches(value, s, target)
-                                                       for s in problem.points(starts)]))
+            row["from_random_starts"] = _routed(problem, value, target, starts)
         else:
-            pairs = zip(problem.points(2 * starts), problem.points(2 * starts))
-            row["pairs_routed"] = float(np.mean([problem.greedy_reaches(value, s, g) for s, g in pairs]))
+            row["pairs_routed"] = _routed(problem, value, None, starts)
             row["from_start"] = {t: problem.greedy_reaches(value, start, g) for t, g in targets.items()}
         rows.setdefault(name, {})["fourier" if k else "raw"] = row
     exact = _Problem(maze, seed)  # the routing test itself, on the exact distance
     for name, row in rows.items():
         row["mae_ratio_raw_over_fourier"] = round(row["raw"]["mae_m"] / max(row["fourier"]["mae_m"], 1e-9), 2)
-        target = targets.get(name)
-        if target is not None:
-            routed = [exact.greedy_reaches(exact.geodesic, s, target) for s in exact.points(starts)]
-        else:
-            routed = [exact.greedy_reaches(exact.geodesic, s, g)
-                      for s, g in zip(exact.points(2 * starts), exact.points(2 * starts))]
-        row["exact_routed"] = float(np.mean(routed))
+        row["exact_routed"] = _routed(exact, exact.geodesic, targets.get(name), starts)
     return {"maze": maze, "frequencies": frequencies, "steps": steps, "fits": rows}
 
 
