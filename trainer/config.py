@@ -86,6 +86,10 @@ class LearnConfig:
     max_grad_norm: float = option(1.0, "gradient-norm clipping of actor and critic", min=0.0)
     updates_per_step: float = option(1.0, "low-level (or flat) updates per collected step", min=0.0)
     high_updates_per_step: float = option(1.0, "HDDPG: high-level updates per collected step", min=0.0)
+    high_gamma: float = option(0.99, "HDDPG: the high level's discount per subgoal segment (0.99, as learn.gamma, "
+                                     "in the paper); 0 makes the high critic learn the segment's own reward, "
+                                     "which with learn.goal_distance geodesic is a map of the progress along "
+                                     "the maze, with no value to carry back from the goal", min=0.0, max=1.0)
     warmup: int = option(0, "transitions collected before learning starts (besides one batch)", min=0)
     layer_norm: bool = option(False, "LayerNorm in the actors' hidden layers (never perturbed)")
     preact_penalty: float = option(0.0, "weight of the mean squared input of the actors' sigmoid/tanh heads "

@@ -93,7 +93,7 @@ class HDDPGAgent:
         high_critic = HighCritic(HIGH_DIM, workspace=workspace, position_features=hc.position_features)
         self.high = ActorCritic(high_actor.to(device), high_critic.to(device), lc.lr_actor, lc.lr_critic)
         self.low_update = Update(cfg, [self.low], device=device)
-        self.high_update = Update(cfg, [self.high], device=device)
+        self.high_update = Update(cfg, [self.high], device=device, gamma=lc.high_gamma)
         self.low_buffer = ReplayBuffer(lc.buffer_size, low_spec(self.obs_spec.low_dim))
         self.high_buffer = HighBuffer(hc.high_buffer_size, HIGH_DIM, hc.subgoal_steps)
         self.low_noise = ParameterNoise(nc.param_sigma, nc.param_target, nc.param_alpha, seed=seed)

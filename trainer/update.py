@@ -140,10 +140,11 @@ class Update:
     :mod:`trainer.compute`)."""
 
     def __init__(self, cfg: TrainConfig, pairs: Sequence[ActorCritic], *, min_over_pairs: bool = False,
-                 device: torch.device) -> None:
+                 device: torch.device, gamma: float | None = None) -> None:
+        """``gamma``: the discount, if not ``learn.gamma``."""
         lc = cfg.learn
         self.pairs = list(pairs)
-        self.hyper = Hyper(gamma=lc.gamma, tau=lc.tau, max_grad_norm=lc.max_grad_norm,
+        self.hyper = Hyper(gamma=lc.gamma if gamma is None else gamma, tau=lc.tau, max_grad_norm=lc.max_grad_norm,
                            preact_penalty=lc.preact_penalty, min_over_pairs=min_over_pairs)
         self.fused = None
         if uses_fused_update(cfg):
