@@ -304,6 +304,22 @@ def test_correction_normalises_each_action_dimension():
         assert s.item() == pytest.approx(-0.5, abs=1e-5)
 
 
+
+@pytest.mark.parametrize("high_gamma", [0.0, 0.5])
+def test_the_high_level_discounts_with_its_own_gamma(high_gamma):
+    cfg = TrainConfig()
+    cfg.learn.high_gamma = high_gamma
+    agent = HDDPGAgent(cfg, 1, seed=0, workspace=WS)
+    assert (agent.low_update.hyper.gamma, agent.high_update.hyper.gamma) == (0.99, high_gamma)
+    g = torch.Generator().manual_seed(0)
+    s, a, r = torch.randn(32, 4, generator=g), torch.rand(32, 2, generator=g), torch.randn(32, generator=g)
+    twins = [copy.deepcopy(agent.high) for _ in range(2)]
+    for twin in twins:  # the same segments, each twin with other next states
+        nxt = torch.randn(32, 4, generator=g)
+        td_update([twin], [Batch((s,), a, r, (nxt,), torch.zeros(32))], agent.high_update.hyper)
+    same = all(torch.equal(p, q) for p, q in zip(twins[0].critic.parameters(), twins[1].critic.parameters()))
+    assert same == (high_gamma == 0.0)  # undiscounted by 0, the target is the segment's own reward
+
 def test_relabels_are_cached_and_refreshed_after_max_age():
     cfg = TrainConfig()
     cfg.correction.max_age = 5
