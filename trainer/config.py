@@ -131,6 +131,12 @@ class NoiseConfig:
     adapt_batch: int = option(256, "HDDPG: buffer states used to measure the policy distance", min=1)
     adapt_interval: int = option(0, "HDDPG: adapt sigma every this many steps (0: after each episode, "
                                     "the paper)", min=0)
+    adapt_against: str = option("probe", "HDDPG: what the sigma adaptation measures the actor against: 'probe', "
+                                         "the actor as it is now perturbed with the current sigma (Plappert et al. "
+                                         "2017); 'acting', the perturbed copy acted with, made at the episode's "
+                                         "start: what the actor learned since then counts as noise, and sigma "
+                                         "collapsed to 0.001 in long runs (the measure until 2026-12-16, which "
+                                         "trained the shipped bundles)", choices=("probe", "acting"))
     smoothing_noise: float = option(0.2, "D4PG, TD3: target-policy smoothing noise (normalised)", min=0.0)
     smoothing_clip: float = option(0.5, "D4PG, TD3: target-policy smoothing clip (normalised)", min=0.0)
     gaussian_sigma: float = option(0.1, "TD3: Gaussian exploration noise on the normalised action", min=0.0)

@@ -101,6 +101,7 @@ class HDDPGAgent:
                                          nc.param_alpha, seed=seed + 1)
         self.low_copies = actor_copies(self.low.actor, n_envs)
         self.high_copies = actor_copies(self.high.actor, n_envs)
+        self.low_probe, self.high_probe = actor_copies(self.low.actor, 1)[0], actor_copies(self.high.actor, 1)[0]
         self.segments = [SegmentState() for _ in range(n_envs)]
         self.counts = [self._no_counts() for _ in range(n_envs)]
         self.links = EpisodeLinks(n_envs)
@@ -254,19 +255,19 @@ class HDDPGAgent:
     @torch.no_grad()
     def _adapt(self, env: int) -> None:
         """Each sigma moves by the distance between the actor and its perturbed copy, measured
-        on buffer states."""
-        batch = self.cfg.noise.adapt_batch
+        on buffer states (``noise.adapt_against``: a fresh probe of the actor, or the copy acted with)."""
+        batch, probe = self.cfg.noise.adapt_batch, self.cfg.noise.adapt_against == "probe"
         if len(self.low_buffer):
             b = to_device(self.low_buffer.tensors(self.low_buffer.sample_indices(batch, self.rng), ("obs", "goal")),
                           self.device)
-            d = ParameterNoise.distance(self.low.actor(b["obs"], b["goal"]),
-                                        self.low_copies[env](b["obs"], b["goal"]), self.scale)
-            self.low_noise.adapt(d)
+            noisy = self.low_noise.probe(self.low.actor, self.low_probe) if probe else self.low_copies[env]
+            self.low_noise.adapt(ParameterNoise.distance(self.low.actor(b["obs"], b["goal"]),
+                                                         noisy(b["obs"], b["goal"]), self.scale))
         if len(self.high_buffer):
             s = self.high_buffer.tensors(self.high_buffer.sample_indices(batch, self.rng), ("state",))["state"]
             s = s.to(self.device)
-            d = ParameterNoise.distance(self.high.actor(s), self.high_copies[env](s), self.task.subgoal_radius)
-            self.high_noise.adapt(d)
+            noisy = self.high_noise.probe(self.high.actor, self.high_probe) if probe else self.high_copies[env]
+            self.high_noise.adapt(ParameterNoise.distance(self.high.actor(s), noisy(s), self.task.subgoal_radius))
 
     # ------------------------------------------------------------------ 6. learning
     def learn(self, new_steps: int) -> dict[str, float]:

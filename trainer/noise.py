@@ -48,7 +48,7 @@ class ParameterNoise:
 
     :meth:`perturb` writes ``actor + N(0, sigma^2)`` (every linear weight and bias) into a copy
     the agent acts with for an episode; :meth:`distance` compares clean and perturbed actions
-    in normalised action space, ``d = sqrt(mean((pi(s) - pi~(s))^2))``; :meth:`adapt` sets
+    in normalised action space, ``d = sqrt(mean((pi(s) - pi~(s))^2))``, with ``pi~`` from :meth:`probe`; :meth:`adapt` sets
     ``sigma *= alpha`` if ``d <= target`` else ``sigma /= alpha``. The next :meth:`perturb`
     uses the adapted sigma (``last_sigma_used`` records the one it used).
     """
@@ -61,13 +61,18 @@ class ParameterNoise:
         self.last_distance = math.nan
         self.last_sigma_used = math.nan
 
-    @torch.no_grad()
     def perturb(self, actor: nn.Module, copy_: nn.Module) -> nn.Module:
-        """Make ``copy_`` = ``actor`` + noise of the current sigma; returns ``copy_``."""
+        """Make ``copy_`` = ``actor`` + noise of the current sigma to act with; returns ``copy_``."""
+        self.last_sigma_used = self.sigma
+        return self.probe(actor, copy_)
+
+    @torch.no_grad()
+    def probe(self, actor: nn.Module, copy_: nn.Module) -> nn.Module:
+        """Make ``copy_`` = ``actor`` + noise of the current sigma, to measure what the noise does
+        to the actor as it is now (Plappert et al.); returns ``copy_``."""
         copy_.load_state_dict(actor.state_dict())
         for p in perturbable(copy_):
             p.add_(torch.randn(p.shape, generator=self.generator).to(p.device) * self.sigma)
-        self.last_sigma_used = self.sigma
         return copy_
 
     @staticmethod
