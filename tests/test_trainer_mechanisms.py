@@ -196,6 +196,25 @@ def test_the_adapted_sigma_is_the_one_used_to_perturb():
     assert diffs.std().item() == pytest.approx(new, rel=0.05)
 
 
+
+@pytest.mark.parametrize("against, grows", [("probe", True), ("acting", False)])
+def test_the_sigma_adapts_to_what_the_noise_does_not_to_what_the_actor_learned(against, grows):
+    cfg = TrainConfig()
+    cfg.noise.param_sigma, cfg.noise.adapt_against = 0.001, against
+    agent = HDDPGAgent(cfg, 1, seed=0, workspace=WS)
+    agent.start_episode(0, _frame(0.5, 0.5, 0.0))  # the copy acted with: sigma 0.001
+    for _ in range(300):
+        agent.low_buffer.add(obs=np.random.rand(16).astype(np.float32), goal=(0.5, 0.5),
+                             action=(0.1, 0.0), reward=0.0, next_obs=np.zeros(16, np.float32),
+                             done=0.0, pose=(0.0, 0.0, 0.0))
+    with torch.no_grad():  # as if the episode's updates had moved the actor far
+        for p in agent.low.actor.parameters():
+            p.add_(0.3 * torch.randn_like(p))
+    agent.end_episode(0)
+    sigma = agent.sigma()["sigma_low"]
+    assert sigma == (pytest.approx(0.001 * 1.01) if grows else pytest.approx(0.001 / 1.01))
+    assert agent.low_noise.last_sigma_used == 0.001  # probing does not count as acting
+
 # ---------------------------------------------------------------- hierarchy
 def test_hierarchical_rewards_and_segments():
     cfg = TrainConfig()
