@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from hddpg.task import euclidean, goal_shapings
 from sim_bridge.maze import load_maze
@@ -153,3 +154,22 @@ def test_a_reverse_curriculum_without_draws_over_the_maze_is_refused(tmp_path: P
                        capture_output=True, text=True, timeout=120)
     assert r.returncode != 0 and "needs run.anywhere: true" in r.stderr
     assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("to_target", [True, False])
+def test_the_frontier_share_draws_the_bounds_farthest_cells(to_target):
+    maze = load_maze("paper")
+    s3 = maze.targets["S3"]
+    target = s3 if to_target else None
+    plain, edge = (MazeDraw(maze, max_cells=6, target=target, frontier=f) for f in (0.0, 0.75))
+
+    def moves(p):
+        anchor = p["goal"] if to_target else p["start"][:2]
+        other = p["start"][:2] if to_target else p["goal"]
+        return int(maze.bfs(maze.cell_of(*anchor))[maze.cell_of(*other)])
+
+    near = [moves(plain.draw(seed)) for seed in range(400)]
+    far = [moves(edge.draw(seed)) for seed in range(400)]
+    assert max(near) == max(far) == 6 and min(far) >= 1
+    at_edge = [np.mean([m >= 5 for m in ms]) for ms in (near, far)]
+    assert at_edge[1] > at_edge[0] + 0.3  # about 0.75 + 0.25 * the uniform share

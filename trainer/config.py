@@ -64,6 +64,11 @@ class RunConfig:
                                        "this, until it spans the maze (trainer/curriculum.py; 0: a fixed bound)",
                                   min=0.0, max=1.0)
     anywhere_window: int = option(50, "run.anywhere_grow: episodes whose success rate decides a growth", min=1)
+    anywhere_frontier: float = option(0.0, "run.anywhere: the share of training episodes drawn at the bound's "
+                                           "frontier: the start (anywhere_to_target) or the goal is one of the cells "
+                                           "the bound's last two moves away (anywhere_max_cells, or the farthest the "
+                                           "maze holds), the starts a reverse curriculum is learning (Florensa et "
+                                           "al. 2017); 0: uniform within the bound", min=0.0, max=1.0)
     anywhere_steps_per_move: int = option(0, "run.anywhere: an episode may take this many steps per cell move "
                                              "between its start and goal, plus one move's worth, at most "
                                              "max_steps (0: max_steps for every pair)", min=0)

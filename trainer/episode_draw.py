@@ -26,14 +26,16 @@ class MazeDraw:
     """Start and goal cells over the cells reachable from the maze's start."""
 
     def __init__(self, maze: Maze, *, max_cells: int = 0, steps_per_move: int = 0, max_steps: int = 0,
-                 target: tuple[float, float] | None = None) -> None:
+                 target: tuple[float, float] | None = None, frontier: float = 0.0) -> None:
         """``max_cells``: goals at most this many cell moves from the start cell (0: anywhere);
         ``steps_per_move``: each episode may take this many steps per cell move of its pair, plus
         one move's worth, at most ``max_steps`` (0: the run's episode length); ``target``: every
-        episode's goal, the start drawn within ``max_cells`` moves of it (None: goals drawn too)."""
+        episode's goal, the start drawn within ``max_cells`` moves of it (None: goals drawn too);
+        ``frontier``: the share of draws among the farthest of those cells (:meth:`frontier_of`)."""
         self.maze = maze
         self.target = target
         self.max_cells = max_cells
+        self.frontier = frontier
         self.steps_per_move = steps_per_move
         self.max_steps = max_steps
         reach = maze.bfs(maze.cell_of(*maze.start[:2]))
@@ -51,6 +53,19 @@ class MazeDraw:
         d = self.moves(cell)
         return [c for c in self.cells if d[c] > 0 and (self.max_cells == 0 or d[c] <= self.max_cells)]
 
+    def frontier_of(self, cell: tuple[int, int], cells: list[tuple[int, int]]) -> list[tuple[int, int]]:
+        """Those of ``cells`` (drawn from ``cell``) at most one move short of the farthest."""
+        d = self.moves(cell)
+        top = max(int(d[c]) for c in cells)
+        return [c for c in cells if d[c] >= top - 1]
+
+    def _pick(self, rng: np.random.Generator, cell: tuple[int, int]) -> tuple[int, int]:
+        """A cell within the bound of ``cell``: at the frontier with probability ``frontier``."""
+        cells = self.goals_from(cell)
+        if self.frontier and rng.random() < self.frontier:
+            cells = self.frontier_of(cell, cells)
+        return cells[int(rng.integers(len(cells)))]
+
     def span(self) -> int:
         """The most cell moves a pair can be apart (to the target, when it is fixed)."""
         if self.target is not None:
@@ -62,13 +77,11 @@ class MazeDraw:
         rng = np.random.default_rng(None if seed is None else [int(seed), 0x6D617A65])
         if self.target is None:
             start = self.cells[int(rng.integers(len(self.cells)))]
-            goals = self.goals_from(start)
-            goal = goals[int(rng.integers(len(goals)))]
+            goal = self._pick(rng, start)
             goal_point = list(self.maze.cell_center(*goal))
         else:  # the moves are symmetric: the cells within the bound of the target
             goal = self.maze.cell_of(*self.target)
-            starts = self.goals_from(goal)
-            start = starts[int(rng.integers(len(starts)))]
+            start = self._pick(rng, goal)
             goal_point = [float(v) for v in self.target]
         yaw = float(rng.uniform(-math.pi, math.pi))
         out: dict[str, Any] = {"start": [*self.maze.cell_center(*start), yaw], "goal": goal_point}
@@ -98,4 +111,4 @@ def anywhere_draw(cfg: TrainConfig) -> MazeDraw | None:
     if cfg.run.anywhere_to_target:
         target = tuple(cfg.run.goal) if cfg.run.goal else maze.scenario_goal(cfg.run.scenario)
     return MazeDraw(maze, max_cells=cfg.run.anywhere_max_cells, steps_per_move=cfg.run.anywhere_steps_per_move,
-                    max_steps=cfg.run.max_steps, target=target)
+                    max_steps=cfg.run.max_steps, target=target, frontier=cfg.run.anywhere_frontier)
