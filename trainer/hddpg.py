@@ -232,7 +232,8 @@ class HDDPGAgent:
                                  _point(end, HIGH_POSITION), _point(start, HIGH_GOAL), self.goal_distance))
         h = self.high_buffer.add_transition(
             self.low_buffer, seg.low_indices, state=start, subgoal=seg.subgoal, reward=r_high, next_state=end,
-            done=float(collided or goal_reached), low_part=weighted_low(seg.reward, self.task), collided=float(collided))
+            done=float(collided or goal_reached), low_part=weighted_low(seg.reward, self.task),
+            collided=float(collided))
         self.high_links.append(env, h)
 
     # ------------------------------------------------------------------ 5. an episode ends
@@ -362,7 +363,8 @@ class HDDPGAgent:
     def load_state_dict(self, state: dict[str, Any]) -> None:
         if "credit" in state and "low_schedule" not in state:  # written before the schedules saved themselves
             low, high = state["credit"]
-            state = {"steps_since_adapt": 0, **state, "low_schedule": {"credit": low}, "high_schedule": {"credit": high}}
+            state = {"steps_since_adapt": 0, **state, "low_schedule": {"credit": low},
+                     "high_schedule": {"credit": high}}
         load_state(self, self.STATE, state)
 
     def policies(self) -> dict[str, torch.nn.Module]:

@@ -48,9 +48,10 @@ class ParameterNoise:
 
     :meth:`perturb` writes ``actor + N(0, sigma^2)`` (every linear weight and bias) into a copy
     the agent acts with for an episode; :meth:`distance` compares clean and perturbed actions
-    in normalised action space, ``d = sqrt(mean((pi(s) - pi~(s))^2))``, with ``pi~`` from :meth:`probe`; :meth:`adapt` sets
-    ``sigma *= alpha`` if ``d <= target`` else ``sigma /= alpha``. The next :meth:`perturb`
-    uses the adapted sigma (``last_sigma_used`` records the one it used).
+    in normalised action space, ``d = sqrt(mean((pi(s) - pi~(s))^2))``, with ``pi~`` a fresh
+    :meth:`probe` of the actor as it is; :meth:`adapt` sets ``sigma *= alpha`` if ``d <= target``
+    else ``sigma /= alpha``. The next :meth:`perturb` uses the adapted sigma (``last_sigma_used``
+    records the one it used).
     """
 
     def __init__(self, sigma: float = 0.2, target: float = 0.2, alpha: float = 1.01, seed: int = 0) -> None:

@@ -47,7 +47,8 @@ class Batch:
     def low(cls, fields: dict[str, torch.Tensor], reward_scale: float, device: torch.device) -> "Batch":
         """The low-level (or flat) batch from sampled buffer fields (``LOW_FIELDS``)."""
         b = to_device(fields, device)
-        return cls((b["obs"], b["goal"]), b["action"], b["reward"] * reward_scale, (b["next_obs"], b["goal"]), b["done"])
+        return cls((b["obs"], b["goal"]), b["action"], b["reward"] * reward_scale, (b["next_obs"], b["goal"]),
+                   b["done"])
 
     @classmethod
     def high(cls, fields: dict[str, torch.Tensor], reward_scale: float, device: torch.device) -> "Batch":
