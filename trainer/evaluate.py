@@ -95,8 +95,8 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
              seed: int | None = None, envs: int = 1, connect: list[str] | None = None,
              listen: list[str] | None = None, scenario: int | None = None, max_steps: int | None = None,
              plot: Path | None = None, gif: Path | None = None, quiet: bool = False,
-             sim_config: list[Path] | None = None, sim_set: list[str] | None = None, pairs: int | None = None, pair_cells: int | None = None,
-             serve_set: list[str] | None = None) -> dict[str, Any]:
+             sim_config: list[Path] | None = None, sim_set: list[str] | None = None, pairs: int | None = None,
+             pair_cells: int | None = None, serve_set: list[str] | None = None) -> dict[str, Any]:
     """Run the deterministic policy of a ``checkpoint`` (from this process) or of a ``bundle``
     (served by ``hddpg serve`` processes) for ``episodes`` episodes; the metrics (a progress bar
     on stderr unless ``quiet``), with ``plot`` a PNG of every episode's path and the subgoals on
