@@ -10,8 +10,9 @@ nearer than the robot already is (a robot that is too near a wall may leave alon
 
 The robot follows a blocked proposal's clear part instead (:func:`hddpg.sight.clear_subgoal`),
 so no episode is spent driving into the wall; while training, the proposal is also stored as a
-terminal high-level transition with a penalty (what the critic learns: that subgoal, from that
-state, is about as bad as a collision). The policies never see the maze. Evaluation follows the
+high-level transition with a penalty, terminal or, with ``hierarchy.blocked_subgoal_bootstrap``,
+a step back to the same state (what the critic learns: that subgoal, from that state, costs the
+penalty). The policies never see the maze. Evaluation follows the
 same rule, and so does the policy server, on the robot's map (:mod:`policy_server.subgoal_sight`):
 the closed loop that is measured and deployed is the one that was trained.
 """
