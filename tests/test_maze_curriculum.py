@@ -173,3 +173,14 @@ def test_the_frontier_share_draws_the_bounds_farthest_cells(to_target):
     assert max(near) == max(far) == 6 and min(far) >= 1
     at_edge = [np.mean([m >= 5 for m in ms]) for ms in (near, far)]
     assert at_edge[1] > at_edge[0] + 0.3  # about 0.75 + 0.25 * the uniform share
+
+
+def test_a_periodic_evaluation_draws_uniformly_whatever_the_training_draws():
+    from trainer.config import TrainConfig
+    from trainer.periodic_eval import evaluation_config
+
+    cfg = TrainConfig()
+    cfg.run.anywhere, cfg.run.anywhere_max_cells, cfg.run.anywhere_frontier = True, 3, 0.5
+    out = evaluation_config(cfg)
+    assert (out.run.anywhere, out.run.anywhere_max_cells, out.run.anywhere_frontier) == (True, 0, 0.0)
+    assert cfg.run.anywhere_frontier == 0.5  # the training's own config is left as it was
