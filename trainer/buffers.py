@@ -124,11 +124,12 @@ class HighBuffer(ReplayBuffer):
                         relabeled=values["subgoal"], next=-1, remaining=-1, **values)
 
     def add_untried(self, *, state: np.ndarray, subgoal: tuple[float, float], reward: float,
-                    terminal: bool = True) -> int:
-        """Store a subgoal that was never followed (a blocked proposal): a transition without a
-        segment, which the off-policy correction leaves as it is, back to the same state (terminal,
-        or bootstrapped from that state)."""
-        return self.add(state=state, subgoal=subgoal, reward=reward, next_state=state, done=float(terminal),
+                    terminal: bool = True, next_state: np.ndarray | None = None) -> int:
+        """Store a subgoal that was never followed (a blocked proposal, or an imagined one): a
+        transition without a segment, which the off-policy correction leaves as it is, to
+        ``next_state`` (by default back to the same state), terminal or bootstrapped from it."""
+        nxt = state if next_state is None else next_state
+        return self.add(state=state, subgoal=subgoal, reward=reward, next_state=nxt, done=float(terminal),
                         seg=np.zeros(self.max_segment, dtype=np.int32), seg_len=0, seg_first=-1,
                         relabeled=subgoal, relabel_update=-1, low_part=0.0, collided=0.0, next=-1, remaining=-1)
 

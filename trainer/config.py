@@ -199,6 +199,10 @@ class HierarchyConfig:
                                                    "blocked share of the way (a slope the actor's gradient can "
                                                    "follow out of the wall), 'full' pays all of it",
                                           choices=("share", "full"))
+    imagined_subgoals: int = option(0, "subgoal_test: after each segment, this many subgoals drawn on the ring "
+                                       "from its start are stored as if driven straight to, valued on the "
+                                       "maze's map with the extrinsic high reward, or as blocked proposals "
+                                       "(Dyna with the map as the model, trainer/imagined.py; 0: none)", min=0)
     blocked_subgoal_bootstrap: bool = option(False, "subgoal_test: store a blocked proposal as a step that leaves the "
                                                     "robot where it stands (next state = its state, bootstrapped) "
                                                     "instead of a terminal one: a terminal penalty is worth more than "

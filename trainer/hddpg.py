@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from hddpg.errors import ConfigError
 from hddpg.observation import HIGH_DIM, HIGH_GOAL, HIGH_POSITION
 from hddpg.sight import clear_subgoal, passes_goal, shortest_subgoal
 from hddpg.task import (Workspace, clip_subgoal, distance, goal_shaping, high_reward, progress_reward, reached,
@@ -41,6 +42,7 @@ from trainer.correction import off_policy_correction
 from trainer.env import COLLISION, GOAL, Frame
 from trainer.geodesic import goal_distance
 from trainer.hindsight import EpisodeLinks, hindsight_windows, relabel, relabel_high
+from trainer.imagined import imagine
 from trainer.line_of_sight import LineOfSight
 from trainer.networks import HighActor, HighCritic, low_networks
 from trainer.noise import ParameterNoise, actor_copies
@@ -84,6 +86,10 @@ class HDDPGAgent:
         self.goal_distance = goal_distance(lc.goal_distance, cfg.bridge.maze)
         self.sight = (LineOfSight(load_maze(cfg.bridge.maze), hc.subgoal_clearance)
                       if hc.subgoal_test == "line_of_sight" else None)
+        if hc.imagined_subgoals and (self.sight is None or hc.high_reward != "extrinsic"):
+            raise ConfigError("hierarchy.imagined_subgoals values subgoals on the maze's map with the extrinsic "
+                              "high reward: it needs hierarchy.subgoal_test: line_of_sight and "
+                              f"hierarchy.high_reward: extrinsic (got {hc.subgoal_test!r}, {hc.high_reward!r})")
         self.device = device = device_of(cfg.run.device)
         self.low = ActorCritic(*low_networks(self.obs_spec.low_dim, cfg.task, layer_norm=lc.layer_norm, device=device),
                                lc.lr_actor, lc.lr_critic)
@@ -181,12 +187,17 @@ class HDDPGAgent:
         if passes_goal(self.sight, here, subgoal, goal, reach):
             return float(goal[0]), float(goal[1])
         if explore:
-            clear = self.sight.clip(here, subgoal)
-            share = 1.0 - distance(*here, *clear) / max(distance(*here, *subgoal), 1e-9)
-            self.high_buffer.add_untried(state=frame.high_obs, subgoal=subgoal, reward=hc.blocked_subgoal_reward * (
-                share if hc.blocked_subgoal_penalty == "share" else 1.0), terminal=not hc.blocked_subgoal_bootstrap)
+            self._store_blocked(frame.high_obs, here, subgoal)
         self.counts[env]["subgoals_blocked"] += 1
         return clear_subgoal(self.sight, here, subgoal, shortest_subgoal(self.task.reach_radius))
+
+    def _store_blocked(self, state: np.ndarray, here: tuple[float, float], subgoal: tuple[float, float]) -> None:
+        """A blocked proposal as an untried high transition with its penalty (see :meth:`test_subgoal`)."""
+        hc = self.cfg.hierarchy
+        clear = self.sight.clip(here, subgoal)
+        share = 1.0 - distance(*here, *clear) / max(distance(*here, *subgoal), 1e-9)
+        self.high_buffer.add_untried(state=state, subgoal=subgoal, reward=hc.blocked_subgoal_reward * (
+            share if hc.blocked_subgoal_penalty == "share" else 1.0), terminal=not hc.blocked_subgoal_bootstrap)
 
     def subgoal(self, env: int) -> tuple[float, float]:
         """The subgoal environment ``env`` is following."""
@@ -235,6 +246,27 @@ class HDDPGAgent:
             done=float(collided or goal_reached), low_part=weighted_low(seg.reward, self.task),
             collided=float(collided))
         self.high_links.append(env, h)
+        for _ in range(self.cfg.hierarchy.imagined_subgoals):
+            self._store_imagined(start)
+
+    def _store_imagined(self, state: np.ndarray) -> None:
+        """One imagined high transition from ``state`` (``hierarchy.imagined_subgoals``,
+        :mod:`trainer.imagined`): a subgoal drawn on the ring, valued as if driven straight to,
+        or stored as a blocked proposal."""
+        here, goal = _point(state, HIGH_POSITION), _point(state, HIGH_GOAL)
+        subgoal = self.random_subgoal(*here)
+        target = subgoal
+        if self.sight.blocked(here, subgoal):
+            if not passes_goal(self.sight, here, subgoal, goal, self.task.reach_radius):
+                self._store_blocked(state, here, subgoal)
+                return
+            target = goal
+        dream = imagine(here, target, goal, self.goal_distance, self.task)
+        end = state.copy()
+        end[HIGH_POSITION] = dream.end
+        reward = dream.reward + goal_shaping(self.cfg.hierarchy.goal_shaping, here, dream.end, goal, self.goal_distance)
+        self.high_buffer.add_untried(state=state, subgoal=subgoal, reward=reward, next_state=end,
+                                     terminal=dream.goal_reached)
 
     # ------------------------------------------------------------------ 5. an episode ends
     def end_episode(self, env: int) -> None:

@@ -1,0 +1,62 @@
+"""Imagined high-level transitions (``hierarchy.imagined_subgoals``): subgoals the robot did not
+follow, valued on the simulator's map.
+
+The high critic learns what a subgoal is worth only where the robot tried one, and in a maze the
+way to a far target often leads away from it, a direction exploration seldom tries. The simulator
+knows the maze, so while training each real segment's start state also gets subgoals drawn on the
+subgoal ring, stored as if the low level had driven straight to them (Sutton's Dyna with the map
+as the model). Their R^h is the one :mod:`hddpg.task` pays along that straight way, step by step
+at the top speed: kappa times the progress rewards toward the final goal under the training
+measure (``learn.goal_distance``), and the goal bonus, terminal, where the way passes within
+reach of the final goal. A proposal the line-of-sight rule blocks is stored as a blocked one is
+(:meth:`trainer.hddpg.HDDPGAgent.test_subgoal`). The policies never see the map; the deployed
+high actor is trained on real and imagined transitions alike.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hddpg.task import Measure, TaskSpec, high_bonuses, progress_rewards, weighted_low
+
+CONTROL_PERIOD = 0.2
+"""Simulated seconds per environment step (SPEC section 2): the imagined robot moves
+``v_max * CONTROL_PERIOD`` per step."""
+
+
+@dataclass(frozen=True)
+class Imagined:
+    """One imagined high-level transition toward a clear subgoal."""
+
+    subgoal: tuple[float, float]
+    reward: float
+    end: tuple[float, float]
+    goal_reached: bool
+
+
+def straight_way(start: tuple[float, float], end: tuple[float, float], step: float) -> np.ndarray:
+    """The points a robot driving straight from ``start`` to ``end`` at ``step`` metres per
+    control step passes at each step, both ends included."""
+    length = float(np.hypot(end[0] - start[0], end[1] - start[1]))
+    t = np.linspace(0.0, 1.0, max(1, int(np.ceil(length / step))) + 1)[:, None]
+    return np.asarray(start, np.float64) + t * (np.asarray(end, np.float64) - np.asarray(start, np.float64))
+
+
+def imagine(start: tuple[float, float], subgoal: tuple[float, float], goal: tuple[float, float],
+            measure: Measure, spec: TaskSpec) -> Imagined:
+    """The segment from ``start`` straight to a clear ``subgoal`` toward ``goal``: its R^h under
+    the extrinsic high reward, ending early (at the goal, with its bonus) where the way comes
+    within the reach radius of the goal."""
+    way = straight_way(start, subgoal, spec.v_max * CONTROL_PERIOD)
+    near = np.hypot(way[:, 0] - goal[0], way[:, 1] - goal[1]) < spec.reach_radius
+    reached = bool(near[1:].any())
+    if reached:
+        way = way[: int(np.argmax(near[1:])) + 2]
+    left = measure(way, np.broadcast_to(np.asarray(goal, np.float64), way.shape))
+    no = np.zeros(len(way) - 1, dtype=bool)
+    steps = progress_rewards(left[:-1], left[1:], collided=no, arrived=no, spec=spec)
+    reward = float(high_bonuses(np.bool_(False), np.bool_(reached), spec) + weighted_low(float(steps.sum()), spec))
+    return Imagined(subgoal=subgoal, reward=reward, end=(float(way[-1, 0]), float(way[-1, 1])),
+                    goal_reached=reached)
