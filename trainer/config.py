@@ -95,6 +95,12 @@ class LearnConfig:
                                      "in the paper); 0 makes the high critic learn the segment's own reward, "
                                      "which with learn.goal_distance geodesic is a map of the progress along "
                                      "the maze, with no value to carry back from the goal", min=0.0, max=1.0)
+    high_action_search: int = option(0, "HDDPG: at each high-level update, the critic values the actor's subgoal "
+                                        "and this many drawn on the ring, and the actor is also pulled toward "
+                                        "the best of them (a sampled search the actor's gradient cannot get "
+                                        "stuck in; 0: the paper's gradient alone)", min=0)
+    high_search_weight: float = option(100.0, "high_action_search: weight of the squared distance (m^2) from the "
+                                              "actor's subgoal to the best one in its loss", min=0.0)
     warmup: int = option(0, "transitions collected before learning starts (besides one batch)", min=0)
     layer_norm: bool = option(False, "LayerNorm in the actors' hidden layers (never perturbed)")
     preact_penalty: float = option(0.0, "weight of the mean squared input of the actors' sigmoid/tanh heads "

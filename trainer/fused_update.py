@@ -27,7 +27,7 @@ from torch import nn
 from torch.func import functional_call, grad_and_value
 
 from trainer.actor_critic import ActorCritic
-from trainer.update import Batch, Hyper, first_head, head_loss, lowest, smoothed
+from trainer.update import Batch, Hyper, first_head, guide_loss, head_loss, lowest, smoothed
 
 Tensors = list[torch.Tensor]
 
@@ -183,7 +183,7 @@ class FusedUpdate:
                                        ).to(self.dtype).mean()
                 if h.preact_penalty > 0.0:
                     loss = loss + h.preact_penalty * u.to(self.dtype).pow(2).mean()
-                return loss
+                return loss + guide_loss(action.to(self.dtype), b.guide, h.guide_weight)
 
             a_grads, a_loss = grad_and_value(actor_loss)(dict(zip(view.actor_names, pa)))
             a_norm = _clip_and_adam(pa, [a_grads[n] for n in view.actor_names], a_steps, a_m, a_v,

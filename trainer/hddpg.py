@@ -99,7 +99,8 @@ class HDDPGAgent:
         high_critic = HighCritic(HIGH_DIM, workspace=workspace, position_features=hc.position_features)
         self.high = ActorCritic(high_actor.to(device), high_critic.to(device), lc.lr_actor, lc.lr_critic)
         self.low_update = Update(cfg, [self.low], device=device)
-        self.high_update = Update(cfg, [self.high], device=device, gamma=lc.high_gamma)
+        self.high_update = Update(cfg, [self.high], device=device, gamma=lc.high_gamma,
+                                  guide_weight=lc.high_search_weight if lc.high_action_search else 0.0)
         self.low_buffer = ReplayBuffer(lc.buffer_size, low_spec(self.obs_spec.low_dim))
         self.high_buffer = HighBuffer(hc.high_buffer_size, HIGH_DIM, hc.subgoal_steps)
         self.low_noise = ParameterNoise(nc.param_sigma, nc.param_target, nc.param_alpha, seed=seed)
@@ -345,7 +346,26 @@ class HDDPGAgent:
         if lc.her_high_ratio > 0:
             b = relabel_high(self.high_buffer, pos, b, self.rng, ratio=lc.her_high_ratio, task=self.task,
                              shaping=self.cfg.hierarchy.goal_shaping, measure=self.goal_distance)
+        if lc.high_action_search:
+            b["guide"] = self.searched_subgoals(b["state"], lc.high_action_search)
         return Batch.high({**b, "subgoal": subgoal}, lc.reward_scale, self.device)
+
+    @torch.no_grad()
+    def searched_subgoals(self, states: torch.Tensor, n: int) -> torch.Tensor:
+        """For each high state, the subgoal the critic values most among the actor's own and ``n``
+        drawn uniformly on the subgoal ring (``learn.high_action_search``)."""
+        hc = self.cfg.hierarchy
+        s = states.to(self.device)
+        here = s[:, HIGH_POSITION]
+        radius = torch.sqrt(torch.empty(len(s), n).uniform_(hc.min_subgoal_distance ** 2, hc.subgoal_radius ** 2,
+                                                            generator=self.generator)).to(self.device)
+        angle = torch.empty(len(s), n).uniform_(-np.pi, np.pi, generator=self.generator).to(self.device)
+        drawn = here[:, None] + torch.stack([radius * torch.cos(angle), radius * torch.sin(angle)], -1)
+        drawn = torch.maximum(torch.minimum(drawn, self._ws_high), self._ws_low)
+        candidates = torch.cat([self.high.actor(s)[:, None], drawn], 1)               # (B, n + 1, 2)
+        q = self.high.critic(s.repeat_interleave(n + 1, 0), candidates.reshape(-1, 2))
+        q = (q[:, 0] if q.dim() == 2 else q).reshape(len(s), n + 1)
+        return candidates[torch.arange(len(s)), q.argmax(1)].cpu()
 
     def corrected_subgoals(self, positions: np.ndarray) -> torch.Tensor:
         """The subgoals of sampled high transitions, relabelled under the current low actor.

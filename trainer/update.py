@@ -10,7 +10,9 @@ For each actor-critic pair, on its own batch:
 2. critic: minimise the sum over its heads of ``(Q(s, a) - y)^2``;
 3. actor (when ``update_actor``: TD3 delays it): maximise the first head of ``Q(s, pi(s))``,
    minus ``preact_penalty`` times the mean square of the heads' inputs (0 in the paper; a small
-   value keeps sigmoid and tanh out of saturation, where their gradient vanishes);
+   value keeps sigmoid and tanh out of saturation, where their gradient vanishes), minus
+   ``guide_weight`` times the squared distance to the batch's ``guide`` actions where it has
+   them (the high level's sampled search, ``learn.high_action_search``);
 4. both targets move by ``tau`` (with the actor's step).
 
 Both gradient norms are clipped to ``max_grad_norm``. Pairs are updated one after another, so a
@@ -41,7 +43,8 @@ class Batch:
     reward: torch.Tensor
     next_inputs: tuple[torch.Tensor, ...]
     done: torch.Tensor
-
+    guide: torch.Tensor | None = None
+    """Actions the actor is also pulled toward (the best of a sampled search), or None."""
 
     @classmethod
     def low(cls, fields: dict[str, torch.Tensor], reward_scale: float, device: torch.device) -> "Batch":
@@ -54,7 +57,8 @@ class Batch:
     def high(cls, fields: dict[str, torch.Tensor], reward_scale: float, device: torch.device) -> "Batch":
         """The high-level batch: state, (corrected) subgoal, reward, next state, done."""
         b = to_device(fields, device)
-        return cls((b["state"],), b["subgoal"], b["reward"] * reward_scale, (b["next_state"],), b["done"])
+        return cls((b["state"],), b["subgoal"], b["reward"] * reward_scale, (b["next_state"],), b["done"],
+                   b.get("guide"))
 
 
 def to_device(fields: dict[str, torch.Tensor], device: torch.device) -> dict[str, torch.Tensor]:
@@ -71,6 +75,14 @@ class Hyper:
     max_grad_norm: float
     preact_penalty: float
     min_over_pairs: bool = False  # D4PG: the target is the minimum over every pair's target critic
+    guide_weight: float = 0.0
+
+
+def guide_loss(action: torch.Tensor, guide: torch.Tensor | None, weight: float) -> torch.Tensor | float:
+    """The actor's pull toward its batch's guide actions: ``weight`` times the mean squared distance."""
+    if guide is None or weight == 0.0:
+        return 0.0
+    return weight * (action - guide).pow(2).sum(-1).mean()
 
 
 def lowest(q: torch.Tensor) -> torch.Tensor:
@@ -122,6 +134,7 @@ def td_update(pairs: Sequence[ActorCritic], batches: Sequence[Batch], hyper: Hyp
                 actor_loss = -first_head(ac.critic(*b.inputs, action)).mean()
                 if hyper.preact_penalty > 0.0:
                     actor_loss = actor_loss + hyper.preact_penalty * u.pow(2).mean()
+                actor_loss = actor_loss + guide_loss(action, b.guide, hyper.guide_weight)
             out["actor_grad_norm"] = optimise(ac.actor_opt, actor_loss, ac.actor, hyper.max_grad_norm)
             out["actor_loss"] = actor_loss.item()
             ac.soft_update(hyper.tau)
@@ -141,12 +154,13 @@ class Update:
     :mod:`trainer.compute`)."""
 
     def __init__(self, cfg: TrainConfig, pairs: Sequence[ActorCritic], *, min_over_pairs: bool = False,
-                 device: torch.device, gamma: float | None = None) -> None:
-        """``gamma``: the discount, if not ``learn.gamma``."""
+                 device: torch.device, gamma: float | None = None, guide_weight: float = 0.0) -> None:
+        """``gamma``: the discount, if not ``learn.gamma``; ``guide_weight``: the pull toward a
+        batch's guide actions."""
         lc = cfg.learn
         self.pairs = list(pairs)
         self.hyper = Hyper(gamma=lc.gamma if gamma is None else gamma, tau=lc.tau, max_grad_norm=lc.max_grad_norm,
-                           preact_penalty=lc.preact_penalty, min_over_pairs=min_over_pairs)
+                           preact_penalty=lc.preact_penalty, min_over_pairs=min_over_pairs, guide_weight=guide_weight)
         self.fused = None
         if uses_fused_update(cfg):
             from trainer.fused_update import FusedUpdate
