@@ -165,12 +165,15 @@ class HDDPGAgent:
     def random_subgoal(self, x: float, y: float) -> tuple[float, float]:
         """A subgoal drawn uniformly in the subgoal region (the ring between the minimum subgoal
         distance and the radius, inside the workspace)."""
+        return clip_subgoal(x, y, self.ring_draws(np.array([[x, y]]), 1)[0, 0], self.task, self.workspace)
+
+    def ring_draws(self, centres: np.ndarray, n: int) -> np.ndarray:
+        """``n`` points drawn uniformly (by area) on the subgoal ring around each of the (B, 2)
+        ``centres``: (B, n, 2), not yet clipped to the workspace."""
         hc = self.cfg.hierarchy
-        r_min, r_max = hc.min_subgoal_distance, hc.subgoal_radius
-        radius = np.sqrt(self.rng.uniform(r_min ** 2, r_max ** 2))
-        angle = self.rng.uniform(-np.pi, np.pi)
-        proposal = np.array([x + radius * np.cos(angle), y + radius * np.sin(angle)])
-        return clip_subgoal(x, y, proposal, self.task, self.workspace)
+        radius = np.sqrt(self.rng.uniform(hc.min_subgoal_distance ** 2, hc.subgoal_radius ** 2, size=(len(centres), n)))
+        angle = self.rng.uniform(-np.pi, np.pi, size=(len(centres), n))
+        return centres[:, None] + np.stack([radius * np.cos(angle), radius * np.sin(angle)], -1)
 
     def test_subgoal(self, env: int, frame: Frame, subgoal: tuple[float, float], *, explore: bool
                      ) -> tuple[float, float]:
@@ -354,14 +357,9 @@ class HDDPGAgent:
     def searched_subgoals(self, states: torch.Tensor, n: int) -> torch.Tensor:
         """For each high state, the subgoal the critic values most among the actor's own and ``n``
         drawn uniformly on the subgoal ring (``learn.high_action_search``)."""
-        hc = self.cfg.hierarchy
         s = states.to(self.device)
-        here = s[:, HIGH_POSITION]
-        radius = torch.sqrt(torch.empty(len(s), n).uniform_(hc.min_subgoal_distance ** 2, hc.subgoal_radius ** 2,
-                                                            generator=self.generator)).to(self.device)
-        angle = torch.empty(len(s), n).uniform_(-np.pi, np.pi, generator=self.generator).to(self.device)
-        drawn = here[:, None] + torch.stack([radius * torch.cos(angle), radius * torch.sin(angle)], -1)
-        drawn = torch.maximum(torch.minimum(drawn, self._ws_high), self._ws_low)
+        drawn = torch.from_numpy(self.ring_draws(states[:, HIGH_POSITION].double().numpy(), n)).float()
+        drawn = torch.maximum(torch.minimum(drawn.to(self.device), self._ws_high), self._ws_low)
         candidates = torch.cat([self.high.actor(s)[:, None], drawn], 1)               # (B, n + 1, 2)
         q = self.high.critic(s.repeat_interleave(n + 1, 0), candidates.reshape(-1, 2))
         q = (q[:, 0] if q.dim() == 2 else q).reshape(len(s), n + 1)
