@@ -3,7 +3,7 @@ run:
   scenario: 2
   episodes: 700
   max_steps: 600
-  seed: 0
+  seed: 1
   trials: 1
   envs: 1
   checkpoint_every: 20
