@@ -47,7 +47,7 @@ from trainer.line_of_sight import LineOfSight
 from trainer.networks import HighActor, HighCritic, low_networks
 from trainer.noise import ParameterNoise, actor_copies
 from trainer.state import load_state, save_state
-from trainer.update import Batch, Update, to_device
+from trainer.update import Batch, Update, first_head, to_device
 
 
 @dataclass
@@ -362,7 +362,7 @@ class HDDPGAgent:
         drawn = torch.maximum(torch.minimum(drawn.to(self.device), self._ws_high), self._ws_low)
         candidates = torch.cat([self.high.actor(s)[:, None], drawn], 1)               # (B, n + 1, 2)
         q = self.high.critic(s.repeat_interleave(n + 1, 0), candidates.reshape(-1, 2))
-        q = (q[:, 0] if q.dim() == 2 else q).reshape(len(s), n + 1)
+        q = first_head(q).reshape(len(s), n + 1)
         return candidates[torch.arange(len(s)), q.argmax(1)].cpu()
 
     def corrected_subgoals(self, positions: np.ndarray) -> torch.Tensor:
