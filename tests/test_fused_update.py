@@ -15,8 +15,7 @@ from trainer.actor_critic import ActorCritic
 from trainer.compute import bf16_products, device_of, thread_count, usable_cores
 from trainer.config import TrainConfig, config_file
 from trainer.fused_update import FusedUpdate
-from trainer.networks import Actor, Critic, HighActor, HighCritic
-from trainer.td3 import TwinCritic
+from trainer.networks import Actor, Critic, HighActor, HighCritic, TwinCritic
 from trainer.update import Batch, Hyper, smoothed, smoothing_noise, td_update
 
 B = 32

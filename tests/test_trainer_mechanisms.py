@@ -15,8 +15,7 @@ from trainer.actor_critic import ActorCritic, UpdateSchedule, optimise
 from trainer.buffers import HighBuffer, ReplayBuffer, Segment, low_spec
 from trainer.config import TrainConfig
 from trainer.correction import candidate_subgoals, off_policy_correction, rebuild_low_obs
-from trainer.networks import low_actor, low_networks
-from trainer.td3 import TwinCritic
+from trainer.networks import TwinCritic, low_actor, low_networks
 from trainer.update import Batch, Hyper, td_update
 from trainer.env import Frame
 from trainer.hddpg import HDDPGAgent

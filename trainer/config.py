@@ -101,6 +101,11 @@ class LearnConfig:
                                         "stuck in; 0: the paper's gradient alone)", min=0)
     high_search_weight: float = option(100.0, "high_action_search: weight of the squared distance (m^2) from the "
                                               "actor's subgoal to the best one in its loss", min=0.0)
+    low_critic: str = option("single", "HDDPG: the low level's critic: 'single', the paper's DDPG critic, or 'twin', "
+                                       "two critics whose smaller target value is learned, with target-policy "
+                                       "smoothing (noise.smoothing_noise), as the D4PG and TD3 baselines learn "
+                                       "(Fujimoto et al. 2018: an overestimated Q drives into walls)",
+                             choices=("single", "twin"))
     warmup: int = option(0, "transitions collected before learning starts (besides one batch)", min=0)
     layer_norm: bool = option(False, "LayerNorm in the actors' hidden layers (never perturbed)")
     preact_penalty: float = option(0.0, "weight of the mean squared input of the actors' sigmoid/tanh heads "
@@ -148,8 +153,8 @@ class NoiseConfig:
                                          "start: what the actor learned since then counts as noise, and sigma "
                                          "collapsed to 0.001 in long runs (the measure until 2026-12-16, which "
                                          "trained the shipped bundles)", choices=("probe", "acting"))
-    smoothing_noise: float = option(0.2, "D4PG, TD3: target-policy smoothing noise (normalised)", min=0.0)
-    smoothing_clip: float = option(0.5, "D4PG, TD3: target-policy smoothing clip (normalised)", min=0.0)
+    smoothing_noise: float = option(0.2, "D4PG, TD3 and learn.low_critic twin: target-policy smoothing noise (normalised)", min=0.0)
+    smoothing_clip: float = option(0.5, "D4PG, TD3 and learn.low_critic twin: target-policy smoothing clip (normalised)", min=0.0)
     gaussian_sigma: float = option(0.1, "TD3: Gaussian exploration noise on the normalised action", min=0.0)
 
 

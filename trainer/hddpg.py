@@ -10,7 +10,7 @@ paper's Algorithm 1), as this agent runs it in each environment, top to bottom b
    ends, the high transition with R^h = r^h + kappa * sum (:mod:`hddpg.task`) :meth:`observe`
 5. the episode ends: adapt both sigmas (and, optionally, hindsight windows) :meth:`end_episode`
 6. every step: DDPG updates of the low level (optionally with hindsight
-   relabelling), and of the high level on subgoals relabelled by the
+   relabelling, and a twin critic, ``learn.low_critic``), and of the high level on subgoals relabelled by the
    off-policy correction (:mod:`trainer.correction`)                      :meth:`learn`
 
 The high level sees (x, y, goal x, goal y); the low level the 16-value state (beams, previous
@@ -47,7 +47,7 @@ from trainer.line_of_sight import LineOfSight
 from trainer.networks import HighActor, HighCritic, low_networks
 from trainer.noise import ParameterNoise, actor_copies
 from trainer.state import load_state, save_state
-from trainer.update import Batch, Update, first_head, to_device
+from trainer.update import Batch, Update, first_head, smoothing_noise, to_device
 
 
 @dataclass
@@ -91,8 +91,8 @@ class HDDPGAgent:
                               "high reward: it needs hierarchy.subgoal_test: line_of_sight and "
                               f"hierarchy.high_reward: extrinsic (got {hc.subgoal_test!r}, {hc.high_reward!r})")
         self.device = device = device_of(cfg.run.device)
-        self.low = ActorCritic(*low_networks(self.obs_spec.low_dim, cfg.task, layer_norm=lc.layer_norm, device=device),
-                               lc.lr_actor, lc.lr_critic)
+        self.low = ActorCritic(*low_networks(self.obs_spec.low_dim, cfg.task, layer_norm=lc.layer_norm,
+                                             twin=lc.low_critic == "twin", device=device), lc.lr_actor, lc.lr_critic)
         high_actor = HighActor(HIGH_DIM, hc.subgoal_radius, workspace, layer_norm=lc.layer_norm,
                                min_distance=hc.min_subgoal_distance, goal_frame=hc.subgoal_frame == "goal",
                                position_features=hc.position_features)
@@ -320,7 +320,7 @@ class HDDPGAgent:
         out: dict[str, float] = {}
         if len(self.low_buffer) >= max(lc.batch_size, lc.warmup):
             for _ in range(n_low):
-                out = self.low_update([self.low_batch()])[0]
+                out = self.low_update([self.low_batch()], [self.low_smoothing()])[0]
                 self.updates += 1
         if len(self.high_buffer) >= (self.cfg.hierarchy.high_warmup or lc.batch_size):
             for _ in range(n_high):
@@ -338,6 +338,14 @@ class HDDPGAgent:
             b = relabel(self.low_buffer, pos, b, self.rng, ratio=lc.her_ratio, horizon=self.task.subgoal_steps,
                         task=self.task, spec=self.obs_spec)
         return Batch.low(b, lc.reward_scale, self.device)
+
+    def low_smoothing(self) -> torch.Tensor | None:
+        """Target-policy smoothing noise for a low-level update under ``learn.low_critic: twin``."""
+        if self.cfg.learn.low_critic != "twin":
+            return None
+        nc = self.cfg.noise
+        return smoothing_noise(self.cfg.learn.batch_size, self.low.actor.scale, nc.smoothing_noise,
+                               nc.smoothing_clip, self.generator)
 
     def high_batch(self) -> Batch:
         """A sampled high-level batch with corrected subgoals, a share relabelled in hindsight

@@ -3,7 +3,7 @@
 - :class:`Actor`: (state, goal) -> 250 -> 250 -> (v, w) with heads ``sigmoid * v_max`` and
   ``tanh * w_max``. The low level and the flat baselines use it (goal = subgoal, or final goal).
 - :class:`Critic`: separate 125-unit branches for state, goal and action, concatenated (375),
-  then 375 -> 1.
+  then 375 -> 1. :class:`TwinCritic`: two of them side by side (TD3's twin).
 - :class:`HighActor`: (x, y, goal x, goal y) -> 250 -> 250 -> a subgoal offset within the
   subgoal radius of the robot, returned as an absolute position clamped to the workspace.
 - :class:`HighCritic`: (high state, subgoal) -> 250 -> 250 -> 1.
@@ -113,6 +113,18 @@ class Critic(nn.Module):
         return self.head(h).squeeze(-1)
 
 
+class TwinCritic(nn.Module):
+    """Two independent critics of the same inputs; their values side by side, shape (B, 2)."""
+
+    def __init__(self, state_dim: int, goal_dim: int, action_dim: int = 2) -> None:
+        super().__init__()
+        self.q1 = Critic(state_dim, goal_dim, action_dim)
+        self.q2 = Critic(state_dim, goal_dim, action_dim)
+
+    def forward(self, state: torch.Tensor, goal: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return torch.stack([self.q1(state, goal, action), self.q2(state, goal, action)], dim=-1)
+
+
 class HighActor(nn.Module):
     """High-level actor: an absolute subgoal within ``radius`` of the robot, inside the workspace.
 
@@ -196,8 +208,9 @@ def low_actor(obs_dim: int, task: "TaskConfig", *, layer_norm: bool = False) -> 
     return Actor(obs_dim, 2, task.v_max, task.w_max, layer_norm=layer_norm)
 
 
-def low_networks(obs_dim: int, task: "TaskConfig", *, layer_norm: bool = False,
-                 device: torch.device | None = None) -> tuple[Actor, Critic]:
-    """The low-level (or flat) actor and critic of the paper, on ``device``."""
+def low_networks(obs_dim: int, task: "TaskConfig", *, layer_norm: bool = False, twin: bool = False,
+                 device: torch.device | None = None) -> tuple[Actor, Critic | TwinCritic]:
+    """The low-level (or flat) actor and critic of the paper (``twin``: a twin critic), on ``device``."""
     actor = low_actor(obs_dim, task, layer_norm=layer_norm)
-    return actor.to(device), Critic(obs_dim, 2, 2).to(device)
+    critic = TwinCritic(obs_dim, 2, 2) if twin else Critic(obs_dim, 2, 2)
+    return actor.to(device), critic.to(device)

@@ -15,21 +15,9 @@ from trainer.acting import act
 from trainer.actor_critic import ActorCritic
 from trainer.config import TrainConfig
 from trainer.flat_agent import FlatAgent
-from trainer.networks import Critic, low_actor
+from trainer.networks import low_networks
 from trainer.noise import OUNoise
 from trainer.update import Update, smoothing_noise
-
-
-class TwinCritic(nn.Module):
-    """Two independent critics of the same inputs; their values side by side, shape (B, 2)."""
-
-    def __init__(self, state_dim: int, goal_dim: int, action_dim: int = 2) -> None:
-        super().__init__()
-        self.q1 = Critic(state_dim, goal_dim, action_dim)
-        self.q2 = Critic(state_dim, goal_dim, action_dim)
-
-    def forward(self, state: torch.Tensor, goal: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        return torch.stack([self.q1(state, goal, action), self.q2(state, goal, action)], dim=-1)
 
 
 class GaussianNoise(OUNoise):
@@ -53,9 +41,8 @@ class TD3Agent(FlatAgent):
     def __init__(self, cfg: TrainConfig, n_envs: int, seed: int, workspace: list[float]) -> None:
         super().__init__(cfg, n_envs, seed, workspace)
         lc = cfg.learn
-        dim = self.obs_spec.low_dim
-        self.ac = ActorCritic(low_actor(dim, cfg.task, layer_norm=lc.layer_norm).to(self.device),
-                              TwinCritic(dim, 2, 2).to(self.device), lc.lr_actor, lc.lr_critic)
+        self.ac = ActorCritic(*low_networks(self.obs_spec.low_dim, cfg.task, layer_norm=lc.layer_norm, twin=True,
+                                            device=self.device), lc.lr_actor, lc.lr_critic)
         self.generator = torch.Generator().manual_seed(seed)
         self.update = Update(cfg, [self.ac], device=self.device)
 
