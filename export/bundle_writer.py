@@ -41,6 +41,10 @@ SAMPLE_SCALE = 5.0
 """Inputs drawn for the ONNX-against-torch comparison lie within +-this (m) where a column is unbounded."""
 
 
+TIE = 1e-5
+"""Relative gap below which two proposals' values tie to float rounding (see :func:`_compare`)."""
+
+
 class ExportError(HddpgError):
     """The export failed a check; the message says which model and why."""
 
@@ -78,13 +82,25 @@ def _high_inputs(n: int, rng: np.random.Generator, buffer: dict[str, np.ndarray]
 
 
 def _compare(path: Path, model: torch.nn.Module, feeds: dict[str, np.ndarray]) -> float:
+    """The largest difference between the ONNX model's and torch's outputs over ``feeds``.
+
+    A policy that chooses between proposals (D4PG's, :class:`trainer.d4pg.ChosenAction`) may
+    choose the other one where their values tie to float rounding (within ``TIE`` of their
+    size); there either proposal is the policy's action, and the nearer one is compared.
+    """
     import onnxruntime as ort
 
     session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     (onnx_out,) = session.run(None, feeds)
+    inputs = [torch.from_numpy(v) for v in feeds.values()]
     with torch.no_grad():
-        torch_out = model(*(torch.from_numpy(v) for v in feeds.values())).numpy()
-    return float(np.max(np.abs(onnx_out - torch_out)))
+        diff = np.abs(onnx_out - model(*inputs).numpy()).max(-1)
+        if hasattr(model, "proposals"):
+            actions, values = (t.numpy() for t in model.proposals(*inputs))
+            tie = np.abs(values[0] - values[1]) <= TIE * np.maximum(1.0, np.abs(values).max(0))
+            nearer = np.abs(onnx_out[None] - actions).max(-1).min(0)
+            diff = np.where(tie, nearer, diff)
+    return float(diff.max())
 
 
 def write_bundle(checkpoint: Path, out: Path, *, card: str | None = None, sign_key: Path | None = None,

@@ -82,3 +82,33 @@ def test_torch_rebuilt_from_a_d4pg_bundle_is_the_whole_policy(tmp_path: Path):
     state, goal = (torch.from_numpy(a) for a in random_inputs(200, np.random.default_rng(3)))
     with torch.no_grad():
         assert torch.allclose(rebuilt(state, goal), agent.policies()["low"](state, goal), atol=1e-6)
+
+
+class _Valued(torch.nn.Module):
+    """A critic that values every action at ``value``."""
+
+    def __init__(self, value: float) -> None:
+        super().__init__()
+        self.value = torch.nn.Parameter(torch.tensor(value))
+
+    def forward(self, state: torch.Tensor, goal: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return state[:, 0] * 0.0 + self.value
+
+
+@pytest.mark.parametrize("torch_second, accepted", [(100.0 - 1e-4, True), (99.0, False)])
+def test_the_export_check_lets_a_near_tie_choose_either_actor_and_nothing_else(
+        torch_second: float, accepted: bool, tmp_path: Path):
+    from export.bundle_writer import _compare, _export
+    from trainer.d4pg import ChosenAction
+    from trainer.networks import low_actor
+
+    torch.manual_seed(4)
+    cfg = TrainConfig()
+    actors = [low_actor(16, cfg.task), low_actor(16, cfg.task)]
+    state, goal = random_inputs(50, np.random.default_rng(5))
+    onnx_policy = ChosenAction(actors, [_Valued(100.0), _Valued(100.0 + 1e-4)])     # chooses the second
+    _export(onnx_policy, (torch.from_numpy(state[:1]), torch.from_numpy(goal[:1])), ["state", "goal"], "action",
+            tmp_path / "low.onnx")
+    torch_policy = ChosenAction(actors, [_Valued(100.0), _Valued(torch_second)])       # chooses the first
+    diff = _compare(tmp_path / "low.onnx", torch_policy, {"state": state, "goal": goal})
+    assert (diff <= 1e-5) == accepted

@@ -34,10 +34,15 @@ class ChosenAction(torch.nn.Module):
         self.actors = torch.nn.ModuleList(actors)
         self.critics = torch.nn.ModuleList(critics)
 
+    def proposals(self, state: torch.Tensor, goal: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Both actors' actions (2, B, 2) and the values their own critics give them (2, B)."""
+        actions = [actor(state, goal) for actor in self.actors]
+        values = [critic(state, goal, a) for critic, a in zip(self.critics, actions)]
+        return torch.stack(actions), torch.stack(values)
+
     def forward(self, state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
-        a1, a2 = (actor(state, goal) for actor in self.actors)
-        q1, q2 = (critic(state, goal, a) for critic, a in zip(self.critics, (a1, a2)))
-        return torch.where((q1 >= q2).unsqueeze(-1), a1, a2)
+        actions, values = self.proposals(state, goal)
+        return torch.where((values[0] >= values[1]).unsqueeze(-1), actions[0], actions[1])
 
 
 class D4PGAgent(FlatAgent):
