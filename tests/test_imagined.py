@@ -14,7 +14,8 @@ from trainer.config import TrainConfig
 from trainer.env import Frame
 from trainer.geodesic import goal_distance
 from trainer.hddpg import HDDPGAgent
-from trainer.imagined import CONTROL_PERIOD, imagine, straight_way
+from trainer.imagined import CONTROL_PERIOD, free_point, imagine, straight_way
+from trainer.line_of_sight import LineOfSight
 
 MAZE = load_maze("paper")
 SPEC = TaskSpec()
@@ -82,8 +83,39 @@ def test_each_segment_brings_its_imagined_subgoals_from_its_start(monkeypatch):
     assert agent.corrected_subgoals(np.arange(1, n)).numpy() == pytest.approx(h["subgoal"][1:n])
 
 
-def test_imagined_subgoals_need_the_map_and_the_extrinsic_reward():
-    with pytest.raises(ConfigError, match="imagined_subgoals"):
-        _agent(imagined_subgoals=4, subgoal_test="none")
+def test_free_points_cover_the_maze_clear_of_its_walls():
+    sight = LineOfSight(MAZE, 0.4)
+    rng = np.random.default_rng(0)
+    points = [free_point(rng, MAZE, sight) for _ in range(3000)]
+    assert all(MAZE.inside(*p) and sight.gap(p, p) >= 0.4 for p in points)
+    cells = {MAZE.cell_of(*p) for p in points}
+    assert len(cells) == MAZE.rows * MAZE.cols     # every cell of the paper maze holds free space
+
+
+def test_each_segment_also_imagines_from_points_over_the_maze_toward_its_goal(monkeypatch):
+    agent = _agent(imagined_anywhere=5)
+    here, goal = (0.5, 0.5), MAZE.targets["S2"]
+    monkeypatch.setattr(agent, "propose_subgoal", lambda *a, **k: (1.2, 0.5))
+    f = _frame(*here, goal=goal)
+    agent.start_episode(0, f)
+    agent.act(0, f)
+    for _ in range(SPEC.subgoal_steps):
+        agent.observe(0, f, np.array([0.0, 0.0]), 0.0, f, False)
+    h, n = agent.high_buffer.data, len(agent.high_buffer)
+    assert n == 6 and (h["seg_len"][1:n] == 0).all()
+    starts = h["state"][1:n, HIGH_POSITION]
+    assert np.allclose(h["state"][1:n, 2:], goal) and len({tuple(p) for p in starts.tolist()}) == 5
+    assert all(agent.sight.gap(tuple(p), tuple(p)) >= agent.sight.clearance for p in starts.tolist())
+    for i in range(1, n):
+        start, subgoal = tuple(h["state"][i, HIGH_POSITION].tolist()), tuple(h["subgoal"][i].tolist())
+        assert np.hypot(subgoal[0] - start[0], subgoal[1] - start[1]) <= SPEC.subgoal_radius + 1e-5
+        if not agent.sight.blocked(start, subgoal) and not np.array_equal(h["next_state"][i], h["state"][i]):
+            assert h["reward"][i] == pytest.approx(imagine(start, subgoal, goal, GEODESIC, SPEC).reward, rel=1e-5)
+
+
+@pytest.mark.parametrize("key", ["imagined_subgoals", "imagined_anywhere"])
+def test_imagined_subgoals_need_the_map_and_the_extrinsic_reward(key: str):
+    with pytest.raises(ConfigError, match=key):
+        _agent(**{key: 4, "subgoal_test": "none"})
     with pytest.raises(ConfigError, match="extrinsic"):
-        _agent(imagined_subgoals=4, high_reward="paper")
+        _agent(**{key: 4, "high_reward": "paper"})

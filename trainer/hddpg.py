@@ -42,7 +42,7 @@ from trainer.correction import off_policy_correction
 from trainer.env import COLLISION, GOAL, Frame
 from trainer.geodesic import goal_distance
 from trainer.hindsight import EpisodeLinks, hindsight_windows, relabel, relabel_high
-from trainer.imagined import imagine
+from trainer.imagined import free_point, imagine
 from trainer.line_of_sight import LineOfSight
 from trainer.networks import HighActor, HighCritic, low_networks
 from trainer.noise import ParameterNoise, actor_copies
@@ -84,10 +84,11 @@ class HDDPGAgent:
         self.obs_spec = cfg.obs.spec()
         self.workspace = Workspace(*workspace)
         self.goal_distance = goal_distance(lc.goal_distance, cfg.bridge.maze)
-        self.sight = (LineOfSight(load_maze(cfg.bridge.maze), hc.subgoal_clearance)
-                      if hc.subgoal_test == "line_of_sight" else None)
-        if hc.imagined_subgoals and (self.sight is None or hc.high_reward != "extrinsic"):
-            raise ConfigError("hierarchy.imagined_subgoals values subgoals on the maze's map with the extrinsic "
+        self.maze = load_maze(cfg.bridge.maze) if hc.subgoal_test == "line_of_sight" else None
+        self.sight = LineOfSight(self.maze, hc.subgoal_clearance) if self.maze is not None else None
+        imagining = [k for k in ("imagined_subgoals", "imagined_anywhere") if getattr(hc, k)]
+        if imagining and (self.sight is None or hc.high_reward != "extrinsic"):
+            raise ConfigError(f"hierarchy.{imagining[0]} values subgoals on the maze's map with the extrinsic "
                               "high reward: it needs hierarchy.subgoal_test: line_of_sight and "
                               f"hierarchy.high_reward: extrinsic (got {hc.subgoal_test!r}, {hc.high_reward!r})")
         self.device = device = device_of(cfg.run.device)
@@ -252,6 +253,10 @@ class HDDPGAgent:
         self.high_links.append(env, h)
         for _ in range(self.cfg.hierarchy.imagined_subgoals):
             self._store_imagined(start)
+        for _ in range(self.cfg.hierarchy.imagined_anywhere):
+            elsewhere = start.copy()
+            elsewhere[HIGH_POSITION] = free_point(self.rng, self.maze, self.sight)
+            self._store_imagined(elsewhere)
 
     def _store_imagined(self, state: np.ndarray) -> None:
         """One imagined high transition from ``state`` (``hierarchy.imagined_subgoals``,

@@ -11,6 +11,10 @@ measure (``learn.goal_distance``), and the goal bonus, terminal, where the way p
 reach of the final goal. A proposal the line-of-sight rule blocks is stored as a blocked one is
 (:meth:`trainer.hddpg.HDDPGAgent.test_subgoal`). The policies never see the map; the deployed
 high actor is trained on real and imagined transitions alike.
+
+Starts of real segments lie where the robot has been. ``hierarchy.imagined_anywhere`` also
+imagines from points drawn over the whole maze (:func:`free_point`), so the critic learns the
+rooms a reverse curriculum has only just reached as well as those it started in.
 """
 
 from __future__ import annotations
@@ -20,6 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from hddpg.task import Measure, TaskSpec, high_bonuses, progress_rewards, weighted_low
+from sim_bridge.maze import Maze
+from trainer.line_of_sight import LineOfSight
 
 CONTROL_PERIOD = 0.2
 """Simulated seconds per environment step (SPEC section 2): the imagined robot moves
@@ -60,3 +66,13 @@ def imagine(start: tuple[float, float], subgoal: tuple[float, float], goal: tupl
     reward = float(high_bonuses(np.bool_(False), np.bool_(reached), spec) + weighted_low(float(steps.sum()), spec))
     return Imagined(subgoal=subgoal, reward=reward, end=(float(way[-1, 0]), float(way[-1, 1])),
                     goal_reached=reached)
+
+
+def free_point(rng: np.random.Generator, maze: Maze, sight: LineOfSight) -> tuple[float, float]:
+    """A point drawn uniformly over the maze's free space: inside its outer boundary and at least
+    the subgoal clearance from every wall (where a subgoal may lie)."""
+    x_min, x_max, y_min, y_max = maze.bounds
+    while True:
+        p = (float(rng.uniform(x_min, x_max)), float(rng.uniform(y_min, y_max)))
+        if sight.gap(p, p) >= sight.clearance:
+            return p
