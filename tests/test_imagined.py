@@ -61,15 +61,20 @@ def _frame(x: float, y: float, goal: tuple[float, float]) -> Frame:
                  goal=goal, spec=ObservationSpec())
 
 
-def test_each_segment_brings_its_imagined_subgoals_from_its_start(monkeypatch):
-    agent = _agent(imagined_subgoals=6)
-    here, goal = (0.5, 0.5), MAZE.targets["S3"]
+def _one_segment(agent: HDDPGAgent, here: tuple[float, float], goal: tuple[float, float], monkeypatch) -> None:
+    """One real segment from ``here``: the robot stands still until its subgoal times out."""
     monkeypatch.setattr(agent, "propose_subgoal", lambda *a, **k: (1.2, 0.5))
     f = _frame(*here, goal=goal)
     agent.start_episode(0, f)
     agent.act(0, f)
-    for _ in range(SPEC.subgoal_steps):  # the robot stands still until the subgoal times out
+    for _ in range(SPEC.subgoal_steps):
         agent.observe(0, f, np.array([0.0, 0.0]), 0.0, f, False)
+
+
+def test_each_segment_brings_its_imagined_subgoals_from_its_start(monkeypatch):
+    agent = _agent(imagined_subgoals=6)
+    here, goal = (0.5, 0.5), MAZE.targets["S3"]
+    _one_segment(agent, here, goal, monkeypatch)
     h, n = agent.high_buffer.data, len(agent.high_buffer)
     assert n == 7 and h["seg_len"][0] == SPEC.subgoal_steps and (h["seg_len"][1:n] == 0).all()
     assert np.allclose(h["state"][1:n, HIGH_POSITION], here)
@@ -94,13 +99,8 @@ def test_free_points_cover_the_maze_clear_of_its_walls():
 
 def test_each_segment_also_imagines_from_points_over_the_maze_toward_its_goal(monkeypatch):
     agent = _agent(imagined_anywhere=5)
-    here, goal = (0.5, 0.5), MAZE.targets["S2"]
-    monkeypatch.setattr(agent, "propose_subgoal", lambda *a, **k: (1.2, 0.5))
-    f = _frame(*here, goal=goal)
-    agent.start_episode(0, f)
-    agent.act(0, f)
-    for _ in range(SPEC.subgoal_steps):
-        agent.observe(0, f, np.array([0.0, 0.0]), 0.0, f, False)
+    goal = MAZE.targets["S2"]
+    _one_segment(agent, (0.5, 0.5), goal, monkeypatch)
     h, n = agent.high_buffer.data, len(agent.high_buffer)
     assert n == 6 and (h["seg_len"][1:n] == 0).all()
     starts = h["state"][1:n, HIGH_POSITION]
