@@ -153,8 +153,10 @@ class NoiseConfig:
                                          "start: what the actor learned since then counts as noise, and sigma "
                                          "collapsed to 0.001 in long runs (the measure until 2026-12-16, which "
                                          "trained the shipped bundles)", choices=("probe", "acting"))
-    smoothing_noise: float = option(0.2, "D4PG, TD3 and learn.low_critic twin: target-policy smoothing noise (normalised)", min=0.0)
-    smoothing_clip: float = option(0.5, "D4PG, TD3 and learn.low_critic twin: target-policy smoothing clip (normalised)", min=0.0)
+    smoothing_noise: float = option(0.2, "D4PG, TD3 and learn.low_critic twin: target-policy smoothing noise "
+                                         "(normalised)", min=0.0)
+    smoothing_clip: float = option(0.5, "D4PG, TD3 and learn.low_critic twin: target-policy smoothing clip "
+                                        "(normalised)", min=0.0)
     gaussian_sigma: float = option(0.1, "TD3: Gaussian exploration noise on the normalised action", min=0.0)
 
 

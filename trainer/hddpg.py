@@ -10,8 +10,9 @@ paper's Algorithm 1), as this agent runs it in each environment, top to bottom b
    ends, the high transition with R^h = r^h + kappa * sum (:mod:`hddpg.task`) :meth:`observe`
 5. the episode ends: adapt both sigmas (and, optionally, hindsight windows) :meth:`end_episode`
 6. every step: DDPG updates of the low level (optionally with hindsight
-   relabelling, and a twin critic, ``learn.low_critic``), and of the high level on subgoals relabelled by the
-   off-policy correction (:mod:`trainer.correction`)                      :meth:`learn`
+   relabelling and a twin critic, ``learn.low_critic``), and of the high
+   level on subgoals relabelled by the off-policy correction
+   (:mod:`trainer.correction`)                                            :meth:`learn`
 
 The high level sees (x, y, goal x, goal y); the low level the 16-value state (beams, previous
 action, heading and distance to the subgoal, final goal) plus the subgoal. Both levels learn by
