@@ -21,7 +21,7 @@ from trainer.actor_critic import ActorCritic
 from trainer.config import TrainConfig
 from trainer.flat_agent import FlatAgent
 from trainer.networks import low_networks
-from trainer.update import Update, smoothing_noise
+from trainer.update import Update, configured_smoothing
 
 
 class ChosenAction(torch.nn.Module):
@@ -68,10 +68,8 @@ class D4PGAgent(FlatAgent):
 
     def update_step(self) -> dict[str, float]:
         """Both pairs, each on its own batch with its own smoothing noise."""
-        nc, scale = self.cfg.noise, self.pairs[0].actor.scale
         batches = [self.sample() for _ in self.pairs]
-        noises = [smoothing_noise(self.cfg.learn.batch_size, scale, nc.smoothing_noise, nc.smoothing_clip,
-                                  self.generator) for _ in self.pairs]
+        noises = [configured_smoothing(self.cfg, self.pairs[0].actor.scale, self.generator) for _ in self.pairs]
         outs = self.update(batches, noises)
         return {f"{k}{i + 1}_loss": o[f"{k}_loss"] for i, o in enumerate(outs) for k in ("critic", "actor")}
 

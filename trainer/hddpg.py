@@ -48,7 +48,7 @@ from trainer.line_of_sight import LineOfSight
 from trainer.networks import HighActor, HighCritic, low_networks
 from trainer.noise import ParameterNoise, actor_copies
 from trainer.state import load_state, save_state
-from trainer.update import Batch, Update, first_head, smoothing_noise, to_device
+from trainer.update import Batch, Update, configured_smoothing, first_head, to_device
 
 
 @dataclass
@@ -349,9 +349,7 @@ class HDDPGAgent:
         """Target-policy smoothing noise for a low-level update under ``learn.low_critic: twin``."""
         if self.cfg.learn.low_critic != "twin":
             return None
-        nc = self.cfg.noise
-        return smoothing_noise(self.cfg.learn.batch_size, self.low.actor.scale, nc.smoothing_noise,
-                               nc.smoothing_clip, self.generator)
+        return configured_smoothing(self.cfg, self.low.actor.scale, self.generator)
 
     def high_batch(self) -> Batch:
         """A sampled high-level batch with corrected subgoals, a share relabelled in hindsight

@@ -9,15 +9,13 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from torch import nn
-
 from trainer.acting import act
 from trainer.actor_critic import ActorCritic
 from trainer.config import TrainConfig
 from trainer.flat_agent import FlatAgent
 from trainer.networks import low_networks
 from trainer.noise import OUNoise
-from trainer.update import Update, smoothing_noise
+from trainer.update import Update, configured_smoothing
 
 
 class GaussianNoise(OUNoise):
@@ -53,9 +51,7 @@ class TD3Agent(FlatAgent):
         return act(self.ac.actor, obs, goal)
 
     def update_step(self) -> dict[str, float]:
-        nc = self.cfg.noise
-        noise = smoothing_noise(self.cfg.learn.batch_size, self.ac.actor.scale, nc.smoothing_noise,
-                                nc.smoothing_clip, self.generator)
+        noise = configured_smoothing(self.cfg, self.ac.actor.scale, self.generator)
         delayed = (self.updates + 1) % self.cfg.learn.policy_delay == 0
         return self.update([self.sample()], [noise], update_actor=delayed)[0]
 

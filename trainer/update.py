@@ -142,6 +142,12 @@ def td_update(pairs: Sequence[ActorCritic], batches: Sequence[Batch], hyper: Hyp
     return outs
 
 
+def configured_smoothing(cfg: TrainConfig, scale: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
+    """A batch of target-policy smoothing noise as the config sets it (``learn.batch_size``,
+    ``noise.smoothing_noise``, ``noise.smoothing_clip``)."""
+    return smoothing_noise(cfg.learn.batch_size, scale, cfg.noise.smoothing_noise, cfg.noise.smoothing_clip, generator)
+
+
 def smoothing_noise(batch: int, scale: torch.Tensor, noise: float, clip: float,
                     generator: torch.Generator) -> torch.Tensor:
     """Target-policy smoothing noise: clipped Gaussian noise in normalised units, scaled to (v, w)."""
