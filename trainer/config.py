@@ -158,6 +158,11 @@ class NoiseConfig:
     smoothing_clip: float = option(0.5, "D4PG, TD3 and learn.low_critic twin: target-policy smoothing clip "
                                         "(normalised)", min=0.0)
     gaussian_sigma: float = option(0.1, "TD3: Gaussian exploration noise on the normalised action", min=0.0)
+    low_action_noise: str = option("none", "HDDPG: action noise on the low level's commands while training, on "
+                                           "top of its parameter noise: 'ou', the Ornstein-Uhlenbeck noise the flat "
+                                           "baselines explore with (ou_theta, ou_sigma), which keeps a low actor "
+                                           "whose speed head has saturated at 0 moving; 'none', as in the paper",
+                                   choices=("none", "ou"))
 
 
 @dataclass

@@ -46,7 +46,7 @@ from trainer.hindsight import EpisodeLinks, hindsight_windows, relabel, relabel_
 from trainer.imagined import free_point, imagine
 from trainer.line_of_sight import LineOfSight
 from trainer.networks import HighActor, HighCritic, low_networks
-from trainer.noise import ParameterNoise, actor_copies
+from trainer.noise import OUNoise, ParameterNoise, actor_copies
 from trainer.state import load_state, save_state
 from trainer.update import Batch, Update, configured_smoothing, first_head, to_device
 
@@ -73,7 +73,8 @@ class HDDPGAgent:
 
     name = "hddpg"
     STATE = ("low", "high", "low_buffer", "high_buffer", "low_noise", "high_noise", "rng", "generator",
-             "updates", "high_updates", "relabelled", "low_schedule", "high_schedule", "steps_since_adapt")
+             "updates", "high_updates", "relabelled", "low_schedule", "high_schedule", "steps_since_adapt",
+             "low_action_noise")
     """Attributes a checkpoint saves (:mod:`trainer.state`)."""
     NETWORKS = ("low", "high")
     """The learned networks (with their targets and optimisers) a warm start takes over."""
@@ -108,6 +109,8 @@ class HDDPGAgent:
         self.low_noise = ParameterNoise(nc.param_sigma, nc.param_target, nc.param_alpha, seed=seed)
         self.high_noise = ParameterNoise(nc.param_sigma, nc.high_param_target or nc.param_target,
                                          nc.param_alpha, seed=seed + 1)
+        self.low_action_noise = ([OUNoise(2, nc.ou_theta, nc.ou_sigma, seed=seed + 3 + i) for i in range(n_envs)]
+                                 if nc.low_action_noise == "ou" else [])
         self.low_copies = actor_copies(self.low.actor, n_envs)
         self.high_copies = actor_copies(self.high.actor, n_envs)
         self.low_probe, self.high_probe = actor_copies(self.low.actor, 1)[0], actor_copies(self.high.actor, 1)[0]
@@ -129,8 +132,11 @@ class HDDPGAgent:
 
     # ------------------------------------------------------------------ 1. an episode starts
     def start_episode(self, env: int, frame: Frame) -> None:
-        """Perturb both actors of this environment with the current sigmas; a fresh segment."""
+        """Perturb both actors of this environment with the current sigmas (and reset its low-level
+        action noise); a fresh segment."""
         self.low_noise.perturb(self.low.actor, self.low_copies[env])
+        if self.low_action_noise:
+            self.low_action_noise[env].reset()
         self.high_noise.perturb(self.high.actor, self.high_copies[env])
         self.segments[env] = SegmentState()
         self.counts[env] = self._no_counts()
@@ -155,7 +161,10 @@ class HDDPGAgent:
             seg.low_indices, seg.reward, seg.needs_subgoal = [], 0.0, False
             self.counts[env]["subgoals"] += 1
         low_actor = self.low_copies[env] if explore else self.low.actor
-        return clip_action(act(low_actor, frame.low_obs(seg.subgoal), seg.subgoal), self.cfg.task)
+        action = act(low_actor, frame.low_obs(seg.subgoal), seg.subgoal)
+        if explore and self.low_action_noise:
+            action = action + self.low_action_noise[env]() * self.scale.cpu().numpy()
+        return clip_action(action, self.cfg.task)
 
     def propose_subgoal(self, high_state: np.ndarray, x: float, y: float, *, actor: torch.nn.Module
                         ) -> tuple[float, float]:
@@ -427,6 +436,7 @@ class HDDPGAgent:
             low, high = state["credit"]
             state = {"steps_since_adapt": 0, **state, "low_schedule": {"credit": low},
                      "high_schedule": {"credit": high}}
+        state = {**save_state(self, ("low_action_noise",)), **state}  # written before the option existed
         load_state(self, self.STATE, state)
 
     def policies(self) -> dict[str, torch.nn.Module]:
