@@ -242,6 +242,17 @@ def test_bench_paper_writes_the_tables_and_curves_and_keeps_finished_trials(tmp_
     assert "Not run yet: s1 ddpg trial 2, s1 hddpg trial 2." in (tmp_path / "docs" / "results.md").read_text()
 
 
+def test_bench_paper_trains_trial_k_as_trial_k_with_seed_k(tmp_path: Path):
+    cmd = [sys.executable, "-m", "hddpg", "bench", "paper", "--scenarios", "1", "--algos", "ddpg", "--trials", "2",
+           "--episodes", "1", "--set", "run.max_steps=10", "--eval-episodes", "1", "--out", str(tmp_path / "runs"),
+           "--results", str(tmp_path / "results.md"), "--quiet", "--json"]
+    run = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr[-2000:]
+    for k in (0, 1):
+        summary = json.loads((tmp_path / "runs" / "s1" / "ddpg" / f"trial_{k}" / "summary.json").read_text())
+        assert (summary["trial"], summary["seed"]) == (k, k)
+
+
 def test_bench_paper_keeps_compact_results_that_a_new_machine_reports_from(tmp_path: Path):
     """--keep DIR: the finished trials' compact results, committed, are enough for another clone
     to build the page (and to skip those trials) without the run folders."""

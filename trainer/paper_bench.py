@@ -69,14 +69,14 @@ def _trial(args: argparse.Namespace, scenario: int, algo: str, trial: int) -> di
         return json.loads((folder / "result.json").read_text())
     if kept is not None and (kept / "result.json").is_file():
         return json.loads((kept / "result.json").read_text())
-    overrides = list(args.set) + [f"run.seed={trial}"]
+    overrides = list(args.set)  # trial k trains with run.seed + k (seed k by default), as hddpg train does
     if args.episodes:
         overrides.append(f"run.episodes={args.episodes}")
     cfg = cfgmod.load(TrainConfig, [config_file(algo, scenario), *args.config], overrides)
     (folder.parent / "config.yaml").parent.mkdir(parents=True, exist_ok=True)
     (folder.parent / "config.yaml").write_text(yaml.safe_dump(cfgmod.to_dict(cfg), sort_keys=False))
     started = time.monotonic()
-    summary = train_trial(cfg, folder, 0, resume=(folder / "checkpoint.pt").is_file(), connect=[], listen=[],
+    summary = train_trial(cfg, folder, trial, resume=(folder / "checkpoint.pt").is_file(), connect=[], listen=[],
                           quiet=args.quiet)
     ev = evaluate(folder / "checkpoint.pt", episodes=args.eval_episodes, seed=10_000 + trial, quiet=args.quiet)
     result = {"scenario": scenario, "algo": algo, "trial": trial, "train_sr": summary["train_sr"],
