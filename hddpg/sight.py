@@ -5,9 +5,12 @@ A *sight* knows whether the straight way from the robot to a point is blocked an
 it the way is clear. The rule is the same wherever it runs: follow the proposal when its way is
 clear; else the final goal, when the proposal's way passes within reach of it and the way to the
 goal is clear (a goal 0.5 m from walls would otherwise only be approached by proposals that
-overshoot it into the clearance); else its clear part, when that is at least ``shortest`` long;
-else the clear part of the direction nearest the proposal's (15 degree steps to either side, at
-the proposal's length) that is long enough; else the longest clear part found.
+overshoot it into the clearance); else, with a ``snap`` distance (``hierarchy.subgoal_snap``), the
+clear point nearest the proposal within that distance (in a 1 m corridor a subgoal must lie in
+the middle 0.2 m, and half the blocked proposals are blocked by the clearance alone); else its
+clear part, when that is at least ``shortest`` long; else the clear part of the direction nearest
+the proposal's (15 degree steps to either side, at the proposal's length) that is long enough;
+else the longest clear part found.
 """
 
 from __future__ import annotations
@@ -19,6 +22,12 @@ Point = tuple[float, float]
 
 TURN_STEP = math.radians(15.0)
 """Angle between the directions tried around a blocked proposal."""
+
+SNAP_STEP = 0.05
+"""Spacing (m) of the rings around a blocked proposal that a snap tries, nearest first."""
+
+SNAP_DIRECTIONS = 16
+"""Points tried on each ring of a snap."""
 
 
 def shortest_subgoal(reach_radius: float) -> float:
@@ -44,14 +53,45 @@ def passes_goal(sight: Sight, here: Point, proposal: Point, goal: Point, reach: 
     return nearest < reach and not sight.blocked(here, goal)
 
 
+def snapped(sight: Sight, here: Point, proposal: Point, snap: float) -> Point | None:
+    """The clear point nearest ``proposal`` within ``snap`` of it (rings :data:`SNAP_STEP` apart,
+    nearest first; on a ring, the point whose distance from ``here`` is nearest the proposal's),
+    or None when there is none."""
+    length = math.dist(here, proposal)
+    for k in range(1, int(snap / SNAP_STEP + 1e-9) + 1):
+        radius = k * SNAP_STEP
+        ring = [(proposal[0] + radius * math.cos(a), proposal[1] + radius * math.sin(a))
+                for a in (2.0 * math.pi * i / SNAP_DIRECTIONS for i in range(SNAP_DIRECTIONS))]
+        clear = [p for p in ring if not sight.blocked(here, p)]
+        if clear:
+            return min(clear, key=lambda p: abs(math.dist(here, p) - length))
+    return None
+
+
+def unblocked(sight: Sight, here: Point, proposal: Point, goal: Point | None = None, reach: float = 0.0,
+              snap: float = 0.0) -> tuple[Point, str] | None:
+    """What is followed in place of ``proposal`` without cutting it, and why: the proposal itself
+    when its way is clear (``"clear"``), the final ``goal`` when the way passes it (``"goal"``),
+    the nearest clear point within ``snap`` (``"snapped"``); None when the proposal is blocked."""
+    if not sight.blocked(here, proposal):
+        return proposal, "clear"
+    if goal is not None and passes_goal(sight, here, proposal, goal, reach):
+        return (float(goal[0]), float(goal[1])), "goal"
+    moved = snapped(sight, here, proposal, snap) if snap > 0.0 else None
+    return (moved, "snapped") if moved is not None else None
+
+
 def clear_subgoal(sight: Sight, here: Point, proposal: Point, shortest: float,
-                  goal: Point | None = None, reach: float = 0.0) -> Point:
+                  goal: Point | None = None, reach: float = 0.0, snap: float = 0.0) -> Point:
     """The subgoal to follow in place of ``proposal`` from ``here`` toward the final ``goal``
     (reached within ``reach``; the rule above)."""
-    if not sight.blocked(here, proposal):
-        return proposal
-    if goal is not None and passes_goal(sight, here, proposal, goal, reach):
-        return float(goal[0]), float(goal[1])
+    followed = unblocked(sight, here, proposal, goal, reach, snap)
+    return followed[0] if followed is not None else cut_subgoal(sight, here, proposal, shortest)
+
+
+def cut_subgoal(sight: Sight, here: Point, proposal: Point, shortest: float) -> Point:
+    """A blocked ``proposal``'s clear part, or that of the nearest direction with one at least
+    ``shortest`` long, or the longest clear part found."""
     dx, dy = proposal[0] - here[0], proposal[1] - here[1]
     length, heading = math.hypot(dx, dy), math.atan2(dy, dx)
     best, best_length = here, 0.0

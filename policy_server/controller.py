@@ -87,6 +87,7 @@ class NavigationController:
         self.odom: Odom | None = None
         self.localizer: MapLocalizer | None = None
         self.sight_on = subgoal_filter_on(bundle, self.config.sight.mode)
+        self.snap = trained_snap(bundle)
         self.sight: GridSight | None = None
         self.subgoals_cut = 0
         self.pose: Odom | None = None  # the pose of the last decision: the odometry, or its localised correction
@@ -316,7 +317,7 @@ class NavigationController:
                 if self.sight is not None:
                     clear = clear_subgoal(self.sight, (odom.x, odom.y), self.subgoal,
                                           shortest_subgoal(self.task.reach_radius), self.goal,
-                                          self.task.reach_radius)
+                                          self.task.reach_radius, self.snap)
                     self.subgoals_cut += clear != self.subgoal
                     self.subgoal = clear
                 self.steps_on_subgoal = 0
@@ -392,3 +393,9 @@ def subgoal_filter_on(bundle: Bundle, mode: str) -> bool:
         return mode == "always" and bundle.hierarchical
     trained = bundle.manifest.training.config.get("hierarchy", {}).get("subgoal_test", "none")
     return bundle.hierarchical and trained != "none"
+
+
+def trained_snap(bundle: Bundle) -> float:
+    """The ``hierarchy.subgoal_snap`` the bundle was trained with (0: none): the filter snaps a
+    blocked subgoal as training did."""
+    return float(bundle.manifest.training.config.get("hierarchy", {}).get("subgoal_snap", 0.0))

@@ -77,6 +77,32 @@ def test_the_filter_leads_a_proposal_that_passes_the_goal_to_the_goal(monkeypatc
     assert ctl.subgoal == (-2.5, 4.5) and ctl.status()["subgoal_filter"]["cut"] == 1
 
 
+def _trained_with(tmp_path, **hierarchy) -> Bundle:
+    """The S1 bundle, as if trained with these ``hierarchy`` options."""
+    copy = tmp_path / "bundle"
+    shutil.copytree(BUNDLE, copy)
+    manifest = yaml.safe_load((copy / MANIFEST).read_text())
+    manifest["training"]["config"]["hierarchy"].update(hierarchy)
+    (copy / MANIFEST).write_text(yaml.safe_dump(manifest, sort_keys=False))
+    seal(copy, force=True)
+    return Bundle.load(copy)
+
+
+def test_the_filter_snaps_a_subgoal_as_the_bundle_was_trained_to(tmp_path, monkeypatch):
+    here, proposal = (-4.5, 4.5), (-3.7, 4.72)       # 0.22 m above the corridor's centre line
+    followed = {}
+    for snap in (0.0, 0.3):
+        bundle = _trained_with(tmp_path / str(snap), subgoal_test="line_of_sight", subgoal_snap=snap)
+        monkeypatch.setattr(bundle, "high", lambda state: np.array([proposal], dtype=np.float32))
+        ctl = NavigationController(bundle, ServeConfig(), goal=(-2.5, 4.5))
+        ctl.on_map_payload(MAP)
+        _scan(ctl, 1, 0.0, *here)
+        assert not LineOfSight(MAZE, 0.35).blocked(here, ctl.subgoal)
+        followed[snap] = ctl.subgoal
+    assert math.dist(followed[0.3], proposal) <= 0.3 + 1e-9          # the nearest clear point ...
+    assert math.dist(followed[0.3], proposal) < math.dist(followed[0.0], proposal)  # ... not a turn
+
+
 def test_auto_filters_only_bundles_trained_with_the_subgoal_test(tmp_path):
     ctl = NavigationController(Bundle.load(BUNDLE), ServeConfig(), goal=(-2.5, 2.5))   # trained without it
     assert not ctl.sight_on and not ctl.needs_map and ctl.status()["subgoal_filter"] is None
@@ -84,17 +110,12 @@ def test_auto_filters_only_bundles_trained_with_the_subgoal_test(tmp_path):
     assert not ok and "are off" in reason
     _scan(ctl, 1, 0.0, 0.5, 0.5)
     assert ctl.state == RUNNING
-    tested = tmp_path / "tested"  # the same bundle, as if trained with the subgoal test
-    shutil.copytree(BUNDLE, tested)
-    manifest = yaml.safe_load((tested / MANIFEST).read_text())
-    manifest["training"]["config"]["hierarchy"]["subgoal_test"] = "line_of_sight"
-    (tested / MANIFEST).write_text(yaml.safe_dump(manifest, sort_keys=False))
-    seal(tested, force=True)
-    ctl = NavigationController(Bundle.load(tested), ServeConfig(), goal=(-2.5, 2.5))
+    tested = _trained_with(tmp_path, subgoal_test="line_of_sight")
+    ctl = NavigationController(tested, ServeConfig(), goal=(-2.5, 2.5))
     assert ctl.sight_on and ctl.needs_map
     _scan(ctl, 1, 0.0, 0.5, 0.5)
     assert ctl.state == NO_MAP
-    assert not NavigationController(Bundle.load(tested), ServeConfig(sight=SightConfig(mode="never"))).sight_on
+    assert not NavigationController(tested, ServeConfig(sight=SightConfig(mode="never"))).sight_on
 
 
 def test_a_served_bundle_with_the_filter_fetches_the_map_and_drives():

@@ -138,3 +138,28 @@ def test_a_blocked_proposal_may_bootstrap_from_the_state_it_was_made_in(monkeypa
     h = agent.high_buffer.data
     assert (h["seg_len"][0], h["done"][0]) == (0, 0.0) and h["reward"][0] == pytest.approx(-300.0, rel=1e-3)
     assert np.array_equal(h["next_state"][0], h["state"][0])
+
+
+def test_a_proposal_blocked_by_the_clearance_alone_snaps_to_the_nearest_clear_point(monkeypatch):
+    # the corridor at y = 4..5 is 1 m wide: a subgoal 0.22 m above its centre line lies within the
+    # 0.40 m clearance of the wall on y = 5, though its way crosses nothing
+    here, proposal = (-4.5, 4.5), (-3.7, 4.72)
+    sight = LineOfSight(MAZE, clearance=0.4)
+    assert sight.blocked(here, proposal) and sight.gap(here, proposal) > 0.0
+    agent = _proposing(monkeypatch, "line_of_sight", here, proposal, goal=(-2.5, 4.5), subgoal_snap=0.3)
+    followed = agent.subgoal(0)
+    assert not sight.blocked(here, followed) and math.dist(followed, proposal) <= 0.3 + 1e-9
+    assert len(agent.high_buffer) == 0                                         # unpenalised
+    stats = agent.episode_stats(0)
+    assert (stats["subgoals_blocked"], stats["subgoals_snapped"]) == (0, 1)
+    assert clear_subgoal(sight, here, proposal, 0.4, (-2.5, 4.5), 0.2, snap=0.3) == followed  # the shared rule
+    plain = _proposing(monkeypatch, "line_of_sight", here, proposal, goal=(-2.5, 4.5))
+    assert len(plain.high_buffer) == 1 and plain.episode_stats(0)["subgoals_blocked"] == 1
+    assert "subgoals_snapped" not in plain.episode_stats(0)
+
+
+def test_a_proposal_beyond_a_wall_is_too_far_from_any_clear_point_to_snap(monkeypatch):
+    # 0.2 m past the wall on x = 2: the nearest clear point on this side is 0.6 m back
+    agent = _proposing(monkeypatch, "line_of_sight", (1.2, 0.5), (2.2, 0.5), subgoal_snap=0.3)
+    assert len(agent.high_buffer) == 1 and agent.episode_stats(0)["subgoals_blocked"] == 1
+    assert agent.subgoal(0)[0] == pytest.approx(1.6, abs=1e-3)                 # its clear part, as before

@@ -211,6 +211,11 @@ class HierarchyConfig:
                                             "Waffle's half-diagonal, 0.21 m, and half a 0.1 m wall are 0.26 m, and "
                                             "a subgoal counts as reached 0.2 m short: at 0.25 the robot grazed walls "
                                             "with a corner)", min=0.0)
+    subgoal_snap: float = option(0.0, "subgoal_test: a blocked proposal moves to the nearest clear point within "
+                                      "this distance (m), unpenalised, before its way is cut (hddpg/sight.py; in "
+                                      "a 1 m corridor a subgoal must lie in the middle 0.2 m, and about half the "
+                                      "blocked proposals are blocked by the clearance alone); 0: no snap",
+                                 min=0.0, max=0.5)
     blocked_subgoal_reward: float = option(-500.0, "subgoal_test: the high-level reward of a blocked proposal "
                                                    "(a collision's r^h by default), see blocked_subgoal_penalty")
     blocked_subgoal_penalty: str = option("share", "subgoal_test: 'share' pays blocked_subgoal_reward times the "

@@ -29,7 +29,7 @@ import torch
 
 from hddpg.errors import ConfigError
 from hddpg.observation import HIGH_DIM, HIGH_GOAL, HIGH_POSITION
-from hddpg.sight import clear_subgoal, passes_goal, shortest_subgoal
+from hddpg.sight import cut_subgoal, shortest_subgoal, unblocked
 from hddpg.task import (Workspace, clip_subgoal, distance, goal_shaping, high_reward, progress_reward, reached,
                         segment_step_reward, subgoal_due, weighted_low)
 from sim_bridge.maze import load_maze
@@ -194,17 +194,20 @@ class HDDPGAgent:
         ``blocked_subgoal_reward`` (times the way's blocked share, under
         ``blocked_subgoal_penalty: share``; bootstrapped from the same state under
         ``blocked_subgoal_bootstrap``); one whose way passes the final goal is not blocked:
-        the robot follows it to the goal."""
-        hc = self.cfg.hierarchy
-        here, goal, reach = (frame.odom.x, frame.odom.y), frame.goal, self.task.reach_radius
-        if not self.sight.blocked(here, subgoal):
-            return subgoal
-        if passes_goal(self.sight, here, subgoal, goal, reach):
-            return float(goal[0]), float(goal[1])
+        the robot follows it to the goal, and neither is one that ``hierarchy.subgoal_snap``
+        moves to a clear point."""
+        here = (frame.odom.x, frame.odom.y)
+        followed = unblocked(self.sight, here, subgoal, frame.goal, self.task.reach_radius,
+                             self.cfg.hierarchy.subgoal_snap)
+        if followed is not None:
+            point, why = followed
+            if why == "snapped":
+                self.counts[env]["subgoals_snapped"] += 1
+            return point
         if explore:
             self._store_blocked(frame.high_obs, here, subgoal)
         self.counts[env]["subgoals_blocked"] += 1
-        return clear_subgoal(self.sight, here, subgoal, shortest_subgoal(self.task.reach_radius))
+        return cut_subgoal(self.sight, here, subgoal, shortest_subgoal(self.task.reach_radius))
 
     def _store_blocked(self, state: np.ndarray, here: tuple[float, float], subgoal: tuple[float, float]) -> None:
         """A blocked proposal as an untried high transition with its penalty (see :meth:`test_subgoal`)."""
@@ -274,13 +277,11 @@ class HDDPGAgent:
         or stored as a blocked proposal."""
         here, goal = _point(state, HIGH_POSITION), _point(state, HIGH_GOAL)
         subgoal = self.random_subgoal(*here)
-        target = subgoal
-        if self.sight.blocked(here, subgoal):
-            if not passes_goal(self.sight, here, subgoal, goal, self.task.reach_radius):
-                self._store_blocked(state, here, subgoal)
-                return
-            target = goal
-        dream = imagine(here, target, goal, self.goal_distance, self.task)
+        followed = unblocked(self.sight, here, subgoal, goal, self.task.reach_radius, self.cfg.hierarchy.subgoal_snap)
+        if followed is None:
+            self._store_blocked(state, here, subgoal)
+            return
+        dream = imagine(here, followed[0], goal, self.goal_distance, self.task)
         end = state.copy()
         end[HIGH_POSITION] = dream.end
         reward = dream.reward + goal_shaping(self.cfg.hierarchy.goal_shaping, here, dream.end, goal, self.goal_distance)
@@ -422,7 +423,8 @@ class HDDPGAgent:
 
     def _no_counts(self) -> dict[str, int]:
         """An episode's subgoal counts before it starts (blocked ones only under a subgoal test)."""
-        return {"subgoals": 0, "subgoals_reached": 0, **({"subgoals_blocked": 0} if self.sight else {})}
+        return {"subgoals": 0, "subgoals_reached": 0, **({"subgoals_blocked": 0} if self.sight else {}),
+                **({"subgoals_snapped": 0} if self.sight and self.cfg.hierarchy.subgoal_snap else {})}
 
     def episode_stats(self, env: int) -> dict[str, float]:
         """Subgoals chosen, reached (and blocked) in this environment's episode."""
