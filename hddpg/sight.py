@@ -18,6 +18,8 @@ from __future__ import annotations
 import math
 from typing import Protocol
 
+import numpy as np
+
 Point = tuple[float, float]
 
 TURN_STEP = math.radians(15.0)
@@ -40,6 +42,7 @@ class Sight(Protocol):
     """The straight way from the robot to a point, against what blocks it."""
 
     def blocked(self, a: Point, b: Point) -> bool: ...
+    def blocked_many(self, a: Point, points: np.ndarray) -> np.ndarray: ...
     def clip(self, a: Point, b: Point) -> Point: ...
 
 
@@ -57,15 +60,18 @@ def snapped(sight: Sight, here: Point, proposal: Point, snap: float) -> Point | 
     """The clear point nearest ``proposal`` within ``snap`` of it (rings :data:`SNAP_STEP` apart,
     nearest first; on a ring, the point whose distance from ``here`` is nearest the proposal's),
     or None when there is none."""
-    length = math.dist(here, proposal)
-    for k in range(1, int(snap / SNAP_STEP + 1e-9) + 1):
-        radius = k * SNAP_STEP
-        ring = [(proposal[0] + radius * math.cos(a), proposal[1] + radius * math.sin(a))
-                for a in (2.0 * math.pi * i / SNAP_DIRECTIONS for i in range(SNAP_DIRECTIONS))]
-        clear = [p for p in ring if not sight.blocked(here, p)]
-        if clear:
-            return min(clear, key=lambda p: abs(math.dist(here, p) - length))
-    return None
+    radii = SNAP_STEP * np.arange(1, int(snap / SNAP_STEP + 1e-9) + 1)
+    if radii.size == 0:
+        return None
+    angles = 2.0 * np.pi * np.arange(SNAP_DIRECTIONS) / SNAP_DIRECTIONS
+    rings = np.asarray(proposal) + radii[:, None, None] * np.stack([np.cos(angles), np.sin(angles)], -1)[None]
+    clear = ~sight.blocked_many(here, rings.reshape(-1, 2)).reshape(rings.shape[:2])
+    if not clear.any():
+        return None
+    first = int(np.argmax(clear.any(axis=1)))
+    ring = rings[first][clear[first]]
+    best = ring[np.argmin(np.abs(np.hypot(*(ring - np.asarray(here)).T) - math.dist(here, proposal)))]
+    return float(best[0]), float(best[1])
 
 
 def unblocked(sight: Sight, here: Point, proposal: Point, goal: Point | None = None, reach: float = 0.0,

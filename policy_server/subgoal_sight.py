@@ -56,6 +56,10 @@ class GridSight:
         _, bad, roomy = self._way(a, b)
         return bool(bad.any() or not roomy[-1])
 
+    def blocked_many(self, a: tuple[float, float], points: np.ndarray) -> np.ndarray:
+        """:meth:`blocked` from ``a`` to each of the (n, 2) ``points``, shape (n,)."""
+        return np.array([self.blocked(a, (float(x), float(y))) for x, y in np.reshape(points, (-1, 2))], dtype=bool)
+
     def clip(self, a: tuple[float, float], b: tuple[float, float]) -> tuple[float, float]:
         """The farthest sampled point toward ``b`` before the way is blocked that lies the
         clearance away from the walls (``a`` when there is none)."""

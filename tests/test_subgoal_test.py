@@ -46,6 +46,15 @@ def test_clip_keeps_the_clear_part_of_the_way():
     assert not SIGHT.blocked((1.2, 0.5), cut)
 
 
+def test_the_rule_for_many_points_at_once_is_the_rule_for_each():
+    rng = np.random.default_rng(0)
+    sight = LineOfSight(MAZE, clearance=0.4)
+    for _ in range(100):
+        here = tuple(rng.uniform(-4.9, 4.9, 2))
+        points = np.asarray(here) + rng.uniform(-1.2, 1.2, (30, 2))
+        assert sight.blocked_many(here, points).tolist() == [sight.blocked(here, tuple(p)) for p in points]
+
+
 def _proposing(monkeypatch, test: str, at: tuple[float, float], proposal: tuple[float, float], *,
                explore: bool = True, goal: tuple[float, float] = (-2.5, 2.5), **hierarchy: str) -> HDDPGAgent:
     """An agent under ``hierarchy.subgoal_test = test`` (and the other ``hierarchy`` options

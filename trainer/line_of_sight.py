@@ -41,6 +41,11 @@ def _point_segment(points: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.nda
     return np.hypot(*(rel - t[..., None] * d[None]).transpose(2, 0, 1))
 
 
+def _side(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """The cross product (q - p) x (r - p): which side of the line p q the point r lies on."""
+    return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
+
+
 class LineOfSight:
     """Whether the straight way from the robot to a subgoal is free of the maze's walls."""
 
@@ -60,16 +65,30 @@ class LineOfSight:
 
     def _crossings(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Per wall: whether the segment ``a b`` meets it."""
-        def side(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
-            return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
-        return ((side(self.p0, self.p1, a) * side(self.p0, self.p1, b) <= 0)
-                & (side(a, b, self.p0) * side(a, b, self.p1) <= 0))
+        return self._crossings_many(a, b[None])[0]
 
     def blocked(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
         """True when ``b`` lies nearer a wall than the clearance, or the way from ``a`` (the
         robot) to it crosses a wall or comes nearer one than both the clearance and the robot's
         own distance from the walls (a robot too near a wall may still leave along it)."""
         return self.gap(b, b) < self.clearance or self._way_blocked(a, b)
+
+    def blocked_many(self, a: tuple[float, float], points: np.ndarray) -> np.ndarray:
+        """:meth:`blocked` from ``a`` to each of the (n, 2) ``points`` at once, shape (n,)."""
+        pa, pts = np.asarray(a, np.float64), np.asarray(points, np.float64).reshape(-1, 2)
+        to_end = _point_segment(pts, self.p0, self.p1)                                   # (n, walls)
+        starts = np.broadcast_to(pa, pts.shape)
+        ends = np.minimum(_point_segment(pa[None], self.p0, self.p1), to_end)            # (n, walls)
+        walls = np.minimum(_point_segment(self.p0, starts, pts), _point_segment(self.p1, starts, pts)).T
+        gap = np.where(self._crossings_many(pa, pts), 0.0, np.minimum(ends, walls)).min(axis=1)
+        way = (gap <= 0.0) | (gap < min(self.clearance, self.gap(a, a)) - 1e-9)
+        return (to_end.min(axis=1) < self.clearance) | way
+
+    def _crossings_many(self, a: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """(n, walls): whether the segment from ``a`` to each of the (n, 2) ``points`` meets each wall."""
+        b = points[:, None, :]
+        return ((_side(self.p0, self.p1, a) * _side(self.p0, self.p1, b) <= 0)
+                & (_side(a, b, self.p0) * _side(a, b, self.p1) <= 0))
 
     def _way_blocked(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
         gap = self.gap(a, b)
