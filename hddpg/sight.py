@@ -6,8 +6,9 @@ it the way is clear. The rule is the same wherever it runs: follow the proposal 
 clear; else the final goal, when the proposal's way passes within reach of it and the way to the
 goal is clear (a goal 0.5 m from walls would otherwise only be approached by proposals that
 overshoot it into the clearance); else, with a ``snap`` distance (``hierarchy.subgoal_snap``), the
-clear point nearest the proposal within that distance (in a 1 m corridor a subgoal must lie in
-the middle 0.2 m, and half the blocked proposals are blocked by the clearance alone); else its
+clear point nearest the proposal within that distance and at least ``shortest`` from the robot
+(in a 1 m corridor a subgoal must lie in the middle 0.2 m, and half the blocked proposals are
+blocked by the clearance alone); else its
 clear part, when that is at least ``shortest`` long; else the clear part of the direction nearest
 the proposal's (15 degree steps to either side, at the proposal's length) that is long enough;
 else the longest clear part found.
@@ -56,16 +57,17 @@ def passes_goal(sight: Sight, here: Point, proposal: Point, goal: Point, reach: 
     return nearest < reach and not sight.blocked(here, goal)
 
 
-def snapped(sight: Sight, here: Point, proposal: Point, snap: float) -> Point | None:
-    """The clear point nearest ``proposal`` within ``snap`` of it (rings :data:`SNAP_STEP` apart,
-    nearest first; on a ring, the point whose distance from ``here`` is nearest the proposal's),
-    or None when there is none."""
+def snapped(sight: Sight, here: Point, proposal: Point, snap: float, shortest: float) -> Point | None:
+    """The clear point nearest ``proposal`` within ``snap`` of it and at least ``shortest`` from
+    ``here`` (rings :data:`SNAP_STEP` apart, nearest first; on a ring, the point whose distance
+    from ``here`` is nearest the proposal's), or None when there is none."""
     radii = SNAP_STEP * np.arange(1, int(snap / SNAP_STEP + 1e-9) + 1)
     if radii.size == 0:
         return None
     angles = 2.0 * np.pi * np.arange(SNAP_DIRECTIONS) / SNAP_DIRECTIONS
     rings = np.asarray(proposal) + radii[:, None, None] * np.stack([np.cos(angles), np.sin(angles)], -1)[None]
-    clear = ~sight.blocked_many(here, rings.reshape(-1, 2)).reshape(rings.shape[:2])
+    far = np.hypot(*(rings - np.asarray(here)).transpose(2, 0, 1)) >= shortest
+    clear = far & ~sight.blocked_many(here, rings.reshape(-1, 2)).reshape(rings.shape[:2])
     if not clear.any():
         return None
     first = int(np.argmax(clear.any(axis=1)))
@@ -75,15 +77,16 @@ def snapped(sight: Sight, here: Point, proposal: Point, snap: float) -> Point | 
 
 
 def unblocked(sight: Sight, here: Point, proposal: Point, goal: Point | None = None, reach: float = 0.0,
-              snap: float = 0.0) -> tuple[Point, str] | None:
+              snap: float = 0.0, shortest: float = 0.0) -> tuple[Point, str] | None:
     """What is followed in place of ``proposal`` without cutting it, and why: the proposal itself
     when its way is clear (``"clear"``), the final ``goal`` when the way passes it (``"goal"``),
-    the nearest clear point within ``snap`` (``"snapped"``); None when the proposal is blocked."""
+    the nearest clear point within ``snap`` and at least ``shortest`` away (``"snapped"``); None
+    when the proposal is blocked."""
     if not sight.blocked(here, proposal):
         return proposal, "clear"
     if goal is not None and passes_goal(sight, here, proposal, goal, reach):
         return (float(goal[0]), float(goal[1])), "goal"
-    moved = snapped(sight, here, proposal, snap) if snap > 0.0 else None
+    moved = snapped(sight, here, proposal, snap, shortest) if snap > 0.0 else None
     return (moved, "snapped") if moved is not None else None
 
 
@@ -91,7 +94,7 @@ def clear_subgoal(sight: Sight, here: Point, proposal: Point, shortest: float,
                   goal: Point | None = None, reach: float = 0.0, snap: float = 0.0) -> Point:
     """The subgoal to follow in place of ``proposal`` from ``here`` toward the final ``goal``
     (reached within ``reach``; the rule above)."""
-    followed = unblocked(sight, here, proposal, goal, reach, snap)
+    followed = unblocked(sight, here, proposal, goal, reach, snap, shortest)
     return followed[0] if followed is not None else cut_subgoal(sight, here, proposal, shortest)
 
 

@@ -172,3 +172,11 @@ def test_a_proposal_beyond_a_wall_is_too_far_from_any_clear_point_to_snap(monkey
     agent = _proposing(monkeypatch, "line_of_sight", (1.2, 0.5), (2.2, 0.5), subgoal_snap=0.3)
     assert len(agent.high_buffer) == 1 and agent.episode_stats(0)["subgoals_blocked"] == 1
     assert agent.subgoal(0)[0] == pytest.approx(1.6, abs=1e-3)                 # its clear part, as before
+
+
+def test_a_snap_never_lands_where_the_robot_already_is(monkeypatch):
+    # 0.5 m toward the wall on x = 2, 0.2 m from it: the nearest clear points lie 0.3 m from the
+    # robot, within the 0.4 m a subgoal must be away (they would count as reached at once)
+    agent = _proposing(monkeypatch, "line_of_sight", (1.3, 0.5), (1.8, 0.5), subgoal_snap=0.3)
+    assert distance(1.3, 0.5, *agent.subgoal(0)) >= 0.4
+    assert agent.episode_stats(0)["subgoals_snapped"] == 0 and len(agent.high_buffer) == 1

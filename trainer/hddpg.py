@@ -196,9 +196,9 @@ class HDDPGAgent:
         ``blocked_subgoal_bootstrap``); one whose way passes the final goal is not blocked:
         the robot follows it to the goal, and neither is one that ``hierarchy.subgoal_snap``
         moves to a clear point."""
-        here = (frame.odom.x, frame.odom.y)
+        here, shortest = (frame.odom.x, frame.odom.y), shortest_subgoal(self.task.reach_radius)
         followed = unblocked(self.sight, here, subgoal, frame.goal, self.task.reach_radius,
-                             self.cfg.hierarchy.subgoal_snap)
+                             self.cfg.hierarchy.subgoal_snap, shortest)
         if followed is not None:
             point, why = followed
             if why == "snapped":
@@ -207,7 +207,7 @@ class HDDPGAgent:
         if explore:
             self._store_blocked(frame.high_obs, here, subgoal)
         self.counts[env]["subgoals_blocked"] += 1
-        return cut_subgoal(self.sight, here, subgoal, shortest_subgoal(self.task.reach_radius))
+        return cut_subgoal(self.sight, here, subgoal, shortest)
 
     def _store_blocked(self, state: np.ndarray, here: tuple[float, float], subgoal: tuple[float, float]) -> None:
         """A blocked proposal as an untried high transition with its penalty (see :meth:`test_subgoal`)."""
@@ -277,7 +277,8 @@ class HDDPGAgent:
         or stored as a blocked proposal."""
         here, goal = _point(state, HIGH_POSITION), _point(state, HIGH_GOAL)
         subgoal = self.random_subgoal(*here)
-        followed = unblocked(self.sight, here, subgoal, goal, self.task.reach_radius, self.cfg.hierarchy.subgoal_snap)
+        followed = unblocked(self.sight, here, subgoal, goal, self.task.reach_radius, self.cfg.hierarchy.subgoal_snap,
+                             shortest_subgoal(self.task.reach_radius))
         if followed is None:
             self._store_blocked(state, here, subgoal)
             return
