@@ -49,6 +49,20 @@ class SightConfig:
 
 
 @dataclass
+class GuardConfig:
+    """The collision guard on the forward speed (:mod:`hddpg.guard`)."""
+
+    mode: str = option("auto", "cap the forward speed from the scan's points in the path ahead: 'auto' as the "
+                               "bundle was trained (task.guard_stop; no guard for bundles trained without), "
+                               "'always' with the values below for any bundle, 'never' not at all",
+                       choices=("auto", "always", "never"))
+    stop: float = option(0.3, "'always': the forward speed is capped at 0 when the nearest scan point in the path "
+                              "ahead is this close (m, from the scanner)", min=0.01)
+    slow: float = option(0.6, "'always': the cap rises linearly to the full speed at this distance (m)", min=0.01)
+    half_width: float = option(0.2, "'always': half the width of the path watched (m)", min=0.01)
+
+
+@dataclass
 class ServeConfig:
     """Safety and reporting settings of ``hddpg serve``."""
 
@@ -82,3 +96,4 @@ class ServeConfig:
                                   "(empty: any bundle whose SHA256SUMS matches)")
     localize: LocalizeConfig = field(default_factory=LocalizeConfig)
     sight: SightConfig = field(default_factory=SightConfig)
+    guard: GuardConfig = field(default_factory=GuardConfig)

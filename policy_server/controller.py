@@ -30,13 +30,14 @@ from typing import Any
 import numpy as np
 
 from hddpg.errors import DecodeError
+from hddpg.guard import Guard, trained_guard
 from hddpg.messages import Odom, Scan, decode_goal, decode_grid, decode_odom, decode_scan
 from hddpg.observation import (Beams, ScanError, high_observation, low_observation,
                                min_valid_range, pick_beams)
 from hddpg.sight import clear_subgoal, shortest_subgoal
 from hddpg.task import Workspace, clip_subgoal, distance, progress_reward, reached, subgoal_due
 from policy_server.bundle import Bundle
-from policy_server.config import ServeConfig
+from policy_server.config import GuardConfig, ServeConfig
 from policy_server.localizer import MapLocalizer
 from policy_server.odometry_filter import FilterLimits, OdometryFilter, Verdict, finite
 from policy_server.subgoal_sight import GridSight
@@ -88,6 +89,9 @@ class NavigationController:
         self.localizer: MapLocalizer | None = None
         self.sight_on = subgoal_filter_on(bundle, self.config.sight.mode)
         self.snap = trained_snap(bundle)
+        self.guard = served_guard(bundle, self.config.guard)
+        self.ahead = math.inf
+        self.guard_caps = 0
         self.sight: GridSight | None = None
         self.subgoals_cut = 0
         self.pose: Odom | None = None  # the pose of the last decision: the odometry, or its localised correction
@@ -251,6 +255,8 @@ class NavigationController:
         self.filled["missing_beams"] += beams.missing
         self.filled["gap_beams"] += beams.gaps
         self.min_range = min_valid_range(scan.ranges)
+        if self.guard.on:
+            self.ahead = self.guard.ahead(scan)
         collided = self.min_range < self.task.collision_range
         self.lidar_collisions += int(collided and not self._in_collision)
         self._in_collision = collided
@@ -332,6 +338,9 @@ class NavigationController:
         else:
             v = min(max(float(action[0]), 0.0), self.v_max)
             w = min(max(float(action[1]), -self.w_max), self.w_max)
+            capped = self.guard.cap(v, self.ahead, self.task.v_max)
+            self.guard_caps += capped < v
+            v = capped
         self.prev_action = (v, w)
         self.steps += 1
         self.steps_on_subgoal += 1
@@ -376,6 +385,8 @@ class NavigationController:
             "last_refusal": self.last_refusal or None,
             "localization": self._localization(),
             "subgoal_filter": ({"map": self.sight is not None, "cut": self.subgoals_cut} if self.sight_on else None),
+            "guard": ({"stop": self.guard.stop, "slow": self.guard.slow, "capped": self.guard_caps}
+                      if self.guard.on else None),
         }
 
     def _localization(self) -> dict[str, Any] | None:
@@ -393,6 +404,19 @@ def subgoal_filter_on(bundle: Bundle, mode: str) -> bool:
         return mode == "always" and bundle.hierarchical
     trained = bundle.manifest.training.config.get("hierarchy", {}).get("subgoal_test", "none")
     return bundle.hierarchical and trained != "none"
+
+
+def served_guard(bundle: Bundle, config: GuardConfig) -> Guard:
+    """The collision guard ``guard.mode`` asks for: the bundle's own under 'auto' (the guard is part
+    of the dynamics its policies learned), the configured one under 'always', none under 'never'."""
+    if config.mode == "auto":
+        return trained_guard(bundle.manifest.training.config)
+    if config.mode == "never":
+        return Guard()
+    try:
+        return Guard(stop=config.stop, slow=config.slow, half_width=config.half_width)
+    except ValueError as err:
+        raise ValueError(f"serve config {err}") from None
 
 
 def trained_snap(bundle: Bundle) -> float:

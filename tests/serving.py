@@ -87,3 +87,20 @@ class Server:
             sub.undeclare()
         self.session.close()
         return self.proc.returncode, out
+
+
+def trained_as(tmp_path: Path, section: str, **values: Any) -> Path:
+    """A sealed copy of the S1 bundle, as if trained with these options of one config ``section``."""
+    import shutil
+
+    import yaml
+
+    from policy_server.bundle import MANIFEST, seal
+
+    copy = tmp_path / "bundle"
+    shutil.copytree(BUNDLE, copy)
+    manifest = yaml.safe_load((copy / MANIFEST).read_text())
+    manifest["training"]["config"].setdefault(section, {}).update(values)
+    (copy / MANIFEST).write_text(yaml.safe_dump(manifest, sort_keys=False))
+    seal(copy, force=True)
+    return copy

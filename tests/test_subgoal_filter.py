@@ -6,16 +6,14 @@ from __future__ import annotations
 import json
 import math
 
-import shutil
-
 import numpy as np
 import pytest
-import yaml
 
 from cli_run import hddpg
 from conftest import REPO
+from serving import trained_as
 from hddpg.messages import decode_grid, encode_odom, encode_scan
-from policy_server.bundle import MANIFEST, Bundle, seal
+from policy_server.bundle import Bundle
 from policy_server.config import ServeConfig, SightConfig
 from policy_server.controller import NO_MAP, RUNNING, NavigationController
 from policy_server.subgoal_sight import GridSight
@@ -79,13 +77,7 @@ def test_the_filter_leads_a_proposal_that_passes_the_goal_to_the_goal(monkeypatc
 
 def _trained_with(tmp_path, **hierarchy) -> Bundle:
     """The S1 bundle, as if trained with these ``hierarchy`` options."""
-    copy = tmp_path / "bundle"
-    shutil.copytree(BUNDLE, copy)
-    manifest = yaml.safe_load((copy / MANIFEST).read_text())
-    manifest["training"]["config"]["hierarchy"].update(hierarchy)
-    (copy / MANIFEST).write_text(yaml.safe_dump(manifest, sort_keys=False))
-    seal(copy, force=True)
-    return Bundle.load(copy)
+    return Bundle.load(trained_as(tmp_path, "hierarchy", **hierarchy))
 
 
 def test_the_filter_snaps_a_subgoal_as_the_bundle_was_trained_to(tmp_path, monkeypatch):

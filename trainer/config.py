@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from hddpg.config import option
+from hddpg.errors import ConfigError
+from hddpg.guard import Guard
 from hddpg.observation import ObservationSpec
 from hddpg.task import HIGH_REWARD_MODES, TaskSpec
 
@@ -250,6 +252,20 @@ class TaskConfig:
     v_max: float = option(0.22, "policy limit of the forward speed (m/s)", min=0.01)
     w_max: float = option(1.0, "policy limit of the yaw rate (rad/s)", min=0.01)
     reach_radius: float = option(0.2, "l_b: a (sub)goal closer than this is reached (m)", min=0.01)
+    guard_stop: float = option(0.0, "collision guard (hddpg/guard.py): the forward speed is capped at 0 when the "
+                                    "nearest scan point in the path ahead is this close (m; 0: no guard, "
+                                    "the paper)", min=0.0)
+    guard_slow: float = option(0.5, "collision guard: the cap rises linearly to v_max at this distance (m)",
+                               min=0.01)
+    guard_half_width: float = option(0.2, "collision guard: half the width of the path ahead it watches (m)",
+                                     min=0.01)
+
+    def guard(self) -> Guard:
+        """The collision guard of these settings (off unless ``guard_stop`` > 0)."""
+        try:
+            return Guard(stop=self.guard_stop, slow=self.guard_slow, half_width=self.guard_half_width)
+        except ValueError as err:
+            raise ConfigError(f"task.{err}") from None
 
 
 @dataclass

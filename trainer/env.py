@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 import gymnasium as gym
 import numpy as np
 
+from hddpg.guard import Guard
 from hddpg.messages import Odom
 from hddpg.observation import Beams, ObservationSpec, high_observation, low_observation, pick_beams
 from hddpg.sim_link import SimLink, StepMessages
@@ -102,12 +103,15 @@ class MazeNavEnv(gym.Env):
                  spec: ObservationSpec | None = None, task: TaskSpec | None = None,
                  start_jitter_xy: float = 0.0, start_jitter_yaw: float = 0.0,
                  options: dict[str, Any] | None = None, realism: RealismDraw | None = None,
-                 anywhere: MazeDraw | None = None) -> None:
+                 anywhere: MazeDraw | None = None, guard: Guard | None = None) -> None:
         """``realism`` draws each episode's realism values (domain randomisation), ``anywhere``
-        each episode's start and goal over the maze (in place of the scenario's)."""
+        each episode's start and goal over the maze (in place of the scenario's), ``guard`` caps
+        the forward speed of every command sent from the last scan (``task.guard_stop``)."""
         self.link = link
         self.realism = realism
         self.anywhere = anywhere
+        self.guard = guard if guard is not None and guard.on else None
+        self._ahead = float("inf")
         self.scenario = scenario
         self.max_steps = max_steps
         self.obs_spec = spec or ObservationSpec()
@@ -157,6 +161,7 @@ class MazeNavEnv(gym.Env):
         if goal is not None:  # an episode without a goal (a tour) keeps the one set from outside
             self.goal = (float(goal[0]), float(goal[1]))
         self.frame = frame_of(msg, (0.0, 0.0), self.goal, self.obs_spec)
+        self._watch(msg)
         self.steps = 0
         self._sent = None
         return self.frame
@@ -172,10 +177,17 @@ class MazeNavEnv(gym.Env):
             record["start"], record["goal"] = info.get("start"), info.get("goal")
         return record
 
+    def _watch(self, msg: StepMessages) -> None:
+        """What the collision guard sees ahead in this step's scan."""
+        if self.guard is not None:
+            self._ahead = self.guard.ahead(msg.scan)
+
     def send(self, action: np.ndarray) -> None:
-        """Publish the command of this step (clipped to the policy limits)."""
+        """Publish the command of this step (clipped to the policy limits, the forward speed
+        capped by the collision guard)."""
         a = np.clip(np.asarray(action, dtype=np.float64), self.velocity_space.low, self.velocity_space.high)
-        self._sent = (float(a[0]), float(a[1]))
+        v = float(a[0]) if self.guard is None else self.guard.cap(float(a[0]), self._ahead, self.task.v_max)
+        self._sent = (v, float(a[1]))
         self.link.send(*self._sent)
 
     def receive(self) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -192,6 +204,7 @@ class MazeNavEnv(gym.Env):
         msg = self.link.receive()
         sent = self._sent if self._sent is not None else (msg.odom.v, msg.odom.w)
         nxt = frame_of(msg, sent, self.goal, self.obs_spec)
+        self._watch(msg)
         self.frame, self.steps = nxt, self.steps + 1
         reward = progress_reward(distance(prev.odom.x, prev.odom.y, *self.goal),
                                  distance(nxt.odom.x, nxt.odom.y, *self.goal),

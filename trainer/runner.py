@@ -82,7 +82,8 @@ def make_env(cfg: TrainConfig, link: Any, *, jitter: tuple[float, float], max_st
     goal = {"goal": list(cfg.run.goal)} if cfg.run.goal else None
     return MazeNavEnv(link, scenario=cfg.run.scenario, max_steps=max_steps, spec=cfg.obs.spec(),
                       task=cfg.task_spec(), start_jitter_xy=jitter[0], start_jitter_yaw=jitter[1], options=goal,
-                      realism=realism_draw(cfg.realism), anywhere=draw or anywhere_draw(cfg))
+                      realism=realism_draw(cfg.realism), anywhere=draw or anywhere_draw(cfg),
+                      guard=cfg.task.guard())
 
 
 def make_envs(cfg: TrainConfig, links: list, *, jitter: tuple[float, float],

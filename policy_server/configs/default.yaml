@@ -28,3 +28,8 @@ localize:               # scan-to-map correction of the odometry's drift (hddpg 
   max_step: 0.15        # m: a match moving the pose farther from the corrected odometry is refused
   prior_sigma: 0.05     # m, rad: the prior holding what a scan cannot see (along a corridor)
   gain: 0.5             # share of each accepted match taken into the correction
+guard:                  # the collision guard on the forward speed (hddpg/guard.py)
+  mode: auto            # auto: as the bundle was trained (task.guard_stop); always: the values below; never
+  stop: 0.3             # m from the scanner: v capped at 0 when a scan point in the path ahead is this close
+  slow: 0.6             # m: the cap rises linearly to the full speed here
+  half_width: 0.2       # m: half the width of the path watched
