@@ -17,6 +17,7 @@ replay buffers.
 
 from __future__ import annotations
 
+import copy
 import datetime as dt
 import platform
 import shutil
@@ -42,6 +43,13 @@ SAMPLE_SCALE = 5.0
 
 
 TIE = 1e-5
+"""Relative gap below which two proposals' values tie to float rounding (see :func:`_compare`)."""
+
+ROUNDING_MARGIN = 4.0
+"""An export may differ from torch by this many times torch's own largest float32 rounding
+against the network in float64 (each of two float32 sums within it of the exact one), where that
+exceeds the fixed tolerance: wide layers fed inputs far from the run's make both round by 1e-5
+and more, while a wrong export differs by orders of magnitude more."""
 """Relative gap below which two proposals' values tie to float rounding (see :func:`_compare`)."""
 
 
@@ -81,12 +89,16 @@ def _high_inputs(n: int, rng: np.random.Generator, buffer: dict[str, np.ndarray]
     return np.concatenate([state, buffer["state"][idx] if stored else state[idx]]).astype(np.float32)
 
 
-def _compare(path: Path, model: torch.nn.Module, feeds: dict[str, np.ndarray]) -> float:
-    """The largest difference between the ONNX model's and torch's outputs over ``feeds``.
+def _compare(path: Path, model: torch.nn.Module, feeds: dict[str, np.ndarray]) -> tuple[float, float]:
+    """The largest difference between the ONNX model's and torch's outputs over ``feeds``, and
+    the largest float32 rounding of torch's own against the same network in float64.
 
-    A policy that chooses between proposals (D4PG's, :class:`trainer.d4pg.ChosenAction`) may
-    choose the other one where their values tie to float rounding (within ``TIE`` of their
-    size); there either proposal is the policy's action, and the nearer one is compared.
+    Two float32 implementations of one network sum in different orders; how far apart that puts
+    them grows with the magnitudes inside the network, so an export is judged against torch's own
+    rounding as well as against a fixed tolerance (:func:`export_bundle`). A policy that chooses
+    between proposals (D4PG's, :class:`trainer.d4pg.ChosenAction`) may choose the other one where
+    their values tie to float rounding (within ``TIE`` of their size); there either proposal is
+    the policy's action, and the nearer one is compared.
     """
     import onnxruntime as ort
 
@@ -94,13 +106,17 @@ def _compare(path: Path, model: torch.nn.Module, feeds: dict[str, np.ndarray]) -
     (onnx_out,) = session.run(None, feeds)
     inputs = [torch.from_numpy(v) for v in feeds.values()]
     with torch.no_grad():
-        diff = np.abs(onnx_out - model(*inputs).numpy()).max(-1)
+        ours = model(*inputs).numpy()
+        diff = np.abs(onnx_out - ours).max(-1)
+        exact = copy.deepcopy(model).double()(*(v.double() for v in inputs)).numpy()
+        rounding = np.abs(ours - exact).max(-1)
         if hasattr(model, "proposals"):
             actions, values = (t.numpy() for t in model.proposals(*inputs))
             tie = np.abs(values[0] - values[1]) <= TIE * np.maximum(1.0, np.abs(values).max(0))
             nearer = np.abs(onnx_out[None] - actions).max(-1).min(0)
             diff = np.where(tie, nearer, diff)
-    return float(diff.max())
+            rounding = np.where(tie, 0.0, rounding)
+    return float(diff.max()), float(rounding.max())
 
 
 def write_bundle(checkpoint: Path, out: Path, *, card: str | None = None, sign_key: Path | None = None,
@@ -161,10 +177,13 @@ def export_bundle(checkpoint: Path, out: Path, *, samples: int = 10_000, seed: i
     for name, (output, feeds) in exports.items():
         path = out / f"{name}.onnx"
         _export(policies[name], tuple(torch.from_numpy(v[:1]) for v in feeds.values()), list(feeds), output, path)
-        diffs[name] = _compare(path, policies[name], feeds)
+        diffs[name], rounding = _compare(path, policies[name], feeds)
         onnx.checker.check_model(onnx.load(str(path)), full_check=True)
-        if diffs[name] > tolerance:
-            raise ExportError(f"{name}.onnx differs from torch by {diffs[name]:.2e} > {tolerance:.0e}")
+        allowed = max(tolerance, ROUNDING_MARGIN * rounding)
+        if diffs[name] > allowed:
+            raise ExportError(f"{name}.onnx differs from torch by {diffs[name]:.2e} > {allowed:.1e} (the larger of "
+                              f"{tolerance:.0e} and {ROUNDING_MARGIN:g} times torch's own float32 rounding, "
+                              f"{rounding:.1e})")
         models[name] = ModelFile(file=path.name, inputs={k: [None, v.shape[1]] for k, v in feeds.items()},
                                  outputs={output: [None, 2]}, sha256=sha256_of(path))
     manifest = Manifest(

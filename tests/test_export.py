@@ -93,3 +93,52 @@ def test_a_missing_checkpoint_is_named(tmp_path: Path):
     r = subprocess.run([sys.executable, "-m", "hddpg", "export", "--checkpoint", str(tmp_path / "none.pt"),
                         "--out", str(tmp_path / "b")], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "none.pt: no such checkpoint" in r.stderr
+
+
+def _export_with(monkeypatch, checkpoint: Path, out: Path, change) -> dict:
+    """Export ``checkpoint`` in-process, with ``change`` applied to each model just before it is
+    written to ONNX (torch keeps the unchanged one)."""
+    import copy
+
+    from export import bundle_writer
+
+    written = bundle_writer._export
+
+    def export_changed(model, inputs, names, output, path):
+        changed = copy.deepcopy(model)
+        change(changed)
+        written(changed, inputs, names, output, path)
+
+    monkeypatch.setattr(bundle_writer, "_export", export_changed)
+    return bundle_writer.export_bundle(checkpoint, out)
+
+
+def test_an_onnx_model_that_differs_from_torch_is_refused(checkpoint, tmp_path, monkeypatch):
+    import torch
+
+    from export.bundle_writer import ExportError
+
+    def nudge(model):                       # a bias off by 1e-3: a wrong export, not rounding
+        with torch.no_grad():
+            [p for n, p in model.named_parameters() if n.endswith("bias")][-1].add_(1e-3)
+
+    with pytest.raises(ExportError, match=r"low.onnx differs from torch by .* times torch's own float32"):
+        _export_with(monkeypatch, checkpoint, tmp_path / "b", nudge)
+
+
+def test_rounding_beyond_the_fixed_tolerance_is_judged_against_torchs_own(tmp_path):
+    """Wide layers with large activations round by more than 1e-5 in any float32 implementation
+    (a trained S2 low actor: 5.6e-5 from torch, where torch is 3.1e-5 from float64); the export is
+    held to a few times torch's own rounding there, not refused."""
+    import torch
+
+    from export.bundle_writer import ROUNDING_MARGIN, _compare, _export
+
+    torch.manual_seed(0)
+    net = torch.nn.Sequential(torch.nn.Linear(16, 250), torch.nn.ReLU(), torch.nn.Linear(250, 250),
+                              torch.nn.ReLU(), torch.nn.Linear(250, 2))
+    feeds = {"state": np.random.default_rng(0).uniform(-1000, 1000, (2000, 16)).astype(np.float32)}
+    _export(net, (torch.from_numpy(feeds["state"][:1]),), ["state"], "action", tmp_path / "net.onnx")
+    diff, rounding = _compare(tmp_path / "net.onnx", net, feeds)
+    assert diff > 1e-5                                   # the fixed tolerance alone would refuse it
+    assert diff <= ROUNDING_MARGIN * rounding            # within torch's own rounding
