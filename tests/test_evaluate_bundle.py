@@ -65,3 +65,17 @@ def test_max_steps_bounds_the_episodes_of_a_bundle():
 def test_a_folder_without_a_manifest_is_refused_by_name(tmp_path: Path):
     r = hddpg("evaluate", "--bundle", str(tmp_path), "--episodes", "1", timeout=60)
     assert r.returncode == 2 and f"--bundle {tmp_path}: not a policy bundle (no policy.yaml)" in r.stderr
+
+
+def test_the_shipped_s2_bundle_reaches_the_far_target_when_served():
+    """models/hddpg_s2 (eval_sr 1.00 over 100 episodes) drives the 13 cell moves to S2 served by
+    `hddpg serve`, with the collision guard and the subgoal filter it was trained with."""
+    bundle = REPO / "models" / "hddpg_s2"
+    from policy_server.bundle import Bundle
+
+    trained = Bundle.load(bundle).manifest.training.config
+    assert trained["task"]["guard_stop"] > 0 and trained["hierarchy"]["subgoal_test"] == "line_of_sight"
+    r = hddpg("evaluate", "--bundle", str(bundle), "--episodes", "2", "--seed", "5", "--json", "--quiet")
+    assert r.returncode == 0, r.stderr
+    result = json.loads(r.stdout)
+    assert result["scenario"] == 2 and result["eval_sr"] == 1.0 and result["mean_path_length"] > 10
