@@ -67,10 +67,12 @@ def test_a_folder_without_a_manifest_is_refused_by_name(tmp_path: Path):
     assert r.returncode == 2 and f"--bundle {tmp_path}: not a policy bundle (no policy.yaml)" in r.stderr
 
 
-def test_the_shipped_s2_bundle_reaches_the_far_target_when_served():
-    """models/hddpg_s2 (eval_sr 1.00 over 100 episodes) drives the 13 cell moves to S2 served by
-    `hddpg serve`, with the collision guard and the subgoal filter it was trained with."""
-    bundle = REPO / "models" / "hddpg_s2"
+@pytest.mark.parametrize("scenario", [2, 3])
+def test_the_shipped_far_target_bundles_reach_their_targets_when_served(scenario):
+    """models/hddpg_s2 and hddpg_s3 (each eval_sr 1.00 over 100 episodes) drive the 13 and 14
+    cell moves to S2 and S3 served by `hddpg serve`, with the collision guard and the subgoal
+    filter they were trained with."""
+    bundle = REPO / "models" / f"hddpg_s{scenario}"
     from policy_server.bundle import Bundle
 
     trained = Bundle.load(bundle).manifest.training.config
@@ -78,4 +80,4 @@ def test_the_shipped_s2_bundle_reaches_the_far_target_when_served():
     r = hddpg("evaluate", "--bundle", str(bundle), "--episodes", "2", "--seed", "5", "--json", "--quiet")
     assert r.returncode == 0, r.stderr
     result = json.loads(r.stdout)
-    assert result["scenario"] == 2 and result["eval_sr"] == 1.0 and result["mean_path_length"] > 10
+    assert result["scenario"] == scenario and result["eval_sr"] == 1.0 and result["mean_path_length"] > 10
