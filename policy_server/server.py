@@ -190,7 +190,7 @@ class PolicyServer:
             if on:
                 self.publish(c.watchdog(time.perf_counter()) or Command(0.0, 0.0, "estop"))
             self.publish_status()
-        self._visuals.update(c.goal, c.subgoal, c.last_scan_stamp or 0)
+        self._visuals.update(c.goal, c.subgoal, c.last_scan_stamp or 0, c.high_runs)
 
     def run(self, stop: threading.Event) -> None:
         """Serve until ``stop`` is set, then publish a final zero command."""

@@ -51,14 +51,17 @@ class PolicyVisuals:
         self.reach_radius = reach_radius
         self._subgoal = declare_latched_publisher(session, keys.join(namespace, keys.POLICY_SUBGOAL))
         self._markers = declare_latched_publisher(session, keys.join(namespace, keys.POLICY_MARKERS))
-        self._shown: tuple[Any, Any] | None = None
+        self._shown: tuple[Any, Any, int] | None = None
         self.published = 0
 
-    def update(self, goal: tuple[float, float] | None, subgoal: tuple[float, float] | None, stamp: int) -> bool:
-        """Publish when ``goal`` or ``subgoal`` differs from what was last shown; True if it did."""
-        if self._shown == (goal, subgoal):
+    def update(self, goal: tuple[float, float] | None, subgoal: tuple[float, float] | None, stamp: int,
+               choices: int = 0) -> bool:
+        """Publish when ``goal`` or ``subgoal`` differs from what was last shown, or a subgoal was
+        chosen since (``choices``: how many the controller has chosen; a new episode's first
+        subgoal may equal the last one of the episode before, from the same pose); True if it did."""
+        if self._shown == (goal, subgoal, choices):
             return False
-        self._shown = (goal, subgoal)
+        self._shown = (goal, subgoal, choices)
         if subgoal is not None:
             self._subgoal.put(encode_goal(stamp, *subgoal, frame_id=self.frame_id))
         self._markers.put(encode_markers(stamp, markers(goal, subgoal, self.reach_radius), self.frame_id))

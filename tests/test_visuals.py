@@ -106,12 +106,13 @@ def test_policy_visuals_publish_on_change_and_reach_late_joiners():
     try:
         assert visuals.update((-2.5, 2.5), (0.9, 1.2), stamp=7_000_000_000)
         assert not visuals.update((-2.5, 2.5), (0.9, 1.2), stamp=7_200_000_000)  # unchanged: not sent
+        assert visuals.update((-2.5, 2.5), (0.9, 1.2), stamp=7_400_000_000, choices=1)  # chosen again: sent
         subs = [declare_latched_subscriber(viewer, keys.join("tb3", k), lambda s, k=k: got[k].append(s.payload.to_bytes()))
                 for k in got]
         wait_until(lambda: all(got.values()), "the subgoal and markers published before the viewer came")
         sub = PoseStamped.deserialize(got[keys.POLICY_SUBGOAL][0])
         assert (sub.pose.position.x, sub.pose.position.y) == (0.9, 1.2) and sub.header.frame_id == "odom"
-        assert (sub.header.stamp.sec, sub.header.stamp.nanosec) == (7, 0)
+        assert (sub.header.stamp.sec, sub.header.stamp.nanosec) == (7, 400_000_000)   # the latest
         marks = {m.ns: m for m in MarkerArray.deserialize(got[keys.POLICY_MARKERS][0]).markers}
         goal, subgoal = marks["goal"], marks["subgoal"]
         assert goal.type == MARKER_CYLINDER and (goal.pose.position.x, goal.pose.position.y) == (-2.5, 2.5)
