@@ -174,10 +174,12 @@ def export_bundle(checkpoint: Path, out: Path, *, samples: int = 10_000, seed: i
         exports["high"] = ("subgoal", {"state": _high_inputs(samples, rng, state["agent"]["high_buffer"]["data"])})
     models: dict[str, ModelFile] = {}
     diffs: dict[str, float] = {}
+    roundings: dict[str, float] = {}
     for name, (output, feeds) in exports.items():
         path = out / f"{name}.onnx"
         _export(policies[name], tuple(torch.from_numpy(v[:1]) for v in feeds.values()), list(feeds), output, path)
-        diffs[name], rounding = _compare(path, policies[name], feeds)
+        diffs[name], roundings[name] = _compare(path, policies[name], feeds)
+        rounding = roundings[name]
         onnx.checker.check_model(onnx.load(str(path)), full_check=True)
         allowed = max(tolerance, ROUNDING_MARGIN * rounding)
         if diffs[name] > allowed:
@@ -196,7 +198,7 @@ def export_bundle(checkpoint: Path, out: Path, *, samples: int = 10_000, seed: i
                   "onnxruntime": onnxruntime.__version__, "opset": OPSET, "python": platform.python_version()})
     manifest.write(out)
     return {"bundle": str(out), "kind": manifest.kind, "samples": samples,
-            "max_abs_diff": diffs, "models": {k: m.sha256 for k, m in models.items()}}
+            "max_abs_diff": diffs, "float32_rounding": roundings, "models": {k: m.sha256 for k, m in models.items()}}
 
 
 def _training_record(checkpoint: Path, progress: dict[str, Any], raw_cfg: dict[str, Any]) -> TrainingRecord:

@@ -1,7 +1,9 @@
 """Export a training checkpoint's actors to an ONNX policy bundle for the policy server.
 
 Runs onnx.checker on each model and compares onnxruntime with torch on 10 000 observations
-(half random, half from the run's replay buffers); --json prints max_abs_diff per model.
+(half random, half from the run's replay buffers); --json prints max_abs_diff per model, and
+float32_rounding, torch's own against float64 (an export may differ by 4 times that where it
+exceeds 1e-5).
 
 The bundle is sealed (SHA256SUMS lists every file's sha256) and, with --sign, signed; it is
 written beside --out and renamed into place, and an existing --out is only replaced with --force.

@@ -36,7 +36,10 @@ def test_onnx_matches_torch_on_10000_observations(bundle):
     _, report = bundle
     assert report["samples"] == 10_000 and report["kind"] == "hierarchical"
     assert set(report["max_abs_diff"]) == {"low", "high"}
-    assert all(d <= 1e-5 for d in report["max_abs_diff"].values())
+    from export.bundle_writer import ROUNDING_MARGIN
+
+    rounding = report["float32_rounding"]      # torch's own against float64, on this CPU
+    assert all(d <= max(1e-5, ROUNDING_MARGIN * rounding[m]) for m, d in report["max_abs_diff"].items())
 
 
 def test_models_pass_the_checker_and_take_any_batch(bundle):

@@ -44,13 +44,14 @@ def test_the_exported_low_model_is_the_evaluated_policy(algo: str, tmp_path: Pat
     import onnxruntime as ort
     import yaml
 
-    from export.bundle_writer import export_bundle
+    from export.bundle_writer import ROUNDING_MARGIN, export_bundle
 
     torch.set_num_threads(1)
     agent = random_checkpoint(algo, tmp_path / "checkpoint.pt")
     report = export_bundle(tmp_path / "checkpoint.pt", tmp_path / "bundle", samples=2000)
     assert set(report["max_abs_diff"]) == ({"low", "high"} if algo == "hddpg" else {"low"})
-    assert all(d <= 1e-5 for d in report["max_abs_diff"].values())
+    rounding = report["float32_rounding"]      # torch's own against float64, on this CPU
+    assert all(d <= max(1e-5, ROUNDING_MARGIN * rounding[m]) for m, d in report["max_abs_diff"].items())
     manifest = yaml.safe_load((tmp_path / "bundle" / "policy.yaml").read_text())
     assert set(manifest["models"]) == set(report["max_abs_diff"]) and manifest["algo"] == algo
 
@@ -110,5 +111,5 @@ def test_the_export_check_lets_a_near_tie_choose_either_actor_and_nothing_else(
     _export(onnx_policy, (torch.from_numpy(state[:1]), torch.from_numpy(goal[:1])), ["state", "goal"], "action",
             tmp_path / "low.onnx")
     torch_policy = ChosenAction(actors, [_Valued(100.0), _Valued(torch_second)])       # chooses the first
-    diff = _compare(tmp_path / "low.onnx", torch_policy, {"state": state, "goal": goal})
+    diff, _ = _compare(tmp_path / "low.onnx", torch_policy, {"state": state, "goal": goal})
     assert (diff <= 1e-5) == accepted
