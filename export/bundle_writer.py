@@ -50,7 +50,6 @@ ROUNDING_MARGIN = 4.0
 against the network in float64 (each of two float32 sums within it of the exact one), where that
 exceeds the fixed tolerance: wide layers fed inputs far from the run's make both round by 1e-5
 and more, while a wrong export differs by orders of magnitude more."""
-"""Relative gap below which two proposals' values tie to float rounding (see :func:`_compare`)."""
 
 
 class ExportError(HddpgError):
@@ -179,13 +178,12 @@ def export_bundle(checkpoint: Path, out: Path, *, samples: int = 10_000, seed: i
         path = out / f"{name}.onnx"
         _export(policies[name], tuple(torch.from_numpy(v[:1]) for v in feeds.values()), list(feeds), output, path)
         diffs[name], roundings[name] = _compare(path, policies[name], feeds)
-        rounding = roundings[name]
         onnx.checker.check_model(onnx.load(str(path)), full_check=True)
-        allowed = max(tolerance, ROUNDING_MARGIN * rounding)
+        allowed = max(tolerance, ROUNDING_MARGIN * roundings[name])
         if diffs[name] > allowed:
             raise ExportError(f"{name}.onnx differs from torch by {diffs[name]:.2e} > {allowed:.1e} (the larger of "
                               f"{tolerance:.0e} and {ROUNDING_MARGIN:g} times torch's own float32 rounding, "
-                              f"{rounding:.1e})")
+                              f"{roundings[name]:.1e})")
         models[name] = ModelFile(file=path.name, inputs={k: [None, v.shape[1]] for k, v in feeds.items()},
                                  outputs={output: [None, 2]}, sha256=sha256_of(path))
     manifest = Manifest(
