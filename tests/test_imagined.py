@@ -7,7 +7,7 @@ import pytest
 
 from hddpg.errors import ConfigError
 from hddpg.messages import Odom
-from hddpg.observation import HIGH_POSITION, Beams, ObservationSpec
+from hddpg.observation import HIGH_GOAL, HIGH_POSITION, Beams, ObservationSpec
 from hddpg.task import TaskSpec
 from sim_bridge.maze import load_maze
 from trainer.config import TrainConfig
@@ -97,23 +97,31 @@ def test_free_points_cover_the_maze_clear_of_its_walls():
     assert len(cells) == MAZE.rows * MAZE.cols     # every cell of the paper maze holds free space
 
 
-def test_each_segment_also_imagines_from_points_over_the_maze_toward_its_goal(monkeypatch):
-    agent = _agent(imagined_anywhere=5)
+@pytest.mark.parametrize("key", ["imagined_anywhere", "imagined_goals"])
+def test_each_segment_also_imagines_from_points_over_the_maze(key: str, monkeypatch):
+    agent = _agent(**{key: 5})
     goal = MAZE.targets["S2"]
     _one_segment(agent, (0.5, 0.5), goal, monkeypatch)
     h, n = agent.high_buffer.data, len(agent.high_buffer)
     assert n == 6 and (h["seg_len"][1:n] == 0).all()
-    starts = h["state"][1:n, HIGH_POSITION]
-    assert np.allclose(h["state"][1:n, 2:], goal) and len({tuple(p) for p in starts.tolist()}) == 5
-    assert all(agent.sight.gap(tuple(p), tuple(p)) >= agent.sight.clearance for p in starts.tolist())
+    starts, goals = h["state"][1:n, HIGH_POSITION], h["state"][1:n, HIGH_GOAL]
+    assert len({tuple(p) for p in starts.tolist()}) == 5
+    if key == "imagined_anywhere":     # toward the segment's own goal
+        assert np.allclose(goals, goal)
+    else:                              # toward goals drawn over the maze too
+        assert len({tuple(g) for g in goals.tolist()}) == 5 and not np.allclose(goals, goal)
+    clear = agent.sight.clearance
+    assert all(agent.sight.gap(tuple(p), tuple(p)) >= clear for p in [*starts.tolist(), *goals.tolist()])
     for i in range(1, n):
         start, subgoal = tuple(h["state"][i, HIGH_POSITION].tolist()), tuple(h["subgoal"][i].tolist())
         assert np.hypot(subgoal[0] - start[0], subgoal[1] - start[1]) <= SPEC.subgoal_radius + 1e-5
         if not agent.sight.blocked(start, subgoal) and not np.array_equal(h["next_state"][i], h["state"][i]):
-            assert h["reward"][i] == pytest.approx(imagine(start, subgoal, goal, GEODESIC, SPEC).reward, rel=1e-5)
+            assert np.allclose(h["next_state"][i, HIGH_GOAL], goals[i - 1])
+            reward = imagine(start, subgoal, tuple(goals[i - 1].tolist()), GEODESIC, SPEC).reward
+            assert h["reward"][i] == pytest.approx(reward, rel=1e-5)
 
 
-@pytest.mark.parametrize("key", ["imagined_subgoals", "imagined_anywhere"])
+@pytest.mark.parametrize("key", ["imagined_subgoals", "imagined_anywhere", "imagined_goals"])
 def test_imagined_subgoals_need_the_map_and_the_extrinsic_reward(key: str):
     with pytest.raises(ConfigError, match=key):
         _agent(**{key: 4, "subgoal_test": "none"})

@@ -232,6 +232,10 @@ class HierarchyConfig:
                                        "imagined_subgoals stores, each from a point drawn over the whole maze's "
                                        "free space with the segment's final goal: the critic learns rooms the "
                                        "robot has not yet reached (0: none)", min=0)
+    imagined_goals: int = option(0, "subgoal_test: after each segment, this many imagined subgoals as "
+                                    "imagined_subgoals stores, each from a point drawn over the maze's free "
+                                    "space toward a goal drawn the same way: a maze-wide high level learns "
+                                    "goals no episode drove to (0: none)", min=0)
     blocked_subgoal_bootstrap: bool = option(False, "subgoal_test: store a blocked proposal as a step that leaves the "
                                                     "robot where it stands (next state = its state, bootstrapped) "
                                                     "instead of a terminal one: a terminal penalty is worth more than "

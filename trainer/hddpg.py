@@ -88,7 +88,7 @@ class HDDPGAgent:
         self.goal_distance = goal_distance(lc.goal_distance, cfg.bridge.maze)
         self.maze = load_maze(cfg.bridge.maze) if hc.subgoal_test == "line_of_sight" else None
         self.sight = LineOfSight(self.maze, hc.subgoal_clearance) if self.maze is not None else None
-        imagining = [k for k in ("imagined_subgoals", "imagined_anywhere") if getattr(hc, k)]
+        imagining = [k for k in ("imagined_subgoals", "imagined_anywhere", "imagined_goals") if getattr(hc, k)]
         if imagining and (self.sight is None or hc.high_reward != "extrinsic"):
             raise ConfigError(f"hierarchy.{imagining[0]} values subgoals on the maze's map with the extrinsic "
                               "high reward: it needs hierarchy.subgoal_test: line_of_sight and "
@@ -267,9 +267,18 @@ class HDDPGAgent:
         for _ in range(self.cfg.hierarchy.imagined_subgoals):
             self._store_imagined(start)
         for _ in range(self.cfg.hierarchy.imagined_anywhere):
-            elsewhere = start.copy()
-            elsewhere[HIGH_POSITION] = free_point(self.rng, self.maze, self.sight)
-            self._store_imagined(elsewhere)
+            self._store_imagined(self._elsewhere(start, goal_too=False))
+        for _ in range(self.cfg.hierarchy.imagined_goals):
+            self._store_imagined(self._elsewhere(start, goal_too=True))
+
+    def _elsewhere(self, state: np.ndarray, *, goal_too: bool) -> np.ndarray:
+        """``state`` moved to a point drawn over the maze's free space, and with ``goal_too``
+        toward a goal drawn the same way."""
+        out = state.copy()
+        out[HIGH_POSITION] = free_point(self.rng, self.maze, self.sight)
+        if goal_too:
+            out[HIGH_GOAL] = free_point(self.rng, self.maze, self.sight)
+        return out
 
     def _store_imagined(self, state: np.ndarray) -> None:
         """One imagined high transition from ``state`` (``hierarchy.imagined_subgoals``,

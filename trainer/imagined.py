@@ -15,6 +15,8 @@ high actor is trained on real and imagined transitions alike.
 Starts of real segments lie where the robot has been. ``hierarchy.imagined_anywhere`` also
 imagines from points drawn over the whole maze (:func:`free_point`), so the critic learns the
 rooms a reverse curriculum has only just reached as well as those it started in.
+``hierarchy.imagined_goals`` draws the goal over the maze too: a maze-wide high level then
+learns toward goals no episode drove to.
 """
 
 from __future__ import annotations
