@@ -44,6 +44,7 @@ BENCHES: list[tuple[str, str, str]] = [
     ("paper", "trainer.paper_bench", "the paper's protocol: trials, evaluation, results.md and curves"),
     ("value-fit", "trainer.value_fit_bench",
      "whether the high networks can hold the maze's value: raw or Fourier inputs"),
+    ("subgoals", "trainer.subgoal_bench", "how well a trained high level points the way over the maze"),
 ]
 
 
