@@ -5,8 +5,9 @@ trainer and the policy server follow it (the wall rule of :func:`hddpg.sight.cle
 and scored by the geodesic progress it buys toward the goal (:mod:`trainer.geodesic`): the high
 actor's own proposal; the best of ``--draws`` points drawn on the subgoal ring by the high
 critic's value (what a search over the critic at acting time would choose); and the best of the
-same draws by the true progress (what the ring offers). No rollouts: a checkpoint is read in
-seconds, so a maze-wide run's high level can be followed between its periodic evaluations.
+same draws by the true progress (what the ring offers). No rollouts: 200 pairs take about a
+minute on one core, so a maze-wide run's high level can be followed between its periodic
+evaluations.
 """
 
 from __future__ import annotations
