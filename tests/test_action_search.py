@@ -3,7 +3,6 @@ actor's subgoal and subgoals drawn on the ring guides the actor, on the eager an
 
 from __future__ import annotations
 
-
 import pytest
 import torch
 

@@ -64,6 +64,5 @@ def test_a_flat_checkpoint_is_refused_by_name(tmp_path):
 
 
 def test_zero_pairs_are_refused(hddpg_checkpoint):
-    r = subprocess.run([sys.executable, "-m", "hddpg", "bench", "subgoals", "--checkpoint", str(hddpg_checkpoint),
-                        "--pairs", "0"], capture_output=True, text=True, timeout=120)
+    r = _bench(hddpg_checkpoint, "--pairs", "0")  # the later flag wins
     assert r.returncode != 0 and "--pairs must be at least 1" in r.stderr
