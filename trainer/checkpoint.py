@@ -46,15 +46,21 @@ def load_checkpoint(path: Path) -> dict[str, Any]:
         raise CheckpointError(f"{path}: not a readable checkpoint ({err})") from err
 
 
-def warm_start(agent: Any, path: Path) -> None:
+def warm_start(agent: Any, path: Path, levels: str = "all") -> None:
     """Start ``agent``'s networks, their targets and optimisers from the checkpoint at ``path``
-    (``run.init_from``): same algorithm, same network shapes; buffers, noise and counters stay new."""
+    (``run.init_from``): same algorithm, same network shapes; buffers, noise and counters stay new.
+    ``levels="low"`` (``run.init_levels``) takes a hierarchy's low level only."""
     state = load_checkpoint(path)
     algo = state.get("config", {}).get("run", {}).get("algo")
     if algo != agent.name:
         raise CheckpointError(f"run.init_from {path}: a {algo} checkpoint cannot start a {agent.name} run")
+    networks = agent.NETWORKS
+    if levels == "low":
+        if "low" not in networks:
+            raise CheckpointError(f"run.init_levels: low takes a hierarchy's low level; a {agent.name} run has none")
+        networks = ("low",)
     try:
-        load_state(agent, agent.NETWORKS, state["agent"])
+        load_state(agent, networks, state["agent"])
     except (StateError, RuntimeError) as err:  # torch names the mismatched tensors
         raise CheckpointError(f"run.init_from {path}: its networks do not fit this run's config ({err})") from None
 

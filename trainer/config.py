@@ -52,6 +52,8 @@ class RunConfig:
                                 "checkpoint of the same algorithm and network shapes; replay buffers, noise and "
                                 "counters start new (fine-tuning, e.g. a maze-wide policy toward one target; "
                                 "empty: fresh networks)")
+    init_levels: str = option("all", "HDDPG: what run.init_from starts: 'all' networks, or the 'low' level only "
+                                     "(the high level starts new, e.g. of another size)", choices=("all", "low"))
     anywhere: bool = option(False, "each episode starts in a random free cell of the maze with a random yaw and "
                                    "drives to another random free cell, in place of the scenario's start and "
                                    "target (HIRO's AntMaze protocol; trainer/episode_draw.py)")
@@ -241,6 +243,14 @@ class HierarchyConfig:
                                                     "instead of a terminal one: a terminal penalty is worth more than "
                                                     "a future valued below it, so far from the goal the actor came to "
                                                     "prefer blocked proposals")
+    map_pretrain: int = option(0, "subgoal_test: before a trial's first episode, this many high-level updates on "
+                                  "map_pretrain_transitions transitions imagined as imagined_goals imagines them "
+                                  "(from points over the maze toward goals over it): the high level learns the way "
+                                  "along the maze before the robot drives (trainer/map_pretrain.py; 0: none)", min=0)
+    map_pretrain_transitions: int = option(150_000, "map_pretrain: imagined transitions stored for it (they stay in "
+                                                    "the high buffer for the trial)", min=1)
+    high_hidden: int = option(250, "width of the high actor's and critic's hidden layers (the paper's 250)", min=1)
+    high_depth: int = option(2, "hidden layers of the high actor and critic (the paper's 2)", min=1)
 
 
 @dataclass

@@ -88,7 +88,8 @@ class HDDPGAgent:
         self.goal_distance = goal_distance(lc.goal_distance, cfg.bridge.maze)
         self.maze = load_maze(cfg.bridge.maze) if hc.subgoal_test == "line_of_sight" else None
         self.sight = LineOfSight(self.maze, hc.subgoal_clearance) if self.maze is not None else None
-        imagining = [k for k in ("imagined_subgoals", "imagined_anywhere", "imagined_goals") if getattr(hc, k)]
+        imagining = [k for k in ("imagined_subgoals", "imagined_anywhere", "imagined_goals", "map_pretrain")
+                     if getattr(hc, k)]
         if imagining and (self.sight is None or hc.high_reward != "extrinsic"):
             raise ConfigError(f"hierarchy.{imagining[0]} values subgoals on the maze's map with the extrinsic "
                               "high reward: it needs hierarchy.subgoal_test: line_of_sight and "
@@ -98,8 +99,9 @@ class HDDPGAgent:
                                              twin=lc.low_critic == "twin", device=device), lc.lr_actor, lc.lr_critic)
         high_actor = HighActor(HIGH_DIM, hc.subgoal_radius, workspace, layer_norm=lc.layer_norm,
                                min_distance=hc.min_subgoal_distance, goal_frame=hc.subgoal_frame == "goal",
-                               position_features=hc.position_features)
-        high_critic = HighCritic(HIGH_DIM, workspace=workspace, position_features=hc.position_features)
+                               position_features=hc.position_features, hidden=hc.high_hidden, depth=hc.high_depth)
+        high_critic = HighCritic(HIGH_DIM, workspace=workspace, position_features=hc.position_features,
+                                 hidden=hc.high_hidden, depth=hc.high_depth)
         self.high = ActorCritic(high_actor.to(device), high_critic.to(device), lc.lr_actor, lc.lr_critic)
         self.low_update = Update(cfg, [self.low], device=device)
         self.high_update = Update(cfg, [self.high], device=device, gamma=lc.high_gamma,
@@ -270,6 +272,11 @@ class HDDPGAgent:
             self._store_imagined(self._elsewhere(start, goal_too=False))
         for _ in range(self.cfg.hierarchy.imagined_goals):
             self._store_imagined(self._elsewhere(start, goal_too=True))
+
+    def imagine_over_maze(self) -> None:
+        """One imagined transition from a point drawn over the maze toward a goal drawn over it
+        (``hierarchy.map_pretrain``)."""
+        self._store_imagined(self._elsewhere(np.zeros(HIGH_DIM, dtype=np.float32), goal_too=True))
 
     def _elsewhere(self, state: np.ndarray, *, goal_too: bool) -> np.ndarray:
         """``state`` moved to a point drawn over the maze's free space, and with ``goal_too``

@@ -37,10 +37,10 @@ def xavier_init(module: nn.Module) -> None:
             nn.init.constant_(layer.bias, 0.01)
 
 
-def mlp(n_in: int, n_out: int, hidden: int = HIDDEN, layer_norm: bool = False) -> nn.Sequential:
-    """Two hidden ReLU layers, optionally layer-normalised."""
+def mlp(n_in: int, n_out: int, hidden: int = HIDDEN, layer_norm: bool = False, depth: int = 2) -> nn.Sequential:
+    """``depth`` hidden ReLU layers (the paper's two), optionally layer-normalised."""
     layers: list[nn.Module] = []
-    for a, b in ((n_in, hidden), (hidden, hidden)):
+    for a, b in zip([n_in] + [hidden] * (depth - 1), [hidden] * depth):
         layers += [nn.Linear(a, b)] + ([nn.LayerNorm(b)] if layer_norm else []) + [nn.ReLU()]
     layers.append(nn.Linear(hidden, n_out))
     return nn.Sequential(*layers)
@@ -137,10 +137,10 @@ class HighActor(nn.Module):
 
     def __init__(self, state_dim: int, radius: float, workspace: list[float],
                  layer_norm: bool = False, min_distance: float = 0.0, goal_frame: bool = False,
-                 position_features: int = 0) -> None:
+                 position_features: int = 0, hidden: int = HIDDEN, depth: int = 2) -> None:
         super().__init__()
         self.features = PositionFeatures(state_dim, workspace, position_features)
-        self.net = mlp(self.features.out_dim, 2, layer_norm=layer_norm)
+        self.net = mlp(self.features.out_dim, 2, hidden, layer_norm, depth)
         self.radius = float(radius)
         self.min_distance = float(min_distance)
         self.goal_frame = goal_frame
@@ -190,13 +190,13 @@ class HighCritic(nn.Module):
     """Q_h(high state, subgoal); ``position_features`` as :class:`HighActor`'s."""
 
     def __init__(self, state_dim: int, goal_dim: int = 2, workspace: list[float] | None = None,
-                 position_features: int = 0) -> None:
+                 position_features: int = 0, hidden: int = HIDDEN, depth: int = 2) -> None:
         super().__init__()
         if position_features and workspace is None:
             raise ValueError("HighCritic: position_features scale the coordinates to the workspace; give it")
         self.features = PositionFeatures(state_dim + goal_dim, workspace or [-1.0, 1.0, -1.0, 1.0],
                                          position_features)
-        self.net = mlp(self.features.out_dim, 1)
+        self.net = mlp(self.features.out_dim, 1, hidden, depth=depth)
         xavier_init(self)
 
     def forward(self, state: torch.Tensor, subgoal: torch.Tensor) -> torch.Tensor:

@@ -33,7 +33,9 @@ from trainer.config import TrainConfig
 from trainer.env import COLLISION, GOAL, TIMEOUT, Frame, MazeNavEnv
 from trainer.curriculum import CellCurriculum
 from trainer.episode_draw import MazeDraw, anywhere_draw
+from trainer.hddpg import HDDPGAgent
 from trainer.interrupt import StopRequest
+from trainer.map_pretrain import pretrain_on_map
 from trainer.periodic_eval import PeriodicEvaluation
 from trainer.randomization import from_config as realism_draw
 
@@ -68,6 +70,8 @@ class Progress:
     learn_from_wall: float = 0.0
     curriculum: dict[str, Any] | None = None
     """The cell curriculum's state (``run.anywhere_grow``)."""
+    map_pretrained: bool = False
+    """Whether ``hierarchy.map_pretrain`` has run to its end."""
     evaluated_at: int = 0
     """Training episodes at the last periodic evaluation (``run.eval_every``)."""
     best_eval: dict[str, Any] | None = None
@@ -116,9 +120,13 @@ def train_trial(cfg: TrainConfig, out: Path, trial: int, *, resume: bool, connec
             links = bridges.open()
             agent = make_agent(cfg, n, seed, bridges.maze["workspace"])
             if cfg.run.init_from and not (resume and ckpt_path.exists()):
-                warm_start(agent, Path(cfg.run.init_from))
-                log.info("trial %d: networks from %s", trial, cfg.run.init_from)
+                warm_start(agent, Path(cfg.run.init_from), cfg.run.init_levels)
+                log.info("trial %d: networks (%s) from %s", trial, cfg.run.init_levels, cfg.run.init_from)
             progress = _resume(agent, ckpt_path, trial) if resume else Progress()
+            if isinstance(agent, HDDPGAgent) and cfg.hierarchy.map_pretrain and not progress.map_pretrained:
+                seconds, progress.map_pretrained = pretrain_on_map(agent, stop, quiet=quiet)
+                progress.wall += seconds
+                progress.time_learn += seconds
             curriculum = make_curriculum(cfg)
             if curriculum is not None:
                 curriculum.load(progress.curriculum)
