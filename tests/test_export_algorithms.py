@@ -18,10 +18,10 @@ from trainer.runner import Progress
 WORKSPACE = [-4.7, 4.7, -4.7, 4.7]
 
 
-def random_checkpoint(algo: str, path: Path) -> object:
+def random_checkpoint(algo: str, path: Path, overrides: list[str] | None = None) -> object:
     """A checkpoint of an untrained agent whose weights and biases are all random."""
     torch.manual_seed(1)
-    cfg = load(TrainConfig, [config_file(algo, 1)], [])
+    cfg = load(TrainConfig, [config_file(algo, 1)], overrides or [])
     agent = make_agent(cfg, 1, 0, WORKSPACE)
     with torch.no_grad():
         for module in agent.policies().values():
@@ -113,3 +113,23 @@ def test_the_export_check_lets_a_near_tie_choose_either_actor_and_nothing_else(
     torch_policy = ChosenAction(actors, [_Valued(100.0), _Valued(torch_second)])       # chooses the first
     diff, _ = _compare(tmp_path / "low.onnx", torch_policy, {"state": state, "goal": goal})
     assert (diff <= 1e-5) == accepted
+
+
+def test_a_high_level_of_another_size_exports_and_matches_torch(tmp_path: Path):
+    """hierarchy.high_hidden and high_depth: the bundle's high model is the sized actor."""
+    import onnxruntime as ort
+
+    from export.bundle_writer import ROUNDING_MARGIN, export_bundle
+
+    torch.set_num_threads(1)
+    agent = random_checkpoint("hddpg", tmp_path / "checkpoint.pt", ["hierarchy.high_hidden=64", "hierarchy.high_depth=3"])
+    report = export_bundle(tmp_path / "checkpoint.pt", tmp_path / "bundle", samples=2000)
+    rounding = report["float32_rounding"]["high"]
+    assert report["max_abs_diff"]["high"] <= max(1e-5, ROUNDING_MARGIN * rounding)
+    high = ort.InferenceSession(str(tmp_path / "bundle" / "high.onnx"), providers=["CPUExecutionProvider"])
+    state = np.random.default_rng(3).uniform(-4, 4, (50, 4)).astype(np.float32)
+    (name,) = [i.name for i in high.get_inputs()]
+    with torch.no_grad():
+        expected = agent.policies()["high"](torch.from_numpy(state)).numpy()
+    assert np.max(np.abs(high.run(None, {name: state})[0] - expected)) <= 1e-4
+    assert sum(isinstance(m, torch.nn.Linear) for m in agent.high.actor.net) == 4

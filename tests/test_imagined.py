@@ -121,7 +121,7 @@ def test_each_segment_also_imagines_from_points_over_the_maze(key: str, monkeypa
             assert h["reward"][i] == pytest.approx(reward, rel=1e-5)
 
 
-@pytest.mark.parametrize("key", ["imagined_subgoals", "imagined_anywhere", "imagined_goals"])
+@pytest.mark.parametrize("key", ["imagined_subgoals", "imagined_anywhere", "imagined_goals", "map_pretrain"])
 def test_imagined_subgoals_need_the_map_and_the_extrinsic_reward(key: str):
     with pytest.raises(ConfigError, match=key):
         _agent(**{key: 4, "subgoal_test": "none"})

@@ -315,3 +315,10 @@ def test_a_run_may_start_from_another_runs_networks(tmp_path):
     featured = make_agent(load(TrainConfig, [config_file("hddpg", 3)], ["hierarchy.position_features=4"]), 1, 0, ws)
     with pytest.raises(CheckpointError, match="do not fit this run's config"):
         warm_start(featured, tmp_path / "hddpg.pt")
+    warm_start(featured, tmp_path / "hddpg.pt", "low")  # run.init_levels: low takes the low level alone
+    for mine, theirs in zip(featured.low.state_dict()["actor"].values(), source.low.state_dict()["actor"].values()):
+        assert torch.equal(mine, theirs)
+    assert featured.high.actor.features.out_dim != source.high.actor.features.out_dim
+    flat = make_agent(load(TrainConfig, [config_file("ddpg", 1)], []), 1, 0, ws)
+    with pytest.raises(CheckpointError, match="a ddpg run has none"):
+        warm_start(flat, tmp_path / "ddpg.pt", "low")
