@@ -85,6 +85,7 @@ hierarchy:
   blocked_subgoal_penalty: share
   imagined_subgoals: 8
   imagined_anywhere: 8
+  imagined_goals: 0
   blocked_subgoal_bootstrap: true
 correction:
   enabled: true
