@@ -271,11 +271,12 @@ class HDDPGAgent:
         for _ in range(self.cfg.hierarchy.imagined_anywhere):
             self._store_imagined(self._elsewhere(start, goal_too=False))
         for _ in range(self.cfg.hierarchy.imagined_goals):
-            self._store_imagined(self._elsewhere(start, goal_too=True))
+            self.imagine_over_maze()
 
     def imagine_over_maze(self) -> None:
         """One imagined transition from a point drawn over the maze toward a goal drawn over it
-        (``hierarchy.map_pretrain``)."""
+        (``hierarchy.imagined_goals`` after each segment, ``hierarchy.map_pretrain`` before the
+        first episode)."""
         self._store_imagined(self._elsewhere(np.zeros(HIGH_DIM, dtype=np.float32), goal_too=True))
 
     def _elsewhere(self, state: np.ndarray, *, goal_too: bool) -> np.ndarray:
@@ -357,9 +358,13 @@ class HDDPGAgent:
                 self.updates += 1
         if len(self.high_buffer) >= (self.cfg.hierarchy.high_warmup or lc.batch_size):
             for _ in range(n_high):
-                high = self.high_update([self.high_batch()])[0]
-                out.update({f"{HIGH_PREFIX}{k}": v for k, v in high.items()})
-                self.high_updates += 1
+                out.update({f"{HIGH_PREFIX}{k}": v for k, v in self.high_step().items()})
+        return out
+
+    def high_step(self) -> dict[str, float]:
+        """One high-level update on a sampled batch, counted; its losses."""
+        out = self.high_update([self.high_batch()])[0]
+        self.high_updates += 1
         return out
 
     def low_batch(self) -> Batch:

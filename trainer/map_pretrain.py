@@ -37,8 +37,7 @@ def pretrain_on_map(agent: HDDPGAgent, stop: StopRequest, *, quiet: bool = False
     for _ in tqdm(range(hc.map_pretrain), desc="map: high-level updates", unit="upd", disable=quiet, leave=False):
         if stop.signal:
             return time.monotonic() - began, False
-        agent.high_update([agent.high_batch()])
-        agent.high_updates += 1
+        agent.high_step()
     seconds = time.monotonic() - began
     log.info("map pretraining: %d imagined transitions, %d high-level updates in %.0f s",
              hc.map_pretrain_transitions, hc.map_pretrain, seconds)
