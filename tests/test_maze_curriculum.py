@@ -184,3 +184,22 @@ def test_a_periodic_evaluation_draws_uniformly_whatever_the_training_draws():
     out = evaluation_config(cfg)
     assert (out.run.anywhere, out.run.anywhere_max_cells, out.run.anywhere_frontier) == (True, 0, 0.0)
     assert cfg.run.anywhere_frontier == 0.5  # the training's own config is left as it was
+
+
+def test_a_share_of_the_pairs_drives_to_the_mazes_named_targets():
+    from trainer.config import TrainConfig
+    from trainer.periodic_eval import evaluation_config
+
+    maze = load_maze("paper")
+    targets = {tuple(v) for v in maze.targets.values()}
+    uniform = MazeDraw(maze, max_cells=4)
+    mixed = MazeDraw(maze, max_cells=4, named=0.5)
+    share = [np.mean([tuple(d.draw(seed)["goal"]) in targets for seed in range(400)]) for d in (uniform, mixed)]
+    assert share[0] < 0.1 and 0.4 < share[1] < 0.65  # 3 of the maze's cells, or half the episodes and then some
+    for seed in range(100):  # a named target's start lies within the bound of it, never on it
+        pair = mixed.draw(seed)
+        start, goal = maze.cell_of(*pair["start"][:2]), maze.cell_of(*pair["goal"])
+        assert 1 <= mixed.moves(goal)[start] <= 4
+    cfg = TrainConfig()
+    cfg.run.anywhere, cfg.run.anywhere_targets = True, 0.5
+    assert evaluation_config(cfg).run.anywhere_targets == 0.0  # evaluations stay uniform

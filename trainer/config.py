@@ -73,6 +73,11 @@ class RunConfig:
                                            "the bound's last two moves away (anywhere_max_cells, or the farthest the "
                                            "maze holds), the starts a reverse curriculum is learning (Florensa et "
                                            "al. 2017); 0: uniform within the bound", min=0.0, max=1.0)
+    anywhere_targets: float = option(0.0, "run.anywhere (goals drawn): the share of training episodes that drive "
+                                          "to one of the maze's named targets (S1-S3 on the paper maze), from a "
+                                          "start drawn within the bound of it, so a maze-wide policy also learns "
+                                          "the approaches the scenarios test; 0: goals uniform over the maze",
+                                     min=0.0, max=1.0)
     anywhere_steps_per_move: int = option(0, "run.anywhere: an episode may take this many steps per cell move "
                                              "between its start and goal, plus one move's worth, at most "
                                              "max_steps (0: max_steps for every pair)", min=0)

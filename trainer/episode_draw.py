@@ -26,16 +26,20 @@ class MazeDraw:
     """Start and goal cells over the cells reachable from the maze's start."""
 
     def __init__(self, maze: Maze, *, max_cells: int = 0, steps_per_move: int = 0, max_steps: int = 0,
-                 target: tuple[float, float] | None = None, frontier: float = 0.0) -> None:
+                 target: tuple[float, float] | None = None, frontier: float = 0.0,
+                 named: float = 0.0) -> None:
         """``max_cells``: goals at most this many cell moves from the start cell (0: anywhere);
         ``steps_per_move``: each episode may take this many steps per cell move of its pair, plus
         one move's worth, at most ``max_steps`` (0: the run's episode length); ``target``: every
         episode's goal, the start drawn within ``max_cells`` moves of it (None: goals drawn too);
-        ``frontier``: the share of draws among the farthest of those cells (:meth:`frontier_of`)."""
+        ``frontier``: the share of draws among the farthest of those cells (:meth:`frontier_of`);
+        ``named``: with goals drawn, the share of episodes whose goal is one of the maze's named
+        targets, the start drawn within ``max_cells`` moves of it."""
         self.maze = maze
         self.target = target
         self.max_cells = max_cells
         self.frontier = frontier
+        self.named = named
         self.steps_per_move = steps_per_move
         self.max_steps = max_steps
         reach = maze.bfs(maze.cell_of(*maze.start[:2]))
@@ -75,14 +79,18 @@ class MazeDraw:
     def draw(self, seed: int | None) -> dict[str, Any]:
         """The reset fields ``start`` ([x, y, yaw]) and ``goal`` ([x, y]) of an episode."""
         rng = np.random.default_rng(None if seed is None else [int(seed), 0x6D617A65])
-        if self.target is None:
+        target = self.target
+        if target is None and self.named and self.maze.targets and rng.random() < self.named:
+            names = sorted(self.maze.targets)
+            target = self.maze.targets[names[int(rng.integers(len(names)))]]
+        if target is None:
             start = self.cells[int(rng.integers(len(self.cells)))]
             goal = self._pick(rng, start)
             goal_point = list(self.maze.cell_center(*goal))
         else:  # the moves are symmetric: the cells within the bound of the target
-            goal = self.maze.cell_of(*self.target)
+            goal = self.maze.cell_of(*target)
             start = self._pick(rng, goal)
-            goal_point = [float(v) for v in self.target]
+            goal_point = [float(v) for v in target]
         yaw = float(rng.uniform(-math.pi, math.pi))
         out: dict[str, Any] = {"start": [*self.maze.cell_center(*start), yaw], "goal": goal_point}
         if self.steps_per_move:
@@ -111,4 +119,5 @@ def anywhere_draw(cfg: TrainConfig) -> MazeDraw | None:
     if cfg.run.anywhere_to_target:
         target = tuple(cfg.run.goal) if cfg.run.goal else maze.scenario_goal(cfg.run.scenario)
     return MazeDraw(maze, max_cells=cfg.run.anywhere_max_cells, steps_per_move=cfg.run.anywhere_steps_per_move,
-                    max_steps=cfg.run.max_steps, target=target, frontier=cfg.run.anywhere_frontier)
+                    max_steps=cfg.run.max_steps, target=target, frontier=cfg.run.anywhere_frontier,
+                    named=cfg.run.anywhere_targets)
