@@ -98,3 +98,13 @@ def test_a_run_pretrains_once_and_a_resumed_run_does_not_again(tmp_path: Path):
     assert again.returncode == 0, again.stderr[-2000:]
     assert "map pretraining" not in again.stderr  # the checkpoint says it ran; it does not run twice
     assert json.loads(again.stdout.splitlines()[-1])["trials"][0]["episodes"] == 40
+
+
+def test_a_share_of_the_imagined_goals_are_the_mazes_named_targets():
+    agent = _agent(map_pretrain=1, map_pretrain_transitions=1000)
+    agent.cfg.run.anywhere_targets = 0.5
+    pretrain_on_map(agent, _Stop(), quiet=True)
+    goals = agent.high_buffer.data["state"][:len(agent.high_buffer), 2:4]
+    named = np.array([v for v in MAZE.targets.values()], dtype=np.float32)
+    at_target = (np.abs(goals[:, None] - named[None]).max(-1) < 1e-5).any(1)
+    assert 0.4 < at_target.mean() < 0.6

@@ -76,7 +76,9 @@ class RunConfig:
     anywhere_targets: float = option(0.0, "run.anywhere (goals drawn): the share of training episodes that drive "
                                           "to one of the maze's named targets (S1-S3 on the paper maze), from a "
                                           "start drawn within the bound of it, so a maze-wide policy also learns "
-                                          "the approaches the scenarios test; 0: goals uniform over the maze",
+                                          "the approaches the scenarios test, and the same share of the goals "
+                                          "hierarchy.imagined_goals and map_pretrain imagine; 0: goals uniform "
+                                          "over the maze",
                                      min=0.0, max=1.0)
     anywhere_steps_per_move: int = option(0, "run.anywhere: an episode may take this many steps per cell move "
                                              "between its start and goal, plus one move's worth, at most "

@@ -285,8 +285,17 @@ class HDDPGAgent:
         out = state.copy()
         out[HIGH_POSITION] = free_point(self.rng, self.maze, self.sight)
         if goal_too:
-            out[HIGH_GOAL] = free_point(self.rng, self.maze, self.sight)
+            out[HIGH_GOAL] = self._imagined_goal()
         return out
+
+    def _imagined_goal(self) -> tuple[float, float]:
+        """A goal imagined over the maze: one of its named targets in the share of draws
+        ``run.anywhere_targets`` gives the episodes, else a point drawn over its free space."""
+        share = self.cfg.run.anywhere_targets
+        if share and self.maze.targets and self.rng.random() < share:
+            names = sorted(self.maze.targets)
+            return self.maze.targets[names[int(self.rng.integers(len(names)))]]
+        return free_point(self.rng, self.maze, self.sight)
 
     def _store_imagined(self, state: np.ndarray) -> None:
         """One imagined high transition from ``state`` (``hierarchy.imagined_subgoals``,
