@@ -79,10 +79,7 @@ class MazeDraw:
     def draw(self, seed: int | None) -> dict[str, Any]:
         """The reset fields ``start`` ([x, y, yaw]) and ``goal`` ([x, y]) of an episode."""
         rng = np.random.default_rng(None if seed is None else [int(seed), 0x6D617A65])
-        target = self.target
-        if target is None and self.named and self.maze.targets and rng.random() < self.named:
-            names = sorted(self.maze.targets)
-            target = self.maze.targets[names[int(rng.integers(len(names)))]]
+        target = self.target if self.target is not None else named_target(self.maze, rng, self.named)
         if target is None:
             start = self.cells[int(rng.integers(len(self.cells)))]
             goal = self._pick(rng, start)
@@ -108,6 +105,15 @@ class MazeDraw:
             cell = choices[int(rng.integers(len(choices)))]
             goals.append(self.maze.cell_center(*cell))
         return goals
+
+
+def named_target(maze: Maze, rng: np.random.Generator, share: float) -> tuple[float, float] | None:
+    """With probability ``share``, one of the maze's named targets drawn uniformly
+    (``run.anywhere_targets``); else None. Draws nothing from ``rng`` when ``share`` is 0."""
+    if not share or not maze.targets or rng.random() >= share:
+        return None
+    names = sorted(maze.targets)
+    return maze.targets[names[int(rng.integers(len(names)))]]
 
 
 def anywhere_draw(cfg: TrainConfig) -> MazeDraw | None:

@@ -41,6 +41,7 @@ from trainer.compute import device_of
 from trainer.config import TrainConfig
 from trainer.correction import off_policy_correction
 from trainer.env import COLLISION, GOAL, Frame
+from trainer.episode_draw import named_target
 from trainer.geodesic import goal_distance
 from trainer.hindsight import EpisodeLinks, hindsight_windows, relabel, relabel_high
 from trainer.imagined import free_point, imagine
@@ -291,11 +292,8 @@ class HDDPGAgent:
     def _imagined_goal(self) -> tuple[float, float]:
         """A goal imagined over the maze: one of its named targets in the share of draws
         ``run.anywhere_targets`` gives the episodes, else a point drawn over its free space."""
-        share = self.cfg.run.anywhere_targets
-        if share and self.maze.targets and self.rng.random() < share:
-            names = sorted(self.maze.targets)
-            return self.maze.targets[names[int(self.rng.integers(len(names)))]]
-        return free_point(self.rng, self.maze, self.sight)
+        target = named_target(self.maze, self.rng, self.cfg.run.anywhere_targets)
+        return target if target is not None else free_point(self.rng, self.maze, self.sight)
 
     def _store_imagined(self, state: np.ndarray) -> None:
         """One imagined high transition from ``state`` (``hierarchy.imagined_subgoals``,
