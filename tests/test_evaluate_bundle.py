@@ -83,10 +83,14 @@ def test_the_shipped_far_target_bundles_reach_their_targets_when_served(scenario
     assert result["scenario"] == scenario and result["eval_sr"] == 1.0 and result["mean_path_length"] > 10
 
 
-def test_the_shipped_maze_wide_bundle_routes_pairs_and_a_tour_when_served():
-    """models/hddpg_maze (0.92 of 100 pairs served, seed 1) drives random start/goal pairs over the
-    maze and goal after goal on one running server."""
+def test_the_shipped_maze_wide_bundle_routes_pairs_s2_and_a_tour_when_served():
+    """models/hddpg_maze (0.93 of 100 pairs served, seed 1; S1-S3 1.00 each) drives random
+    start/goal pairs over the maze, the 13 cell moves into the pocket of S2, and goal after goal
+    on one running server."""
     bundle = str(REPO / "models" / "hddpg_maze")
+    r = hddpg("evaluate", "--bundle", bundle, "--scenario", "2", "--episodes", "1", "--seed", "5", "--json", "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["eval_sr"] == 1.0
     r = hddpg("evaluate", "--bundle", bundle, "--pairs", "3", "--seed", "1", "--json", "--quiet")
     assert r.returncode == 0, r.stderr
     result = json.loads(r.stdout)

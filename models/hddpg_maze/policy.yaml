@@ -1,7 +1,7 @@
 format: 1
 kind: hierarchical
 algo: hddpg
-created: '2026-12-21T20:05:57+00:00'
+created: '2026-12-21T21:54:31+00:00'
 models:
   low:
     file: low.onnx
@@ -16,7 +16,7 @@ models:
       action:
       - null
       - 2
-    sha256: 168286482bccdcd318a8c28f44c39f321d386166a7336024518b1495a4d12865
+    sha256: 564d7a1f26c47c9faf8ffdb8cbae9b806ab288825b6d6bd919aada2a0f6de945
   high:
     file: high.onnx
     inputs:
@@ -27,7 +27,7 @@ models:
       subgoal:
       - null
       - 2
-    sha256: 6c8942b75366c406b6a1361325c8ea8eded4a4998a88fe48fb71d617d7053b40
+    sha256: a4aa89532cc2c54833ce41e3f876e6b5414bbb90ae2c19680f7c6a060a2ce9b0
 observation:
   low:
     layout:
@@ -83,36 +83,37 @@ goal:
 - 2.5
 maze: paper
 training:
-  checkpoint: /work/runs/cand/maze_640/checkpoint.pt
-  episodes: 640
-  steps: 201502
-  train_sr: 0.7219
-  as: -737.11
-  wall_s: 8674.8
+  checkpoint: /work/runs/cand/t2_261/checkpoint.pt
+  episodes: 260
+  steps: 100889
+  train_sr: 0.6423
+  as: -966.0
+  wall_s: 4758.8
   config:
     run:
       algo: hddpg
       scenario: 1
       episodes: 3000
       max_steps: 600
-      seed: 1
+      seed: 2
       trials: 1
       envs: 1
-      checkpoint_every: 20
+      checkpoint_every: 10
       eval_every: 50
       eval_episodes: 20
       step_budget: 0
       start_jitter_xy: 0.0
       start_jitter_yaw: 0.0
       goal: []
-      init_from: /work/runs/exp/maze_far_437.pt
+      init_from: /work/runs/cand/maze_640/checkpoint.pt
       init_levels: all
       anywhere: true
       anywhere_to_target: false
-      anywhere_max_cells: 9
+      anywhere_max_cells: 22
       anywhere_grow: 0.5
       anywhere_window: 50
       anywhere_frontier: 0.0
+      anywhere_targets: 0.3
       anywhere_steps_per_move: 60
       torch_threads: 1
       device: auto
@@ -180,7 +181,7 @@ training:
       imagined_anywhere: 8
       imagined_goals: 8
       blocked_subgoal_bootstrap: true
-      map_pretrain: 60000
+      map_pretrain: 20000
       map_pretrain_transitions: 150000
       high_hidden: 250
       high_depth: 2
@@ -278,19 +279,19 @@ training:
         - 49
         lidar.dropout_value: nan
 metrics:
-  bundle: models/hddpg_maze
+  bundle: /work/runs/cand/t2_261/bundle
   seed: 1
   algo: hddpg
   pairs: 100
   episodes: 100
-  eval_sr: 0.92
-  as: -440.6350870789669
-  mean_episode_length: 283.06
-  mean_success_length: 220.7173913043478
-  mean_path_length: 8.59541338769066
+  eval_sr: 0.93
+  as: -443.50254540785204
+  mean_episode_length: 294.27
+  mean_success_length: 241.1505376344086
+  mean_path_length: 8.767686206767683
   collisions: 0
-  timeouts: 8
-  plot: /work/runs/maze_bundle/pairs.png
+  timeouts: 7
+  plot: /work/runs/cand/t2_261/served/pairs.png
 versions:
   hddpg: 0.1.0
   torch: 2.13.0+cpu
