@@ -94,10 +94,11 @@ def _high_episode() -> tuple[HighBuffer, ReplayBuffer]:
 
 
 def test_high_relabelling_moves_the_final_goal_to_a_position_reached_later():
-    high, _ = _high_episode()
+    high, low = _high_episode()
     pos = np.arange(3)
     fields = ("state", "reward", "next_state", "done")
-    batch = relabel_high(high, pos, high.tensors(pos, fields), np.random.default_rng(1), ratio=1.0, task=TASK)
+    batch = relabel_high(high, pos, high.tensors(pos, fields), np.random.default_rng(1), ratio=1.0, task=TASK,
+                         mode="paper", low=low)
     for row in range(3):
         goal = batch["state"][row, 2:4].numpy()
         assert torch.equal(batch["next_state"][row, 2:4], batch["state"][row, 2:4])
@@ -107,6 +108,21 @@ def test_high_relabelling_moves_the_final_goal_to_a_position_reached_later():
         want = -3.2 + (TASK.high_goal_reward if arrived else 0.0)
         assert batch["reward"][row].item() == np.float32(want)
         assert batch["done"][row].item() == float(arrived)
+
+
+def test_high_relabelling_under_the_extrinsic_reward_recomputes_the_progress_toward_the_new_goal():
+    """Under hierarchy.high_reward: extrinsic the low part of R^h is the progress toward the final
+    goal, so a relabelled goal gets the segment's progress toward itself, not the stored -3.2."""
+    high, low = _high_episode()
+    pos = np.arange(3)
+    fields = ("state", "reward", "next_state", "done")
+    batch = relabel_high(high, pos, high.tensors(pos, fields), np.random.default_rng(1), ratio=1.0, task=TASK,
+                         mode="extrinsic", low=low)
+    toward = TASK.kappa * 4 * TASK.progress_gain * STEP  # 4 steps of 5 cm, each closer to the new goal
+    for row in range(3):
+        arrived = abs(batch["state"][row, 2].item() - 0.2 * (row + 1)) < TASK.reach_radius
+        want = toward + (TASK.high_goal_reward if arrived else 0.0)
+        assert math.isclose(batch["reward"][row].item(), want, rel_tol=1e-6)
 
 
 def test_hindsight_windows_take_the_position_reached_as_the_subgoal():

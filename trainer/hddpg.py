@@ -399,6 +399,7 @@ class HDDPGAgent:
         b = self.high_buffer.tensors(pos, ("state", "reward", "next_state", "done"))
         if lc.her_high_ratio > 0:
             b = relabel_high(self.high_buffer, pos, b, self.rng, ratio=lc.her_high_ratio, task=self.task,
+                             mode=self.cfg.hierarchy.high_reward, low=self.low_buffer,
                              shaping=self.cfg.hierarchy.goal_shaping, measure=self.goal_distance)
         if lc.high_action_search:
             b["guide"] = self.searched_subgoals(b["state"], lc.high_action_search)

@@ -24,7 +24,7 @@ import torch
 from hddpg.observation import HIGH_GOAL, HIGH_POSITION, ObservationSpec, high_state
 from hddpg.task import (Measure, TaskSpec, euclidean, goal_shaping, goal_shapings, high_bonuses, high_rewards,
                         progress_rewards, segment_step_rewards, weighted_low, within_reach)
-from trainer.buffers import ReplayBuffer
+from trainer.buffers import HighBuffer, ReplayBuffer
 
 
 class EpisodeLinks:
@@ -107,25 +107,28 @@ def _future(buffer: ReplayBuffer, positions: np.ndarray, rng: np.random.Generato
     return rows, cur
 
 
-def relabel_high(buffer: ReplayBuffer, positions: np.ndarray, batch: dict[str, torch.Tensor],
-                 rng: np.random.Generator, *, ratio: float, task: TaskSpec,
+def relabel_high(buffer: HighBuffer, positions: np.ndarray, batch: dict[str, torch.Tensor],
+                 rng: np.random.Generator, *, ratio: float, task: TaskSpec, mode: str, low: ReplayBuffer,
                  shaping: float = 0.0, measure: Measure | None = None) -> dict[str, torch.Tensor]:
     """Hindsight for the high level: replay a share ``ratio`` of sampled transitions toward a final
     goal the robot reached later in the episode (``r^h``, the goal shaping and termination
-    recomputed; the kappa-weighted low rewards do not depend on the final goal)."""
+    recomputed). Under the high reward ``mode`` 'paper' and 'progress' the kappa-weighted low
+    rewards do not depend on the final goal and are kept; under 'extrinsic' they are the progress
+    toward it, recomputed step by step over the segment (read back from ``low``) toward the new
+    goal, distances by ``measure`` (default Euclidean)."""
     rows, cur = _future(buffer, positions, rng, ratio, horizon=10**6)
     if rows.size == 0:
         return batch
     d = buffer.data
+    picked = positions[rows]
     goal = d["next_state"][cur, HIGH_POSITION]
-    reached_pos = d["next_state"][positions[rows], HIGH_POSITION]
-    collided = d["collided"][positions[rows]] > 0
+    reached_pos = d["next_state"][picked, HIGH_POSITION]
+    collided = d["collided"][picked] > 0
     arrived = within_reach(np.hypot(*(reached_pos - goal).T), task) & ~collided
-    start_pos = d["state"][positions[rows], HIGH_POSITION]
-    # R^h toward the new goal: the stored kappa-weighted low part, which does not depend on it,
-    # the new r^h and the new shaping
-    reward = (d["low_part"][positions[rows]] + high_bonuses(collided, arrived, task)
-              + goal_shapings(shaping, start_pos, reached_pos, goal, measure))
+    start_pos = d["state"][picked, HIGH_POSITION]
+    low_part = (_progress_toward(buffer, picked, goal, low, task, measure) if mode == "extrinsic"
+                else d["low_part"][picked])
+    reward = low_part + high_bonuses(collided, arrived, task) + goal_shapings(shaping, start_pos, reached_pos, goal, measure)
     t_rows = torch.from_numpy(rows)
     g = torch.from_numpy(goal.astype(np.float32))
     for name in ("state", "next_state"):
@@ -136,6 +139,23 @@ def relabel_high(buffer: ReplayBuffer, positions: np.ndarray, batch: dict[str, t
     batch["done"] = batch["done"].clone()
     batch["done"][t_rows] = torch.from_numpy((collided | arrived).astype(np.float32))
     return batch
+
+
+def _progress_toward(buffer: HighBuffer, positions: np.ndarray, goal: np.ndarray, low: ReplayBuffer,
+                     task: TaskSpec, measure: Measure | None) -> np.ndarray:
+    """The extrinsic low part of R^h of each segment at ``positions`` toward its ``goal`` (B, 2):
+    kappa times the summed progress rewards of the segment's steps."""
+    seg, lengths = buffer.data["seg"][positions], buffer.data["seg_len"][positions]
+    mask = np.arange(seg.shape[1])[None, :] < lengths[:, None]                  # (B, L)
+    p0 = low.data["pose"][seg][..., :2].astype(np.float64)[mask]                # (steps, 2)
+    p1 = low.data["next_pose"][seg][..., :2].astype(np.float64)[mask]
+    g = np.repeat(goal.astype(np.float64), lengths, axis=0)
+    to_goal = measure or euclidean
+    no = np.zeros(len(p0), dtype=bool)
+    steps = progress_rewards(to_goal(p0, g), to_goal(p1, g), collided=no, arrived=no, spec=task)
+    sums = np.zeros(len(positions))
+    np.add.at(sums, np.repeat(np.arange(len(positions)), lengths), steps)
+    return weighted_low(sums, task)
 
 
 @dataclass(frozen=True)
