@@ -146,15 +146,15 @@ def _progress_toward(buffer: HighBuffer, positions: np.ndarray, goal: np.ndarray
     """The extrinsic low part of R^h of each segment at ``positions`` toward its ``goal`` (B, 2):
     kappa times the summed progress rewards of the segment's steps."""
     seg, lengths = buffer.data["seg"][positions], buffer.data["seg_len"][positions]
-    mask = np.arange(seg.shape[1])[None, :] < lengths[:, None]                  # (B, L)
-    p0 = low.data["pose"][seg][..., :2].astype(np.float64)[mask]                # (steps, 2)
-    p1 = low.data["next_pose"][seg][..., :2].astype(np.float64)[mask]
+    steps = seg[np.arange(seg.shape[1])[None, :] < lengths[:, None]]          # the segments' low rows, in order
+    p0 = low.data["pose"][steps, :2].astype(np.float64)
+    p1 = low.data["next_pose"][steps, :2].astype(np.float64)
     g = np.repeat(goal.astype(np.float64), lengths, axis=0)
     to_goal = measure or euclidean
-    no = np.zeros(len(p0), dtype=bool)
-    steps = progress_rewards(to_goal(p0, g), to_goal(p1, g), collided=no, arrived=no, spec=task)
-    sums = np.zeros(len(positions))
-    np.add.at(sums, np.repeat(np.arange(len(positions)), lengths), steps)
+    no = np.zeros(len(steps), dtype=bool)
+    rewards = segment_step_rewards("extrinsic", np.zeros(len(steps)), arrived=no, collided=no,
+                                   goal_distances=(to_goal(p0, g), to_goal(p1, g)), spec=task)
+    sums = np.bincount(np.repeat(np.arange(len(positions)), lengths), weights=rewards, minlength=len(positions))
     return weighted_low(sums, task)
 
 
