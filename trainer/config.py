@@ -142,7 +142,8 @@ class LearnConfig:
                                            "episodes x max_steps) from which compiling pays back", min=0)
     matmul_dtype: str = option("fp32", "dtype of the updates' matrix products (fused updates only): fp32, bf16 "
                                        "(fp32 weights, Adam state, losses and targets; 1.9x faster here; one of "
-                                       "two scenario-1 seeds learned, docs/training.md), or auto (bf16 on CPUs with "
+                                       "two scenario-1 seeds learned, and S2 with far_target.yaml on seed 0 "
+                                       "in 1.5x less time, docs/training.md), or auto (bf16 on CPUs with "
                                        "AMX-BF16 and on GPUs with bf16)", choices=("auto", "bf16", "fp32"))
 
 
