@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -240,6 +241,15 @@ def test_bench_paper_writes_the_tables_and_curves_and_keeps_finished_trials(tmp_
     assert json.loads(report.stdout)["missing"] == ["s1 ddpg trial 2", "s1 hddpg trial 2"]
     assert not (tmp_path / "runs" / "s1" / "ddpg" / "trial_1").exists()  # nothing was trained
     assert "Not run yet: s1 ddpg trial 2, s1 hddpg trial 2." in (tmp_path / "docs" / "results.md").read_text()
+    started = tmp_path / "runs" / "s1" / "ddpg" / "trial_1"  # a trial stopped before its end: a log, no summary
+    started.mkdir()
+    shutil.copy(tmp_path / "runs" / "s1" / "ddpg" / "trial_0" / "episodes.jsonl", started / "episodes.jsonl")
+    report = subprocess.run(paper(2, "--report-only"), capture_output=True, text=True, timeout=120)
+    assert report.returncode == 0, report.stderr[-2000:]
+    assert json.loads(report.stdout)["in_progress"] == {"s1 ddpg trial 2": 2}
+    page = (tmp_path / "docs" / "results.md").read_text()
+    assert "Not run yet: s1 hddpg trial 2." in page and "s1 ddpg trial 2 (2 episodes logged)" in page
+    assert not (started / "summary.json").exists()  # nothing was trained
 
 
 def test_bench_paper_trains_trial_k_as_trial_k_with_seed_k(tmp_path: Path):

@@ -7,7 +7,9 @@ Interrupted runs resume where they stopped: finished trials are kept, a running 
 from its checkpoint. ``--keep DIR`` copies each finished trial's compact results (result.json,
 summary.json, episodes.jsonl, evaluations.jsonl, config.yaml) into DIR (e.g. under docs/results/,
 committed): a trial found there is not run again, and ``--report-only`` builds the page and the
-curves from them, so the protocol can be carried over several days and machines.
+curves from them, so the protocol can be carried over several days and machines; it names the
+trials not run yet and those in progress (a run folder with a log and no summary), with the
+episodes they have logged.
 """
 
 from __future__ import annotations
@@ -48,7 +50,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "found here count as finished")
     parser.add_argument("--report-only", action="store_true",
                         help="train nothing: write the page from the trials whose training finished "
-                             "(evaluating those not evaluated yet)")
+                             "(evaluating those not evaluated yet), and name those not run yet or in progress")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
 
@@ -164,13 +166,15 @@ def run(args: argparse.Namespace) -> int:
     """Run (or resume) the protocol and write the results page."""
     from trainer.plot import plot
 
-    results, missing = [], []
+    results, missing, in_progress = [], [], {}
     for s in args.scenarios:
         for algo in args.algos:
             for t in range(args.trials):
                 folder = _trial_folder(args, s, algo, t)
                 if args.report_only and not any((folder / f).is_file() for f in ("result.json", "summary.json")):
                     missing.append(f"s{s} {algo} trial {t + 1}")
+                    if logged := _logged_episodes(folder):
+                        in_progress[missing[-1]] = logged
                     continue
                 results.append(_trial(args, s, algo, t))
         finished = [_trial_folder(args, s, r["algo"], r["trial"]) for r in results if r["scenario"] == s]
@@ -178,8 +182,22 @@ def run(args: argparse.Namespace) -> int:
             plot(finished, args.results.parent / f"curves_s{s}.png")
     args.results.parent.mkdir(parents=True, exist_ok=True)
     page = results_markdown(results, args)
-    if missing:
-        page += f"\nNot run yet: {', '.join(missing)}.\n"
+    unstarted = [name for name in missing if name not in in_progress]
+    if unstarted:
+        page += f"\nNot run yet: {', '.join(unstarted)}.\n"
+    if in_progress:
+        page += ("\nIn progress (the same command without --report-only resumes them from their checkpoints): "
+                 + ", ".join(f"{name} ({n} episodes logged)" for name, n in in_progress.items()) + ".\n")
     args.results.write_text(page)
-    emit({"results": str(args.results), "trials": results, "missing": missing}, args.json)
+    emit({"results": str(args.results), "trials": results, "missing": missing, "in_progress": in_progress},
+         args.json)
     return 0
+
+
+def _logged_episodes(folder: Path) -> int:
+    """Episodes an unfinished trial's run folder has logged so far (0: none, or no such folder)."""
+    log_file = folder / "episodes.jsonl"
+    if not log_file.is_file():
+        return 0
+    with log_file.open() as lines:
+        return sum(1 for line in lines if line.strip())
