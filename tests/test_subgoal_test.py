@@ -38,6 +38,18 @@ def test_a_robot_too_near_a_wall_may_leave_but_no_subgoal_lies_near_one():
     assert SIGHT.blocked((1.9, 0.3), (1.9, 0.6))           # a subgoal 0.1 m from the wall
 
 
+def test_a_point_on_a_walls_line_beyond_its_end_is_judged_by_its_distance_from_the_walls():
+    # (0.5, 0) lies on the line y = 0 of the wall from (-5, 0) to (-4, 0) and 1.1 m from every wall
+    assert SIGHT.gap((0.5, 0.0), (0.5, 0.0)) == pytest.approx(math.hypot(1.0, 0.5))
+    assert not SIGHT.blocked((0.5, 0.5), (0.5, 0.0))
+    assert not SIGHT.blocked((0.5, 0.0), (1.0, 0.0))       # along that line, inside the start room
+    assert SIGHT.blocked((1.5, 0.0), (2.5, 0.0))           # through the wall on x = 2, as before
+    grid = np.array([(x, y) for x in np.arange(-4.5, 5.0, 0.5) for y in np.arange(-4.5, 5.0, 0.5)])
+    for here in [(0.5, 0.5), (0.5, 0.0), (-2.5, 2.0), (3.0, 3.0)]:
+        points = grid[np.hypot(*(grid - np.asarray(here)).T) < 1.3]
+        assert SIGHT.blocked_many(here, points).tolist() == [SIGHT.blocked(here, tuple(p)) for p in points]
+
+
 def test_clip_keeps_the_clear_part_of_the_way():
     clear = SIGHT.clip((0.5, 0.5), (1.5, 0.5))
     assert clear == pytest.approx((1.5, 0.5))

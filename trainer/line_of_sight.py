@@ -85,10 +85,14 @@ class LineOfSight:
         return (to_end.min(axis=1) < self.clearance) | way
 
     def _crossings_many(self, a: np.ndarray, points: np.ndarray) -> np.ndarray:
-        """(n, walls): whether the segment from ``a`` to each of the (n, 2) ``points`` meets each wall."""
+        """(n, walls): whether the segment from ``a`` to each of the (n, 2) ``points`` crosses each
+        wall, each one's ends strictly on either side of the other. Touching (an end on the other
+        segment, or the two on one line and overlapping) is left to the distances, which are 0
+        there; counted here, a point on a wall's line, however far beyond the wall's end, would
+        read as touching it."""
         b = points[:, None, :]
-        return ((_side(self.p0, self.p1, a) * _side(self.p0, self.p1, b) <= 0)
-                & (_side(a, b, self.p0) * _side(a, b, self.p1) <= 0))
+        return ((_side(self.p0, self.p1, a) * _side(self.p0, self.p1, b) < 0)
+                & (_side(a, b, self.p0) * _side(a, b, self.p1) < 0))
 
     def _way_blocked(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
         gap = self.gap(a, b)
