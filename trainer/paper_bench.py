@@ -164,6 +164,7 @@ def results_markdown(results: list[dict[str, Any]], args: argparse.Namespace) ->
 
 def run(args: argparse.Namespace) -> int:
     """Run (or resume) the protocol and write the results page."""
+    from trainer.checkpoint import EPISODES, read_episodes
     from trainer.plot import plot
 
     results, missing, in_progress = [], [], {}
@@ -173,7 +174,7 @@ def run(args: argparse.Namespace) -> int:
                 folder = _trial_folder(args, s, algo, t)
                 if args.report_only and not any((folder / f).is_file() for f in ("result.json", "summary.json")):
                     missing.append(f"s{s} {algo} trial {t + 1}")
-                    if logged := _logged_episodes(folder):
+                    if (folder / EPISODES).is_file() and (logged := len(read_episodes(folder / EPISODES))):
                         in_progress[missing[-1]] = logged
                     continue
                 results.append(_trial(args, s, algo, t))
@@ -193,11 +194,3 @@ def run(args: argparse.Namespace) -> int:
          args.json)
     return 0
 
-
-def _logged_episodes(folder: Path) -> int:
-    """Episodes an unfinished trial's run folder has logged so far (0: none, or no such folder)."""
-    log_file = folder / "episodes.jsonl"
-    if not log_file.is_file():
-        return 0
-    with log_file.open() as lines:
-        return sum(1 for line in lines if line.strip())
