@@ -17,6 +17,7 @@ from policy_server.config import GuardConfig, ServeConfig
 from policy_server.controller import NavigationController
 from serving import BUNDLE, trained_as
 from sim_bridge.maze import load_maze
+from trainer.collect import Collector, Episode
 from trainer.config import TrainConfig
 from trainer.env import COLLISION, MazeNavEnv
 
@@ -92,6 +93,25 @@ def test_full_speed_at_a_wall_collides_unless_guarded(session, guarded):
     assert 0.0 < sent[0] < 0.22 and sent[-1] < 0.01          # slowed from 0.6 m in, nearly stopped at 0.3
     assert all(a >= b for a, b in zip(sent, sent[1:]))
     assert GUARD.stop - 0.02 < env._ahead < GUARD.stop + 0.05
+
+
+def test_an_episode_books_what_it_asked_for_and_what_the_guard_sent(session):
+    link = SimLink(session, "sim", timeout=10.0)
+    try:
+        env = MazeNavEnv(link, guard=GUARD, options={"start": list(_facing_a_wall()), "goal": [4.5, 4.5],
+                                                     "max_steps": 30})
+        collector = Collector([env])
+        collector.start(0, seed=0)
+        finished: list[Episode] = []
+        while not finished:
+            collector.book(collector.tick(lambda i, frame: np.array([0.22, 0.0])), lambda *a: 0.0,
+                           lambda i, episode: finished.append(episode))
+    finally:
+        link.close()
+    drive = finished[0].drive
+    assert drive.steps == drive.commands == 30 and drive.asked == pytest.approx(30 * 0.22)
+    assert drive.capped == 30 and drive.sent < drive.asked / 2   # the wall 0.5 m ahead is inside the guard's 0.6
+    assert 0.0 < drive.speed == pytest.approx(drive.sent, abs=0.02 * 30)  # it drove what was sent
 
 
 def _decide(ctl: NavigationController, ahead: float) -> float:

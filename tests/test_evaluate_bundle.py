@@ -52,6 +52,10 @@ def test_a_bundle_is_evaluated_in_the_sim_like_a_checkpoint(checkpoint: Path, tm
     assert bundle["plot"] == str(tmp_path / "bundle.png")
     # Trained with --max-steps 5, the checkpoint is evaluated with the scenario's 500 steps.
     assert ckpt["episodes"] == 2 and ckpt["mean_episode_length"] > 5
+    # How they drove: the bundle's commands are its server's, the checkpoint's this process's.
+    assert 0.05 < bundle["mean_speed"] <= 0.23 and bundle["mean_asked_speed"] is None is bundle["guard_capped"]
+    assert 0.0 <= ckpt["mean_speed"] <= 0.23 and 0.0 <= ckpt["mean_asked_speed"] <= 0.22
+    assert ckpt["guard_capped"] == 0.0  # trained without the guard
 
 
 def test_max_steps_bounds_the_episodes_of_a_bundle():

@@ -22,6 +22,32 @@ Observe = Callable[[int, Frame, Any, float, Frame, bool], "float | None"]
 
 
 @dataclass
+class Drive:
+    """How an episode drove, summed over its steps: the measured forward speed (odometry) and,
+    where this process commanded the robot, the forward speed asked for and the one sent after
+    the collision guard's cap (``task.guard_stop``)."""
+
+    steps: int = 0
+    speed: float = 0.0
+    commands: int = 0
+    asked: float = 0.0
+    sent: float = 0.0
+    capped: int = 0
+    """Commands whose forward speed the guard lowered."""
+
+    def add(self, measured: float, asked: float | None, sent: float) -> None:
+        """Book one step: its measured forward speed and, when this process sent the command
+        (``asked`` is None when another process did), the forward speed asked for and the one sent."""
+        self.steps += 1
+        self.speed += measured
+        if asked is not None:
+            self.commands += 1
+            self.asked += asked
+            self.sent += sent
+            self.capped += sent < asked - 1e-6
+
+
+@dataclass
 class Episode:
     """One environment's episode as it runs: its latest frame and what it collected."""
 
@@ -37,6 +63,7 @@ class Episode:
     yaws: list[float] = field(default_factory=list)
     subgoals: list[tuple[float, float] | None] = field(default_factory=list)
     """The subgoal held at each step, when the tick was asked to record it."""
+    drive: Drive = field(default_factory=Drive)
     event: str | None = None
     """What ended it (goal, collision, timeout), once it has ended."""
 
@@ -130,6 +157,7 @@ class Collector:
             episode = self.episodes[i]
             assert episode is not None, f"no episode runs in slot {i}"
             episode.ret += observe(i, episode.frame, tick.actions[i], step.reward, step.frame, step.terminated) or 0.0
+            episode.drive.add(step.frame.odom.v, step.info["asked"], step.info["action"][0])
             if self.advance(i, step) is not None:
                 finished(i, episode)
 

@@ -127,6 +127,8 @@ class MazeNavEnv(gym.Env):
         self.frame: Frame | None = None
         self.goal: tuple[float, float] = (0.0, 0.0)
         self._sent: tuple[float, float] | None = None
+        self._asked: float | None = None
+        """The forward speed of the last command sent, before the guard's cap."""
         self.steps = 0
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -187,7 +189,7 @@ class MazeNavEnv(gym.Env):
         capped by the collision guard)."""
         a = np.clip(np.asarray(action, dtype=np.float64), self.velocity_space.low, self.velocity_space.high)
         v = float(a[0]) if self.guard is None else self.guard.cap(float(a[0]), self._ahead, self.task.v_max)
-        self._sent = (v, float(a[1]))
+        self._sent, self._asked = (v, float(a[1])), float(a[0])
         self.link.send(*self._sent)
 
     def receive(self) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -212,6 +214,7 @@ class MazeNavEnv(gym.Env):
         terminated = nxt.event in (COLLISION, GOAL)
         truncated = nxt.event == TIMEOUT
         info = {"event": nxt.event, "cause": nxt.cause, "action": sent,
+                "asked": self._asked if self._sent is not None else None,
                 "pose": [nxt.odom.x, nxt.odom.y, nxt.odom.yaw]}
         return Step(nxt, reward, terminated, truncated, info)
 

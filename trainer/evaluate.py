@@ -209,8 +209,8 @@ def run_episodes(policy: Policy, envs: list[MazeNavEnv], episodes: int, seed: in
                  bar: tqdm) -> list[dict[str, Any]]:
     """``episodes`` episodes over ``envs`` (episode k seeded ``seed + k``), by the collection tick
     training uses (:mod:`trainer.collect`); one record each: steps, flat score, path length,
-    points and yaws, the subgoal held at each step (None without one), seed, and the event that
-    ended it."""
+    points and yaws, the subgoal held at each step (None without one), how it drove
+    (:class:`trainer.collect.Drive`), seed, and the event that ended it."""
     collector = Collector(list(envs))
     records: list[dict[str, Any]] = []
     launched = 0
@@ -218,7 +218,7 @@ def run_episodes(policy: Policy, envs: list[MazeNavEnv], episodes: int, seed: in
     def finished(i: int, episode: Episode) -> None:
         records.append({"steps": episode.steps, "score": episode.score, "path": episode.path,
                         "seed": episode.seed, "points": episode.points, "yaws": episode.yaws,
-                        "subgoals": episode.subgoals, "event": episode.event,
+                        "subgoals": episode.subgoals, "event": episode.event, "drive": episode.drive,
                         "goal": list(episode.frame.goal), "anywhere": envs[i].anywhere is not None})
         bar.update(1)
         bar.set_postfix(SR=f"{sum(r['event'] == GOAL for r in records) / len(records):.0%}", refresh=False)
@@ -230,9 +230,14 @@ def run_episodes(policy: Policy, envs: list[MazeNavEnv], episodes: int, seed: in
 
 
 def summarise(records: list[dict[str, Any]], **extra: Any) -> dict[str, Any]:
-    """Metrics of evaluation episodes."""
+    """Metrics of evaluation episodes. Over all their steps: the mean measured forward speed and,
+    where this process commanded the robot (a checkpoint; a served bundle's commands are the
+    server's), the mean forward speed asked for and the share of commands the collision guard
+    capped."""
     n = len(records)
     success = [r for r in records if r["event"] == GOAL]
+    drives = [r["drive"] for r in records]
+    commands = sum(d.commands for d in drives)
     return {
         **extra,
         "episodes": n,
@@ -243,4 +248,7 @@ def summarise(records: list[dict[str, Any]], **extra: Any) -> dict[str, Any]:
         "mean_path_length": float(np.mean([r["path"] for r in success])) if success else None,
         "collisions": sum(r["event"] == COLLISION for r in records),
         "timeouts": sum(r["event"] == TIMEOUT for r in records),
+        "mean_speed": sum(d.speed for d in drives) / max(sum(d.steps for d in drives), 1),
+        "mean_asked_speed": sum(d.asked for d in drives) / commands if commands else None,
+        "guard_capped": sum(d.capped for d in drives) / commands if commands else None,
     }

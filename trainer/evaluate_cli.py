@@ -3,7 +3,9 @@ offline on a recording.
 
 --checkpoint: the deterministic policy for N episodes; each starts at the maze start jittered by
 up to 0.1 m, with a random yaw in [-pi/4, pi/4] (seeded), and lasts at most the scenario's
-max_steps (or --max-steps). Prints eval_sr, AS, mean episode length, collisions and time-outs.
+max_steps (or --max-steps). Prints eval_sr, AS, mean episode length, collisions and time-outs,
+the mean measured forward speed and, for a checkpoint, the mean forward speed its policy asked for
+and the share of its commands the collision guard capped (task.guard_stop).
 --bundle alone: the same episodes and metrics, the bundle run the way it ships: 'hddpg serve'
 in a process of its own per environment drives the sim over Zenoh; each episode is a seeded
 reset, then the goal on goal_pose (the first steps of an episode can be stops while the server
