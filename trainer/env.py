@@ -128,7 +128,7 @@ class MazeNavEnv(gym.Env):
         self.goal: tuple[float, float] = (0.0, 0.0)
         self._sent: tuple[float, float] | None = None
         self._asked: float | None = None
-        """The forward speed of the last command sent, before the guard's cap."""
+        """The forward speed of the last command sent, before the guard's cap (None until one is sent in this episode)."""
         self.steps = 0
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -165,7 +165,7 @@ class MazeNavEnv(gym.Env):
         self.frame = frame_of(msg, (0.0, 0.0), self.goal, self.obs_spec)
         self._watch(msg)
         self.steps = 0
-        self._sent = None
+        self._sent = self._asked = None
         return self.frame
 
     @property
@@ -214,7 +214,7 @@ class MazeNavEnv(gym.Env):
         terminated = nxt.event in (COLLISION, GOAL)
         truncated = nxt.event == TIMEOUT
         info = {"event": nxt.event, "cause": nxt.cause, "action": sent,
-                "asked": self._asked if self._sent is not None else None,
+                "asked": self._asked,
                 "pose": [nxt.odom.x, nxt.odom.y, nxt.odom.yaw]}
         return Step(nxt, reward, terminated, truncated, info)
 
