@@ -233,3 +233,19 @@ def test_bf16_products_follow_the_setting_and_the_hardware():
     from trainer.compute import cpu_has_amx_bf16
 
     assert bf16_products("auto", cpu) == cpu_has_amx_bf16()
+
+
+def test_bf16_on_a_cpu_that_emulates_it_is_warned_of(monkeypatch, caplog):
+    import trainer.compute
+
+    cpu = torch.device("cpu")
+    monkeypatch.setattr(trainer.compute, "cpu_has_amx_bf16", lambda: False)
+    with caplog.at_level("WARNING", logger="trainer"):
+        assert bf16_products("bf16", cpu) and not bf16_products("auto", cpu)
+    assert [r.getMessage() for r in caplog.records if "emulated" in r.getMessage()][0].startswith(
+        "learn.matmul_dtype: bf16 on a CPU without AMX-BF16")
+    caplog.clear()
+    monkeypatch.setattr(trainer.compute, "cpu_has_amx_bf16", lambda: True)
+    with caplog.at_level("WARNING", logger="trainer"):
+        assert bf16_products("bf16", cpu)
+    assert not caplog.records

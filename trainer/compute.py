@@ -11,11 +11,14 @@ that is one thread: a second made the fused bf16 update only 10 % faster (4.6 ag
 from __future__ import annotations
 
 import functools
+import logging
 import os
 from pathlib import Path
 import torch
 
 from trainer.config import TrainConfig
+
+log = logging.getLogger("trainer")
 
 
 def usable_cores() -> int:
@@ -52,7 +55,12 @@ def cpu_has_amx_bf16() -> bool:
 
 
 def bf16_products(setting: str, device: torch.device) -> bool:
-    """Whether the updates' matrix products run in bfloat16 (``learn.matmul_dtype``)."""
+    """Whether the updates' matrix products run in bfloat16 (``learn.matmul_dtype``); warns when
+    ``bf16`` is asked for on a CPU that would emulate them."""
+    if setting == "bf16" and device.type == "cpu" and not cpu_has_amx_bf16():
+        log.warning("learn.matmul_dtype: bf16 on a CPU without AMX-BF16 (torch sees %s): its bf16 products "
+                    "are emulated, about ten times slower than fp32 here (docs/training.md); 'auto' picks fp32",
+                    torch.backends.cpu.get_cpu_capability())
     if setting != "auto":
         return setting == "bf16"
     if device.type == "cuda":
