@@ -21,6 +21,7 @@ run:
   anywhere_grow: 0.5
   anywhere_window: 30
   anywhere_frontier: 0.0
+  anywhere_targets: 0.0
   anywhere_steps_per_move: 60
   torch_threads: 1
   device: auto

@@ -14,12 +14,14 @@ run:
   start_jitter_yaw: 0.0
   goal: []
   init_from: ''
+  init_levels: all
   anywhere: true
   anywhere_to_target: true
   anywhere_max_cells: 2
   anywhere_grow: 0.5
   anywhere_window: 30
   anywhere_frontier: 0.0
+  anywhere_targets: 0.0
   anywhere_steps_per_move: 60
   torch_threads: 1
   device: auto
@@ -87,6 +89,10 @@ hierarchy:
   imagined_anywhere: 8
   imagined_goals: 0
   blocked_subgoal_bootstrap: true
+  map_pretrain: 0
+  map_pretrain_transitions: 150000
+  high_hidden: 250
+  high_depth: 2
 correction:
   enabled: true
   candidates: 10
