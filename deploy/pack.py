@@ -30,11 +30,13 @@ import numpy as np
 
 import policy_server
 from hddpg.errors import HddpgError
-from policy_server.bundle import Bundle
+from policy_server.bundle import Bundle, own_files
 
 TEMPLATES = Path(__file__).parent / "templates"
 SERVE_DEFAULTS = resources.files(policy_server) / "configs" / "default.yaml"
 MANIFEST = "MANIFEST.json"
+TOP = "hddpg-deploy"
+"""The folder every member of a deploy tarball is in."""
 TEMPLATE_FILES = ("serve.env", "zenoh-client.json5", "zenoh-client-tls.json5", "zenoh-router-acl.json5", "hddpg-policy.service", "install.sh")
 
 
@@ -62,11 +64,8 @@ def build_wheel(dest: Path) -> Path:
 
 def pack(bundle: Path, out: Path, *, wheel: Path | None = None) -> dict[str, Any]:
     """Write the deploy tarball of ``bundle`` to ``out``."""
-    Bundle.load(bundle)  # refuse a tampered bundle before shipping it
-    files: dict[str, bytes] = {}
-    for f in sorted(bundle.iterdir()):
-        if f.is_file():
-            files[f"bundle/{f.name}"] = f.read_bytes()
+    Bundle.load(bundle)  # refuse a tampered bundle, or one with links to files elsewhere, before shipping it
+    files = {f"bundle/{f.name}": f.read_bytes() for f in own_files(bundle)}
     files["serve.yaml"] = SERVE_DEFAULTS.read_bytes()
     for name in TEMPLATE_FILES:
         files[name] = (TEMPLATES / name).read_bytes()
@@ -78,7 +77,7 @@ def pack(bundle: Path, out: Path, *, wheel: Path | None = None) -> dict[str, Any
     tmp_out = out.with_name(f".{out.name}.tmp")
     with tarfile.open(tmp_out, "w:gz") as tar:
         for name, data in files.items():
-            info = tarfile.TarInfo(f"hddpg-deploy/{name}")
+            info = tarfile.TarInfo(f"{TOP}/{name}")
             info.size = len(data)
             info.mode = 0o755 if name.endswith(".sh") else 0o644
             tar.addfile(info, io.BytesIO(data))
@@ -87,27 +86,24 @@ def pack(bundle: Path, out: Path, *, wheel: Path | None = None) -> dict[str, Any
 
 
 def check(path: Path, public_key: Path | None = None) -> dict[str, Any]:
-    """Verify a deploy tarball (or its unpacked folder): file hashes, the bundle's checksums and,
-    with ``public_key``, its signature, both models, one inference."""
+    """Verify a deploy tarball (or its unpacked folder): nothing but the files ``MANIFEST.json``
+    lists, their hashes, the bundle's checksums and, with ``public_key``, its signature, both
+    models, one inference."""
     with tempfile.TemporaryDirectory() as tmp:
-        root = path
-        if path.is_file():
-            try:
-                with tarfile.open(path) as tar:
-                    tar.extractall(tmp, filter="data")
-            except (tarfile.TarError, OSError) as err:
-                raise DeployError(f"{path}: not a readable tarball ({err})") from err
-            root = Path(tmp) / "hddpg-deploy"
-        manifest_path = root / MANIFEST
-        if not manifest_path.is_file():
-            raise DeployError(f"{path}: no {MANIFEST} (not a deploy tarball)")
-        expected = json.loads(manifest_path.read_text())
+        root = _extract_listed(path, Path(tmp)) if path.is_file() else path
+        manifest = root / MANIFEST
+        expected = _listed(manifest.read_bytes() if manifest.is_file() else None, path)
         for name, digest in expected.items():
             f = root / name
             if not f.is_file():
                 raise DeployError(f"{path}: {name} is listed in {MANIFEST} but missing")
             if _sha256(f.read_bytes()) != digest:
                 raise DeployError(f"{path}: {name} does not match its sha256 in {MANIFEST}")
+        for f in sorted(root.rglob("*")):
+            name = f.relative_to(root).as_posix()
+            if f.is_symlink() or (not f.is_dir() and name not in expected and name != MANIFEST):
+                raise DeployError(f"{path}: {name} is not a file {MANIFEST} lists; refusing a package "
+                                  "with files nobody vouched for")
         bundle = Bundle.load(root / "bundle", trusted_key=public_key)
         action = bundle.low(np.zeros((1, bundle.obs_spec.low_dim), np.float32), np.zeros((1, 2), np.float32))
         report: dict[str, Any] = {"tarball": str(path), "files": len(expected), "kind": bundle.manifest.kind,
@@ -119,11 +115,44 @@ def check(path: Path, public_key: Path | None = None) -> dict[str, Any]:
         return report
 
 
+def _listed(data: bytes | None, path: Path) -> dict[str, str]:
+    """The name -> sha256 map of a deploy package's ``MANIFEST.json`` (``data``; None: absent)."""
+    if data is None:
+        raise DeployError(f"{path}: no {MANIFEST} (not a deploy tarball)")
+    try:
+        listed = json.loads(data)
+    except ValueError as err:
+        raise DeployError(f"{path}: {MANIFEST} is not JSON ({err})") from None
+    if not isinstance(listed, dict) or not all(isinstance(v, str) for v in listed.values()):
+        raise DeployError(f"{path}: {MANIFEST}: expected an object of file name -> sha256")
+    return listed
+
+
+def _extract_listed(path: Path, dest: Path) -> Path:
+    """Extract a deploy tarball into ``dest`` after checking that its members are the regular
+    files its ``MANIFEST.json`` lists and their folders, nothing else (absolute or not)."""
+    try:
+        with tarfile.open(path) as tar:
+            manifest = tar.extractfile(f"{TOP}/{MANIFEST}") if f"{TOP}/{MANIFEST}" in tar.getnames() else None
+            listed = _listed(manifest.read() if manifest is not None else None, path)
+            files = {f"{TOP}/{name}" for name in listed} | {f"{TOP}/{MANIFEST}"}
+            folders = {str(Path(name).parent) for name in files} | {TOP}
+            for member in tar.getmembers():
+                name = member.name.rstrip("/")
+                if not ((member.isfile() and name in files) or (member.isdir() and name in folders)):
+                    raise DeployError(f"{path}: member {member.name!r} is not a file {MANIFEST} lists; "
+                                      "refusing a tarball with files nobody vouched for")
+            tar.extractall(dest, filter="data")
+    except (tarfile.TarError, OSError) as err:
+        raise DeployError(f"{path}: not a readable tarball ({err})") from err
+    return dest / TOP
+
+
 def unpack(path: Path, dest: Path) -> Path:
     """Extract a tarball into ``dest``; returns the deploy folder."""
     with tarfile.open(path) as tar:
         tar.extractall(dest, filter="data")
-    return dest / "hddpg-deploy"
+    return dest / TOP
 
 
 __all__ = ["pack", "check", "unpack", "build_wheel", "DeployError"]

@@ -20,7 +20,7 @@ from typing import Any
 import yaml
 
 from hddpg.errors import HddpgError
-from hddpg.observation import HIGH_COLUMNS, ObservationSpec
+from hddpg.observation import HIGH_COLUMNS, HIGH_DIM, ObservationSpec
 from hddpg.task import TaskSpec, Workspace
 
 MANIFEST = "policy.yaml"
@@ -75,8 +75,16 @@ class ModelFile:
     def from_dict(cls, data: Any, name: str) -> ModelFile:
         """The ``models.<name>`` entry of a manifest's plain values ``data``."""
         at = f"models.{name}"
-        return cls(file=_field(data, f"{at}.file", str), inputs=_field(data, f"{at}.inputs", dict),
+        file = _field(data, f"{at}.file", str)
+        if file in ("", ".", "..") or Path(file).name != file:
+            raise ManifestError(f"'{at}.file': expected the name of a file inside the bundle, got {file!r}")
+        return cls(file=file, inputs=_field(data, f"{at}.inputs", dict),
                    outputs=_field(data, f"{at}.outputs", dict), sha256=_field(data, f"{at}.sha256", str))
+
+    def widths(self, side: str) -> dict[str, Any]:
+        """Name -> last axis of each of the model's ``inputs`` or ``outputs`` (``side``)."""
+        return {key: shape[-1] if isinstance(shape, list) and shape else shape
+                for key, shape in getattr(self, side).items()}
 
 
 @dataclass(frozen=True)
@@ -144,6 +152,23 @@ def _check_layout(layout: Any, columns: tuple[str, ...], path: str) -> None:
             raise ManifestError(f"'{path}': column {k} is {name!r}, but this version builds {want!r} there")
 
 
+def _check_model_layout(name: str, model: ModelFile, inputs: dict[str, int], output: int) -> None:
+    """``models.<name>`` lists the inputs the server feeds (``inputs``: name -> columns) and one
+    output ``output`` columns wide."""
+    at = f"models.{name}"
+    if sorted(model.inputs) != sorted(inputs):
+        raise ManifestError(f"'{at}.inputs': expected {sorted(inputs)}, got {sorted(model.inputs)}")
+    if len(model.outputs) != 1:
+        raise ManifestError(f"'{at}.outputs': expected one output, got {sorted(model.outputs)}")
+    (out,) = model.outputs
+    have = model.widths("inputs") | model.widths("outputs")
+    for key, width in (inputs | {out: output}).items():
+        if have[key] != width:
+            side, verb = ("inputs", "takes") if key in inputs else ("outputs", "gives")
+            raise ManifestError(f"'{at}.{side}.{key}': {have[key]} wide, but the server's {name} model "
+                                f"{verb} {width} columns there")
+
+
 def _task_block(task: TaskSpec) -> dict[str, Any]:
     return {"action": {"v": [0.0, task.v_max], "w": [-task.w_max, task.w_max]},
             "subgoal": {"radius": task.subgoal_radius, "steps": task.subgoal_steps, "rule": SUBGOAL_RULE},
@@ -181,13 +206,24 @@ class Manifest:
             raise ManifestError(f"'kind': expected one of {KINDS}, got {self.kind!r}")
         if "low" not in self.models:
             raise ManifestError("no 'low' model listed")
+        if set(self.models) - {"low", "high"}:
+            raise ManifestError(f"'models': expected low (and high), got {sorted(self.models)}")
         if ("high" in self.models) != (self.kind == "hierarchical"):
             raise ManifestError(f"a {self.kind} policy with the models {sorted(self.models)}")
-        shape = self.models["low"].inputs.get("state")
-        width = shape[-1] if shape else None
+        width = self.models["low"].widths("inputs").get("state")
         if width != self.observation.low_dim:
             raise ManifestError(f"'models.low.inputs.state': {width} columns, but the observation has "
                                 f"{self.observation.low_dim} ({self.observation.n_beams} beams)")
+        for name, model in self.models.items():
+            _check_model_layout(name, model, *self.layout(name))
+
+    def layout(self, name: str) -> tuple[dict[str, int], int]:
+        """The inputs the server feeds model ``name`` (name -> columns) and the width of its one
+        output: the low model takes the state and the (sub)goal and gives (v, w), the high one
+        takes its state and gives an (x, y) subgoal."""
+        if name == "low":
+            return {"state": self.observation.low_dim, "goal": 2}, 2
+        return {"state": HIGH_DIM}, 2
 
     @property
     def hierarchical(self) -> bool:

@@ -3,7 +3,9 @@
 
 Integrity: ``policy.yaml`` lists each model's sha256, and ``SHA256SUMS`` lists the sha256 of
 every file of the bundle, ``policy.yaml`` and ``MODEL_CARD.md`` included; a file that is not
-listed is refused too. Authenticity: ``SHA256SUMS.sig`` is an ed25519 signature of
+listed is refused too, and so is any entry that is not a regular file of the folder itself (a
+symbolic link, a folder). Each model's inputs and outputs (names, widths, float32) must be the
+ones ``policy.yaml`` lists, and those the ones the server feeds. Authenticity: ``SHA256SUMS.sig`` is an ed25519 signature of
 ``SHA256SUMS``; when a trusted public key is given, an unsigned bundle or one signed by another
 key is refused. Every refusal is a :class:`BundleError` naming the file.
 """
@@ -11,7 +13,9 @@ key is refused. Every refusal is a :class:`BundleError` naming the file.
 from __future__ import annotations
 
 import hashlib
+import os
 import re
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from hddpg.errors import HddpgError
-from hddpg.manifest import MANIFEST, Manifest, ManifestError
+from hddpg.manifest import MANIFEST, Manifest, ManifestError, ModelFile
 from hddpg.observation import ObservationSpec
 from hddpg.task import TaskSpec, Workspace
 from policy_server import signing
@@ -42,12 +46,22 @@ def sha256_of(path: Path) -> str:
     return h.hexdigest()
 
 
+def own_files(root: Path) -> list[Path]:
+    """The entries of a bundle folder, sorted; each must be a regular file of the folder itself:
+    a symbolic link (which could point anywhere, ``/etc/passwd`` say) or a folder is refused."""
+    entries = sorted(root.iterdir())
+    for entry in entries:
+        if entry.is_symlink():
+            raise BundleError(f"{entry}: a symbolic link (to {os.readlink(entry)}); a bundle holds only "
+                              "its own regular files, never links to files elsewhere")
+        if not stat.S_ISREG(entry.stat().st_mode):
+            raise BundleError(f"{entry}: a bundle holds only regular files, not folders or devices")
+    return entries
+
+
 def checksums(root: Path) -> bytes:
     """The ``SHA256SUMS`` text of a bundle folder: ``<sha256>  <name>`` for each file, sorted."""
-    names = sorted(f.name for f in root.iterdir() if f.name not in (SUMS, SIGNATURE))
-    for name in names:
-        if not (root / name).is_file():
-            raise BundleError(f"{root / name}: a bundle holds only files, not folders")
+    names = [f.name for f in own_files(root) if f.name not in (SUMS, SIGNATURE)]
     return "".join(f"{sha256_of(root / name)}  {name}\n" for name in names).encode()
 
 
@@ -79,6 +93,7 @@ def sign(root: Path, private_key: Path, *, force: bool = False) -> dict[str, str
 
 def verify_checksums(root: Path) -> dict[str, str]:
     """Check every file of ``root`` against ``SHA256SUMS``; returns name -> sha256."""
+    entries = own_files(root)
     path = root / SUMS
     if not path.is_file():
         raise BundleError(f"{path}: missing; a bundle lists the sha256 of all its files there "
@@ -100,7 +115,7 @@ def verify_checksums(root: Path) -> dict[str, str]:
         if actual != digest:
             raise BundleError(f"{file}: sha256 {actual[:12]}... does not match {SUMS}'s {digest[:12]}...; "
                               "refusing a tampered or stale bundle")
-    for file in root.iterdir():
+    for file in entries:
         if file.name not in listed and file.name not in (SUMS, SIGNATURE):
             raise BundleError(f"{file}: not listed in {SUMS}; refusing a file nobody vouched for")
     return listed
@@ -127,6 +142,29 @@ def _session(file: Path, options: Any) -> Any:
         return ort.InferenceSession(str(file), options, providers=["CPUExecutionProvider"])
     except Exception as err:  # onnxruntime raises its own exception types (InvalidProtobuf, Fail, ...)
         raise BundleError(f"{file}: not a model onnxruntime can load ({str(err)[:200]})") from err
+
+
+ONNX_FLOAT = "tensor(float)"
+"""The element type of every input and output: the server feeds and reads float32."""
+
+
+def check_model_io(file: Path, name: str, model: ModelFile, session: Any) -> None:
+    """The ONNX model's inputs and outputs are those ``policy.yaml`` lists for it (``model``):
+    the same names, two axes (the batch, then as many columns as listed) and float32."""
+    for side, listed, found in (("inputs", model.inputs, session.get_inputs()),
+                                ("outputs", model.outputs, session.get_outputs())):
+        at = f"{MANIFEST}'s models.{name}.{side}"
+        names = sorted(arg.name for arg in found)
+        if names != sorted(listed):
+            raise BundleError(f"{file}: {side} {names}, but {at} lists {sorted(listed)}")
+        for arg in found:
+            width = model.widths(side)[arg.name]
+            if len(arg.shape) != 2 or arg.shape[1] != width:
+                raise BundleError(f"{file}: {side[:-1]} '{arg.name}' has shape {arg.shape}, but {at}.{arg.name} "
+                                  f"says [batch, {width}]")
+            if arg.type != ONNX_FLOAT:
+                raise BundleError(f"{file}: {side[:-1]} '{arg.name}' is {arg.type}, but the server feeds and "
+                                  f"reads float32 ({ONNX_FLOAT})")
 
 
 def _differences(root: Path) -> str:
@@ -157,6 +195,7 @@ class Bundle:
         manifest_path = root / MANIFEST
         if not manifest_path.is_file():
             raise BundleError(f"{root}: not a policy bundle (no {MANIFEST})")
+        own_files(root)
         signer = verify_signature(root, Path(trusted_key)) if trusted_key else None
         try:
             manifest = Manifest.read(root)
@@ -179,6 +218,8 @@ class Bundle:
         options.intra_op_num_threads = 1
         options.inter_op_num_threads = 1
         sessions = {name: _session(root / model.file, options) for name, model in manifest.models.items()}
+        for name, session in sessions.items():
+            check_model_io(root / manifest.models[name].file, name, manifest.models[name], session)
         return cls(root, manifest, sessions, signer)
 
     @property

@@ -21,7 +21,7 @@ from tqdm import tqdm
 
 from hddpg.config import from_dict
 from hddpg.errors import ConfigError
-from hddpg.manifest import MANIFEST, Manifest, ManifestError
+from hddpg.manifest import MANIFEST
 from trainer.bridges import Bridges
 from trainer.checkpoint import load_checkpoint, restore
 from trainer.config import TrainConfig
@@ -77,12 +77,16 @@ def load_agent(checkpoint: Path, n_envs: int) -> tuple[Agent, TrainConfig]:
 
 
 def bundle_config(bundle: Path) -> TrainConfig:
-    """The training config a bundle's manifest records (else the defaults toward its goal)."""
+    """The training config a bundle's manifest records (else the defaults toward its goal). The
+    bundle is loaded as its servers will load it, so a bundle they would refuse (checksums,
+    links, models unlike their manifest) is refused here in one line, before any sim starts."""
+    from policy_server.bundle import Bundle, BundleError
+
     if not (bundle / MANIFEST).is_file():
         raise ConfigError(f"--bundle {bundle}: not a policy bundle (no {MANIFEST})")
     try:
-        manifest = Manifest.read(bundle)
-    except ManifestError as err:
+        manifest = Bundle.load(bundle).manifest
+    except BundleError as err:
         raise ConfigError(f"--bundle {bundle}: {err}") from None
     if manifest.training.config:
         return from_dict(TrainConfig, manifest.training.config)
