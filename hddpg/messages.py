@@ -327,14 +327,15 @@ def decode_tf(payload: bytes) -> list[FrameTransform]:
 
 
 def encode_grid(stamp: int, cells: np.ndarray, *, resolution: float, origin: tuple[float, float],
-                frame_id: str = "map") -> bytes:
-    """An OccupancyGrid of ``cells`` (rows along y from ``origin``, int8: -1, 0 or 100)."""
+                frame_id: str = "map", yaw: float = 0.0) -> bytes:
+    """An OccupancyGrid of ``cells`` (rows along y from ``origin``, int8: -1, 0 to 100), the grid
+    turned by ``yaw`` about its origin."""
     cells = np.ascontiguousarray(cells, dtype=np.int8)
     if cells.ndim != 2:
         raise ValueError(f"occupancy cells must be a 2-D array (rows, columns), got shape {cells.shape}")
     info = _T["nav_msgs/msg/MapMetaData"](
         map_load_time=_time(stamp), resolution=float(resolution), width=cells.shape[1], height=cells.shape[0],
-        origin=_Pose(position=_Point(x=float(origin[0]), y=float(origin[1]), z=0.0), orientation=_yaw_quaternion(0.0)))
+        origin=_Pose(position=_Point(x=float(origin[0]), y=float(origin[1]), z=0.0), orientation=_yaw_quaternion(yaw)))
     msg = _T[OCCUPANCY_GRID](header=_Header(stamp=_time(stamp), frame_id=frame_id), info=info,
                              data=cells.reshape(-1))
     return encode(msg, OCCUPANCY_GRID)

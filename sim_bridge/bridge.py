@@ -49,6 +49,7 @@ from hddpg.errors import ConfigError
 from hddpg.messages import Velocity, encode_clock, encode_odom, encode_scan
 from sim_bridge.commands import CommandFilter
 from sim_bridge.config import SimConfig
+from hddpg.world import World
 from sim_bridge.maze import Maze
 from sim_bridge.reset import ResetError, parse_reset
 from sim_bridge.simulator import MazeSim, StartPoseError, StepResult
@@ -82,9 +83,9 @@ class EnvSlot:
 
 
 class SimBridge:
-    """Serve ``len(namespaces)`` simulated Waffles in ``maze`` on an open Zenoh session."""
+    """Serve ``len(namespaces)`` simulated Waffles in a world (or a maze) on an open Zenoh session."""
 
-    def __init__(self, session: zenoh.Session, maze: Maze, config: SimConfig, *,
+    def __init__(self, session: zenoh.Session, world: World | Maze, config: SimConfig, *,
                  namespaces: list[str], mode: str = LOCKSTEP, speed: float = 1.0,
                  scenario: int | None = 1, seed: int | None = None,
                  command_timeout: float = 0.5, visuals: bool = True) -> None:
@@ -93,7 +94,6 @@ class SimBridge:
         if speed <= 0:
             raise ValueError(f"speed must be > 0, got {speed}")
         self.session = session
-        self.maze = maze
         self.config = config
         self.mode = mode
         self.speed = speed
@@ -106,9 +106,10 @@ class SimBridge:
         self._inbox: queue.SimpleQueue[tuple[EnvSlot, str, Any]] = queue.SimpleQueue()
         self._entities: list[Any] = []
         rc = config.robot
-        self.slots = [EnvSlot(i, ns, MazeSim(maze, config), scenario, CommandFilter(rc.v_limit, rc.w_limit))
+        self.slots = [EnvSlot(i, ns, MazeSim(world, config), scenario, CommandFilter(rc.v_limit, rc.w_limit))
                       for i, ns in enumerate(namespaces)]
-        self._maze_json = json.dumps(maze.to_json()).encode()
+        self.world = self.slots[0].sim.world
+        self._maze_json = json.dumps(self.world.to_json()).encode()
         congestion = zenoh.CongestionControl.BLOCK if mode == LOCKSTEP else zenoh.CongestionControl.DROP
         for slot in self.slots:
             for topic in ("scan", "odom", "clock"):
@@ -117,7 +118,7 @@ class SimBridge:
             slot.publishers["events"] = session.declare_publisher(
                 keys.join(slot.namespace, keys.SIM_EVENTS), congestion_control=congestion, express=False)
             if visuals:
-                slot.visuals = SimVisuals(session, slot.namespace, slot.sim, wall_thickness=config.walls.thickness)
+                slot.visuals = SimVisuals(session, slot.namespace, slot.sim)
             self._declare(slot)
 
     def _declare(self, slot: EnvSlot) -> None:
@@ -237,7 +238,7 @@ class SimBridge:
 
     def _reset(self, slot: EnvSlot, request: bytes, reply: zenoh.Query | None) -> None:
         try:
-            req = parse_reset(request, self.maze, slot.scenario or 1)
+            req = parse_reset(request, self.world, slot.scenario or 1)
             seed = req.seed if req.seed is not None else self.seed
             pose = slot.sim.reset(goal=req.goal, start=req.start, seed=seed, max_steps=req.max_steps,
                                   jitter_xy=req.jitter_xy, jitter_yaw=req.jitter_yaw, realism=req.realism)
@@ -248,8 +249,8 @@ class SimBridge:
             return
         slot.resets += 1
         slot.command, slot.command_time = Velocity(0.0, 0.0), -1e9
-        info = {"ok": True, "event": "reset", "namespace": slot.namespace, "maze": self.maze.name,
-                "scenario": req.scenario, "goal": _listed(req.goal), "start": [pose.x, pose.y, pose.yaw],
+        info = {"ok": True, "event": "reset", "namespace": slot.namespace, "maze": self.world.name,
+                "scenario": req.scenario, "goal": _listed(slot.sim.goal), "start": [pose.x, pose.y, pose.yaw],
                 "max_steps": req.max_steps, "episode": slot.sim.episode, "stamp_ns": slot.sim.time_ns,
                 "seed": seed, "realism": req.realism}
         if reply is not None:

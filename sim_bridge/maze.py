@@ -34,6 +34,7 @@ import yaml
 
 from hddpg.errors import HddpgError
 from hddpg.task import Workspace
+from hddpg.world import Scenario, World
 
 MAZE_DIR = Path(__file__).parent / "mazes"
 DEFAULT_MAZE = "paper"
@@ -41,14 +42,6 @@ DEFAULT_MAZE = "paper"
 
 class MazeError(HddpgError):
     """A maze file is malformed; the message names the file, the line and what was expected."""
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """A task in a maze: drive from the start to a named target within ``max_steps`` steps."""
-
-    target: str
-    max_steps: int
 
 
 @dataclass(frozen=True)
@@ -340,3 +333,30 @@ def load_maze(name_or_path: str | Path = DEFAULT_MAZE) -> Maze:
         shipped = ", ".join(sorted(p.stem for p in MAZE_DIR.glob("*.yaml")))
         raise MazeError(f"{name_or_path}: no such maze file (shipped mazes: {shipped})")
     return parse_maze(path.read_text(), str(path))
+
+
+MAP_RESOLUTION = 0.05
+"""Metres per cell of a maze's world (5 cm: a 0.1 m wall is two cells thick)."""
+MAP_MARGIN = 0.1
+"""A maze's grid reaches this far beyond its outer boundary, so outer walls are whole."""
+
+
+def maze_world(maze: Maze, thickness: float, resolution: float = MAP_RESOLUTION,
+               margin: float = MAP_MARGIN) -> World:
+    """The world of ``maze``: its walls rasterised (a cell is occupied when its centre lies within
+    a wall box ``thickness`` wide), its start, targets and scenarios; the world carries the maze."""
+    if resolution <= 0:
+        raise ValueError(f"map resolution must be > 0 m, got {resolution}")
+    x_min, x_max, y_min, y_max = maze.bounds
+    ox, oy = x_min - margin, y_min - margin
+    cols = int(math.ceil((x_max - x_min + 2 * margin) / resolution - 1e-9))
+    rows = int(math.ceil((y_max - y_min + 2 * margin) / resolution - 1e-9))
+    gx, gy = np.meshgrid(ox + (np.arange(cols) + 0.5) * resolution, oy + (np.arange(rows) + 0.5) * resolution)
+    walls = np.zeros((rows, cols), dtype=bool)
+    half = thickness / 2
+    for x0, y0, x1, y1 in maze.wall_segments():
+        walls |= ((gx >= min(x0, x1) - half) & (gx <= max(x0, x1) + half)
+                  & (gy >= min(y0, y1) - half) & (gy <= max(y0, y1) + half))
+    cells = np.where(walls, 100, 0).astype(np.int8)
+    return World(maze.name, cells, resolution, (ox, oy, 0.0), start=maze.start, targets=dict(maze.targets),
+                 scenarios=dict(maze.scenarios), source=maze.source, maze=maze)

@@ -1,14 +1,16 @@
 """The reset request of ``<ns>/sim/reset``: a JSON object, validated field by field.
 
-Fields (all optional; an empty request resets to the bridge's scenario at the maze's start):
+Fields (all optional; an empty request resets to the bridge's scenario at the world's start, or,
+in a world without scenarios, toward a goal drawn from the free space reachable from the start):
 
-- ``scenario``: scenario number of the maze (sets goal and max_steps), or
-- ``goal``: ``[x, y]`` inside the maze, or ``null``: no goal, the episode ends only on a
+- ``scenario``: scenario number of the world (sets goal and max_steps), or
+- ``goal``: ``[x, y]`` inside the world, or ``null``: no goal, the episode ends only on a
   collision or a time-out (a tour: the goals come from elsewhere, one after another);
-- ``start``: ``[x, y, yaw]`` (default: the maze's start pose);
+- ``start``: ``[x, y, yaw]`` (default: the world's start pose);
 - ``seed``: integer in [0, 2**63) seeding start jitter and sensor noise;
 - ``max_steps``: integer episode length before a time-out, in [1, 100000];
-- ``jitter_xy``: start drawn uniformly within this radius (m), at most half a cell;
+- ``jitter_xy``: start drawn uniformly within this radius (m), at most half a maze cell (0.5 m in
+  other worlds);
   ``jitter_yaw``: yaw offset drawn uniformly in [-jitter_yaw, jitter_yaw] (rad), at most pi;
 - ``realism``: this episode's values of realism keys, ``{"lidar.dropout_prob": 0.12, ...}``
   (:data:`sim_bridge.realism.EPISODE_KEYS`, each within its config bounds).
@@ -25,9 +27,10 @@ from dataclasses import dataclass
 from typing import Any
 
 from hddpg.errors import ConfigError, HddpgError
+from hddpg.world import World
 from sim_bridge.config import SimConfig
-from sim_bridge.maze import Maze
 from sim_bridge.realism import episode_config
+from sim_bridge.simulator import DRAW_GOAL
 
 FIELDS = ("scenario", "goal", "start", "seed", "max_steps", "jitter_xy", "jitter_yaw", "realism")
 MAX_REQUEST_BYTES = 16384
@@ -35,6 +38,8 @@ MAX_REQUEST_BYTES = 16384
 MAX_SEED = 2**63
 MAX_STEPS = 100_000
 MAX_INT_DIGITS = 20
+MAX_JITTER = 0.5
+"""The largest ``jitter_xy`` (m) in a world that is not a maze."""
 
 
 class HugeInt:
@@ -61,7 +66,8 @@ class ResetRequest:
     """A validated reset request."""
 
     scenario: int | None
-    goal: tuple[float, float] | None
+    goal: tuple[float, float] | str | None
+    """The goal, None (none), or :data:`sim_bridge.simulator.DRAW_GOAL`."""
     start: tuple[float, float, float]
     seed: int | None
     max_steps: int
@@ -116,8 +122,12 @@ def _load(payload: bytes) -> Any:
         raise ResetError(f"request is not JSON ({err})") from err
 
 
-def parse_reset(payload: bytes, maze: Maze, default_scenario: int) -> ResetRequest:
-    """Validate a reset request's JSON bytes against ``maze``."""
+def _bounds_of(world: World) -> str:
+    return f"the {'maze' if world.maze is not None else 'world'} bounds {list(world.bounds)}"
+
+
+def parse_reset(payload: bytes, world: World, default_scenario: int | None) -> ResetRequest:
+    """Validate a reset request's JSON bytes against ``world``."""
     data = _load(payload)
     if not isinstance(data, dict):
         raise ResetError(f"request must be a JSON object, got {type(data).__name__}")
@@ -126,13 +136,17 @@ def parse_reset(payload: bytes, maze: Maze, default_scenario: int) -> ResetReque
         raise ResetError(f"unknown field '{unknown[0]}'; expected any of {', '.join(FIELDS)}")
     if "scenario" in data and "goal" in data:
         raise ResetError("give 'scenario' or 'goal', not both")
-    scenario = data.get("scenario", None if "goal" in data else default_scenario)
+    implied = None if "goal" in data or not world.scenarios else default_scenario
+    scenario = data.get("scenario", implied)
+    goal: tuple[float, float] | str | None
     if scenario is not None:
-        if isinstance(scenario, bool) or not isinstance(scenario, int) or scenario not in maze.scenarios:
-            known = ", ".join(str(k) for k in sorted(maze.scenarios))
+        if isinstance(scenario, bool) or not isinstance(scenario, int) or scenario not in world.scenarios:
+            known = ", ".join(str(k) for k in sorted(world.scenarios)) or "none (this world has no scenarios)"
             raise ResetError(f"'scenario' must be one of {known}, got {scenario!r}")
-        goal = maze.scenario_goal(scenario)
-        max_steps = maze.scenarios[scenario].max_steps
+        goal = world.scenario_goal(scenario)
+        max_steps = world.scenarios[scenario].max_steps
+    elif "goal" not in data:
+        goal, max_steps = DRAW_GOAL, 500
     else:
         g = data["goal"]
         if g is None:
@@ -141,25 +155,28 @@ def parse_reset(payload: bytes, maze: Maze, default_scenario: int) -> ResetReque
             raise ResetError(f"'goal' must be [x, y] or null, got {g!r}")
         else:
             goal = (_finite(g[0], "goal x"), _finite(g[1], "goal y"))
-            if not maze.inside(*goal):
-                raise ResetError(f"'goal' {list(goal)} lies outside the maze bounds {list(maze.bounds)}")
+            if not world.inside(*goal):
+                raise ResetError(f"'goal' {list(goal)} lies outside {_bounds_of(world)}")
         max_steps = 500
     if "max_steps" in data:
         max_steps = _integer(data["max_steps"], "max_steps", 1, MAX_STEPS,
                              f"a positive integer up to {MAX_STEPS}")
-    start = maze.start
+    start = world.start
     if "start" in data:
         s = data["start"]
         if not isinstance(s, list) or len(s) not in (2, 3):
             raise ResetError(f"'start' must be [x, y, yaw], got {s!r}")
         start = (_finite(s[0], "start x"), _finite(s[1], "start y"),
                  _finite(s[2], "start yaw") if len(s) == 3 else 0.0)
-        if not maze.inside(start[0], start[1]):
-            raise ResetError(f"'start' {s} lies outside the maze bounds {list(maze.bounds)}")
+        if not world.inside(start[0], start[1]):
+            raise ResetError(f"'start' {s} lies outside {_bounds_of(world)}")
     seed = data.get("seed")
     if seed is not None:
         seed = _integer(seed, "seed", 0, MAX_SEED - 1, "a non-negative integer below 2**63")
-    jitter_xy = _bounded(data, "jitter_xy", maze.cell_size / 2, "m (half a cell)")
+    if world.maze is not None:
+        jitter_xy = _bounded(data, "jitter_xy", world.maze.cell_size / 2, "m (half a cell)")
+    else:
+        jitter_xy = _bounded(data, "jitter_xy", MAX_JITTER, "m")
     jitter_yaw = _bounded(data, "jitter_yaw", math.pi, "rad")
     realism = _realism(data["realism"]) if "realism" in data else {}
-    return ResetRequest(scenario, goal, start, seed, max_steps, jitter_xy, jitter_yaw, realism)
+    return ResetRequest(scenario, goal, start, seed, max_steps, jitter_xy, jitter_yaw, realism)  # type: ignore[arg-type]

@@ -1,6 +1,7 @@
-"""The TurtleBot3 Waffle maze simulator, in process: physics, lidar, odometry and episode events.
+"""The TurtleBot3 Waffle simulator on any world, in process: physics, lidar, odometry and episode events.
 
-:class:`MazeSim` knows nothing of Zenoh. One :meth:`MazeSim.step` is one control period (0.2 s of
+:class:`MazeSim` knows nothing of Zenoh; it runs in a :class:`hddpg.world.World` (a maze, a map,
+a generated world). One :meth:`MazeSim.step` is one control period (0.2 s of
 simulated time by default): it maps (v, w) to wheel speeds, steps MuJoCo, casts the 360-beam
 lidar with ``mj_multiRay`` and decides the episode's event (collision by wall contact or by the
 lidar rule, goal reached, time-out). The same seed and the same commands give the same
@@ -20,11 +21,16 @@ import numpy as np
 from hddpg.errors import ConfigError
 from hddpg.observation import min_valid_range
 from sim_bridge.config import SimConfig
-from sim_bridge.maze import Maze
+from hddpg.world import World
+from sim_bridge.maze import Maze, maze_world
 from sim_bridge.model import LAGGED_SERVOS, build_model
 from sim_bridge.realism import ScanModel, WheelOdometry, episode_config, published_yaw_rate
 from hddpg.task import wrap_angle
+from sim_bridge.free_space import FreeSpace
+from sim_bridge.walls import SLACK, WINDOW, LidarTiles, WallBoxes, WallWindow
 
+DRAW_GOAL = "draw"
+"""A reset's goal drawn from the free space reachable from the start (a world without scenarios)."""
 COLLISION = "collision"
 GOAL = "goal"
 TIMEOUT = "timeout"
@@ -57,12 +63,23 @@ class StepResult:
 
 
 class MazeSim:
-    """One simulated Waffle in one maze."""
+    """One simulated Waffle in one world (a maze is rasterised into its world)."""
 
-    def __init__(self, maze: Maze, config: SimConfig | None = None) -> None:
-        self.maze = maze
+    def __init__(self, world: World | Maze, config: SimConfig | None = None) -> None:
         self.config = config or SimConfig()
         cfg = self.config
+        self.world = world if isinstance(world, World) else maze_world(world, cfg.walls.thickness)
+        if self.world.start is None:
+            raise ValueError(f"world '{self.world.name}' has no start pose (give one, or draw it from its free space)")
+        self.maze = self.world.maze
+        """The cell maze of the world, or None."""
+        self._free_space: FreeSpace | None = None
+        self._window: WallWindow | None = None
+        self._slots = 0
+        if self.maze is None:
+            self._wall_boxes = WallBoxes(self.world, self.free_space.seen_walls())
+            self._slots = self._wall_boxes.slots_needed(WINDOW + SLACK, self.free_space.robot_cells())
+            self._lidar_tiles = LidarTiles(self._wall_boxes, cfg.walls.height, cfg.lidar.range_max + 0.1)
         self.realism = episode_config(cfg)
         self._build(lagged=False)
         ratio = cfg.physics.control_period / self.model.opt.timestep
@@ -85,7 +102,8 @@ class MazeSim:
         self._ray_geom = np.zeros(0, dtype=np.int32)
         self._apply_realism(self.realism)
         self._clock_offset = 0.0
-        self.goal: tuple[float, float] | None = maze.targets[next(iter(maze.targets))]
+        targets = self.world.targets
+        self.goal: tuple[float, float] | None = targets[next(iter(targets))] if targets else None
         """The episode's goal (None: the episode ends only on a collision or a time-out)."""
         self.max_steps = 500
         self.step_count = 0
@@ -93,14 +111,23 @@ class MazeSim:
         self.done = False
         self.last_event: str | None = None
         self._contact = False
-        self.reset(goal=self.goal, start=maze.start)
+        self.reset(goal=self.goal, start=self.world.start)
 
     def _build(self, *, lagged: bool) -> None:
         """Compile the model (with the base servos' lag filters when ``lagged``)."""
-        self.model = build_model(self.maze, self.config, lagged=lagged)
+        self.model = build_model(self.world, self.config, lagged=lagged, slots=self._slots)
         self.data = mujoco.MjData(self.model)
         self._probe = mujoco.MjData(self.model)
         self._lagged = lagged
+        if self.maze is None:
+            self._window = WallWindow(self._wall_boxes, self.model, self.config.walls.height)
+
+    @property
+    def free_space(self) -> FreeSpace:
+        """The world's free space for the robot (computed on first use)."""
+        if self._free_space is None:
+            self._free_space = FreeSpace(self.world)
+        return self._free_space
 
     def _apply_realism(self, rc: SimConfig) -> None:
         """Take one episode's realism values: lidar grid and model, odometry, latency, lag (a
@@ -158,10 +185,11 @@ class MazeSim:
         return float(v), float(qv[2])
 
     # ------------------------------------------------------------------ episodes
-    def reset(self, *, goal: tuple[float, float] | None, start: tuple[float, float, float] | None = None,
+    def reset(self, *, goal: tuple[float, float] | str | None, start: tuple[float, float, float] | None = None,
               seed: int | None = None, max_steps: int = 500, jitter_xy: float = 0.0,
               jitter_yaw: float = 0.0, realism: dict[str, Any] | None = None) -> Pose:
-        """Start a new episode at ``start`` (default: the maze's), optionally jittered.
+        """Start a new episode at ``start`` (default: the world's), optionally jittered, toward
+        ``goal`` (:data:`DRAW_GOAL`: one drawn with ``seed`` from the free space reachable from the start).
 
         ``jitter_xy`` draws the start uniformly in a disc of that radius around ``start`` and
         ``jitter_yaw`` adds a uniform yaw in [-jitter_yaw, jitter_yaw]; both use ``seed``, which
@@ -173,13 +201,13 @@ class MazeSim:
         """
         rc = episode_config(self.config, realism) if realism else episode_config(self.config)
         rng = np.random.default_rng(seed)
-        x, y, yaw = start if start is not None else self.maze.start
+        x, y, yaw = start if start is not None else self.world.start  # type: ignore[misc]
         if jitter_xy > 0:
             r = jitter_xy * math.sqrt(rng.uniform())
             a = rng.uniform(-math.pi, math.pi)
             x0, y0 = x, y
             x, y = x + r * math.cos(a), y + r * math.sin(a)
-            if not self.maze.inside(x, y) or self.maze.crosses_wall((x0, y0), (x, y)):
+            if not self.world.inside(x, y) or self.world.crosses_wall((x0, y0), (x, y)):
                 raise StartPoseError(f"'jitter_xy' {jitter_xy} drew the start ({x:.3f}, {y:.3f}) outside "
                                      f"the maze or across a wall from ({x0:.3f}, {y0:.3f}); use a smaller "
                                      "jitter_xy or another seed")
@@ -188,6 +216,8 @@ class MazeSim:
         yaw = wrap_angle(yaw)
         if self._pose_touches_wall(x, y, yaw):
             raise StartPoseError(f"start pose ({x:.3f}, {y:.3f}, {yaw:.3f}) puts the chassis into a wall")
+        if isinstance(goal, str):
+            goal = self.free_space.draw_goal(rng, (x, y))
         now = self.time
         self._apply_realism(rc)
         self._clock_offset = now
@@ -195,6 +225,8 @@ class MazeSim:
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         d.qpos[0:3] = (x, y, yaw)
+        if self._window is not None:
+            self._window.place(x, y)
         mujoco.mj_forward(m, d)
         self._odometry.reset((x, y, yaw), rng)
         self._odom_time = self.time
@@ -211,9 +243,14 @@ class MazeSim:
     def _pose_touches_wall(self, x: float, y: float, yaw: float) -> bool:
         probe = self._probe
         probe.qpos[0:3] = (x, y, yaw)
+        if self._window is not None:
+            self._window.place(x, y)
         mujoco.mj_kinematics(self.model, probe)
         mujoco.mj_collision(self.model, probe)
-        return _chassis_in_contact(probe, self._chassis)
+        touches = _chassis_in_contact(probe, self._chassis)
+        if self._window is not None:  # back around the robot
+            self._window.place(float(self.data.qpos[0]), float(self.data.qpos[1]))
+        return touches
 
     # ------------------------------------------------------------------ stepping
     def set_command(self, v: float, w: float) -> None:
@@ -247,6 +284,8 @@ class MazeSim:
         """Step the physics ``n_physics_steps`` times, watching for wall contact every odom period."""
         left = n_physics_steps
         while left > 0:
+            if self._window is not None:
+                self._window.follow(float(self.data.qpos[0]), float(self.data.qpos[1]))
             chunk = min(left, self.steps_per_odom)
             mujoco.mj_step(self.model, self.data, chunk)
             left -= chunk
@@ -337,7 +376,8 @@ class MazeSim:
         np.subtract(self._beam_cos * cy, self._beam_sin * sy, out=self._ray_vec[:, 0])
         np.add(self._beam_sin * cy, self._beam_cos * sy, out=self._ray_vec[:, 1])
         lc = self.config.lidar
-        mujoco.mj_multiRay(self.model, d, origin, self._ray_vec.reshape(-1), self._geomgroup, 1, -1,
+        walls = (self.model, d) if self._window is None else self._lidar_tiles.at(origin[0], origin[1])
+        mujoco.mj_multiRay(*walls, origin, self._ray_vec.reshape(-1), self._geomgroup, 1, -1,
                            self._ray_geom, self._ray_dist, None, len(self._ray_geom), lc.range_max)
         ranges = self._ray_dist.astype(np.float32)
         ranges[(self._ray_geom < 0) | (self._ray_dist > lc.range_max)] = np.inf

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from serving import BUNDLE
-from sim_bridge.maze import load_maze, parse_maze
+from sim_bridge.maze import load_maze, maze_world, parse_maze
 from test_maze import SMALL  # a maze of one's own: two by two cells
 from trainer.checkpoint import read_episodes
 from trainer.episode_draw import MazeDraw
@@ -86,7 +86,7 @@ def test_evaluate_pairs_within_a_number_of_cell_moves():
 def test_a_reset_without_a_goal_ends_only_on_collision_or_time_out():
     from sim_bridge.reset import ResetError, parse_reset
 
-    maze = load_maze("paper")
+    maze = maze_world(load_maze("paper"), 0.1)
     req = parse_reset(b'{"goal": null, "max_steps": 3000}', maze, 1)
     assert req.goal is None and req.max_steps == 3000 and req.scenario is None
     with pytest.raises(ResetError, match=r"'goal' must be \[x, y\] or null, got 'S2'"):

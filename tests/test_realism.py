@@ -11,7 +11,7 @@ from conftest import REAL_BAG_DIRS, REPO
 from hddpg.config import load
 from hddpg.errors import ConfigError
 from sim_bridge.config import SimConfig
-from sim_bridge.maze import load_maze
+from sim_bridge.maze import load_maze, maze_world
 from sim_bridge.realism import dropout_mask, episode_config
 from sim_bridge.realism_fit import BagData, fit_beams, fit_response, read_bag
 from sim_bridge.reset import ResetError, parse_reset
@@ -134,14 +134,15 @@ def test_the_ideal_sim_is_unchanged_by_the_realism_options(maze):
 
 
 def test_a_reset_takes_realism_values_and_refuses_bad_ones(maze):
-    req = parse_reset(b'{"realism": {"lidar.dropout_prob": 0.2, "base.latency": 0.05}}', maze, 1)
+    world = maze_world(maze, SimConfig().walls.thickness)
+    req = parse_reset(b'{"realism": {"lidar.dropout_prob": 0.2, "base.latency": 0.05}}', world, 1)
     assert req.realism == {"lidar.dropout_prob": 0.2, "base.latency": 0.05}
     with pytest.raises(ResetError, match="'realism'.*lidar.dropout_prob.*<= 0.9"):
-        parse_reset(b'{"realism": {"lidar.dropout_prob": 2}}', maze, 1)
+        parse_reset(b'{"realism": {"lidar.dropout_prob": 2}}', world, 1)
     with pytest.raises(ResetError, match="'realism'.*'physics.timestep' is unknown"):
-        parse_reset(b'{"realism": {"physics.timestep": 0.001}}', maze, 1)
+        parse_reset(b'{"realism": {"physics.timestep": 0.001}}', world, 1)
     with pytest.raises(ResetError, match="'realism' must be an object"):
-        parse_reset(b'{"realism": [1, 2]}', maze, 1)
+        parse_reset(b'{"realism": [1, 2]}', world, 1)
     sim = MazeSim(maze)
     with pytest.raises(ConfigError, match="base.latency"):
         sim.reset(goal=(-2.5, 2.5), realism={"base.latency": 0.5})

@@ -11,7 +11,7 @@ import pytest
 
 from hddpg.config import load
 from sim_bridge.config import SimConfig
-from sim_bridge.maze import load_maze
+from sim_bridge.maze import load_maze, maze_world
 from sim_bridge.model import export_mjcf
 from sim_bridge.simulator import COLLISION, GOAL, TIMEOUT, MazeSim, StartPoseError
 
@@ -158,7 +158,7 @@ def test_scene_loads_and_steps_without_mujoco_warnings(sim):
 
 
 def test_exported_mjcf_opens_in_mujoco(tmp_path: Path, maze):
-    scene = export_mjcf(maze, SimConfig(), tmp_path)
+    scene = export_mjcf(maze_world(maze, SimConfig().walls.thickness), SimConfig(), tmp_path)
     model = mujoco.MjModel.from_xml_path(str(scene))
     assert model.nu == 3
     assert mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "lidar") >= 0

@@ -19,13 +19,13 @@ from conftest import connect
 from hddpg import keys
 from hddpg.messages import MARKER_CYLINDER, MARKER_DELETE, MARKER_SPHERE
 from hddpg.sim_link import SimLink
+from hddpg.world import OCCUPIED
 from hddpg.zenoh_link import declare_latched_subscriber, free_port, loopback, make_config, open_session
 from policy_server.recording import open_recording
 from policy_server.visuals import PolicyVisuals
 from serving import Server
-from sim_bridge.maze import load_maze
+from sim_bridge.maze import MAP_RESOLUTION, load_maze, maze_world
 from sim_bridge.process import BridgeProcess
-from sim_bridge.visuals import MAP_RESOLUTION, OCCUPIED, occupancy
 from viewer.scene import draw_scene, in_map, scene_at
 from waiting import flushed_messages, wait_for_route, wait_until
 
@@ -38,7 +38,8 @@ def _cell(cells: np.ndarray, origin: tuple[float, float], x: float, y: float, re
 
 def test_the_map_is_the_maze_at_5_cm():
     maze = load_maze("paper")
-    cells, origin = occupancy(maze, thickness=0.1)
+    world = maze_world(maze, thickness=0.1)
+    cells, origin = world.cells, world.origin[:2]
     assert MAP_RESOLUTION <= 0.05 and cells.shape == (204, 204) and origin == (-5.1, -5.1)
     assert _cell(cells, origin, 0.5, 0.5, MAP_RESOLUTION) == 0  # the start cell's centre is free
     assert _cell(cells, origin, -4.99, 0.5, MAP_RESOLUTION) == OCCUPIED  # the outer wall

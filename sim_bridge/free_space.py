@@ -1,0 +1,157 @@
+"""Where the robot fits in a world: clearance, the reachable free space, narrow passages, draws.
+
+The robot is a disc of :data:`ROBOT_RADIUS`, the Waffle footprint's circumscribed radius about
+``base_footprint`` (the point poses name, and the robot turns about): a pose with that clearance
+is collision-free at any heading. A cell is *passable* with that clearance, *roomy* with
+:data:`MARGIN` more; starts and goals are drawn from roomy cells, paths run over passable ones
+(8-connected). A *narrow passage* is a band of passable but not roomy cells that joins two roomy
+regions: the robot fits through it with less than the margin to spare.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from hddpg.world import World
+
+FOOTPRINT = (0.281, 0.306)
+"""The Waffle's footprint, length x width (m), centred 0.064 m behind base_footprint."""
+ROBOT_RADIUS = math.hypot(FOOTPRINT[0] / 2 + 0.064, FOOTPRINT[1] / 2)
+"""0.255 m: the farthest point of the footprint from base_footprint."""
+MARGIN = 0.05
+"""Clearance (m) beyond :data:`ROBOT_RADIUS` that starts and goals keep."""
+GOAL_DISTANCE = 1.0
+"""A drawn goal lies at least this far (m) from the start when the reachable space allows it."""
+EIGHT = np.ones((3, 3), dtype=bool)
+
+
+@dataclass(frozen=True)
+class Passage:
+    """A narrow passage: its narrowest point and the free width there (m)."""
+
+    x: float
+    y: float
+    width: float
+
+
+class FreeSpaceError(ValueError):
+    """No free space where one was asked for (no start cell, no goal to draw)."""
+
+
+class FreeSpace:
+    """The clearance of every cell of ``world`` and what follows from it."""
+
+    def __init__(self, world: World, radius: float = ROBOT_RADIUS, margin: float = MARGIN) -> None:
+        self.world = world
+        self.radius = radius
+        self.margin = margin
+        free = np.pad(~world.walls, 1, constant_values=False)  # off the grid is a wall
+        self.clearance = (ndimage.distance_transform_edt(free)[1:-1, 1:-1] - 0.5) * world.resolution
+        """Distance (m) from each cell's centre to the nearest wall cell's surface (<= 0 in walls)."""
+        self.passable = self.clearance >= radius
+        self.roomy = self.clearance >= radius + margin
+        self.labels, _ = ndimage.label(self.passable, structure=EIGHT)
+
+    def robot_cells(self) -> np.ndarray:
+        """Cells base_footprint may lie in with the chassis clear of walls: free cells within
+        :data:`ROBOT_RADIUS` of a passable one (of a pose that fits at any heading)."""
+        reach = int(math.ceil(self.radius / self.world.resolution))
+        near = ndimage.binary_dilation(self.passable, iterations=reach) if reach else self.passable
+        return near & ~self.world.walls
+
+    def seen_walls(self) -> np.ndarray:
+        """Wall cells that touch the free space the robot can be in (free cells joined side by
+        side to :meth:`robot_cells`): what a lidar on the robot can ever hit."""
+        labels, _ = ndimage.label(~self.world.walls)
+        kept = np.unique(labels[self.robot_cells()])
+        around = np.isin(labels, kept[kept > 0])
+        return self.world.walls & ndimage.binary_dilation(around, EIGHT)
+
+    def _cell(self, point: tuple[float, float]) -> tuple[int, int] | None:
+        r, c = self.world.cells_of(np.array([point]))
+        if 0 <= r[0] < self.world.rows and 0 <= c[0] < self.world.cols:
+            return int(r[0]), int(c[0])
+        return None
+
+    def clearance_at(self, point: tuple[float, float]) -> float:
+        """The clearance (m) of the cell holding ``point`` (0 off the grid)."""
+        cell = self._cell(point)
+        return 0.0 if cell is None else float(self.clearance[cell])
+
+    def component(self, point: tuple[float, float]) -> int:
+        """The label of the passable region holding ``point`` (0: none)."""
+        cell = self._cell(point)
+        return 0 if cell is None else int(self.labels[cell])
+
+    def reachable(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
+        """Whether a path of passable cells joins ``a`` and ``b``."""
+        k = self.component(a)
+        return k > 0 and k == self.component(b)
+
+    def _draw_cell(self, rng: np.random.Generator, allowed: np.ndarray) -> tuple[float, float]:
+        rows, cols = np.nonzero(allowed)
+        k = int(rng.integers(len(rows)))
+        u = (cols[k] + rng.uniform(0.25, 0.75)) * self.world.resolution
+        v = (rows[k] + rng.uniform(0.25, 0.75)) * self.world.resolution
+        p = self.world.to_world(np.array([[u, v]]))[0]
+        return float(p[0]), float(p[1])
+
+    def draw_start(self, rng: np.random.Generator) -> tuple[float, float, float]:
+        """A roomy pose in the largest passable region, with a uniform yaw."""
+        sizes = np.bincount(self.labels.ravel())
+        sizes[0] = 0
+        allowed = self.roomy & (self.labels == int(np.argmax(sizes))) if sizes.any() else self.roomy
+        if not allowed.any():
+            raise FreeSpaceError(f"world '{self.world.name}' has no cell {self.radius + self.margin:.3f} m "
+                                 "from every wall for a start")
+        x, y = self._draw_cell(rng, allowed)
+        return x, y, float(rng.uniform(-math.pi, math.pi))
+
+    def draw_goal(self, rng: np.random.Generator, start: tuple[float, float]) -> tuple[float, float]:
+        """A roomy point reachable from ``start``, at least :data:`GOAL_DISTANCE` away when there is one."""
+        k = self.component(start)
+        allowed = self.roomy & (self.labels == k) if k else np.zeros_like(self.roomy)
+        if not allowed.any():
+            raise FreeSpaceError(f"no roomy free space reachable from the start ({start[0]:.2f}, {start[1]:.2f}) "
+                                 f"in world '{self.world.name}' to draw a goal from")
+        far = allowed & (self._distance_from(start) >= GOAL_DISTANCE)
+        return self._draw_cell(rng, far if far.any() else allowed)
+
+    def _distance_from(self, point: tuple[float, float]) -> np.ndarray:
+        """Straight-line distance (m) from ``point`` to every cell's centre."""
+        g = self.world.to_grid(np.array([point]))[0] / self.world.resolution
+        rows, cols = np.indices(self.clearance.shape)
+        return np.hypot(cols + 0.5 - g[0], rows + 0.5 - g[1]) * self.world.resolution
+
+    def narrow_passages(self) -> list[Passage]:
+        """The bands of passable, not roomy cells joining two roomy regions, each at its narrowest
+        ridge point (a cell at least as clear as both neighbours across some direction)."""
+        roomy_labels, _ = ndimage.label(self.roomy, structure=EIGHT)
+        band_labels, n = ndimage.label(self.passable & ~self.roomy, structure=EIGHT)
+        ridge = _ridge(self.clearance) & (band_labels > 0)
+        out = []
+        for k, where in enumerate(ndimage.find_objects(band_labels), start=1):
+            grown = tuple(slice(max(s.start - 1, 0), s.stop + 1) for s in where)
+            band = band_labels[grown] == k
+            touching = np.unique(roomy_labels[grown][ndimage.binary_dilation(band, EIGHT) & ~band])
+            if np.count_nonzero(touching) < 2:
+                continue
+            crest = ridge[grown] & band
+            values = np.where(crest if crest.any() else band, self.clearance[grown], np.inf)
+            r, c = np.unravel_index(int(np.argmin(values)), values.shape)
+            x, y = self.world.cell_center(r + grown[0].start, c + grown[1].start)
+            out.append(Passage(x, y, 2.0 * float(values[r, c])))
+        return out
+
+
+def _ridge(field: np.ndarray) -> np.ndarray:
+    """Cells at least as large as both neighbours along a row, a column or a diagonal."""
+    p = np.pad(field, 1, constant_values=-np.inf)
+    c = p[1:-1, 1:-1]
+    pairs = [(p[1:-1, :-2], p[1:-1, 2:]), (p[:-2, 1:-1], p[2:, 1:-1]),
+             (p[:-2, :-2], p[2:, 2:]), (p[:-2, 2:], p[2:, :-2])]
+    return np.logical_or.reduce([(c >= a) & (c >= b) for a, b in pairs])
