@@ -286,6 +286,8 @@ class Grid:
     resolution: float
     origin: tuple[float, float]
     cells: np.ndarray
+    yaw: float = 0.0
+    """The origin's rotation about z (map_server's third origin value)."""
 
 
 @dataclass(frozen=True)
@@ -350,7 +352,7 @@ def decode_grid(payload: bytes) -> Grid:
         raise DecodeError(f"{OCCUPANCY_GRID}: {data.size} cells for a {info.width} x {info.height} grid")
     return Grid(stamp_ns(msg.header.stamp), msg.header.frame_id, float(info.resolution),
                 (float(info.origin.position.x), float(info.origin.position.y)),
-                data.reshape(info.height, info.width))
+                data.reshape(info.height, info.width), yaw_of(info.origin.orientation))
 
 
 def _marker(stamp: int, frame_id: str, m: MarkerSpec) -> object:
@@ -381,3 +383,78 @@ def decode_markers(payload: bytes) -> list[MarkerSpec]:
                        (float(m.color.r), float(m.color.g), float(m.color.b), float(m.color.a)),
                        tuple((float(p.x), float(p.y), float(p.z)) for p in m.points), int(m.action), m.text)
             for m in msg.markers]
+
+
+BOOL = "std_msgs/msg/Bool"
+DIAGNOSTIC_ARRAY = "diagnostic_msgs/msg/DiagnosticArray"
+GOAL_STATUS_ARRAY = "action_msgs/msg/GoalStatusArray"
+DIAGNOSTIC_OK, DIAGNOSTIC_WARN, DIAGNOSTIC_ERROR, DIAGNOSTIC_STALE = 0, 1, 2, 3
+"""``diagnostic_msgs/msg/DiagnosticStatus`` levels."""
+GOAL_EXECUTING, GOAL_SUCCEEDED, GOAL_CANCELED, GOAL_ABORTED = 2, 4, 5, 6
+"""``action_msgs/msg/GoalStatus`` codes."""
+
+
+def encode_bool(value: bool) -> bytes:
+    """A ``std_msgs/msg/Bool``."""
+    return encode(_T[BOOL](data=bool(value)), BOOL)
+
+
+def decode_bool(payload: bytes) -> bool:
+    """Decode a ``std_msgs/msg/Bool`` payload (:class:`DecodeError` when it is not one)."""
+    if len(payload) < 5 or len(payload) > 8:
+        raise DecodeError(f"{BOOL}: {len(payload)} bytes, expected 5 to 8")
+    return bool(decode(payload, BOOL).data)
+
+
+@dataclass(frozen=True)
+class Diagnostic:
+    """One ``diagnostic_msgs/msg/DiagnosticStatus``: level, name, message and key-value pairs."""
+
+    level: int
+    name: str
+    message: str
+    values: tuple[tuple[str, str], ...]
+    hardware_id: str = ""
+
+
+def encode_diagnostics(stamp: int, statuses: list[Diagnostic]) -> bytes:
+    """A ``diagnostic_msgs/msg/DiagnosticArray`` of ``statuses``."""
+    kv, st = _T["diagnostic_msgs/msg/KeyValue"], _T["diagnostic_msgs/msg/DiagnosticStatus"]
+    msg = _T[DIAGNOSTIC_ARRAY](header=_Header(stamp=_time(stamp), frame_id=""), status=[
+        st(level=np.uint8(d.level), name=d.name, message=d.message, hardware_id=d.hardware_id,
+           values=[kv(key=k, value=v) for k, v in d.values]) for d in statuses])
+    return encode(msg, DIAGNOSTIC_ARRAY)
+
+
+def decode_diagnostics(payload: bytes) -> list[Diagnostic]:
+    """Decode a DiagnosticArray payload."""
+    msg = decode(payload, DIAGNOSTIC_ARRAY)
+    return [Diagnostic(int(s.level), s.name, s.message, tuple((v.key, v.value) for v in s.values), s.hardware_id)
+            for s in msg.status]
+
+
+@dataclass(frozen=True)
+class GoalState:
+    """One goal's ``action_msgs/msg/GoalStatus``: its id (16 bytes), when it was accepted, its code."""
+
+    goal_id: bytes
+    stamp_ns: int
+    status: int
+
+
+def encode_goal_status(statuses: list[GoalState]) -> bytes:
+    """An ``action_msgs/msg/GoalStatusArray``."""
+    info, uuid = _T["action_msgs/msg/GoalInfo"], _T["unique_identifier_msgs/msg/UUID"]
+    msg = _T[GOAL_STATUS_ARRAY](status_list=[
+        _T["action_msgs/msg/GoalStatus"](
+            goal_info=info(goal_id=uuid(uuid=np.frombuffer(g.goal_id.ljust(16, b"\0")[:16], dtype=np.uint8)),
+                           stamp=_time(g.stamp_ns)), status=np.int8(g.status))
+        for g in statuses])
+    return encode(msg, GOAL_STATUS_ARRAY)
+
+
+def decode_goal_status(payload: bytes) -> list[GoalState]:
+    """Decode a GoalStatusArray payload."""
+    msg = decode(payload, GOAL_STATUS_ARRAY)
+    return [GoalState(bytes(s.goal_info.goal_id.uuid), stamp_ns(s.goal_info.stamp), int(s.status))
+            for s in msg.status_list]

@@ -2,22 +2,27 @@
 
 Feeds: 'bridge' (default) uses the zenoh-bridge-ros2dds key layout ([NS/]scan, [NS/]odom,
 [NS/]cmd_vel), as the simulator does; 'rmw' uses rmw_zenoh keys (<domain>/<topic>/<type>/<hash>)
-and attaches rmw_zenoh's metadata to every command. A new goal can come at run time on
-[NS/]goal_pose (PoseStamped in the odometry's frame, 'odom' by default; other frames and goals
-outside the workspace are refused, see the console and the status).
-Publishing 'true' on [NS/]policy/estop latches zero velocity; only an explicit 'false', '0' or
-'clear' clears it (anything else, an empty payload or a delete included, latches it).
+and attaches rmw_zenoh's metadata to every command. Without a goal the server stands still
+and says it waits for one; goals come on [NS/]goal_pose (PoseStamped in 'map', as RViz's and
+Foxglove's 2D Goal Pose send them, or 'odom'; goals in other frames, outside the workspace, in a
+wall of the map or unreachable on it are refused, see the console and the status).
+A std_msgs/msg/Bool true (or the word 'true') on [NS/]policy/estop latches zero velocity; only
+an explicit false ('false', '0', 'clear') clears it (anything else, an empty payload or a delete
+included, latches it). Goal outcomes: action_msgs/msg/GoalStatusArray on [NS/]policy/goal_status;
+status: diagnostic_msgs/msg/DiagnosticArray on [NS/]policy/diagnostics. docs/robot.md has all keys.
 Every state change is logged; no scan for a few seconds is a warning naming the key. Against a
 lockstep sim (hddpg sim), the zero command sent with that warning makes the sim take its first step.
 Status JSON is published on [NS/]policy/status; a liveliness token on [NS/]policy/alive.
-With --localize the odometry's drift is corrected on every scan by matching it against the map
-(nav_msgs/OccupancyGrid on [NS/]map, latched, as hddpg sim and a ROS map_server publish it).
+Once a map comes (nav_msgs/OccupancyGrid on [NS/]map, latched, as hddpg sim and a ROS map_server
+publish it) and the robot publishes no map -> odom of its own on tf, the odometry's drift is
+corrected on every scan by matching it against the map, and that map -> odom is published on tf
+(--localize: wait for the map before driving; --no-localize: never).
 
 examples:
   hddpg serve --bundle models/hddpg_s1 --goal -2.5,2.5 --namespace sim
   hddpg serve --bundle models/hddpg_s1 --goal -2.5,2.5 --connect tcp/192.168.1.20:7447
   hddpg serve --bundle models/hddpg_s1 --goal 1.0,0.5 --feed rmw --domain 0
-  hddpg serve --bundle models/hddpg_s1 --goal -2.5,2.5 --namespace sim --localize
+  hddpg serve --bundle models/hddpg_maze --namespace sim     # then send goals from RViz or Foxglove
 """
 
 from __future__ import annotations
@@ -38,15 +43,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of ``hddpg serve``."""
     parser.add_argument("--bundle", required=True, help="policy bundle folder (policy.yaml + ONNX)")
     parser.add_argument("--goal", type=parse_point, metavar="X,Y",
-                        help="goal in the odom frame, e.g. --goal -2.5,2.5 (else wait for goal_pose)")
+                        help="a first goal in the odom frame, e.g. --goal -2.5,2.5, for the sim (else stand "
+                             "still until one comes on goal_pose)")
     parser.add_argument("--feed", choices=("bridge", "rmw"), default="bridge", help="key layout (default: bridge)")
     parser.add_argument("--domain", type=int, default=0, help="ROS domain id of the rmw feed")
     parser.add_argument("--twist-stamped", action="store_true",
                         help="publish geometry_msgs/msg/TwistStamped on cmd_vel (ROS 2 Jazzy robots; "
                              "= --set cmd_type=twist_stamped)")
-    parser.add_argument("--localize", action="store_true",
-                        help="correct the odometry's drift against the map on [NS/]map (an OccupancyGrid; "
-                             "= --set localize.enabled=true)")
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--localize", action="store_const", const="on", dest="localize",
+                       help="wait for the map on [NS/]map and always correct the odometry against it "
+                            "(= --set localize.mode=on; the default, auto, does once a map has come)")
+    where.add_argument("--no-localize", action="store_const", const="off", dest="localize",
+                       help="never correct the odometry against a map (= --set localize.mode=off)")
     parser.add_argument("--config", action="append", default=[], metavar="FILE",
                         help="YAML serve config (see policy_server/configs/default.yaml)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -71,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
 
     serve_cfg = cfgmod.load(ServeConfig, args.config, args.set)
     if args.localize:
-        serve_cfg.localize.enabled = True
+        serve_cfg.localize.mode = args.localize
     bundle = Bundle.load(args.bundle, trusted_key=args.public_key or serve_cfg.trusted_key or None)
     try:
         controller = NavigationController(bundle, serve_cfg, goal=args.goal)

@@ -11,14 +11,13 @@ from hddpg.config import option
 class LocalizeConfig:
     """Scan-to-map correction of the odometry's drift (:mod:`policy_server.localizer`)."""
 
-    enabled: bool = option(False, "correct the odometry against the map: the pose the policies, the arrival stop "
-                                  "and the status use is the odometry moved by a scan-to-map match (needs the "
-                                  "map on map_key; until it comes the robot stays stopped, state 'no_map')")
+    mode: str = option("auto", "correct the odometry against the map by a scan-to-map match and publish the "
+                               "map -> odom it finds on tf: 'auto' does once a map has come and as long as no "
+                               "map -> odom comes from the robot on tf (AMCL, slam_toolbox); 'on' always (the robot "
+                               "stays stopped, state 'no_map', until the map comes); 'off' never",
+                       choices=("auto", "on", "off"))
     map_key: str = option("map", "key of the nav_msgs/msg/OccupancyGrid, under the namespace (latched: a map "
-                                 "published before the server started is fetched); its frame is the odometry's "
-                                 "at the start")
-    lidar_x: float = option(-0.064, "the lidar's position ahead of base_footprint (m; TurtleBot3 Waffle: 0.064 "
-                                    "behind)")
+                                 "published before the server started is fetched), in frame 'map'")
     stride: int = option(2, "match every stride-th valid beam", min=1)
     iterations: int = option(6, "Gauss-Newton steps per scan", min=1)
     inlier_distance: float = option(0.10, "beam endpoints farther than this from the walls (m) are left out",
@@ -63,6 +62,74 @@ class GuardConfig:
 
 
 @dataclass
+class RobotConfig:
+    """The robot's body, as the collision monitor and the localiser see it."""
+
+    footprint: list[float] = option([-0.2045, 0.0765, -0.153, 0.153],
+                                    "the body's outline in base_footprint: [x_min, x_max, y_min, y_max] (m; "
+                                    "TurtleBot3 Waffle: 0.281 x 0.306 m, its centre 0.064 m behind the wheel axis)")
+    lidar_x: float = option(-0.064, "the lidar's position ahead of base_footprint (m; TurtleBot3 Waffle: 0.064 "
+                                    "behind)")
+
+
+@dataclass
+class MonitorConfig:
+    """The collision monitor on the raw scan and the footprint (:mod:`policy_server.collision_monitor`)."""
+
+    enabled: bool = option(True, "slow down or stop every command (the policy's and the recoveries') that would "
+                                 "bring the body within the margin of a scan point")
+    time_before_collision: float = option(1.0, "a command is scaled down so that, kept up, it would bring the body "
+                                               "to the margin no sooner than this (s)", min=0.05)
+    margin: float = option(0.04, "the distance (m) the body keeps from every scan point", min=0.0)
+    min_scale: float = option(0.1, "below this share of the command the robot stops instead", min=0.0, max=1.0)
+
+
+@dataclass
+class RecoveryConfig:
+    """The progress checker and the recoveries (:mod:`policy_server.recovery`)."""
+
+    enabled: bool = option(True, "no progress toward the goal for progress_timeout starts a recovery; after "
+                                 "max_recoveries the goal is aborted with its reason")
+    progress_timeout: float = option(15.0, "seconds of robot time without progress that start a recovery", min=0.5)
+    min_progress: float = option(0.3, "progress is the distance to the goal (geodesic on the map when there is one) "
+                                      "falling by this much (m) below its best", min=0.01)
+    max_recoveries: int = option(4, "recoveries without progress before the goal is aborted", min=0)
+    behaviours: list[str] = option(["back_up", "spin", "replan", "map_subgoal"],
+                                   "the recoveries in the order they are tried, cycling: back_up (reverse within "
+                                   "the free space the scan shows), spin (turn toward the most open side), "
+                                   "replan (ask the high level again), map_subgoal (follow the map's shortest "
+                                   "path for one subgoal; needs a map, else a replan)")
+    back_up_distance: float = option(0.25, "how far back_up reverses (m)", min=0.0)
+    back_up_speed: float = option(0.08, "back_up's speed (m/s)", min=0.01)
+    spin_angle: float = option(1.57, "how far spin turns (rad)", min=0.0)
+    spin_speed: float = option(0.8, "spin's turn rate (rad/s)", min=0.05)
+
+
+@dataclass
+class MapConfig:
+    """What the server accepts on map and how it checks goals and scans against it."""
+
+    max_cells: int = option(4_000_000, "maps with more cells are refused (the digest's memory and time are "
+                                       "bounded by this: 100 x 100 m at 0.05 m)", min=1)
+    min_resolution: float = option(0.01, "maps finer than this (m per cell) are refused", min=1e-4)
+    clearance: float = option(0.2, "a goal must lie this far from walls and unknown space (m; the Waffle's half "
+                                   "width and a margin)", min=0.0)
+    unknown_is_wall: bool = option(True, "unknown cells (-1) count as walls for goals, sight and paths")
+    goal_policy: str = option("refuse", "a goal the map rules out (in a wall, too near one, or unreachable): "
+                                        "'refuse' it with the reason, or 'nearest' move it to the nearest free point "
+                                        "reachable from the robot", choices=("refuse", "nearest"))
+    agreement_window: int = option(25, "scans over which the scan's agreement with the map is judged", min=1)
+    min_agreement: float = option(0.7, "below this share of scan points lying on the map's walls, over the whole "
+                                       "window, the map disagrees with the world (the paper maze's own map: 0.97 "
+                                       "and more under the realism preset; moved by 1 m, mirrored or turned: 0.62 "
+                                       "and less)", min=0.0, max=1.0)
+    on_disagreement: str = option("stop", "what a map that disagrees with the scans makes the server do: 'stop' "
+                                          "(state 'map_mismatch', stopped until the scans agree again) or 'ignore' "
+                                          "(drive without the map: odometry pose, no subgoal filter)",
+                                  choices=("stop", "ignore"))
+
+
+@dataclass
 class ServeConfig:
     """Safety and reporting settings of ``hddpg serve``."""
 
@@ -87,13 +154,22 @@ class ServeConfig:
     workspace: list[float] = option([], "goals must lie in [x_min, x_max, y_min, y_max] "
                                         "(empty: the bundle's training workspace)")
     latency_window: int = option(10_000, "scans over which latency percentiles are reported", min=1)
-    goal_frame: str = option("odom", "goal_pose is taken in this frame only (the odometry's); others are refused")
+    control_period: float = option(0.2, "the policy steps once per this much robot time (s), on the newest scan and "
+                                        "odometry, whatever the scan rate; the bundles were trained at 0.2 s",
+                                   min=0.01)
+    goal_frames: list[str] = option(["map", "odom"], "goal_pose is taken in these frames; 'map' goals need a "
+                                                     "map -> odom (the server's localiser, the robot's tf, or "
+                                                     "tf_static); goals in other frames are refused")
     cmd_type: str = option("twist", "message published on cmd_vel: geometry_msgs Twist, or TwistStamped "
                                     "(ROS 2 Jazzy robots)", choices=("twist", "twist_stamped"))
     quiet_warning: float = option(3.0, "no scan for this long (s): warn on the console, naming the key, and "
                                        "send a zero command (which wakes a lockstep sim)", min=0.1)
     trusted_key: str = option("", "ed25519 public key (PEM): serve only bundles signed by it "
                                   "(empty: any bundle whose SHA256SUMS matches)")
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    monitor: MonitorConfig = field(default_factory=MonitorConfig)
+    recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
+    map: MapConfig = field(default_factory=MapConfig)
     localize: LocalizeConfig = field(default_factory=LocalizeConfig)
     sight: SightConfig = field(default_factory=SightConfig)
     guard: GuardConfig = field(default_factory=GuardConfig)

@@ -1,23 +1,25 @@
-"""The navigation controller: messages in, velocity commands out, with every safety rule.
+"""The navigation controller: messages in, velocity commands out, in the parts a Nav2 user knows.
 
 Transport-free, so the Zenoh server, the offline evaluator and the tests drive the same code:
-each ``on_*`` method takes a raw CDR payload and the time it arrived, decodes it with the shared
-wire codecs, builds observations with the shared observation builder, and runs the bundle's
-policies. The high level runs when a subgoal is due (:func:`hddpg.task.subgoal_due`, the rule the trainer
-follows: no subgoal yet, reached, or ``subgoal.steps`` steps on it); the low level on every usable scan.
+each ``on_*`` method takes a raw CDR payload and the time it arrived. The parts:
 
-Safety: commands are always within the bundle's limits and the robot's own hardware limits
-(NaN from a model is a stop); bad payloads, NaN poses and odometry spikes are counted and
-skipped; the policy runs only on a pose the odometry filter accepted: while the newest odometry
-was rejected the robot stops (state ``reacquiring``) until the filter accepts one again or adopts
-a jumped stream as a new origin (counted, and reported in the status); without fresh scan and
-odometry the watchdog commands a stop (state ``stale``); an emergency stop latches zero until
-cleared; at the goal (``arrival_margin`` inside the reach radius by odometry, so that the robot is
-inside it in truth too) the robot stops and the state becomes ``goal_reached``.
+- frames (:mod:`policy_server.frames`): map -> odom from the robot's tf, the server's localiser
+  (:mod:`policy_server.localizer`) or tf_static; goals in ``map`` or ``odom``;
+- the map (:mod:`policy_server.map_digest`): bounded, digested off the safety path by the
+  server, checked against the scans; goals checked against it;
+- subgoal planner (:mod:`policy_server.planner`): the high level and the subgoal filter;
+- local controller (:mod:`policy_server.local_controller`): the low level;
+- control clock (:mod:`policy_server.control_clock`): one policy step per trained period;
+- safety (:mod:`policy_server.safety`): limits, the trained guard, the collision monitor,
+  e-stop and staleness, with the odometry filter (:mod:`policy_server.odometry_filter`);
+- recovery (:mod:`policy_server.recovery`): progress checker, recoveries, abort;
+- telemetry (:mod:`policy_server.telemetry`): goal outcomes and diagnostics.
 
-With ``localize.enabled`` the pose is the odometry corrected against the map by
-:mod:`policy_server.localizer` on every scan: the policies, the arrival stop, the score and the
-status use it; until the map has come the robot stays stopped (state ``no_map``).
+States: ``waiting`` (no scan and odometry yet), ``no_goal`` (still, waiting for a goal),
+``running``, ``recovering``, ``goal_reached``, ``aborted``, ``estop``, ``stale``,
+``reacquiring`` (odometry jumped), ``no_map`` (a map is needed and has not come),
+``map_mismatch`` (the scans disagree with the map). Every state but running and recovering
+commands zero.
 """
 
 from __future__ import annotations
@@ -25,25 +27,38 @@ from __future__ import annotations
 import math
 from collections import Counter, deque
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
 from hddpg.errors import DecodeError
 from hddpg.guard import Guard, trained_guard
-from hddpg.messages import Odom, Scan, decode_goal, decode_grid, decode_odom, decode_scan
-from hddpg.observation import (Beams, ScanError, high_observation, low_observation,
-                               min_valid_range, pick_beams)
-from hddpg.sight import clear_subgoal, shortest_subgoal
-from hddpg.task import Workspace, clip_subgoal, distance, progress_reward, reached, subgoal_due
+from hddpg.messages import (GOAL_ABORTED, GOAL_SUCCEEDED, Odom, Scan, decode_goal, decode_odom,
+                            decode_scan)
+from hddpg.observation import Beams, ScanError, min_valid_range, pick_beams
+from hddpg.task import Workspace, distance, progress_reward, reached
 from policy_server.bundle import Bundle
 from policy_server.config import GuardConfig, ServeConfig
+from policy_server.control_clock import ControlClock
+from policy_server.frames import MapOdomSources, Pose2, point_to_map, to_map
+from policy_server.local_controller import LocalController
 from policy_server.localizer import MapLocalizer
+from policy_server.map_digest import MapDigest, MapRefused, digest
+from policy_server.map_fit import MapAgreement
 from policy_server.odometry_filter import FilterLimits, OdometryFilter, Verdict, finite
+from policy_server.planner import SubgoalPlanner
+from policy_server.recovery import INSTANT, ProgressChecker, Recoveries
+from policy_server.safety import SafetyLayer
 from policy_server.subgoal_sight import GridSight
+from policy_server.telemetry import GoalBook
 
-WAITING, RUNNING, STALE, ESTOP, GOAL_REACHED, NO_GOAL, REACQUIRING, NO_MAP = (
-    "waiting", "running", "stale", "estop", "goal_reached", "no_goal", "reacquiring", "no_map")
+(WAITING, RUNNING, RECOVERING, STALE, ESTOP, GOAL_REACHED, NO_GOAL, REACQUIRING, NO_MAP, MAP_MISMATCH,
+ ABORTED) = ("waiting", "running", "recovering", "stale", "estop", "goal_reached", "no_goal", "reacquiring",
+             "no_map", "map_mismatch", "aborted")
+REASONS = {NO_GOAL: "waiting for a goal on goal_pose", STALE: "no fresh scan or odometry",
+           ESTOP: "emergency stop latched: publish false on policy/estop to clear",
+           REACQUIRING: "odometry jumped: stopped until it is consistent again",
+           NO_MAP: "waiting for the map", MAP_MISMATCH: "the scans disagree with the map: stopped"}
 
 
 @dataclass(frozen=True)
@@ -57,54 +72,51 @@ class Command:
     high_ran: bool = False
 
 
-STOP = {reason: Command(0.0, 0.0, reason) for reason in (STALE, ESTOP, GOAL_REACHED, NO_GOAL, REACQUIRING, NO_MAP)}
-
-
 class NavigationController:
-    """Runs a bundle's policies on a TurtleBot's scan and odometry."""
+    """Runs a bundle's policies on a TurtleBot's scan and odometry, safely."""
 
     def __init__(self, bundle: Bundle, config: ServeConfig | None = None,
                  goal: tuple[float, float] | None = None) -> None:
         self.bundle = bundle
-        self.config = config or ServeConfig()
+        self.config = c = config or ServeConfig()
         self.spec = bundle.obs_spec
         self.task = bundle.task
-        self.workspace = Workspace(*self.config.workspace) if self.config.workspace else bundle.workspace
-        self.arrival_radius = max(self.task.reach_radius - self.config.arrival_margin, 0.0)
-        self.v_max = min(self.task.v_max, self.config.max_v)
-        self.w_max = min(self.task.w_max, self.config.max_w)
-        c = self.config
+        self.workspace = Workspace(*c.workspace) if c.workspace else bundle.workspace
+        self.arrival_radius = max(self.task.reach_radius - c.arrival_margin, 0.0)
         self.odometry = OdometryFilter(FilterLimits(spike_speed=c.spike_speed, spike_rate=c.spike_rate,
                                                     max_gap=c.odom_max_gap, confirm=c.odom_confirm))
+        self.safety = SafetyLayer(c, self.task, served_guard(bundle, c.guard))
+        self.planner = SubgoalPlanner(bundle, self.workspace, trained_snap(bundle))
+        self.local = LocalController(bundle)
+        self.clock = ControlClock(c.control_period)
+        self.progress = ProgressChecker(c.recovery)
+        self.recoveries = Recoveries(c.recovery, c.control_period)
+        self.frames = MapOdomSources()
+        self.goals = GoalBook()
+        self.sight_on = subgoal_filter_on(bundle, c.sight.mode)
+        self.map: MapDigest | None = None
+        self.localizer: MapLocalizer | None = None
+        self.sight: GridSight | None = None
+        self.agreement: MapAgreement | None = None
+        self.goal_field: np.ndarray | None = None
+        self.request_goal_field: Callable[[int, MapDigest, float, float], None] = self._goal_field_in_place
+        self._now = 0.0
         self.reacquisitions = 0
         self.last_reacquisition: dict[str, Any] | None = None
         self._jump_at: float | None = None
         self.dropped: Counter[str] = Counter()
         self.filled = Counter({"missing_beams": 0, "gap_beams": 0})
-        self.goal: tuple[float, float] | None = None
-        self.subgoal: tuple[float, float] | None = None
-        self.steps_on_subgoal = 0
-        self.prev_action = (0.0, 0.0)
+        self.goal: tuple[float, float] | None = None  # in the map frame
         self.odom: Odom | None = None
-        self.localizer: MapLocalizer | None = None
-        self.sight_on = subgoal_filter_on(bundle, self.config.sight.mode)
-        self.snap = trained_snap(bundle)
-        self.guard = served_guard(bundle, self.config.guard)
-        self.ahead = math.inf
-        self.guard_caps = 0
-        self.sight: GridSight | None = None
-        self.subgoals_cut = 0
-        self.pose: Odom | None = None  # the pose of the last decision: the odometry, or its localised correction
-        self.last_scan_at = -math.inf
-        self.last_odom_at = -math.inf
-        self.estop = False
+        self.pose: Odom | None = None  # the map-frame pose of the last scan
+        self.held = (0.0, 0.0)
         self.state = WAITING
-        self.arrived = False  # the current goal was reached (stays true through later stops)
+        self.reason = "waiting for the first scan and odometry"
+        self.arrived = False
         self.scans = 0
         self.steps = 0
-        self.high_runs = 0
         self.min_range = math.inf
-        self.latencies: deque[float] = deque(maxlen=self.config.latency_window)
+        self.latencies: deque[float] = deque(maxlen=c.latency_window)
         self.last_refusal = ""
         self.score = 0.0
         self.scored_steps = 0
@@ -115,27 +127,109 @@ class NavigationController:
         self._score_from: tuple[float, float] | None = None
         self._score_done = False
         if goal is not None:
-            ok, reason = self.set_goal(*goal)
+            ok, reason = self.set_goal(*goal, frame="odom")
             if not ok:
                 raise ValueError(reason)
 
-    # ------------------------------------------------------------------ inputs
-    def set_goal(self, x: float, y: float) -> tuple[bool, str]:
-        """Accept a new goal inside the workspace; otherwise keep the old one and say why."""
+    # ------------------------------------------------------------------ compatibility views
+    @property
+    def subgoal(self) -> tuple[float, float] | None:
+        return self.planner.subgoal
+
+    @property
+    def high_runs(self) -> int:
+        return self.planner.high_runs
+
+    @property
+    def estop(self) -> bool:
+        return self.safety.estop
+
+    # ------------------------------------------------------------------ frames
+    def map_odom(self, now: float | None = None) -> tuple[Pose2 | None, str]:
+        """The map -> odom in force and where it comes from ('tf', 'localizer', 'tf_static', 'none')."""
+        if self.frames.robot_localises(self._now if now is None else now):
+            return self.frames.external, "tf"
+        if self.localizer is not None:
+            x, y, yaw = (float(v) for v in self.localizer.correction)
+            return (x, y, yaw), "localizer"
+        if self.frames.static is not None:
+            return self.frames.static, "tf_static"
+        return None, "none"
+
+    @property
+    def localizing(self) -> bool:
+        """Whether the server's own localiser corrects the odometry (and publishes map -> odom)."""
+        return self.localizer is not None and not self.frames.robot_localises(self._now)
+
+    def on_tf_payload(self, payload: bytes, now: float, *, static: bool = False) -> None:
+        """A TFMessage from ``tf`` or ``tf_static``: its map -> odom, if any."""
+        self.frames.on_tf(payload, now, static=static)
+        if static and self.localizer is not None and self.frames.static is not None:
+            self.localizer.start = np.array(self.frames.static)
+
+    # ------------------------------------------------------------------ goals
+    def set_goal(self, x: float, y: float, frame: str = "odom", stamp_ns: int = 0) -> tuple[bool, str]:
+        """Take a new goal in ``frame``, checked against the workspace and the map; otherwise keep
+        the old one and say why."""
         if not (math.isfinite(x) and math.isfinite(y)):
             return self._refuse(f"goal ({x}, {y}) is not finite")
-        if not self.workspace.contains(x, y):
-            return self._refuse(f"goal ({x:.2f}, {y:.2f}) is outside the workspace "
-                                f"{self.workspace.as_list()}")
-        self.goal = (float(x), float(y))
-        self.subgoal = None
-        self.steps_on_subgoal = 0
+        if frame not in self.config.goal_frames:
+            return self._refuse(f"goal ({x:.2f}, {y:.2f}) is in frame '{frame}'; goals are taken in "
+                                f"{self.config.goal_frames}")
+        t, source = self.map_odom()
+        if frame == "map" and t is None:
+            return self._refuse(f"goal ({x:.2f}, {y:.2f}) is in frame 'map' but no map -> odom is known (no "
+                                "localiser, no tf from the robot, no tf_static): send it in 'odom'")
+        mx, my = point_to_map(t or (0.0, 0.0, 0.0), frame, x, y)
+        if not self.workspace.contains(mx, my):
+            return self._refuse(f"goal ({mx:.2f}, {my:.2f}) is outside the workspace {self.workspace.as_list()}")
+        checked = self._check_on_map(mx, my)
+        if isinstance(checked, str):
+            return self._refuse(checked)
+        (mx, my), moved = checked
+        self.goal = (float(mx), float(my))
+        record = self.goals.accept(mx, my, frame, stamp_ns)
+        self.planner.replan()
+        self.clock.restart()
+        self.progress.restart()
+        self.recoveries.new_goal()
         self._restart_score()
         self.arrived = False
-        if self.state in (GOAL_REACHED, NO_GOAL):
+        self.goal_field = None
+        if self.map is not None:
+            self.request_goal_field(record.number, self.map, mx, my)
+        if self.state in (GOAL_REACHED, NO_GOAL, ABORTED, RECOVERING):
             self.state = RUNNING
         self.last_refusal = ""
-        return True, f"goal set to ({x:.2f}, {y:.2f})"
+        return True, f"goal set to ({mx:.2f}, {my:.2f}) in map{moved}" + (f" (from {frame})" if frame != "map" else "")
+
+    def _check_on_map(self, x: float, y: float) -> str | tuple[tuple[float, float], str]:
+        """The goal if the map allows it (or the nearest point that does, with ``map.goal_policy:
+        nearest``), else the reason it does not."""
+        m = self.map
+        if m is None:
+            return (x, y), ""
+        clearance = self.config.map.clearance
+        here = self.pose
+        region = m.region_near(here.x, here.y, 2 * clearance + 0.1) if here is not None else 0
+        d = float(m.distance_at(np.array([[x, y]]))[0])
+        cell = m.cell(x, y)
+        problem = ""
+        if cell is None:
+            problem = f"goal ({x:.2f}, {y:.2f}) is off the map"
+        elif m.walls[cell]:
+            problem = f"goal ({x:.2f}, {y:.2f}) lies in an occupied or unknown cell of the map"
+        elif d < clearance:
+            problem = f"goal ({x:.2f}, {y:.2f}) lies {max(d, 0.0):.2f} m from a wall, nearer than map.clearance={clearance} m"
+        elif region and m.regions[cell] != region:
+            problem = f"goal ({x:.2f}, {y:.2f}) is not reachable from the robot at ({here.x:.2f}, {here.y:.2f}) on the map"
+        if not problem:
+            return (x, y), ""
+        if self.config.map.goal_policy == "nearest" and region:
+            nearest = m.nearest_in(region, x, y)
+            if nearest is not None:
+                return nearest, f" (moved from ({x:.2f}, {y:.2f}): {problem.split(') ', 1)[1]})"
+        return problem
 
     def _refuse(self, reason: str) -> tuple[bool, str]:
         self.dropped["goal_refused"] += 1
@@ -143,49 +237,84 @@ class NavigationController:
         return False, reason
 
     def on_goal_payload(self, payload: bytes) -> tuple[bool, str]:
-        """A ``geometry_msgs/msg/PoseStamped`` goal, taken only in the configured frame (the
-        odometry's): the server has no transform from any other."""
+        """A ``geometry_msgs/msg/PoseStamped`` goal in ``map`` or ``odom``."""
         try:
             g = decode_goal(payload)
         except DecodeError as err:
             self.dropped["goal_malformed"] += 1
             return False, str(err)
-        frame = self.config.goal_frame
-        if g.frame_id != frame:
-            return self._refuse(f"goal ({g.x:.2f}, {g.y:.2f}) is in frame '{g.frame_id}', expected '{frame}' "
-                                f"(the frame of the robot's odometry; the server does not transform goals)")
-        return self.set_goal(g.x, g.y)
+        return self.set_goal(g.x, g.y, frame=g.frame_id.lstrip("/"), stamp_ns=g.stamp_ns)
 
+    # ------------------------------------------------------------------ the map
     @property
     def needs_map(self) -> bool:
-        """Whether the server acts on a map: to localise, or to filter subgoals."""
-        return self.config.localize.enabled or self.sight_on
+        """Whether the server waits for a map before it drives: localisation forced on, or the
+        subgoal filter of a bundle trained with it."""
+        return self.config.localize.mode == "on" or self.sight_on
 
     def map_users(self) -> str:
-        """What the map is needed for, in words ('localisation and the subgoal filter')."""
-        return " and ".join(name for name, on in (("localisation", self.config.localize.enabled),
+        """What the map is needed for, in words."""
+        return " and ".join(name for name, on in (("localisation", self.config.localize.mode == "on"),
                                                    ("the subgoal filter", self.sight_on)) if on)
 
     def on_map_payload(self, payload: bytes) -> tuple[bool, str]:
-        """An OccupancyGrid to localise against (``localize.enabled``) and to filter subgoals on
-        (``sight``); ignored when neither is on."""
-        if not self.needs_map:
-            return False, "map ignored: localisation and the subgoal filter are off"
+        """Digest an OccupancyGrid here and now (the server digests in a worker process instead
+        and calls :meth:`install_map`)."""
         try:
-            grid = decode_grid(payload)
-            localizer = MapLocalizer(grid, self.config.localize) if self.config.localize.enabled else None
-            sight = GridSight(grid, self.config.sight.clearance) if self.sight_on else None
-        except (DecodeError, ValueError) as err:
-            self.dropped["map_malformed"] += 1
-            return False, f"map refused: {err}"
-        self.localizer, self.sight = localizer, sight
-        rows, cols = grid.cells.shape
-        uses = " and ".join(u for u, on in (("localising", localizer), ("filtering subgoals", sight)) if on)
-        return True, f"map of {cols} x {rows} cells at {grid.resolution} m in frame '{grid.frame_id}': {uses}"
+            return self.install_map(digest(payload, self.config))
+        except MapRefused as err:
+            return self.refuse_map(str(err))
 
+    def refuse_map(self, reason: str) -> tuple[bool, str]:
+        """Count a refused map (the old one stays in force)."""
+        self.dropped["map_refused"] += 1
+        return False, f"map refused: {reason}"
+
+    def install_map(self, m: MapDigest) -> tuple[bool, str]:
+        """Put a digested map in force: the localiser, the subgoal filter, the goal checks."""
+        start = self.frames.static or (0.0, 0.0, 0.0)
+        localize = self.config.localize.mode != "off"
+        self.localizer = MapLocalizer(m, self.config.localize, lidar_x=self.config.robot.lidar_x,
+                                      start=start) if localize else None
+        self.sight = GridSight(m, self.config.sight.clearance) if self.sight_on else None
+        self.agreement = MapAgreement(m, self.config.map, self.config.robot.lidar_x)
+        self.map = m
+        if self.goal is not None and self.goals.current is not None:
+            self.request_goal_field(self.goals.current.number, m, *self.goal)
+        rows, cols = m.shape
+        uses = ", ".join(u for u, on in (("localising", localize), ("filtering subgoals", self.sight is not None),
+                                         ("checking goals", True)) if on)
+        return True, f"map of {cols} x {rows} cells at {m.resolution} m in frame '{m.frame_id}': {uses}"
+
+    def _goal_field_in_place(self, number: int, m: MapDigest, x: float, y: float) -> None:
+        self.install_goal_field(number, m.geodesic_to(x, y))
+
+    def install_goal_field(self, number: int, field: np.ndarray) -> None:
+        """The geodesic distance to goal ``number`` on the map in force (ignored for an older goal)."""
+        current = self.goals.current
+        if current is not None and current.number == number and self.map is not None and \
+                field.shape == self.map.shape:
+            self.goal_field = field
+
+    def goal_distance(self, pose: Odom) -> float:
+        """The distance left to the goal: geodesic on the map when known, else straight."""
+        assert self.goal is not None
+        straight = distance(pose.x, pose.y, *self.goal)
+        if self.goal_field is None or self.map is None:
+            return straight
+        cell = self.map.cell(pose.x, pose.y)
+        if cell is None:
+            return straight
+        r = 3
+        i, j = cell
+        window = self.goal_field[max(0, i - r): i + r + 1, max(0, j - r): j + r + 1]
+        near = float(window.min()) if window.size else math.inf
+        return near if math.isfinite(near) else straight
+
+    # ------------------------------------------------------------------ inputs
     def set_estop(self, on: bool) -> None:
         """Latch (or clear) the emergency stop."""
-        self.estop = on
+        self.safety.estop = on
 
     def on_odom_payload(self, payload: bytes, now: float) -> None:
         """Offer an odometry message to the filter (see :mod:`policy_server.odometry_filter`)."""
@@ -207,19 +336,20 @@ class NavigationController:
             self._new_origin(odom, now)
         self._jump_at = None
         self.odom = odom
-        self.last_odom_at = now
+        self.safety.last_odom_at = now
 
     def _new_origin(self, odom: Odom, now: float) -> None:
-        """Adopt a jumped odometry stream: the episode toward the goal starts afresh from it."""
+        """Adopt a jumped odometry stream: the way toward the goal starts afresh from it."""
         old = self.odom
         self.reacquisitions += 1
         self.last_reacquisition = {
             "from": None if old is None else [round(old.x, 3), round(old.y, 3)],
             "to": [round(odom.x, 3), round(odom.y, 3)], "stamp_ns": odom.stamp_ns,
             "after_s": round(now - self._jump_at, 4) if self._jump_at is not None else 0.0}
-        self.subgoal = None
-        self.steps_on_subgoal = 0
-        self.prev_action = (0.0, 0.0)
+        self.planner.replan()
+        self.local.reset()
+        self.clock.restart()
+        self.progress.restart()
         self._restart_score()
         if self.localizer is not None:
             self.localizer.reset()
@@ -231,7 +361,8 @@ class NavigationController:
         self.score, self.scored_steps, self._score_from, self._score_done = 0.0, 0, None, False
 
     def on_scan_payload(self, payload: bytes, now: float) -> Command | None:
-        """Decode a LaserScan and run the policy on it; None when nothing should be published."""
+        """Decode a LaserScan and answer it; None when nothing should be published."""
+        self._now = now
         try:
             scan = decode_scan(payload)
         except DecodeError:
@@ -248,54 +379,51 @@ class NavigationController:
             self.dropped["scan_unusable"] += 1
             return None
         self.scans += 1
-        self.last_scan_at = now
         if self.first_scan_stamp is None:
             self.first_scan_stamp = scan.stamp_ns
         self.last_scan_stamp = scan.stamp_ns
         self.filled["missing_beams"] += beams.missing
         self.filled["gap_beams"] += beams.gaps
         self.min_range = min_valid_range(scan.ranges)
-        if self.guard.on:
-            self.ahead = self.guard.ahead(scan)
+        self.safety.observe(scan, now)
         collided = self.min_range < self.task.collision_range
         self.lidar_collisions += int(collided and not self._in_collision)
         self._in_collision = collided
-        fresh = self.odom is not None and now - self.last_odom_at <= self.config.stale_after
-        pose = self._locate(scan) if fresh and not self.odometry.suspect else None
-        if pose is not None:
-            self._score(pose, collided)
-        if not fresh:
+        if self.odom is None or now - self.safety.last_odom_at > self.config.stale_after:
             self.dropped["scan_without_odom"] += 1
             return self._stop(STALE) if self.odom is not None else None
         if self.odometry.suspect:
             self.dropped["scan_on_rejected_odom"] += 1
             return self._stop(ESTOP if self.estop else REACQUIRING)
+        pose = self._locate(scan)
         if pose is None:
             return self._stop(ESTOP if self.estop else NO_MAP)
-        return self.decide(beams, pose)
+        self._score(pose, collided)
+        return self.decide(beams, pose, scan)
 
     def _locate(self, scan: Scan) -> Odom | None:
-        """The pose at this scan: the odometry, or with localisation its correction against the
-        map (None while the map has not come)."""
+        """The map-frame pose at this scan (None while a needed map has not come)."""
         assert self.odom is not None
-        if self.sight_on and self.sight is None:
+        if self.map is None and self.needs_map:
             return None
-        if not self.config.localize.enabled:
-            self.pose = self.odom
-        elif self.localizer is None:
-            return None
-        else:
+        if self.localizing:
+            assert self.localizer is not None
             self.pose = self.localizer.update(self.odom, scan)
+        else:
+            t, _ = self.map_odom()
+            self.pose = to_map(t, self.odom) if t is not None else self.odom
+        if self.agreement is not None:
+            self.agreement.book(self.pose, scan)
         return self.pose
 
-    def _score(self, odom: Odom, collided: bool) -> None:
+    def _score(self, pose: Odom, collided: bool) -> None:
         """The flat score of SPEC section 3 toward the goal, one term per scan, until the first
         collision (lidar rule) or arrival."""
         if self.goal is None or self._score_done:
             return
-        here = (odom.x, odom.y)
+        here = (pose.x, pose.y)
         if self._score_from is not None:
-            arrived = reached(odom.x, odom.y, *self.goal, self.task)
+            arrived = reached(pose.x, pose.y, *self.goal, self.task)
             self.score += progress_reward(distance(*self._score_from, *self.goal), distance(*here, *self.goal),
                                           collided=collided, arrived=arrived, spec=self.task)
             self.scored_steps += 1
@@ -303,53 +431,111 @@ class NavigationController:
         self._score_from = here
 
     # ------------------------------------------------------------------ decisions
-    def decide(self, beams: Beams, odom: Odom) -> Command:
-        """The command for one scan's beams at pose ``odom``."""
+    def decide(self, beams: Beams, pose: Odom, scan: Scan) -> Command:
+        """The command for one scan's beams at the map-frame ``pose``."""
         if self.estop:
             return self._stop(ESTOP)
         if self.goal is None:
             return self._stop(NO_GOAL)
-        if self.state == GOAL_REACHED or distance(odom.x, odom.y, *self.goal) < self.arrival_radius:
+        if self.agreement is not None and self.agreement.disagrees and self.config.map.on_disagreement == "stop":
+            return self._stop(MAP_MISMATCH)
+        if self.state == ABORTED:
+            return self._stop(ABORTED, self.reason)
+        if self.state == GOAL_REACHED or distance(pose.x, pose.y, *self.goal) < self.arrival_radius:
+            if not self.arrived:
+                self.goals.finish(GOAL_SUCCEEDED)
             self.arrived = True
-            return self._stop(GOAL_REACHED)
-        self.state = RUNNING
-        high_ran = False
-        target = self.goal
-        if self.bundle.hierarchical:
-            if subgoal_due(self.subgoal, self.steps_on_subgoal, odom.x, odom.y, self.task):
-                proposal = self.bundle.high(high_observation(odom, self.goal)[None])[0]
-                self.subgoal = (clip_subgoal(odom.x, odom.y, proposal, self.task, self.workspace)
-                                if np.all(np.isfinite(proposal)) else (odom.x, odom.y))
-                if self.sight is not None:
-                    clear = clear_subgoal(self.sight, (odom.x, odom.y), self.subgoal,
-                                          shortest_subgoal(self.task.reach_radius), self.goal,
-                                          self.task.reach_radius, self.snap)
-                    self.subgoals_cut += clear != self.subgoal
-                    self.subgoal = clear
-                self.steps_on_subgoal = 0
-                self.high_runs += 1
-                high_ran = True
-            target = self.subgoal
-        obs = low_observation(beams, self.prev_action, odom, target, self.goal, self.spec)
-        action = self.bundle.low(obs[None], np.array([target], dtype=np.float32))[0]
-        if not np.all(np.isfinite(action)):
-            self.dropped["policy_nan"] += 1
-            v = w = 0.0
-        else:
-            v = min(max(float(action[0]), 0.0), self.v_max)
-            w = min(max(float(action[1]), -self.w_max), self.w_max)
-            capped = self.guard.cap(v, self.ahead, self.task.v_max)
-            self.guard_caps += capped < v
-            v = capped
-        self.prev_action = (v, w)
+            return self._stop(GOAL_REACHED, f"goal ({self.goal[0]:.2f}, {self.goal[1]:.2f}) reached")
+        if not self.clock.tick(scan.stamp_ns * 1e-9):
+            return self._send(*self._held_command(), RUNNING if self.state != RECOVERING else RECOVERING)
         self.steps += 1
-        self.steps_on_subgoal += 1
-        return Command(v, w, RUNNING, self.subgoal, high_ran)
+        if self.config.recovery.enabled and self.recoveries.active is None and \
+                self.progress.stuck(self.goal_distance(pose), scan.stamp_ns * 1e-9):
+            if self.recoveries.exhausted:
+                return self._abort(pose)
+            self._start_recovery(pose, scan)
+        cmd = self.recoveries.command(pose)
+        if cmd is not None:
+            self.held = cmd
+            f = self.safety.recovery_command(*cmd)
+            return self._send(f.v, f.w, RECOVERING)
+        sight = self.sight if self._map_trusted else None
+        target, high_ran = self.planner.target(pose, self.goal, sight)
+        v, w = self.local.command(beams, pose, target, self.goal)
+        self.planner.stepped()
+        self.held = (v, w)
+        f = self.safety.policy_command(v, w)
+        return self._send(f.v, f.w, RUNNING, high_ran)
 
-    def _stop(self, reason: str) -> Command:
-        self.state = reason
-        self.prev_action = (0.0, 0.0)
-        return STOP[reason]
+    @property
+    def _map_trusted(self) -> bool:
+        return self.agreement is None or not self.agreement.disagrees
+
+    def _held_command(self) -> tuple[float, float]:
+        """The last step's command, checked again against the newest scan."""
+        v, w = self.held
+        f = self.safety.recovery_command(v, w) if self.state == RECOVERING else self.safety.policy_command(v, w)
+        return f.v, f.w
+
+    def _start_recovery(self, pose: Odom, scan: Scan) -> None:
+        name = self.recoveries.next_behaviour()
+        self.progress.restart()
+        if name in INSTANT:
+            subgoal = self._map_subgoal(pose) if name == "map_subgoal" else None
+            if subgoal is not None:
+                self.planner.impose(subgoal)
+            else:
+                self.planner.replan()
+        else:
+            self.recoveries.drive(name, pose, scan)
+
+    def _map_subgoal(self, pose: Odom) -> tuple[float, float] | None:
+        """The farthest point along the map's shortest path to the goal within the subgoal radius
+        that the robot sees clearly (None without a map and a goal field)."""
+        m, field = self.map, self.goal_field
+        if m is None or field is None:
+            return None
+        radius = self.task.subgoal_radius
+        cell = m.cell(pose.x, pose.y)
+        if cell is None:
+            return None
+        r = int(radius / m.resolution)
+        i0, j0 = max(0, cell[0] - r), max(0, cell[1] - r)
+        window = field[i0: cell[0] + r + 1, j0: cell[1] + r + 1]
+        ii, jj = np.nonzero(np.isfinite(window))
+        if ii.size == 0:
+            return None
+        xs = m.origin[0] + (jj + j0 + 0.5) * m.resolution
+        ys = m.origin[1] + (ii + i0 + 0.5) * m.resolution
+        inside = np.hypot(xs - pose.x, ys - pose.y) <= radius
+        order = np.argsort(window[ii, jj][inside])
+        sight = GridSight(m, self.config.sight.clearance) if self.sight is None else self.sight
+        for k in order[:400]:
+            p = (float(xs[inside][k]), float(ys[inside][k]))
+            if not sight.blocked((pose.x, pose.y), p):
+                return p
+        return None
+
+    def _abort(self, pose: Odom) -> Command:
+        c = self.config.recovery
+        reason = (f"no progress toward ({self.goal[0]:.2f}, {self.goal[1]:.2f}) for {c.progress_timeout:.0f} s after "
+                  f"{self.recoveries.used} recoveries, at ({pose.x:.2f}, {pose.y:.2f})")
+        self.goals.finish(GOAL_ABORTED, reason)
+        return self._stop(ABORTED, reason)
+
+    def _send(self, v: float, w: float, state: str, high_ran: bool = False) -> Command:
+        self.state = state
+        self.reason = ""
+        self.local.sent(v, w)
+        return Command(v, w, state, self.planner.subgoal, high_ran)
+
+    def _stop(self, state: str, reason: str = "") -> Command:
+        self.state = state
+        self.reason = reason or REASONS.get(state, "")
+        self.local.reset()
+        self.held = (0.0, 0.0)
+        self.recoveries.active = None
+        return Command(0.0, 0.0, state)
 
     def watchdog(self, now: float) -> Command | None:
         """A stop while the emergency stop is latched or scan or odometry went stale (None while
@@ -358,18 +544,22 @@ class NavigationController:
             return self._stop(ESTOP)
         if self.odom is None or self.scans == 0:
             return None  # still waiting for the first scan and odometry: nothing to stop yet
-        if now - self.last_scan_at > self.config.stale_after or now - self.last_odom_at > self.config.stale_after:
+        if not self.safety.fresh(now):
             return self._stop(STALE)
         return None
 
+    # ------------------------------------------------------------------ status
     def status(self) -> dict[str, Any]:
         """The state as JSON-able values (what the server publishes on its status key)."""
         lat = np.array(self.latencies) if self.latencies else np.zeros(0)
-        here = self.pose if self.config.localize.enabled else self.odom
-        pose = None if here is None else [here.x, here.y, here.yaw]
+        here = self.pose if self.pose is not None else self.odom
+        t, source = self.map_odom()
         return {
-            "state": self.state, "goal": list(self.goal) if self.goal else None,
-            "subgoal": list(self.subgoal) if self.subgoal else None, "pose": pose,
+            "state": self.state, "reason": self.reason or None,
+            "goal": list(self.goal) if self.goal else None, "goal_frame": "map",
+            "subgoal": list(self.subgoal) if self.subgoal else None,
+            "pose": None if here is None else [here.x, here.y, here.yaw],
+            "distance_remaining": (round(self.goal_distance(here), 3) if here is not None and self.goal else None),
             "success": self.arrived, "estop": self.estop,
             "scans": self.scans, "steps": self.steps, "high_runs": self.high_runs,
             "min_range": None if math.isinf(self.min_range) else round(self.min_range, 3),
@@ -381,20 +571,26 @@ class NavigationController:
             "latency_p99_ms": round(float(np.percentile(lat, 99)) * 1e3, 3) if lat.size else None,
             "dropped": dict(self.dropped), "filled": dict(self.filled),
             "reacquisitions": self.reacquisitions, "last_reacquisition": self.last_reacquisition,
-            "limits": {"v": self.v_max, "w": self.w_max},
+            "limits": {"v": self.safety.v_max, "w": self.safety.w_max},
             "last_refusal": self.last_refusal or None,
+            "map_odom": {"source": source, "transform": None if t is None else [round(v, 4) for v in t]},
             "localization": self._localization(),
-            "subgoal_filter": ({"map": self.sight is not None, "cut": self.subgoals_cut} if self.sight_on else None),
-            "guard": ({"stop": self.guard.stop, "slow": self.guard.slow, "capped": self.guard_caps}
-                      if self.guard.on else None),
+            "map": None if self.map is None else {"cells": list(self.map.shape[::-1]), "resolution": self.map.resolution,
+                                                  **(self.agreement.status() if self.agreement else {})},
+            "subgoal_filter": ({"map": self.sight is not None, "cut": self.planner.cut} if self.sight_on else None),
+            "guard": ({"stop": self.safety.guard.stop, "slow": self.safety.guard.slow, "capped": self.safety.guard_caps}
+                      if self.safety.guard.on else None),
+            "monitor": self.safety.monitor.status() if self.safety.monitor.on else None,
+            "recovery": self.recoveries.status() if self.config.recovery.enabled else None,
+            "goals": [g.as_dict() for g in self.goals.goals],
         }
 
     def _localization(self) -> dict[str, Any] | None:
-        if not self.config.localize.enabled:
+        if self.config.localize.mode == "off":
             return None
         if self.localizer is None:
-            return {"map": False}
-        return {"map": True, **self.localizer.status()}
+            return {"map": False, "active": False}
+        return {"map": True, "active": self.localizing, **self.localizer.status()}
 
 
 def subgoal_filter_on(bundle: Bundle, mode: str) -> bool:

@@ -16,7 +16,7 @@ import time
 from dataclasses import dataclass
 
 from hddpg import keys
-from hddpg.messages import LASER_SCAN, ODOMETRY, POSE_STAMPED, TWIST, TWIST_STAMPED, TYPESTORE
+from hddpg.messages import LASER_SCAN, ODOMETRY, POSE_STAMPED, TF_MESSAGE, TWIST, TWIST_STAMPED, TYPESTORE
 
 BRIDGE, RMW = "bridge", "rmw"
 
@@ -34,6 +34,10 @@ class Feed:
     status: str
     estop: str
     alive: str
+    tf: str
+    tf_static: str
+    diagnostics: str
+    goal_status: str
 
     @property
     def attach(self) -> bool:
@@ -44,20 +48,22 @@ class Feed:
 def make_feed(kind: str, namespace: str = "", domain: int = 0, *, stamped: bool = False) -> Feed:
     """The keys of a feed layout under ``namespace`` (and ROS domain, for rmw); ``stamped``
     publishes TwistStamped commands."""
-    ours = {n: keys.join(namespace, f"policy/{n}") for n in ("status", "estop", "alive")}
+    ours = {n: keys.join(namespace, f"policy/{n}") for n in ("status", "estop", "alive", "diagnostics", "goal_status")}
     if kind == BRIDGE:
-        topic = {t: keys.join(namespace, t) for t in ("scan", "odom", "goal_pose", "cmd_vel")}
+        topic = {t: keys.join(namespace, t) for t in ("scan", "odom", "goal_pose", "cmd_vel", "tf", "tf_static")}
     elif kind == RMW:
         def rmw(t: str, typename: str, exact: bool) -> str:
             h = TYPESTORE.hash_rihs01(typename) if exact else "*"
             return keys.rmw_key(domain, keys.join(namespace, t), typename, h)
 
         topic = {"scan": rmw("scan", LASER_SCAN, False), "odom": rmw("odom", ODOMETRY, False),
-                 "goal_pose": rmw("goal_pose", POSE_STAMPED, False), "cmd_vel": rmw("cmd_vel", TWIST_STAMPED if stamped else TWIST, True)}
+                 "goal_pose": rmw("goal_pose", POSE_STAMPED, False), "cmd_vel": rmw("cmd_vel", TWIST_STAMPED if stamped else TWIST, True),
+                 "tf": rmw("tf", TF_MESSAGE, True), "tf_static": rmw("tf_static", TF_MESSAGE, True)}
     else:
         raise ValueError(f"feed must be '{BRIDGE}' or '{RMW}', got {kind!r}")
     return Feed(kind, stamped, topic["scan"], topic["odom"], topic["goal_pose"], topic["cmd_vel"],
-                ours["status"], ours["estop"], ours["alive"])
+                ours["status"], ours["estop"], ours["alive"], topic["tf"], topic["tf_static"], ours["diagnostics"],
+                ours["goal_status"])
 
 
 class RmwAttachment:

@@ -15,10 +15,12 @@ from __future__ import annotations
 import itertools
 import threading
 from collections import Counter, deque
+from typing import Any
 
-Item = tuple[str, bytes | None, float]  # kind, payload (None: a Zenoh delete), arrival
+Item = tuple[str, Any, float]  # kind, payload (None: a Zenoh delete; a map worker's result), arrival
 
-DEPTHS = {"scan": 1, "odom": 32, "goal": 8, "estop": 32, "map": 1}
+DEPTHS = {"scan": 1, "odom": 32, "goal": 8, "estop": 32, "map": 1, "tf": 16, "tf_static": 4,
+          "map_digest": 1, "map_refused": 4, "goal_field": 2}
 
 
 class Inbox:
@@ -31,7 +33,7 @@ class Inbox:
         self._ready = threading.Condition()
         self.superseded: Counter[str] = Counter()
 
-    def put(self, kind: str, payload: bytes | None, arrival: float) -> None:
+    def put(self, kind: str, payload: Any, arrival: float) -> None:
         """Hand one message over (from any thread)."""
         with self._ready:
             q = self._queues[kind]

@@ -18,34 +18,36 @@ import math
 
 import numpy as np
 
-from hddpg.messages import Grid, Odom, Scan
+from hddpg.messages import Odom, Scan
 from hddpg.task import wrap_angle
 from policy_server.config import LocalizeConfig
+from policy_server.map_digest import MapDigest
 
 
 class MapLocalizer:
-    """The correction ``map <- odom`` of one odometry stream against one occupancy grid."""
+    """The correction ``map <- odom`` of one odometry stream against one digested map."""
 
-    def __init__(self, grid: Grid, options: LocalizeConfig | None = None) -> None:
+    def __init__(self, digest: MapDigest, options: LocalizeConfig | None = None, *, lidar_x: float = -0.064,
+                 start: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
         self.options = options or LocalizeConfig()
-        occupied = occupied_cells(grid)
-        if not occupied.any():
-            raise ValueError("map: the occupancy grid has no occupied cell to match scans against")
-        self.resolution = grid.resolution
-        self.origin = grid.origin
-        self.frame_id = grid.frame_id
-        self.far = 2.0 * self.options.inlier_distance
-        self.field = distance_field(occupied, grid.resolution, self.far)
-        grad_y, grad_x = np.gradient(self.field, grid.resolution)
-        self._layers = np.stack([self.field, grad_x, grad_y], axis=-1)  # sampled together, one lookup
-        self.correction = np.zeros(3)  # (tx, ty, t_yaw): map pose = correction (+) odometry pose
+        self.lidar_x = lidar_x
+        self.resolution = digest.resolution
+        self.origin = digest.origin
+        self.frame_id = digest.frame_id
+        self.far = digest.far
+        self._layers = digest.layers  # the capped field and its gradient, sampled together in one lookup
+        self.start = np.array(start, dtype=np.float64)
+        self.correction = self.start.copy()  # (tx, ty, t_yaw): map pose = correction (+) odometry pose
         self.matches = 0
         self.rejected = 0
         self.last_rms: float | None = None
 
-    def reset(self) -> None:
-        """A new odometry origin (a reset or a restart): the odometry is the map again."""
-        self.correction[:] = 0.0
+    def reset(self, start: tuple[float, float, float] | None = None) -> None:
+        """A new odometry origin (a reset or a restart) or a pose given on initialpose: the
+        correction starts again from ``start`` (else from where it started)."""
+        if start is not None:
+            self.start = np.array(start, dtype=np.float64)
+        self.correction[:] = self.start
 
     def corrected(self, odom: Odom) -> Odom:
         """``odom`` with its pose in the map frame."""
@@ -89,7 +91,7 @@ class MapLocalizer:
         idx = np.flatnonzero(valid)[:: max(self.options.stride, 1)]
         if idx.size < 10:
             return None
-        return np.column_stack([self.options.lidar_x + r[idx] * np.cos(angles[idx]), r[idx] * np.sin(angles[idx])])
+        return np.column_stack([self.lidar_x + r[idx] * np.cos(angles[idx]), r[idx] * np.sin(angles[idx])])
 
     def _refine(self, prior: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, float, float]:
         """Gauss-Newton on the endpoints' distances from the walls; the pose, the inlier share and
@@ -122,7 +124,7 @@ class MapLocalizer:
         """Bilinear distance and gradient at world points (far, 0, 0 outside the map)."""
         u = (x - self.origin[0]) / self.resolution - 0.5
         v = (y - self.origin[1]) / self.resolution - 0.5
-        rows, cols = self.field.shape
+        rows, cols = self._layers.shape[:2]
         inside = (u >= 0) & (v >= 0) & (u < cols - 1) & (v < rows - 1)
         i = np.clip(np.floor(v).astype(int), 0, rows - 2)
         j = np.clip(np.floor(u).astype(int), 0, cols - 2)
@@ -132,41 +134,6 @@ class MapLocalizer:
         bottom = a[i + 1, j] * (1 - fu) + a[i + 1, j + 1] * fu
         d, gx, gy = np.where(inside[:, None], top * (1 - fv) + bottom * fv, (self.far, 0.0, 0.0)).T
         return d, gx, gy
-
-
-OCCUPIED = 50
-"""Cells at or above this occupancy are walls (ROS map_server's default threshold, 0.65, is
-stricter; the sim publishes 0 and 100)."""
-
-
-def occupied_cells(grid: Grid) -> np.ndarray:
-    """The grid's wall cells, or a ValueError when it has no cells or no resolution."""
-    if grid.resolution <= 0 or grid.cells.ndim != 2 or grid.cells.size == 0:
-        raise ValueError(f"map: an occupancy grid with cells and a resolution > 0 is needed, got "
-                         f"{grid.cells.shape} cells at {grid.resolution} m")
-    return grid.cells >= OCCUPIED
-
-
-def distance_field(occupied: np.ndarray, resolution: float, far: float) -> np.ndarray:
-    """Each cell's signed distance (m) from the walls' surface, the boundary between occupied and
-    free cells: positive in free cells, negative inside walls, capped at ``far`` either way."""
-    return np.where(occupied, -_edge_distance(~occupied, resolution, far), _edge_distance(occupied, resolution, far))
-
-
-def _edge_distance(cells: np.ndarray, resolution: float, far: float) -> np.ndarray:
-    """Each cell's distance (m) from the nearest of ``cells``' edges, capped at ``far``."""
-    reach = int(math.ceil(far / resolution)) + 1
-    out = np.full(cells.shape, np.inf)
-    padded = np.pad(cells, reach)
-    rows, cols = cells.shape
-    for di in range(-reach, reach + 1):
-        for dj in range(-reach, reach + 1):
-            d = math.hypot(di, dj)
-            if d > reach:
-                continue
-            shifted = padded[reach + di: reach + di + rows, reach + dj: reach + dj + cols]
-            np.minimum(out, np.where(shifted, d, np.inf), out=out)
-    return np.minimum(np.maximum(out * resolution - resolution / 2, 0.0), far)
 
 
 def compose(t: np.ndarray | tuple[float, float, float], p: tuple[float, float, float]) -> tuple[float, float, float]:

@@ -1,6 +1,13 @@
 """Offline evaluation: run a bundle's policies over every recorded scan and odometry message,
-as fast as possible, through the same controller (scan adapter, observation builder, safety
-rules) as the live server.
+as fast as possible, through the same controller (scan adapter, observation builder, control
+period, safety layer) as the live server.
+
+It is **open loop**: the policy's commands do not move the recorded robot; the robot goes where
+its recorded driver took it. So the trajectory's figures (path length, success, closest approach
+to the goal, score, minimum obstacle range, lidar collisions) describe the *recording*; only the
+actions, the subgoals, their comparison with the recorded ``cmd_vel`` and the safety proxy
+describe the *policy*. The report says so (``loop``, ``describes``). The progress checker and
+its recoveries are off here: they would react to the recorded driver's progress.
 
 Reports what was used and dropped (and why), the actions the policy would take against the
 recorded ``cmd_vel`` (mean absolute error per axis, correlation), the subgoals it proposes, and
@@ -26,7 +33,8 @@ from typing import Any
 import numpy as np
 
 from hddpg.errors import HddpgError
-from hddpg.messages import LASER_SCAN, ODOMETRY, TWIST, TWIST_STAMPED, Scan, decode_scan, decode_velocity
+from hddpg.messages import (LASER_SCAN, OCCUPANCY_GRID, ODOMETRY, TF_MESSAGE, TWIST, TWIST_STAMPED, Scan,
+                            decode_scan, decode_velocity)
 from hddpg.task import distance
 from policy_server.bundle import Bundle
 from policy_server.config import ServeConfig
@@ -39,6 +47,15 @@ PROXY_HORIZON = 0.2
 LIDAR_OFFSET = -0.064
 """m: the lidar's position on the robot's x axis (TurtleBot3 Waffle), about which the robot turns
 from base_footprint."""
+
+
+OPEN_LOOP = {
+    "policy": ["actions", "policy_steps", "subgoals", "comparison", "safety_proxy"],
+    "recording": ["path_length", "min_obstacle_range", "lidar_collisions", "success", "closest_to_goal", "score"],
+    "note": "open loop: the policy's commands do not move the recorded robot; the recording's figures describe "
+            "the path its driver took",
+}
+"""Which figures of the report describe the policy and which the recording."""
 
 
 class OfflineError(HddpgError):
@@ -69,6 +86,8 @@ def evaluate_recording(path: str | Path, bundle_path: str | Path, *, goal: tuple
     scan_topic = _topic(rec, (LASER_SCAN,), "scan")
     odom_topic = _topic(rec, (ODOMETRY,), "odom")
     cmd_topic = _topic(rec, (TWIST, TWIST_STAMPED), "cmd_vel")
+    map_topic = _topic(rec, (OCCUPANCY_GRID,), "map")
+    tf_topics = {t: t.endswith("tf_static") for t, (typ, _) in rec.topics.items() if typ == TF_MESSAGE}
     if scan_topic is None or odom_topic is None:
         held = ", ".join(f"{t} ({typ})" for t, (typ, _) in rec.topics.items())
         raise OfflineError(f"{path}: needs a LaserScan and an Odometry topic; it has "
@@ -76,7 +95,9 @@ def evaluate_recording(path: str | Path, bundle_path: str | Path, *, goal: tuple
     opened = time.perf_counter()
     bundle = Bundle.load(bundle_path)
     goal = goal or bundle.manifest.goal
-    ctl = NavigationController(bundle, config or ServeConfig(), goal=goal)
+    config = config or ServeConfig()
+    config.recovery.enabled = False  # open loop: progress is the recorded driver's, not the policy's
+    ctl = NavigationController(bundle, config, goal=goal)
     started = time.perf_counter()
     actions: list[tuple[float, float, float, int]] = []  # (t, v, w, scan stamp) the policy would command
     scans: list[Scan] = []                               # the scans the policy answered, as actions
@@ -107,6 +128,10 @@ def evaluate_recording(path: str | Path, bundle_path: str | Path, *, goal: tuple
                     subgoals.append(cmd.subgoal)
             if plot is not None and ctl.odom is not None and len(scan_times) % 5 == 1:
                 lidar_points.append(_points(msg.data, ctl.odom))
+        elif msg.topic == map_topic:
+            ctl.on_map_payload(msg.data)  # as the live server takes it (in place here: nothing to keep waiting)
+        elif msg.topic in tf_topics:
+            ctl.on_tf_payload(msg.data, t, static=tf_topics[msg.topic])
         elif msg.topic == cmd_topic:
             try:
                 c = decode_velocity(msg.data)
@@ -121,9 +146,11 @@ def evaluate_recording(path: str | Path, bundle_path: str | Path, *, goal: tuple
     closest = min((distance(x, y, *goal) for x, y in trajectory), default=math.inf)
     report = {
         "recording": str(path), "bundle": str(bundle_path), "goal": list(goal),
-        "topics": {"scan": scan_topic, "odom": odom_topic, "cmd_vel": cmd_topic},
+        "topics": {"scan": scan_topic, "odom": odom_topic, "cmd_vel": cmd_topic, "map": map_topic,
+                   "tf": sorted(tf_topics)},
         "scans_in_recording": rec.topics[scan_topic][1], "odom_in_recording": rec.topics[odom_topic][1],
-        "scans_used": ctl.steps, "scans_decoded": ctl.scans,
+        "loop": "open", "describes": OPEN_LOOP,
+        "scans_used": len(actions), "policy_steps": ctl.steps, "scans_decoded": ctl.scans,
         "dropped": dict(ctl.dropped), "filled": dict(ctl.filled),
         "actions": len(actions), "subgoals_proposed": len(subgoals),
         "subgoals": [[round(x, 3), round(y, 3)] for x, y in subgoals[:200]],
@@ -255,7 +282,7 @@ def _plot(out: Path, trajectory: list, subgoals: list, points: list, goal: tuple
     ax.set_ylabel("y (m, odom)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
-    ax.set_title(f"{Path(report['recording']).name}: {report['scans_used']} scans, "
+    ax.set_title(f"{Path(report['recording']).name} (open loop): {report['scans_used']} scans, "
                  f"success={report['success']}, score={report['score']:.0f}", fontsize=10)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()

@@ -7,13 +7,22 @@ newest scan only; a flood is superseded, not queued); one loop decodes, decides,
 the watchdog and the status timer. Latency is measured from a scan's arrival in its callback to
 the publication of the command it causes.
 
+Maps are digested in a worker process (:mod:`policy_server.map_worker`): the loop never waits
+for one. The robot's ``tf`` and ``tf_static`` give map -> odom (:mod:`policy_server.frames`);
+while the server's own localiser is in force it publishes its map -> odom on ``tf``. Goal
+outcomes go out as ``action_msgs/msg/GoalStatusArray`` on ``policy/goal_status`` and the status
+as ``diagnostic_msgs/msg/DiagnosticArray`` on ``policy/diagnostics`` beside the JSON
+(:mod:`policy_server.telemetry`).
+
 On the console it logs every state change (running, stale, goal reached, e-stop, odometry
 re-acquired) and warns when no scan has come for ``quiet_warning`` seconds, naming the key. With each such
 warning it sends one zero command: harmless on a robot, and what wakes a lockstep sim, which
 steps only when a command comes.
 
-E-stop: ``true``/``1``/``stop``/``{"estop": true}`` latch it; only an explicit clear
-(``false``, ``0``, ``clear``, ``off``, ``{"estop": false}``) clears it. Anything else on the key
+E-stop: a ``std_msgs/msg/Bool`` (``data: true`` latches, ``data: false`` clears; what
+``ros2 topic pub /policy/estop std_msgs/msg/Bool`` sends through zenoh-bridge-ros2dds), or the
+words ``true``/``1``/``stop``/``{"estop": true}``; only an explicit clear (a Bool false, ``false``,
+``0``, ``clear``, ``off``, ``{"estop": false}``) clears it. Anything else on the key
 (empty, whitespace, ``""``, garbage, a Zenoh delete) latches it too and is counted: an e-stop
 fails safe.
 """
@@ -29,11 +38,15 @@ from typing import Any
 import zenoh
 
 from hddpg import keys
-from hddpg.messages import encode_twist, encode_twist_stamped
-from hddpg.zenoh_link import declare_latched_subscriber
+from hddpg.errors import DecodeError
+from hddpg.messages import (CDR_BE, CDR_LE, FrameTransform, decode_bool, encode_diagnostics, encode_goal_status,
+                            encode_tf, encode_twist, encode_twist_stamped)
+from hddpg.zenoh_link import declare_latched_publisher, declare_latched_subscriber
 from policy_server.controller import Command, NavigationController
 from policy_server.feeds import Feed, RmwAttachment
 from policy_server.inbox import Inbox
+from policy_server.map_worker import MapWorker
+from policy_server.telemetry import diagnostics
 from policy_server.visuals import PolicyVisuals
 
 log = logging.getLogger("policy_server")
@@ -43,9 +56,15 @@ _CLEAR = {"0", "false", "off", "clear"}
 
 
 def parse_estop(payload: bytes) -> bool | None:
-    """True (latch) or False (clear) for an explicit e-stop payload: one of the words
-    1/true/on/stop or 0/false/off/clear (case-insensitive, optionally JSON-quoted), or JSON
-    ``{"estop": true|false}``; None for anything else (which the server treats as a latch)."""
+    """True (latch) or False (clear) for an explicit e-stop payload: a ``std_msgs/msg/Bool`` in
+    CDR, one of the words 1/true/on/stop or 0/false/off/clear (case-insensitive, optionally
+    JSON-quoted), or JSON ``{"estop": true|false}``; None for anything else (which the server
+    treats as a latch)."""
+    if payload[:4] in (CDR_LE, CDR_BE):
+        try:
+            return decode_bool(payload)
+        except DecodeError:
+            return None
     text = payload.decode(errors="replace").strip().lower()
     if len(text) > 2 and text[0] == text[-1] == '"':
         text = text[1:-1]
@@ -99,15 +118,22 @@ class PolicyServer:
         self._subs.append(session.declare_subscriber(feed.estop, on_estop))
         namespace = feed.status.removesuffix("policy/status").rstrip("/")
         self.map_key = keys.join(namespace, controller.config.localize.map_key)
-        if controller.needs_map:
-            self._subs.append(declare_latched_subscriber(session, self.map_key,
-                                                         lambda s: put("map", s.payload.to_bytes(), now())))
+        self._subs.append(declare_latched_subscriber(session, self.map_key,
+                                                     lambda s: put("map", s.payload.to_bytes(), now())))
+        self._subs.append(session.declare_subscriber(feed.tf, lambda s: put("tf", s.payload.to_bytes(), now())))
+        self._subs.append(declare_latched_subscriber(session, feed.tf_static,
+                                                     lambda s: put("tf_static", s.payload.to_bytes(), now())))
+        self._worker = MapWorker(controller.config, lambda kind, result: put(kind, result, now()))
+        controller.request_goal_field = self._worker.submit_goal
+        self._tf = session.declare_publisher(feed.tf, allowed_destination=zenoh.Locality.REMOTE)
+        self._diagnostics = session.declare_publisher(feed.diagnostics)
+        self._goal_status = declare_latched_publisher(session, feed.goal_status)
         self._cmd = session.declare_publisher(feed.cmd_vel, express=True,
                                               allowed_destination=zenoh.Locality.REMOTE)
         self._status = session.declare_publisher(feed.status)
         self._token = session.liveliness().declare_token(feed.alive)
         self._visuals = PolicyVisuals(session, namespace,
-                                      frame_id=controller.config.goal_frame, reach_radius=controller.task.reach_radius)
+                                      frame_id="map", reach_radius=controller.task.reach_radius)
         self.commands = 0
         self._last_status = 0.0
         self._last_state = ""
@@ -133,10 +159,32 @@ class PolicyServer:
         return st
 
     def publish_status(self) -> None:
-        self._status.put(json.dumps(self.status()).encode())
+        status = self.status()
+        self._status.put(json.dumps(status).encode())
+        self._diagnostics.put(encode_diagnostics(time.time_ns(), [diagnostics(status, self.name)]))
         self._last_status = time.perf_counter()
         self._last_state = self.controller.state
+        self.publish_goals()
         self.report()
+
+    def publish_goals(self) -> None:
+        """The goals' outcomes, when one changed."""
+        book = self.controller.goals
+        if book.changed:
+            book.changed = False
+            self._goal_status.put(encode_goal_status(book.states()))
+            for g in book.goals:
+                if g.status != 2 and g is book.goals[-1]:
+                    (log.info if g.status == 4 else log.warning)("goal %d (%.2f, %.2f): %s%s", g.number, g.x, g.y,
+                                                                g.as_dict()["outcome"],
+                                                                f": {g.reason}" if g.reason else "")
+
+    def publish_map_odom(self) -> None:
+        """The localiser's map -> odom on tf, as AMCL would, stamped with the scan it came from."""
+        c = self.controller
+        if c.localizing and c.localizer is not None:
+            x, y, yaw = (float(v) for v in c.localizer.correction)
+            self._tf.put(encode_tf(c.last_scan_stamp or 0, [FrameTransform("map", "odom", x, y, 0.0, yaw)]))
 
     def report(self) -> None:
         """Log a state change or a re-acquisition on the console, once each."""
@@ -154,11 +202,14 @@ class PolicyServer:
         detail = {"running": f"driving to {c.goal} {pose}", "goal_reached": f"goal {c.goal} reached {pose}",
                   "stale": f"no fresh scan or odometry for {c.config.stale_after} s: stopped",
                   "estop": "emergency stop latched: stopped until an explicit clear",
-                  "no_goal": "no goal: stopped until one comes on goal_pose",
+                  "no_goal": "waiting for a goal on goal_pose (map or odom frame): standing still",
+                  "recovering": f"no progress: recovery {c.recoveries.last}",
+                  "aborted": f"goal aborted: {c.reason}",
+                  "map_mismatch": "the scans disagree with the map: stopped",
                   "reacquiring": "odometry jumped: stopped until it is consistent again",
                   "waiting": "waiting for the first scan and odometry", "stopped": "shut down",
                   "no_map": f"{c.map_users()} on: stopped until a map comes on '{self.map_key}'"}.get(state, "")
-        (log.warning if state in ("stale", "estop", "reacquiring", "no_map") else log.info)("%s -> %s: %s", before or "start",
+        (log.warning if state in ("stale", "estop", "reacquiring", "no_map", "aborted", "map_mismatch") else log.info)("%s -> %s: %s", before or "start",
                                                                                   state, detail)
 
     def handle(self, kind: str, payload: bytes | None, arrival: float) -> None:
@@ -168,12 +219,26 @@ class PolicyServer:
             cmd = c.on_scan_payload(payload, arrival)
             if cmd is not None:
                 self.publish(cmd, arrival, c.last_scan_stamp)
+                self.publish_map_odom()
+            if c.goals.changed:
+                self.publish_status()
         elif kind == "odom":
             c.on_odom_payload(payload, arrival)
+        elif kind in ("tf", "tf_static"):
+            c.on_tf_payload(payload, arrival, static=kind == "tf_static")
         elif kind == "map":
-            ok, reason = c.on_map_payload(payload)
-            (log.info if ok else log.warning)("%s: %s", self.map_key, reason)
+            log.info("%s: a map of %d bytes came: digesting it beside the control loop", self.map_key, len(payload))
+            self._worker.submit_map(payload)
+        elif kind == "map_digest":
+            ok, reason = c.install_map(payload)
+            log.info("%s: %s", self.map_key, reason)
             self.publish_status()
+        elif kind == "map_refused":
+            ok, reason = c.refuse_map(payload)
+            log.warning("%s: %s", self.map_key, reason)
+            self.publish_status()
+        elif kind == "goal_field":
+            c.install_goal_field(*payload)
         elif kind == "goal":
             ok, reason = c.on_goal_payload(payload)
             (log.info if ok else log.warning)("goal_pose: %s", reason)
@@ -230,6 +295,10 @@ class PolicyServer:
         """Undeclare everything (the session stays open)."""
         for sub in self._subs:
             sub.undeclare()
+        self._worker.close()
+        self._tf.undeclare()
+        self._diagnostics.undeclare()
+        self._goal_status.undeclare()
         self._token.undeclare()
         self._visuals.close()
         self._cmd.undeclare()

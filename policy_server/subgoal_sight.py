@@ -15,28 +15,16 @@ import math
 
 import numpy as np
 
-from hddpg.messages import Grid
-from policy_server.localizer import distance_field, occupied_cells
+from policy_server.map_digest import MapDigest
 
 
 class GridSight:
-    """Line of sight on an occupancy grid (the :class:`hddpg.sight.Sight` the server uses)."""
+    """Line of sight on a digested map (the :class:`hddpg.sight.Sight` the server uses)."""
 
-    def __init__(self, grid: Grid, clearance: float) -> None:
-        walls = occupied_cells(grid)
+    def __init__(self, digest: MapDigest, clearance: float) -> None:
         self.clearance = float(clearance)
-        self.resolution = grid.resolution
-        self.origin = grid.origin
-        self.far = self.clearance + 2 * grid.resolution
-        self.field = distance_field(walls, grid.resolution, self.far)
-
-    def _distance(self, points: np.ndarray) -> np.ndarray:
-        """Distance from the walls' surface at world points (the nearest cell; -far off the map)."""
-        j = np.floor((points[:, 0] - self.origin[0]) / self.resolution).astype(int)
-        i = np.floor((points[:, 1] - self.origin[1]) / self.resolution).astype(int)
-        rows, cols = self.field.shape
-        inside = (i >= 0) & (j >= 0) & (i < rows) & (j < cols)
-        return np.where(inside, self.field[np.clip(i, 0, rows - 1), np.clip(j, 0, cols - 1)], -self.far)
+        self.resolution = digest.resolution
+        self._distance = digest.distance_at
 
     def _way(self, a: tuple[float, float], b: tuple[float, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Points every half cell from ``a`` to ``b`` (both included), which of them the way may

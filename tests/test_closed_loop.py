@@ -46,8 +46,10 @@ def live_run(tmp_path_factory) -> dict[str, Any]:
                                    "--goal", "-2.5,2.5", "--namespace", "sim", "--connect", sim.endpoint, "--json",
                                    # each command stamped with the scan it answers: offline pairs by it
                                    "--twist-stamped",
-                                   # exact odometry: the server's arrival is the sim's l_b, no margin
-                                   "--set", "arrival_margin=0.0"],
+                                   # exact odometry: the server's arrival is the sim's l_b, no margin, and
+                                   # no localiser (its map, digested beside the loop, comes at a moment
+                                   # the recording does not hold)
+                                   "--set", "arrival_margin=0.0", "--no-localize"],
                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         outcome = None
         deadline = time.monotonic() + 500 * 0.2 / SPEED + 30  # the scenario's 500 steps, sped up
@@ -87,13 +89,13 @@ def test_sim_and_server_reach_the_scenario_1_goal(live_run):
 
 @pytest.mark.slow
 def test_offline_evaluation_of_the_recording_agrees_with_the_live_run(live_run):
-    from policy_server.config import ServeConfig
+    from policy_server.config import LocalizeConfig, ServeConfig
     from policy_server.offline import evaluate_recording
 
     live = live_run["status"]
     report = evaluate_recording(live_run["recording"], BUNDLE, goal=(-2.5, 2.5),
                                 stamps=(live["first_scan_stamp_ns"], live["last_scan_stamp_ns"]),
-                                config=ServeConfig(arrival_margin=0.0))  # as the live server ran
+                                config=ServeConfig(arrival_margin=0.0, localize=LocalizeConfig(mode="off")))
     assert report["success"] is live["success"]
     superseded = live["dropped"].get("scan_superseded", 0)
     if superseded:

@@ -13,7 +13,7 @@ from hddpg.guard import Guard
 from hddpg.messages import Scan, encode_odom, encode_scan
 from hddpg.sim_link import SimLink
 from policy_server.bundle import Bundle
-from policy_server.config import GuardConfig, ServeConfig
+from policy_server.config import GuardConfig, MonitorConfig, ServeConfig
 from policy_server.controller import NavigationController
 from serving import BUNDLE, trained_as
 from sim_bridge.maze import load_maze
@@ -128,12 +128,15 @@ def test_the_server_guards_as_its_bundle_was_trained_or_as_configured(tmp_path, 
         monkeypatch.setattr(bundle, "low", lambda obs, target: np.array([[0.22, 0.0]], dtype=np.float32))
         return bundle
 
+    def guarded(mode: str = "auto", **values) -> ServeConfig:  # the guard alone: the collision monitor off
+        return ServeConfig(guard=GuardConfig(mode=mode, **values), monitor=MonitorConfig(enabled=False))
+
     trained = full_speed(Bundle.load(trained_as(tmp_path, "task", guard_stop=0.3, guard_slow=0.6)))
-    ctl = NavigationController(trained, ServeConfig(), goal=(4.5, 0.5))
+    ctl = NavigationController(trained, guarded(), goal=(4.5, 0.5))
     assert _decide(ctl, 0.2) == 0.0 and ctl.status()["guard"] == {"stop": 0.3, "slow": 0.6, "capped": 1}
     plain = full_speed(Bundle.load(BUNDLE))                                    # trained without a guard
-    assert _decide(NavigationController(plain, ServeConfig(), goal=(4.5, 0.5)), 0.2) == pytest.approx(0.22)
-    always = ServeConfig(guard=GuardConfig(mode="always", stop=0.3, slow=0.6))
+    assert _decide(NavigationController(plain, guarded(), goal=(4.5, 0.5)), 0.2) == pytest.approx(0.22)
+    always = guarded("always", stop=0.3, slow=0.6)
     assert _decide(NavigationController(plain, always, goal=(4.5, 0.5)), 0.45) == pytest.approx(0.11)
-    never = ServeConfig(guard=GuardConfig(mode="never"))
+    never = guarded("never")
     assert _decide(NavigationController(trained, never, goal=(4.5, 0.5)), 0.2) == pytest.approx(0.22)

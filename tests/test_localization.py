@@ -15,7 +15,7 @@ import pytest
 from cli_run import hddpg, one_line_error
 from conftest import REPO
 from hddpg.config import load
-from hddpg.messages import encode_grid, encode_odom, encode_scan
+from hddpg.messages import FrameTransform, encode_tf, encode_grid, encode_odom, encode_scan
 from policy_server.bundle import Bundle
 from policy_server.config import LocalizeConfig, ServeConfig
 from policy_server.controller import NO_MAP, RUNNING, NavigationController
@@ -37,7 +37,7 @@ def _drive(localize: bool, seed: int) -> tuple[str | None, list[float], list[flo
     config = load(SimConfig, [PRESET], SLIPPERY)
     sim = MazeSim(maze, config)
     goal = maze.scenario_goal(1)
-    ctl = NavigationController(Bundle.load(BUNDLE), ServeConfig(localize=LocalizeConfig(enabled=localize)), goal=goal)
+    ctl = NavigationController(Bundle.load(BUNDLE), ServeConfig(localize=LocalizeConfig(mode="on" if localize else "off")), goal=goal)
     if localize:
         assert ctl.on_map_payload(map_message(maze, config.walls.thickness))[0]
     sim.reset(goal=goal, seed=seed, max_steps=400, jitter_xy=0.1, jitter_yaw=0.785)
@@ -74,13 +74,13 @@ def _scan(ctl: NavigationController, stamp: int, now: float):
 
 
 def test_with_localisation_on_the_robot_waits_for_the_map_and_refuses_a_bad_one():
-    ctl = NavigationController(Bundle.load(BUNDLE), ServeConfig(localize=LocalizeConfig(enabled=True)),
+    ctl = NavigationController(Bundle.load(BUNDLE), ServeConfig(localize=LocalizeConfig(mode="on")),
                                goal=(-2.5, 2.5))
     cmd = _scan(ctl, 1, 0.0)
     assert ctl.state == NO_MAP and (cmd.v, cmd.w) == (0.0, 0.0)
-    assert ctl.status()["localization"] == {"map": False}
+    assert ctl.status()["localization"] == {"map": False, "active": False}
     ok, reason = ctl.on_map_payload(b"\x00\x01\x00\x00garbage")
-    assert not ok and "map refused" in reason and ctl.dropped["map_malformed"] == 1
+    assert not ok and "map refused" in reason and ctl.dropped["map_refused"] == 1
     empty = encode_grid(0, np.zeros((20, 20), dtype=np.int8), resolution=0.05, origin=(-0.5, -0.5))
     ok, reason = ctl.on_map_payload(empty)
     assert not ok and "no occupied cell" in reason
@@ -90,30 +90,43 @@ def test_with_localisation_on_the_robot_waits_for_the_map_and_refuses_a_bad_one(
     assert ctl.state == RUNNING and ctl.status()["localization"]["map"] is True
 
 
-def test_a_map_is_ignored_while_localisation_is_off():
-    ctl = NavigationController(Bundle.load(BUNDLE), ServeConfig(), goal=(-2.5, 2.5))
+def test_with_localisation_off_a_map_only_checks_goals():
+    ctl = NavigationController(Bundle.load(BUNDLE), ServeConfig(localize=LocalizeConfig(mode="off")), goal=(-2.5, 2.5))
     ok, reason = ctl.on_map_payload(map_message(load_maze("paper"), SimConfig().walls.thickness))
-    assert not ok and "are off" in reason and ctl.localizer is None
+    assert ok and "checking goals" in reason and "localising" not in reason and ctl.localizer is None
     _scan(ctl, 1, 0.0)
     assert ctl.state == RUNNING and ctl.status()["localization"] is None
 
 
+def test_by_default_a_map_turns_the_localiser_on_unless_the_robot_localises_itself():
+    ctl = NavigationController(Bundle.load(BUNDLE), ServeConfig(), goal=(-2.5, 2.5))
+    _scan(ctl, 1, 0.0)
+    assert ctl.state == RUNNING and not ctl.localizing  # no map: odometry alone, never a stop
+    assert ctl.on_map_payload(map_message(load_maze("paper"), SimConfig().walls.thickness))[0]
+    _scan(ctl, 2, 0.2)
+    assert ctl.localizing and ctl.status()["map_odom"]["source"] == "localizer"
+    amcl = encode_tf(3, [FrameTransform("map", "odom", 0.3, -0.2, 0.0, 0.1)])
+    ctl.on_tf_payload(amcl, 0.3)
+    _scan(ctl, 3, 0.4)
+    assert not ctl.localizing and ctl.status()["map_odom"] == {"source": "tf", "transform": [0.3, -0.2, 0.1]}
+
+
 def test_served_localisation_brings_the_slipping_robot_to_the_goal():
-    """The bundle served by `hddpg serve --set localize.enabled=true`, which fetches the latched
+    """The bundle served by `hddpg serve --set localize.mode=on`, which fetches the latched
     map of the embedded sim over Zenoh."""
     args = ("evaluate", "--bundle", str(BUNDLE), "--episodes", "2", "--seed", "1", "--max-steps", "400",
             "--sim-config", str(PRESET), *(a for s in SLIPPERY for a in ("--set", s)), "--quiet", "--json")
-    r = hddpg(*args, "--serve-set", "localize.enabled=true", timeout=300)
+    r = hddpg(*args, "--serve-set", "localize.mode=on", timeout=300)
     assert r.returncode == 0, r.stderr
     result = json.loads(r.stdout)
-    assert result["serve_set"] == ["localize.enabled=true"]
+    assert result["serve_set"] == ["localize.mode=on"]
     assert result["eval_sr"] == 1.0
 
 
 def test_a_bad_server_key_fails_before_anything_starts():
     one_line_error(hddpg("evaluate", "--bundle", str(BUNDLE), "--serve-set", "localize.gain=7", timeout=60),
                    "localize.gain", "<= 1.0")
-    one_line_error(hddpg("evaluate", "--checkpoint", "x.pt", "--serve-set", "localize.enabled=true", timeout=60),
+    one_line_error(hddpg("evaluate", "--checkpoint", "x.pt", "--serve-set", "localize.mode=on", timeout=60),
                    "--serve-set configures the servers of a served bundle")
 
 

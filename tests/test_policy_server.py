@@ -19,7 +19,7 @@ from conftest import REAL_BAG_DIRS, REPO
 from hddpg.messages import (decode_velocity, encode_goal, encode_odom, encode_scan, encode_twist)
 from hddpg.zenoh_link import free_port, loopback
 from policy_server.bundle import Bundle, BundleError
-from policy_server.config import ServeConfig
+from policy_server.config import RecoveryConfig, ServeConfig
 from policy_server.controller import ESTOP, GOAL_REACHED, RUNNING, STALE, NavigationController
 from policy_server.feeds import make_feed, parse_attachment
 from serving import Server
@@ -82,16 +82,16 @@ def test_commands_stay_within_the_bundle_limits(ctl):
 
 
 def test_high_level_runs_at_start_when_reached_and_after_100_steps(bundle):
-    ctl = NavigationController(bundle, ServeConfig(), goal=(-2.5, 2.5))
+    # the robot never moves here: without recoveries off, the progress checker would step in
+    ctl = NavigationController(bundle, ServeConfig(recovery=RecoveryConfig(enabled=False)), goal=(-2.5, 2.5))
     first = _feed(ctl, 0.0)
     assert first.high_ran and ctl.high_runs == 1
-    ctl.subgoal = (3.0, 3.0)  # far away: only the 100-step rule renews it
-    ctl.steps_on_subgoal = 0
-    runs = [(_feed(ctl, 0.1 * (k + 1))).high_ran for k in range(100)]
+    ctl.planner.impose((3.0, 3.0))  # far away: only the 100-step rule renews it
+    runs = [(_feed(ctl, 0.2 * (k + 1))).high_ran for k in range(100)]  # one policy step per 0.2 s scan
     assert not any(runs)
-    assert _feed(ctl, 20.0).high_ran
-    ctl.subgoal = (0.55, 0.5)   # at the robot: reached
-    assert _feed(ctl, 20.1).high_ran
+    assert _feed(ctl, 20.2).high_ran
+    ctl.planner.impose((0.55, 0.5))   # at the robot: reached
+    assert _feed(ctl, 20.4).high_ran
 
 
 def test_stale_data_stops_the_robot_and_it_resumes(ctl):

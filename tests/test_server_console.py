@@ -34,11 +34,11 @@ def _stats(session, namespace: str) -> dict:
 
 def test_a_goal_in_another_frame_is_refused_with_the_reason():
     ctl = NavigationController(Bundle.load(BUNDLE), ServeConfig(), goal=(-2.5, 2.5))
-    ok, reason = ctl.on_goal_payload(encode_goal(0, 1.0, -2.0, frame_id="map"))  # what RViz's 2D Goal Pose sends
-    assert not ok and "'map'" in reason and "'odom'" in reason
+    ok, reason = ctl.on_goal_payload(encode_goal(0, 1.0, -2.0, frame_id="base_link"))
+    assert not ok and "'base_link'" in reason and "'map'" in reason and "'odom'" in reason
     assert ctl.goal == (-2.5, 2.5) and ctl.status()["dropped"]["goal_refused"] == 1
-    ctl = NavigationController(Bundle.load(BUNDLE), ServeConfig(goal_frame="map"), goal=(-2.5, 2.5))
-    assert ctl.on_goal_payload(encode_goal(0, 1.0, -2.0, frame_id="map"))[0]
+    ctl = NavigationController(Bundle.load(BUNDLE), ServeConfig(goal_frames=["odom"]), goal=(-2.5, 2.5))
+    assert not ctl.on_goal_payload(encode_goal(0, 1.0, -2.0, frame_id="map"))[0]
 
 
 def test_state_changes_refusals_and_silence_are_on_the_console():
@@ -46,8 +46,8 @@ def test_state_changes_refusals_and_silence_are_on_the_console():
     try:
         srv.wait_console("no usable LaserScan on 'tb3/scan'")
         odom, scan, goal, estop = (srv.publisher(t) for t in ("odom", "scan", "goal_pose", "policy/estop"))
-        goal.put(encode_goal(0, -2.5, 2.5, frame_id="map"))
-        assert "expected 'odom'" in srv.wait_console("in frame 'map'")
+        goal.put(encode_goal(0, -2.5, 2.5, frame_id="map"))   # what RViz sends; no map -> odom known yet
+        assert "send it in 'odom'" in srv.wait_console("in frame 'map' but no map -> odom")
         goal.put(encode_goal(0, -2.5, 2.5))
         srv.wait_console("goal set to (-2.50, 2.50)")
         odom.put(encode_odom(0, 0.5, 0.5, 0.0, 0.0, 0.0))

@@ -12,10 +12,11 @@ import pytest
 from cli_run import hddpg
 from conftest import REPO
 from serving import trained_as
-from hddpg.messages import decode_grid, encode_odom, encode_scan
+from hddpg.messages import encode_odom, encode_scan
 from policy_server.bundle import Bundle
 from policy_server.config import ServeConfig, SightConfig
 from policy_server.controller import NO_MAP, RUNNING, NavigationController
+from policy_server.map_digest import digest
 from policy_server.subgoal_sight import GridSight
 from sim_bridge.config import SimConfig
 from sim_bridge.maze import load_maze
@@ -28,7 +29,7 @@ MAP = map_message(MAZE, SimConfig().walls.thickness)
 
 
 def test_the_grid_rule_agrees_with_the_maze_rule_it_stands_in_for():
-    grid = GridSight(decode_grid(MAP), clearance=0.35)       # from the surface of 0.1 m walls ...
+    grid = GridSight(digest(MAP, ServeConfig()), clearance=0.35)       # from the surface of 0.1 m walls ...
     maze = LineOfSight(MAZE, clearance=0.40)                  # ... is 0.40 m from their centre lines
     rng = np.random.default_rng(0)
     starts = rng.uniform(-4.7, 4.7, size=(1000, 2))
@@ -58,7 +59,7 @@ def test_the_filter_waits_for_the_map_then_cuts_a_subgoal_through_a_wall(monkeyp
     assert ctl.state == NO_MAP and (cmd.v, cmd.w) == (0.0, 0.0)
     assert ctl.status()["subgoal_filter"] == {"map": False, "cut": 0}
     ok, reason = ctl.on_map_payload(MAP)
-    assert ok and "filtering subgoals" in reason and ctl.localizer is None
+    assert ok and "filtering subgoals" in reason and ctl.localizing  # by default a map also localises
     _scan(ctl, 2, 0.1, 1.2, 0.5)
     assert ctl.state == RUNNING and ctl.status()["subgoal_filter"] == {"map": True, "cut": 1}
     x, y = ctl.subgoal
@@ -99,7 +100,7 @@ def test_auto_filters_only_bundles_trained_with_the_subgoal_test(tmp_path):
     ctl = NavigationController(Bundle.load(BUNDLE), ServeConfig(), goal=(-2.5, 2.5))   # trained without it
     assert not ctl.sight_on and not ctl.needs_map and ctl.status()["subgoal_filter"] is None
     ok, reason = ctl.on_map_payload(MAP)
-    assert not ok and "are off" in reason
+    assert ok and "filtering subgoals" not in reason and ctl.sight is None
     _scan(ctl, 1, 0.0, 0.5, 0.5)
     assert ctl.state == RUNNING
     tested = _trained_with(tmp_path, subgoal_test="line_of_sight")

@@ -12,14 +12,41 @@ max_v: 0.26             # m/s: the robot's hardware limit, clamps every command 
 max_w: 1.82             # rad/s: the robot's hardware limit
 workspace: []           # [x_min, x_max, y_min, y_max] for goals; empty: the bundle's
 latency_window: 10000   # scans over which latency percentiles are reported
-goal_frame: odom        # goal_pose in any other frame (RViz sends 'map') is refused with a reason
+control_period: 0.2     # s of robot time per policy step, whatever the scan rate (the bundles' trained period)
+goal_frames: [map, odom]  # goal_pose frames taken (RViz and Foxglove send 'map'); others are refused
 cmd_type: twist         # or twist_stamped (ROS 2 Jazzy robots)
 quiet_warning: 3.0      # s without a scan: a console warning naming the key, and a zero command
 trusted_key: ""         # ed25519 public key (PEM): serve only bundles signed by it; "": checksums only
-localize:               # scan-to-map correction of the odometry's drift (hddpg serve --localize)
-  enabled: false        # on: the pose is the odometry corrected against the map; stopped ('no_map') until it comes
-  map_key: map          # nav_msgs/OccupancyGrid under the namespace (latched), in the odometry's frame at the start
+robot:                  # the body, for the collision monitor and the localiser
+  footprint: [-0.2045, 0.0765, -0.153, 0.153]  # m in base_footprint: x_min, x_max, y_min, y_max (Waffle)
   lidar_x: -0.064       # m: the lidar ahead of base_footprint (TurtleBot3 Waffle: 0.064 m behind)
+monitor:                # the collision monitor on the raw scan and the footprint
+  enabled: true
+  time_before_collision: 1.0  # s: commands are slowed so they would reach the margin no sooner
+  margin: 0.04          # m kept between the body and every scan point
+  min_scale: 0.1        # below this share of the command: stop
+recovery:               # progress checker and recoveries
+  enabled: true
+  progress_timeout: 15.0  # s of robot time without progress that start a recovery
+  min_progress: 0.3     # m the distance to the goal must fall below its best to count as progress
+  max_recoveries: 4     # recoveries without progress before the goal is aborted
+  behaviours: [back_up, spin, replan, map_subgoal]
+  back_up_distance: 0.25  # m
+  back_up_speed: 0.08   # m/s
+  spin_angle: 1.57      # rad
+  spin_speed: 0.8       # rad/s
+map:                    # what is accepted on map, and goal and scan checks against it
+  max_cells: 4000000    # larger maps are refused (100 x 100 m at 0.05 m)
+  min_resolution: 0.01  # m per cell: finer maps are refused
+  clearance: 0.2        # m a goal must keep from walls and unknown space
+  unknown_is_wall: true
+  goal_policy: refuse   # or 'nearest': move a goal the map rules out to the nearest free point
+  agreement_window: 25  # scans over which the scans' agreement with the map is judged
+  min_agreement: 0.7    # share of scan points on the map's walls below which the map disagrees
+  on_disagreement: stop # or 'ignore': drive on odometry without the map
+localize:               # scan-to-map correction of the odometry's drift
+  mode: auto            # auto: once a map has come and the robot's tf has no map -> odom; on: wait for the map; off
+  map_key: map          # nav_msgs/OccupancyGrid under the namespace (latched), in frame 'map'
   stride: 2             # match every 2nd valid beam
   iterations: 6         # Gauss-Newton steps per scan
   inlier_distance: 0.1  # m: endpoints farther from the walls are left out

@@ -1,0 +1,138 @@
+"""The progress checker and the recoveries: a robot that makes no progress never stands still
+silently.
+
+Progress is the distance to the goal (geodesic on the map when the server has one, else
+straight) falling ``recovery.min_progress`` below its best. None for ``recovery.progress_timeout``
+seconds of robot time starts the next recovery of ``recovery.behaviours`` (cycling), as Nav2's
+behaviour tree does after its progress checker fails:
+
+- ``back_up``: reverse up to ``back_up_distance`` within the free space the scan shows (the
+  collision monitor checks the reverse arc; a blocked back-up ends at once);
+- ``spin``: turn in place by ``spin_angle`` toward the side the scan finds most open;
+- ``replan``: ask the high level for a new subgoal;
+- ``map_subgoal``: follow the map's shortest path toward the goal for one subgoal (the farthest
+  point on it within the subgoal radius that the robot sees clearly); a replan without a map.
+
+After ``max_recoveries`` recoveries without progress the goal is aborted with its reason.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from hddpg.messages import Odom, Scan
+from hddpg.task import wrap_angle
+from policy_server.config import RecoveryConfig
+
+BEHAVIOURS = ("back_up", "spin", "replan", "map_subgoal")
+INSTANT = ("replan", "map_subgoal")
+"""Recoveries that act on the plan, not by driving: done within the step that starts them."""
+
+
+class ProgressChecker:
+    """Whether the distance to the goal fell below its best by ``min_progress`` within the timeout."""
+
+    def __init__(self, config: RecoveryConfig) -> None:
+        self.config = config
+        self.best = math.inf
+        self.since: float | None = None
+
+    def restart(self) -> None:
+        """A new goal, or a recovery just ended: the clock starts again at the next update."""
+        self.best, self.since = math.inf, None
+
+    def stuck(self, distance: float, now: float) -> bool:
+        """Book the distance to the goal at robot time ``now``; True when no progress for the timeout."""
+        if self.since is None or distance < self.best - self.config.min_progress:
+            self.best, self.since = min(distance, self.best), now
+        return now - self.since >= self.config.progress_timeout
+
+
+@dataclass
+class Manoeuvre:
+    """A driving recovery in progress."""
+
+    name: str
+    start: Odom
+    direction: float
+    steps_left: int
+
+    def command(self, pose: Odom, config: RecoveryConfig) -> tuple[float, float] | None:
+        """The next command, or None when done (gone far enough, turned far enough, or out of steps)."""
+        self.steps_left -= 1
+        if self.steps_left < 0:
+            return None
+        if self.name == "back_up":
+            if math.hypot(pose.x - self.start.x, pose.y - self.start.y) >= config.back_up_distance:
+                return None
+            return -config.back_up_speed, 0.0
+        if abs(wrap_angle(pose.yaw - self.start.yaw)) >= config.spin_angle - 0.05:
+            return None
+        return 0.0, self.direction * config.spin_speed
+
+
+def open_side(scan: Scan) -> float:
+    """+1 when the scan's left half (counter-clockwise from the front) is more open than its right, else -1."""
+    r = np.asarray(scan.ranges, dtype=np.float64)
+    r = np.where(np.isfinite(r) & (r > 0), np.minimum(r, scan.range_max), scan.range_max)
+    angles = np.arctan2(np.sin(scan.angle_min + scan.angle_increment * np.arange(r.size)),
+                        np.cos(scan.angle_min + scan.angle_increment * np.arange(r.size)))
+    left, right = r[(angles > 0) & (angles < math.pi)], r[(angles < 0) & (angles > -math.pi)]
+    return 1.0 if (left.mean() if left.size else 0.0) >= (right.mean() if right.size else 0.0) else -1.0
+
+
+class Recoveries:
+    """Which recovery comes next, how many were used on this goal, and the one driving now."""
+
+    def __init__(self, config: RecoveryConfig, period: float) -> None:
+        unknown = sorted(set(config.behaviours) - set(BEHAVIOURS))
+        if unknown or not config.behaviours:
+            raise ValueError(f"recovery.behaviours: {unknown or '[]'} is not allowed: use some of {list(BEHAVIOURS)}")
+        self.config = config
+        self.period = period
+        self.used = 0
+        self.total = 0
+        self.by_kind: dict[str, int] = {}
+        self.seconds = 0.0
+        self.active: Manoeuvre | None = None
+        self.last = ""
+
+    def new_goal(self) -> None:
+        self.used, self.active, self.last = 0, None, ""
+
+    @property
+    def exhausted(self) -> bool:
+        return self.used >= self.config.max_recoveries
+
+    def next_behaviour(self) -> str:
+        """Count and name the next recovery (cycling through the configured ones)."""
+        name = self.config.behaviours[self.used % len(self.config.behaviours)]
+        self.used += 1
+        self.total += 1
+        self.by_kind[name] = self.by_kind.get(name, 0) + 1
+        self.last = name
+        return name
+
+    def drive(self, name: str, pose: Odom, scan: Scan) -> None:
+        """Start a driving recovery from ``pose``."""
+        c = self.config
+        seconds = c.back_up_distance / c.back_up_speed if name == "back_up" else c.spin_angle / c.spin_speed
+        self.active = Manoeuvre(name, pose, open_side(scan), int(math.ceil(2 * seconds / self.period)) + 1)
+
+    def command(self, pose: Odom) -> tuple[float, float] | None:
+        """The active recovery's next command (None: none active, or it just ended)."""
+        if self.active is None:
+            return None
+        cmd = self.active.command(pose, self.config)
+        if cmd is None:
+            self.active = None
+        else:
+            self.seconds += self.period
+        return cmd
+
+    def status(self) -> dict[str, object]:
+        return {"used_on_goal": self.used, "total": self.total, "by_kind": dict(self.by_kind),
+                "seconds": round(self.seconds, 1), "active": self.active.name if self.active else None}
