@@ -10,6 +10,10 @@ On a 2-core machine the rates drift by 10-20 % from second to second (CPU freque
 core's load), so the in-process and Zenoh measurements alternate over ``--rounds`` rounds and the
 figures are the medians; ``zenoh_to_inproc_ratio`` is the median of the per-round ratios, with
 their range beside it.
+
+With ``--map FILE`` (or ``--world``) it measures instead, in process and alternating round by round,
+the paper maze and that world (resets toward its first scenario's target, or drawn goals), and
+prints both medians and their ratio (``map_to_maze_ratio``); nothing runs over Zenoh.
 """
 
 from __future__ import annotations
@@ -29,6 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rounds", type=int, default=5, help="alternating measurement rounds (median)")
     parser.add_argument("--envs", type=int, default=8, help="environments driven over Zenoh (default: 8)")
     parser.add_argument("--maze", default="paper", help="maze name or file")
+    parser.add_argument("--map", metavar="YAML", help="compare a map_server map with the maze, in process")
+    parser.add_argument("--world", metavar="FILE|random:SEED[:KIND]", help="compare a world with the maze, in process")
     parser.add_argument("--config", action="append", default=[], metavar="FILE",
                         help="YAML config of the simulator, e.g. sim_bridge/configs/realistic.yaml (repeatable)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override one sim config value")
@@ -62,15 +68,15 @@ def _drive(links: list, steps: int) -> int:
     return sum(counts)
 
 
-def _inproc_rate(sim: Any, goal: tuple[float, float], steps: int) -> tuple[float, int]:
+def _inproc_rate(sim: Any, goal: Any, steps: int) -> tuple[float, int]:
     """Full environment steps per second in process (lidar included), and the resets done."""
-    sim.reset(goal=goal)
+    sim.reset(goal=goal, seed=0)
     resets = 0
     t0 = time.perf_counter()
     for k in range(steps):
         if sim.step(*_command(k)).event:
-            sim.reset(goal=goal)
             resets += 1
+            sim.reset(goal=goal, seed=resets)
     return steps / (time.perf_counter() - t0), resets
 
 
@@ -91,6 +97,9 @@ def run(args: argparse.Namespace) -> int:
     maze = load_maze(args.maze)
     sim = MazeSim(maze, cfg.load(SimConfig, args.config, args.set))
     goal = maze.scenario_goal(1)
+    if args.map or args.world:
+        emit(_compare_world(args, sim, goal), args.json)
+        return 0
 
     sim.set_command(0.22, 0.3)
     n_phys = args.steps * sim.steps_per_control
@@ -140,3 +149,30 @@ def run(args: argparse.Namespace) -> int:
     }
     emit(result, args.json)
     return 0
+
+
+def _compare_world(args: argparse.Namespace, maze_sim: Any, maze_goal: tuple[float, float]) -> dict[str, Any]:
+    """In-process env steps/s of the maze and of the world of ``--map``/``--world``, alternating."""
+    from sim_bridge.simulator import DRAW_GOAL, MazeSim
+    from sim_bridge.worlds import sim_world
+
+    t0 = time.perf_counter()
+    world = sim_world(map_file=args.map, world=args.world, thickness=maze_sim.config.walls.thickness)
+    sim = MazeSim(world, maze_sim.config)
+    load_s = time.perf_counter() - t0
+    goal = world.scenario_goal(min(world.scenarios)) if world.scenarios else DRAW_GOAL
+    maze_rates, world_rates, ratios = [], [], []
+    for _ in range(args.rounds):
+        maze_rates.append(_inproc_rate(maze_sim, maze_goal, args.steps)[0])
+        world_rates.append(_inproc_rate(sim, goal, args.steps)[0])
+        ratios.append(world_rates[-1] / maze_rates[-1])
+    return {
+        "world": world.name, "world_source": world.source, "grid": [world.cols, world.rows],
+        "resolution": world.resolution, "load_s": round(load_s, 3),
+        "env_steps_per_s_inproc_maze": round(statistics.median(maze_rates)),
+        "env_steps_per_s_inproc_map": round(statistics.median(world_rates)),
+        "map_to_maze_ratio": round(statistics.median(ratios), 3),
+        "map_to_maze_ratio_range": [round(min(ratios), 3), round(max(ratios), 3)],
+        "steps": args.steps, "rounds": args.rounds, "maze": args.maze,
+        "sim_config": list(args.config), "sim_set": list(args.set),
+    }

@@ -26,6 +26,7 @@ MARGIN = 0.05
 """Clearance (m) beyond :data:`ROBOT_RADIUS` that starts and goals keep."""
 GOAL_DISTANCE = 1.0
 """A drawn goal lies at least this far (m) from the start when the reachable space allows it."""
+GOAL_TRIES = 64
 EIGHT = np.ones((3, 3), dtype=bool)
 
 
@@ -55,6 +56,7 @@ class FreeSpace:
         self.passable = self.clearance >= radius
         self.roomy = self.clearance >= radius + margin
         self.labels, _ = ndimage.label(self.passable, structure=EIGHT)
+        self._roomy_by_label: dict[int, np.ndarray] = {}
 
     def robot_cells(self) -> np.ndarray:
         """Cells base_footprint may lie in with the chassis clear of walls: free cells within
@@ -92,11 +94,10 @@ class FreeSpace:
         k = self.component(a)
         return k > 0 and k == self.component(b)
 
-    def _draw_cell(self, rng: np.random.Generator, allowed: np.ndarray) -> tuple[float, float]:
-        rows, cols = np.nonzero(allowed)
-        k = int(rng.integers(len(rows)))
-        u = (cols[k] + rng.uniform(0.25, 0.75)) * self.world.resolution
-        v = (rows[k] + rng.uniform(0.25, 0.75)) * self.world.resolution
+    def _cell_point(self, rng: np.random.Generator, row: int, col: int) -> tuple[float, float]:
+        """A point drawn in the middle half of cell (row, col)."""
+        u = (col + rng.uniform(0.25, 0.75)) * self.world.resolution
+        v = (row + rng.uniform(0.25, 0.75)) * self.world.resolution
         p = self.world.to_world(np.array([[u, v]]))[0]
         return float(p[0]), float(p[1])
 
@@ -108,50 +109,50 @@ class FreeSpace:
         if not allowed.any():
             raise FreeSpaceError(f"world '{self.world.name}' has no cell {self.radius + self.margin:.3f} m "
                                  "from every wall for a start")
-        x, y = self._draw_cell(rng, allowed)
+        rows, cols = np.nonzero(allowed)
+        k = int(rng.integers(len(rows)))
+        x, y = self._cell_point(rng, int(rows[k]), int(cols[k]))
         return x, y, float(rng.uniform(-math.pi, math.pi))
 
+    def _roomy_cells(self, label: int) -> np.ndarray:
+        """(row, col) of the roomy cells of passable region ``label``, (n, 2) (cached)."""
+        if label not in self._roomy_by_label:
+            self._roomy_by_label[label] = np.argwhere(self.roomy & (self.labels == label))
+        return self._roomy_by_label[label]
+
     def draw_goal(self, rng: np.random.Generator, start: tuple[float, float]) -> tuple[float, float]:
-        """A roomy point reachable from ``start``, at least :data:`GOAL_DISTANCE` away when there is one."""
+        """A roomy point reachable from ``start``, at least :data:`GOAL_DISTANCE` away when there is
+        one: uniform over those cells (up to :data:`GOAL_TRIES` draws), else over all reachable roomy cells."""
         k = self.component(start)
-        allowed = self.roomy & (self.labels == k) if k else np.zeros_like(self.roomy)
-        if not allowed.any():
+        cells = self._roomy_cells(k) if k else np.zeros((0, 2), dtype=np.int64)
+        if not len(cells):
             raise FreeSpaceError(f"no roomy free space reachable from the start ({start[0]:.2f}, {start[1]:.2f}) "
                                  f"in world '{self.world.name}' to draw a goal from")
-        far = allowed & (self._distance_from(start) >= GOAL_DISTANCE)
-        return self._draw_cell(rng, far if far.any() else allowed)
-
-    def _distance_from(self, point: tuple[float, float]) -> np.ndarray:
-        """Straight-line distance (m) from ``point`` to every cell's centre."""
-        g = self.world.to_grid(np.array([point]))[0] / self.world.resolution
-        rows, cols = np.indices(self.clearance.shape)
-        return np.hypot(cols + 0.5 - g[0], rows + 0.5 - g[1]) * self.world.resolution
+        for _ in range(GOAL_TRIES):
+            row, col = cells[int(rng.integers(len(cells)))]
+            point = self._cell_point(rng, int(row), int(col))
+            if math.dist(point, start) >= GOAL_DISTANCE:
+                return point
+        return point
 
     def narrow_passages(self) -> list[Passage]:
-        """The bands of passable, not roomy cells joining two roomy regions, each at its narrowest
-        ridge point (a cell at least as clear as both neighbours across some direction)."""
-        roomy_labels, _ = ndimage.label(self.roomy, structure=EIGHT)
-        band_labels, n = ndimage.label(self.passable & ~self.roomy, structure=EIGHT)
-        ridge = _ridge(self.clearance) & (band_labels > 0)
+        """Where two roomy regions meet through passable cells only: each roomy region floods the
+        passable cells around it, one cell a round, and where two floods meet is a passage; each
+        is named at its clearest meeting cell (the middle of a door), width twice that clearance."""
+        grown, _ = ndimage.label(self.roomy, structure=EIGHT)
+        while True:
+            reach = ndimage.grey_dilation(grown, footprint=EIGHT) * (self.passable & (grown == 0))
+            if not reach.any():
+                break
+            grown = grown + reach
+        high = ndimage.grey_dilation(grown, footprint=EIGHT)
+        low = -ndimage.grey_dilation(np.where(grown > 0, -grown, -np.iinfo(grown.dtype).max), footprint=EIGHT)
+        front = (grown > 0) & (high != low) & (low > 0)
+        fronts, _ = ndimage.label(front, structure=EIGHT)
         out = []
-        for k, where in enumerate(ndimage.find_objects(band_labels), start=1):
-            grown = tuple(slice(max(s.start - 1, 0), s.stop + 1) for s in where)
-            band = band_labels[grown] == k
-            touching = np.unique(roomy_labels[grown][ndimage.binary_dilation(band, EIGHT) & ~band])
-            if np.count_nonzero(touching) < 2:
-                continue
-            crest = ridge[grown] & band
-            values = np.where(crest if crest.any() else band, self.clearance[grown], np.inf)
-            r, c = np.unravel_index(int(np.argmin(values)), values.shape)
-            x, y = self.world.cell_center(r + grown[0].start, c + grown[1].start)
+        for k, where in enumerate(ndimage.find_objects(fronts), start=1):
+            values = np.where(fronts[where] == k, self.clearance[where], -np.inf)
+            r, c = np.unravel_index(int(np.argmax(values)), values.shape)
+            x, y = self.world.cell_center(r + where[0].start, c + where[1].start)
             out.append(Passage(x, y, 2.0 * float(values[r, c])))
         return out
-
-
-def _ridge(field: np.ndarray) -> np.ndarray:
-    """Cells at least as large as both neighbours along a row, a column or a diagonal."""
-    p = np.pad(field, 1, constant_values=-np.inf)
-    c = p[1:-1, 1:-1]
-    pairs = [(p[1:-1, :-2], p[1:-1, 2:]), (p[:-2, 1:-1], p[2:, 1:-1]),
-             (p[:-2, :-2], p[2:, 2:]), (p[:-2, 2:], p[2:, :-2])]
-    return np.logical_or.reduce([(c >= a) & (c >= b) for a, b in pairs])

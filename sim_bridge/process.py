@@ -22,12 +22,15 @@ class BridgeProcess(ChildCommand):
 
     def __init__(self, *, namespace: str = "sim", envs: int = 1, mode: str = "lockstep",
                  speed: float = 1.0, maze: str = "paper", scenario: int = 1, port: int | None = None,
-                 extra_args: tuple[str, ...] = (), log_path: str | Path | None = None) -> None:
-        """Describe the child; ``log_path`` collects its stderr (a temp file by default)."""
+                 extra_args: tuple[str, ...] = (), log_path: str | Path | None = None,
+                 world: str | None = None) -> None:
+        """Describe the child (in ``world``, a world file, map or ``random:SEED``, when given, else
+        in ``maze``); ``log_path`` collects its stderr (a temp file by default)."""
         self.port = port or free_port()
         self.namespace = namespace
         super().__init__(["sim", "--json", "--listen", self.endpoint, "--namespace", namespace, "--envs", str(envs),
-                          "--mode", mode, "--speed", str(speed), "--maze", maze, "--scenario", str(scenario),
+                          "--mode", mode, "--speed", str(speed), *(("--world", world) if world else ("--maze", maze)),
+                          "--scenario", str(scenario),
                           "--exit-with-parent", *extra_args], log_path=log_path)
 
     @property

@@ -88,6 +88,7 @@ class WallBoxes:
         self.centres = world.to_world(self.grid_centres)
         self.yaw = float(world.origin[2])
         self._world = world
+        self._squares: dict[tuple[int, int, float], np.ndarray] = {}
 
     def __len__(self) -> int:
         return len(self.half)
@@ -98,13 +99,20 @@ class WallBoxes:
         return np.hypot(gap[:, 0], gap[:, 1])
 
     def near(self, x: float, y: float, radius: float, limit: int) -> np.ndarray:
-        """Indices of the boxes within ``radius`` of world point (x, y), the nearest ``limit``."""
+        """Indices of the boxes within ``radius`` of world point (x, y), the nearest ``limit``
+        (looked for among those within ``radius`` of the point's metre square, cached per square)."""
         p = self._world.to_grid(np.array([[x, y]]))[0]
-        dist = self.gaps(p, p)
+        key = (math.floor(p[0]), math.floor(p[1]), radius)
+        if key not in self._squares:
+            low = np.array(key[:2], dtype=np.float64)
+            self._squares[key] = np.flatnonzero(self.gaps(low, low + 1.0) < radius)
+        candidates = self._squares[key]
+        gap = np.maximum(np.abs(self.grid_centres[candidates] - p) - self.half[candidates], 0.0)
+        dist = np.hypot(gap[:, 0], gap[:, 1])
         inside = np.flatnonzero(dist < radius)
         if len(inside) > limit:
             inside = inside[np.argsort(dist[inside], kind="stable")[:limit]]
-        return inside
+        return candidates[inside]
 
     def slots_needed(self, radius: float, where: np.ndarray) -> int:
         """The most boxes within ``radius`` of a cell of ``where`` (bool cells; each box counted over
