@@ -39,6 +39,7 @@ BENCHES: list[tuple[str, str, str]] = [
     ("train", "trainer.bench", "training steps per second with learning on, and where time goes"),
     ("update", "trainer.update_bench", "one update on each path: plain fp32, autocast, fused fp32 and bf16"),
     ("serve", "benches.serve", "policy server latency, memory, start-up; ONNX against torch"),
+    ("tour", "benches.tour", "goal after goal on one running server: reached, collisions, aborts, recoveries"),
     ("safety", "policy_server.safety_bench", "policy server stops: feed loss, odometry jumps, a scan flood"),
     ("replay", "benches.replay", "replay throughput and offline evaluation speed"),
     ("paper", "trainer.paper_bench", "the paper's protocol: trials, evaluation, results.md and curves"),

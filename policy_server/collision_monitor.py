@@ -7,8 +7,9 @@ scan point comes nearer the body than ``monitor.margin`` is the time to collisio
 whose time to collision is shorter than ``monitor.time_before_collision`` is scaled down (v and
 w together, so the arc stays the same) until, kept up, it would take that long; below
 ``monitor.min_scale`` the robot stops. Turning in place is checked the same way, so the
-Waffle's rear corners (0.25 m from its wheel axis) do not swing into a wall. A scan point already
-nearer than the margin may not come nearer still, so the robot can always move away from it.
+Waffle's rear corners (0.25 m from its wheel axis) do not swing into a wall. A robot already
+nearer a point than the margin may move as long as no point comes nearer than the nearest is
+now, so it can always move away, and turn where it stands if that brings nothing nearer.
 
 The scan is the only input: no map, no pose, nothing a wrong map or a drifting odometry can
 change.
@@ -76,17 +77,19 @@ class CollisionMonitor:
         outside = np.hypot(np.maximum(dx, 0.0), np.maximum(dy, 0.0))
         return np.where((dx > 0) | (dy > 0), outside, np.maximum(dx, dy))
 
-    def time_to_collision(self, v: float, w: float, horizon: float) -> float:
-        """Seconds until the command (v, w), kept up, brings the body within the margin of a scan
-        point (or nearer a point already within it); inf when not within ``horizon``."""
+    def _near(self, v: float, horizon: float) -> np.ndarray:
+        """The scan's points a motion at speed ``v`` could reach within ``horizon``."""
         pts = self.points
-        if pts.size == 0 or (v == 0.0 and w == 0.0):
-            return math.inf
         reach = abs(v) * horizon + math.hypot(*np.abs(self.box).reshape(2, 2).max(axis=0)) + self.config.margin
-        pts = pts[np.hypot(pts[:, 0], pts[:, 1]) <= reach + 0.05]
+        return pts[np.hypot(pts[:, 0], pts[:, 1]) <= reach + 0.05]
+
+    def clearance_along(self, v: float, w: float, horizon: float, steps: int = STEPS) -> np.ndarray:
+        """The body's clearance from the nearest scan point at ``steps`` times along the arc of
+        (v, w) up to ``horizon`` (inf everywhere when no point is near)."""
+        pts = self._near(v, horizon)
+        t = horizon * np.arange(1, steps + 1) / steps
         if pts.size == 0:
-            return math.inf
-        t = horizon * np.arange(1, STEPS + 1) / STEPS
+            return np.full(steps, np.inf)
         theta = w * t
         if abs(w) > 1e-9:
             cx, cy = v / w * np.sin(theta), v / w * (1.0 - np.cos(theta))
@@ -95,11 +98,33 @@ class CollisionMonitor:
         # the scan's points in the body frame at each time: R(-theta) (p - c)
         px, py = pts[None, :, 0] - cx[:, None], pts[None, :, 1] - cy[:, None]
         c, s = np.cos(theta)[:, None], np.sin(theta)[:, None]
-        along = self.clearance(np.stack([c * px + s * py, -s * px + c * py], axis=-1))
-        now = self.clearance(pts)
-        allowed = np.minimum(self.config.margin, now) - 1e-3
-        hit = (along < allowed[None, :]).any(axis=1)
-        return float(t[np.argmax(hit)]) if hit.any() else math.inf
+        return self.clearance(np.stack([c * px + s * py, -s * px + c * py], axis=-1)).min(axis=1)
+
+    def allowed(self) -> float:
+        """How near the body may come to the scan's points: the margin, or, when it is already
+        nearer, no nearer than it is."""
+        now = float(self.clearance(self.points).min()) if self.points.size else math.inf
+        return min(self.config.margin, now) - 1e-4
+
+    def time_to_collision(self, v: float, w: float, horizon: float) -> float:
+        """Seconds until the command (v, w), kept up, brings the body within the margin of a scan
+        point (or, when it is already within it, nearer than the nearest point is now); inf when not
+        within ``horizon``."""
+        if self.points.size == 0 or (v == 0.0 and w == 0.0):
+            return math.inf
+        hit = self.clearance_along(v, w, horizon) < self.allowed()
+        return float(horizon * (np.argmax(hit) + 1) / STEPS) if hit.any() else math.inf
+
+    def escape(self, candidates: list[tuple[float, float]], duration: float) -> tuple[float, float] | None:
+        """Of the motions ``candidates``, the one the monitor lets through for ``duration`` that
+        ends farthest from the scan's points (None when it lets none through)."""
+        floor = self.allowed()
+        best, best_end = None, -math.inf
+        for v, w in candidates:
+            along = self.clearance_along(v, w, duration)
+            if along.min() >= floor and along[-1] > best_end:
+                best, best_end = (v, w), float(along[-1])
+        return best
 
     def check(self, v: float, w: float) -> Verdict:
         """The command as the monitor lets it through."""

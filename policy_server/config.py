@@ -93,12 +93,20 @@ class RecoveryConfig:
     progress_timeout: float = option(15.0, "seconds of robot time without progress that start a recovery", min=0.5)
     min_progress: float = option(0.3, "progress is the distance to the goal (geodesic on the map when there is one) "
                                       "falling by this much (m) below its best", min=0.01)
-    max_recoveries: int = option(4, "recoveries without progress before the goal is aborted", min=0)
-    behaviours: list[str] = option(["back_up", "spin", "replan", "map_subgoal"],
-                                   "the recoveries in the order they are tried, cycling: back_up (reverse within "
-                                   "the free space the scan shows), spin (turn toward the most open side), "
-                                   "replan (ask the high level again), map_subgoal (follow the map's shortest "
-                                   "path for one subgoal; needs a map, else a replan)")
+    blocked_timeout: float = option(2.0, "seconds of robot time held still away from the goal (the collision "
+                                         "monitor stopped the policy's commands, or the policy asked for no "
+                                         "motion) that start an escape: the slow motion the monitor finds that "
+                                         "ends farthest from the scan's points, for a second", min=0.2)
+    max_recoveries: int = option(5, "recoveries without progress before the goal is aborted", min=0)
+    behaviours: list[str] = option(["map_subgoal", "back_up", "spin", "map_subgoal", "replan"],
+                                   "the recoveries for no progress, in the order they are tried, cycling: "
+                                   "map_subgoal (follow the map's shortest path for the rest of this goal: the "
+                                   "high level leads again at the next goal; needs a map, else a replan), back_up "
+                                   "(reverse "
+                                   "within the free space the scan shows), spin (turn toward the most open "
+                                   "side), replan (ask the high level again)")
+    guided_steps: int = option(25, "while a map_subgoal recovery leads, a new subgoal every this many steps (or "
+                                   "when one is reached)", min=1)
     back_up_distance: float = option(0.25, "how far back_up reverses (m)", min=0.0)
     back_up_speed: float = option(0.08, "back_up's speed (m/s)", min=0.01)
     spin_angle: float = option(1.57, "how far spin turns (rad)", min=0.0)

@@ -47,7 +47,7 @@ from policy_server.map_digest import MapDigest, MapRefused, digest
 from policy_server.map_fit import MapAgreement
 from policy_server.odometry_filter import FilterLimits, OdometryFilter, Verdict, finite
 from policy_server.planner import SubgoalPlanner
-from policy_server.recovery import INSTANT, ProgressChecker, Recoveries
+from policy_server.recovery import ProgressChecker, Recoveries
 from policy_server.safety import SafetyLayer
 from policy_server.subgoal_sight import GridSight
 from policy_server.telemetry import GoalBook
@@ -59,6 +59,10 @@ REASONS = {NO_GOAL: "waiting for a goal on goal_pose", STALE: "no fresh scan or 
            ESTOP: "emergency stop latched: publish false on policy/estop to clear",
            REACQUIRING: "odometry jumped: stopped until it is consistent again",
            NO_MAP: "waiting for the map", MAP_MISMATCH: "the scans disagree with the map: stopped"}
+
+
+STILL_V, STILL_W = 0.01, 0.05
+"""A command below both (m/s, rad/s) moves the robot too little to count as motion."""
 
 
 @dataclass(frozen=True)
@@ -89,7 +93,7 @@ class NavigationController:
         self.planner = SubgoalPlanner(bundle, self.workspace, trained_snap(bundle))
         self.local = LocalController(bundle)
         self.clock = ControlClock(c.control_period)
-        self.progress = ProgressChecker(c.recovery)
+        self.progress = ProgressChecker(c.recovery, self.arrival_radius)
         self.recoveries = Recoveries(c.recovery, c.control_period)
         self.frames = MapOdomSources()
         self.goals = GoalBook()
@@ -110,6 +114,8 @@ class NavigationController:
         self.odom: Odom | None = None
         self.pose: Odom | None = None  # the map-frame pose of the last scan
         self.held = (0.0, 0.0)
+        self.blocked_since: float | None = None
+        self.guided = False  # a map_subgoal recovery leads to the goal
         self.state = WAITING
         self.reason = "waiting for the first scan and odometry"
         self.arrived = False
@@ -193,6 +199,7 @@ class NavigationController:
         self.clock.restart()
         self.progress.restart()
         self.recoveries.new_goal()
+        self.blocked_since, self.guided = None, False
         self._restart_score()
         self.arrived = False
         self.goal_field = None
@@ -449,23 +456,55 @@ class NavigationController:
         if not self.clock.tick(scan.stamp_ns * 1e-9):
             return self._send(*self._held_command(), RUNNING if self.state != RECOVERING else RECOVERING)
         self.steps += 1
-        if self.config.recovery.enabled and self.recoveries.active is None and \
-                self.progress.stuck(self.goal_distance(pose), scan.stamp_ns * 1e-9):
-            if self.recoveries.exhausted:
-                return self._abort(pose)
-            self._start_recovery(pose, scan)
+        now = scan.stamp_ns * 1e-9
+        if self.config.recovery.enabled and self.recoveries.active is None:
+            if self.progress.stuck(self.goal_distance(pose), now):
+                if self.recoveries.exhausted:
+                    return self._abort(pose)
+                self._start_recovery(pose, scan)
+            elif self._blocked_for(now) >= self.config.recovery.blocked_timeout:
+                self._escape(pose, scan)
         cmd = self.recoveries.command(pose)
         if cmd is not None:
             self.held = cmd
             f = self.safety.recovery_command(*cmd)
+            if f.monitor_scale == 0.0:
+                self.recoveries.blocked()
             return self._send(f.v, f.w, RECOVERING)
+        self._guide(pose)
         sight = self.sight if self._map_trusted else None
         target, high_ran = self.planner.target(pose, self.goal, sight)
         v, w = self.local.command(beams, pose, target, self.goal)
         self.planner.stepped()
         self.held = (v, w)
         f = self.safety.policy_command(v, w)
+        self._book_blocked(now, abs(f.v) < STILL_V and abs(f.w) < STILL_W)
         return self._send(f.v, f.w, RUNNING, high_ran)
+
+    def _book_blocked(self, now: float, blocked: bool) -> None:
+        """Remember since when the robot has been sent no motion (the monitor stopped the policy's
+        command, or the policy itself asked for none) away from the goal."""
+        if not blocked:
+            self.blocked_since = None
+        elif self.blocked_since is None:
+            self.blocked_since = now
+
+    def _blocked_for(self, now: float) -> float:
+        return 0.0 if self.blocked_since is None else now - self.blocked_since
+
+    def _guide(self, pose: Odom) -> None:
+        """While a map_subgoal recovery leads: a new subgoal on the map's path when one is due."""
+        if not self.guided:
+            return
+        p = self.planner
+        if p.subgoal is None or p.steps_on_subgoal >= self.config.recovery.guided_steps or \
+                distance(pose.x, pose.y, *p.subgoal) < self.task.reach_radius:
+            subgoal = self._map_subgoal(pose)
+            if subgoal is None:
+                self.guided = False
+                p.replan()
+            else:
+                p.impose(subgoal)
 
     @property
     def _map_trusted(self) -> bool:
@@ -477,15 +516,29 @@ class NavigationController:
         f = self.safety.recovery_command(v, w) if self.state == RECOVERING else self.safety.policy_command(v, w)
         return f.v, f.w
 
+    def _escape(self, pose: Odom, scan: Scan) -> None:
+        """A robot held still away from its goal: the way out the monitor finds (a spin when there is none). Escapes do not
+        count toward ``recovery.max_recoveries``: the progress checker bounds them."""
+        self.blocked_since = None
+        s = self.config.recovery.back_up_speed
+        way_out = self.safety.monitor.escape([(-s, 0.0), (-s, 0.5), (-s, -0.5), (0.0, 0.6), (0.0, -0.6),
+                                              (s, 0.5), (s, -0.5)], duration=1.0)
+        if way_out:
+            self.recoveries.escape(way_out, pose)
+        else:
+            self.recoveries.drive("spin", pose, scan)
+
     def _start_recovery(self, pose: Odom, scan: Scan) -> None:
-        name = self.recoveries.next_behaviour()
+        """The next of ``recovery.behaviours`` for a robot that makes no progress."""
         self.progress.restart()
-        if name in INSTANT:
-            subgoal = self._map_subgoal(pose) if name == "map_subgoal" else None
-            if subgoal is not None:
-                self.planner.impose(subgoal)
-            else:
-                self.planner.replan()
+        self.blocked_since = None
+        name = self.recoveries.next_behaviour()
+        if name == "replan" or (name == "map_subgoal" and self.goal_field is None):
+            self.planner.replan()
+        elif name == "map_subgoal":
+            self.guided = True
+            self.planner.replan()
+            self._guide(pose)
         else:
             self.recoveries.drive(name, pose, scan)
 

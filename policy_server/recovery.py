@@ -2,7 +2,8 @@
 silently.
 
 Progress is the distance to the goal (geodesic on the map when the server has one, else
-straight) falling ``recovery.min_progress`` below its best. None for ``recovery.progress_timeout``
+straight) falling ``recovery.min_progress`` below its best (near the goal, half of what is left
+to the arrival radius). None for ``recovery.progress_timeout``
 seconds of robot time starts the next recovery of ``recovery.behaviours`` (cycling), as Nav2's
 behaviour tree does after its progress checker fails:
 
@@ -10,10 +11,16 @@ behaviour tree does after its progress checker fails:
   collision monitor checks the reverse arc; a blocked back-up ends at once);
 - ``spin``: turn in place by ``spin_angle`` toward the side the scan finds most open;
 - ``replan``: ask the high level for a new subgoal;
-- ``map_subgoal``: follow the map's shortest path toward the goal for one subgoal (the farthest
-  point on it within the subgoal radius that the robot sees clearly); a replan without a map.
+- ``map_subgoal``: follow the map's shortest path toward the goal (subgoals at the farthest
+  point on it within the subgoal radius that the robot sees clearly, a new one every
+  ``guided_steps``) for the rest of this goal; the high level leads again at the next goal. A
+  replan without a map.
 
-After ``max_recoveries`` recoveries without progress the goal is aborted with its reason.
+A robot held still away from its goal for ``blocked_timeout`` seconds (the collision monitor
+stopped the policy's commands, or the policy asked for no motion) escapes at once: of a few slow motions (reversing, turning in place, arcs either way) the
+monitor picks the one that ends farthest from the scan's points and lets it through for a
+second (a spin when it lets none through). After ``max_recoveries`` recoveries
+without progress the goal is aborted with its reason.
 """
 
 from __future__ import annotations
@@ -28,15 +35,17 @@ from hddpg.task import wrap_angle
 from policy_server.config import RecoveryConfig
 
 BEHAVIOURS = ("back_up", "spin", "replan", "map_subgoal")
-INSTANT = ("replan", "map_subgoal")
-"""Recoveries that act on the plan, not by driving: done within the step that starts them."""
+ESCAPE_SECONDS = 1.0
+"""How long an escape drives the motion the collision monitor chose."""
 
 
 class ProgressChecker:
-    """Whether the distance to the goal fell below its best by ``min_progress`` within the timeout."""
+    """Whether the distance to the goal fell below its best by ``min_progress`` within the timeout
+    (near the goal, by half of what is left to the arrival radius: the last centimetres count)."""
 
-    def __init__(self, config: RecoveryConfig) -> None:
+    def __init__(self, config: RecoveryConfig, arrival_radius: float = 0.0) -> None:
         self.config = config
+        self.arrival_radius = arrival_radius
         self.best = math.inf
         self.since: float | None = None
 
@@ -46,7 +55,8 @@ class ProgressChecker:
 
     def stuck(self, distance: float, now: float) -> bool:
         """Book the distance to the goal at robot time ``now``; True when no progress for the timeout."""
-        if self.since is None or distance < self.best - self.config.min_progress:
+        needed = min(self.config.min_progress, max((self.best - self.arrival_radius) / 2, 0.01))
+        if self.since is None or distance < self.best - needed:
             self.best, self.since = min(distance, self.best), now
         return now - self.since >= self.config.progress_timeout
 
@@ -59,12 +69,16 @@ class Manoeuvre:
     start: Odom
     direction: float
     steps_left: int
+    flipped: bool = False
+    fixed: tuple[float, float] = (0.0, 0.0)
 
     def command(self, pose: Odom, config: RecoveryConfig) -> tuple[float, float] | None:
         """The next command, or None when done (gone far enough, turned far enough, or out of steps)."""
         self.steps_left -= 1
         if self.steps_left < 0:
             return None
+        if self.name == "escape":
+            return self.fixed
         if self.name == "back_up":
             if math.hypot(pose.x - self.start.x, pose.y - self.start.y) >= config.back_up_distance:
                 return None
@@ -97,6 +111,7 @@ class Recoveries:
         self.total = 0
         self.by_kind: dict[str, int] = {}
         self.seconds = 0.0
+        self.escapes = 0
         self.active: Manoeuvre | None = None
         self.last = ""
 
@@ -107,9 +122,9 @@ class Recoveries:
     def exhausted(self) -> bool:
         return self.used >= self.config.max_recoveries
 
-    def next_behaviour(self) -> str:
-        """Count and name the next recovery (cycling through the configured ones)."""
-        name = self.config.behaviours[self.used % len(self.config.behaviours)]
+    def next_behaviour(self, name: str | None = None) -> str:
+        """Count and name the next recovery: ``name``, else the next of the configured ones (cycling)."""
+        name = name or self.config.behaviours[self.used % len(self.config.behaviours)]
         self.used += 1
         self.total += 1
         self.by_kind[name] = self.by_kind.get(name, 0) + 1
@@ -117,10 +132,15 @@ class Recoveries:
         return name
 
     def drive(self, name: str, pose: Odom, scan: Scan) -> None:
-        """Start a driving recovery from ``pose``."""
+        """Start a driving recovery (back_up, spin) from ``pose``."""
         c = self.config
         seconds = c.back_up_distance / c.back_up_speed if name == "back_up" else c.spin_angle / c.spin_speed
         self.active = Manoeuvre(name, pose, open_side(scan), int(math.ceil(2 * seconds / self.period)) + 1)
+
+    def escape(self, motion: tuple[float, float], pose: Odom) -> None:
+        """Start driving ``motion`` (the collision monitor's way out) for :data:`ESCAPE_SECONDS`."""
+        self.escapes += 1
+        self.active = Manoeuvre("escape", pose, 0.0, int(round(ESCAPE_SECONDS / self.period)), fixed=motion)
 
     def command(self, pose: Odom) -> tuple[float, float] | None:
         """The active recovery's next command (None: none active, or it just ended)."""
@@ -133,6 +153,17 @@ class Recoveries:
             self.seconds += self.period
         return cmd
 
+    def blocked(self) -> None:
+        """The collision monitor stopped the active recovery's command: a spin turns the other way
+        (once), a back-up ends."""
+        m = self.active
+        if m is None:
+            return
+        if m.name == "spin" and not m.flipped:
+            m.direction, m.flipped = -m.direction, True
+        else:
+            self.active = None
+
     def status(self) -> dict[str, object]:
-        return {"used_on_goal": self.used, "total": self.total, "by_kind": dict(self.by_kind),
+        return {"used_on_goal": self.used, "total": self.total, "by_kind": dict(self.by_kind), "escapes": self.escapes,
                 "seconds": round(self.seconds, 1), "active": self.active.name if self.active else None}

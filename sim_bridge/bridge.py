@@ -26,8 +26,10 @@ No client input ends the process: a bad reset gets a JSON error naming the field
 (:mod:`sim_bridge.reset`), a bad command is counted (:mod:`sim_bridge.commands`), a wildcard query
 never resets, and anything unforeseen is logged and, for a query, answered with an error.
 
-Zenoh callbacks only put work on one queue; the simulation, every publication and every query
-reply happen on the thread that calls :meth:`SimBridge.run`, in the order requests arrived.
+Zenoh callbacks only hand work to a bounded inbox (:mod:`sim_bridge.inbox`: the newest command
+of each environment, older ones superseded and counted; queries in arrival order); the
+simulation, every publication and every query reply happen on the thread that calls
+:meth:`SimBridge.run`, which answers the waiting queries before each round of steps.
 (Per-environment threads were measured too: on 2 cores their GIL hand-offs cost more than the
 overlap of MuJoCo steps gained; run several bridge processes to use more cores.)
 """
@@ -35,8 +37,8 @@ overlap of MuJoCo steps gained; run several bridge processes to use more cores.)
 from __future__ import annotations
 
 import json
+import math
 import logging
-import queue
 import threading
 import time
 from dataclasses import dataclass, field
@@ -48,6 +50,7 @@ from hddpg import keys
 from hddpg.errors import ConfigError
 from hddpg.messages import Velocity, encode_clock, encode_odom, encode_scan
 from sim_bridge.commands import CommandFilter
+from sim_bridge.inbox import BridgeInbox, CommandChannel, PendingQuery
 from sim_bridge.config import SimConfig
 from hddpg.world import World
 from sim_bridge.maze import Maze
@@ -74,7 +77,6 @@ class EnvSlot:
     publishers: dict[str, zenoh.Publisher] = field(default_factory=dict)
     command: Velocity = Velocity(0.0, 0.0)
     command_time: float = -1e9
-    commands: int = 0
     steps: int = 0
     resets: int = 0
     sim_seconds: float = 0.0
@@ -103,7 +105,8 @@ class SimBridge:
         """The furthest realtime mode has been behind its schedule (wall seconds)."""
         self.seed = seed
         self.command_timeout = command_timeout
-        self._inbox: queue.SimpleQueue[tuple[EnvSlot, str, Any]] = queue.SimpleQueue()
+        self._inbox = BridgeInbox(len(namespaces))
+        self._commands: list[CommandChannel] = []
         self._entities: list[Any] = []
         rc = config.robot
         self.slots = [EnvSlot(i, ns, MazeSim(world, config), scenario, CommandFilter(rc.v_limit, rc.w_limit))
@@ -122,15 +125,19 @@ class SimBridge:
             self._declare(slot)
 
     def _declare(self, slot: EnvSlot) -> None:
-        put = self._inbox.put
         ns = slot.namespace
         s = self.session
+
+        def on_query(kind: str) -> Any:
+            def put(query: zenoh.Query) -> None:
+                if not self._inbox.put_query(slot.index, kind, query):
+                    _reply_error(query, f"the bridge has {self._inbox.query_capacity} queries waiting; ask again")
+                    query.drop()
+            return put
+
+        self._commands.append(CommandChannel(s, keys.join(ns, "cmd_vel"), slot.index, self._inbox, slot.filter.accept))
         self._entities += [
-            s.declare_subscriber(keys.join(ns, "cmd_vel"),
-                                 lambda sample: put((slot, "cmd", sample.payload.to_bytes()))),
-            s.declare_queryable(keys.join(ns, keys.SIM_RESET), lambda q: put((slot, "reset", q))),
-            s.declare_queryable(keys.join(ns, keys.SIM_MAZE), lambda q: put((slot, "maze", q))),
-            s.declare_queryable(keys.join(ns, keys.SIM_STATS), lambda q: put((slot, "stats", q))),
+            *(s.declare_queryable(keys.join(ns, QUERY_KEYS[kind]), on_query(kind)) for kind in QUERY_KEYS),
             s.liveliness().declare_token(keys.join(ns, keys.SIM_ALIVE)),
         ]
 
@@ -147,29 +154,24 @@ class SimBridge:
             self._run_lockstep(stop)
 
     def _run_lockstep(self, stop: threading.Event) -> None:
+        more = False
         while not stop.is_set():
-            try:
-                item = self._inbox.get(timeout=0.1)
-            except queue.Empty:
-                continue
-            self._handle(*item, lockstep=True)
+            if more or self._inbox.wait(timeout=0.1):
+                more = self._serve_inbox(lockstep=True)
 
     def _run_realtime(self, stop: threading.Event) -> None:
         sim0 = self.slots[0].sim
-        tick = sim0.steps_per_odom * sim0.model.opt.timestep
-        ticks_per_scan = sim0.steps_per_control // sim0.steps_per_odom
-        wall_tick = tick / self.speed
+        odom, control, scan = sim0.steps_per_odom, sim0.steps_per_control, sim0.steps_per_scan
+        step = math.gcd(odom, math.gcd(control, scan))  # physics steps per tick: every event falls on a tick
+        wall_tick = step * sim0.model.opt.timestep / self.speed
         deadline = time.monotonic()
-        count = 0
+        done = 0
         while not stop.is_set():
-            while True:
-                try:
-                    self._handle(*self._inbox.get_nowait(), lockstep=False)
-                except queue.Empty:
-                    break
-            count += 1
+            self._serve_inbox(lockstep=False)
+            done += step
             for slot in self.slots:
-                self._tick_realtime(slot, end_of_period=count % ticks_per_scan == 0)
+                self._tick_realtime(slot, step, odom=done % odom == 0, period=done % control == 0,
+                                    scan=done % scan == 0)
             deadline += wall_tick
             delay = deadline - time.monotonic()
             self.max_lag_s = max(self.max_lag_s, -delay)
@@ -181,31 +183,38 @@ class SimBridge:
                 self.resyncs += 1
                 deadline = time.monotonic()
 
-    def _tick_realtime(self, slot: EnvSlot, *, end_of_period: bool) -> None:
+    def _tick_realtime(self, slot: EnvSlot, steps: int, *, odom: bool, period: bool, scan: bool) -> None:
+        """Advance ``steps`` physics steps; close a control period (events) and publish odometry and
+        the scan when each falls due (scans at ``lidar.scan_period`` when set, else with each period)."""
         sim = slot.sim
         fresh = sim.time - slot.command_time <= self.command_timeout
         cmd = slot.command if fresh else Velocity(0.0, 0.0)
         sim.set_command(cmd.v, cmd.w)
-        sim.advance(sim.steps_per_odom)
-        if end_of_period:
+        sim.advance(steps)
+        if period:
             slot.steps += 1
-            self._publish(slot, sim.end_period(), with_scan=True)
-        else:
+            self._publish(slot, sim.end_period(), with_scan=scan)
+        elif scan:
+            self._publish(slot, sim.observe(), with_scan=True)
+        elif odom:
             self._publish(slot, sim.observe_odom(), with_scan=False)
 
-    def _handle(self, slot: EnvSlot, kind: str, payload: Any, *, lockstep: bool) -> None:
-        if kind != "cmd":
-            self._answer(kind, slot, payload)
-            return
-        try:
-            self._command(slot, payload, lockstep=lockstep)
-        except Exception:  # last line of defence: no command ends the bridge
-            log.exception("%s: cmd_vel failed; the bridge carries on", slot.namespace)
+    def _serve_inbox(self, *, lockstep: bool) -> bool:
+        """Answer every waiting query, then drain each environment's ``cmd_vel`` FIFO and run its
+        newest command; whether commands are still waiting in a FIFO."""
+        for pending in self._inbox.take_queries():
+            self._answer(pending)
+        more = False
+        for slot, channel in zip(self.slots, self._commands):
+            try:
+                more |= channel.drain()
+                self._command(slot, self._inbox.take_command(slot.index), lockstep=lockstep)
+            except Exception:  # last line of defence: no command ends the bridge
+                log.exception("%s: cmd_vel failed; the bridge carries on", slot.namespace)
+        return more
 
-    def _command(self, slot: EnvSlot, payload: bytes, *, lockstep: bool) -> None:
-        cmd = slot.filter.accept(payload)
+    def _command(self, slot: EnvSlot, cmd: Velocity | None, *, lockstep: bool) -> None:
         if cmd is not None:
-            slot.commands += 1
             if lockstep:
                 slot.steps += 1
                 t0 = time.perf_counter()
@@ -217,15 +226,21 @@ class SimBridge:
             else:
                 slot.command, slot.command_time = cmd, slot.sim.time
 
-    def _answer(self, kind: str, slot: EnvSlot, query: zenoh.Query) -> None:
+    def _answer(self, pending: PendingQuery) -> None:
         """Reply to a query on the queryable's own key, then drop it at once: zenoh finishes a
-        query only when it is dropped. A reset answers only a query for its exact key."""
+        query only when it is dropped. A reset answers only a query for its exact key, and only
+        while its client still waits (:meth:`BridgeInbox.given_up`)."""
+        kind, query, slot = pending.kind, pending.query, self.slots[pending.index]
         key = keys.join(slot.namespace, QUERY_KEYS[kind])
         try:
             if kind == "reset" and str(query.key_expr) != key:
                 _reply_error(query, f"a reset needs the exact key {key}, not {query.key_expr}")
+            elif kind == "reset" and (late := self._inbox.given_up(pending)):
+                _reply_error(query, late)
+                log.warning("%s: reset refused: %s", slot.namespace, late)
             elif kind == "reset":
-                self._reset(slot, query.payload.to_bytes() if query.payload else b"", reply=query)
+                if self._reset(slot, query.payload.to_bytes() if query.payload else b"", reply=query):
+                    self._inbox.supersede_before(pending)
             elif kind == "maze":
                 query.reply(key, self._maze_json)
             else:
@@ -236,7 +251,8 @@ class SimBridge:
         finally:
             query.drop()
 
-    def _reset(self, slot: EnvSlot, request: bytes, reply: zenoh.Query | None) -> None:
+    def _reset(self, slot: EnvSlot, request: bytes, reply: zenoh.Query | None) -> bool:
+        """Reset ``slot``'s episode as ``request`` asks; whether it was applied."""
         try:
             req = parse_reset(request, self.world, slot.scenario or 1)
             seed = req.seed if req.seed is not None else self.seed
@@ -246,7 +262,7 @@ class SimBridge:
             if reply is not None:
                 _reply_error(reply, str(err))
             log.warning("%s: reset refused: %s", slot.namespace, err)
-            return
+            return False
         slot.resets += 1
         slot.command, slot.command_time = Velocity(0.0, 0.0), -1e9
         info = {"ok": True, "event": "reset", "namespace": slot.namespace, "maze": self.world.name,
@@ -259,6 +275,7 @@ class SimBridge:
         if slot.visuals is not None and slot.sim.goal is not None:
             slot.visuals.goal(slot.sim.time_ns, slot.sim.goal)
         self._publish(slot, slot.sim.observe(), with_scan=True)
+        return True
 
     def _publish(self, slot: EnvSlot, r: StepResult, *, with_scan: bool) -> None:
         pubs = slot.publishers
@@ -279,7 +296,7 @@ class SimBridge:
         """Counters of one environment (what ``<ns>/sim/stats`` replies)."""
         return {"namespace": slot.namespace, "mode": self.mode, "speed": self.speed, "resyncs": self.resyncs,
                 "max_lag_s": round(self.max_lag_s, 3),
-                "commands": slot.commands, "steps": slot.steps, "resets": slot.resets,
+                **self._inbox.counts(slot.index), "steps": slot.steps, "resets": slot.resets,
                 "episode": slot.sim.episode, "episode_step": slot.sim.step_count,
                 "done": slot.sim.done, "last_event": slot.sim.last_event,
                 "time_ns": slot.sim.time_ns, "rejected": dict(slot.filter.counts),
@@ -287,6 +304,8 @@ class SimBridge:
 
     def close(self) -> None:
         """Undeclare every subscriber, queryable, token and publisher (the session stays open)."""
+        for channel in self._commands:
+            channel.close()
         for entity in self._entities:
             entity.undeclare()
         for slot in self.slots:
@@ -295,6 +314,7 @@ class SimBridge:
             if slot.visuals is not None:
                 slot.visuals.close()
         self._entities.clear()
+        self._commands.clear()
 
 
 def _reply_error(query: zenoh.Query, error: str) -> None:

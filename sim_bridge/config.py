@@ -51,6 +51,9 @@ class LidarConfig:
     dropout_value: str = option("nan", "realism (lidar): what a dropout reads", choices=("nan", "inf", "zero"))
     blind_range: float = option(0.0, "realism (lidar): returns closer than this read as dropouts (m; LDS-02: "
                                      "0.16)", min=0.0, max=1.0)
+    scan_period: float = option(0.0, "realtime mode: a scan every this many seconds of sim time, whatever the "
+                                     "control period (0: one per control period; the LDS-02 of the real bags: "
+                                     "0.09, about 11 Hz); a whole number of physics steps", min=0.0, max=2.0)
     period_jitter: float = option(0.0, "realism (lidar): relative spread of the scan period; a lockstep step "
                                        "lasts control_period * (1 + N(0, this)), in whole physics steps",
                                   min=0.0, max=0.5)

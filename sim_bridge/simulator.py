@@ -88,6 +88,8 @@ class MazeSim:
             raise ValueError(f"physics.control_period {cfg.physics.control_period} is not a multiple "
                              f"of physics.timestep {self.model.opt.timestep}")
         self.steps_per_odom = max(1, int(round(cfg.physics.odom_period / self.model.opt.timestep)))
+        scan_period = cfg.lidar.scan_period or cfg.physics.control_period
+        self.steps_per_scan = max(1, int(round(scan_period / self.model.opt.timestep)))
         if self.steps_per_control % self.steps_per_odom:
             raise ValueError(f"physics.odom_period {cfg.physics.odom_period} does not divide "
                              f"physics.control_period {cfg.physics.control_period}")

@@ -22,6 +22,7 @@ from sim_bridge.maze import load_maze
 from sim_bridge.visuals import map_message
 
 MAZE_BUNDLE = REPO / "models" / "hddpg_maze"
+ROBOT_FRONT = ServeConfig().robot.footprint[1]
 S1_BUNDLE = REPO / "models" / "hddpg_s1"
 MAP = map_message(load_maze("paper"), SimConfig().walls.thickness)
 
@@ -115,9 +116,9 @@ def test_a_robot_that_makes_no_progress_recovers_then_aborts_with_the_reason(bun
     assert ctl.state == ABORTED
     assert RECOVERING in states
     record = ctl.goals.goals[-1]
-    assert record.status == GOAL_ABORTED and "no progress" in record.reason and "4 recoveries" in record.reason
+    assert record.status == GOAL_ABORTED and "no progress" in record.reason and "5 recoveries" in record.reason
     status = ctl.status()
-    assert status["recovery"]["used_on_goal"] == 4 and set(status["recovery"]["by_kind"]) == {
+    assert status["recovery"]["used_on_goal"] == 5 and set(status["recovery"]["by_kind"]) == {
         "back_up", "spin", "replan", "map_subgoal"}
     assert (feed(ctl, t).v, feed(ctl, t + 0.2).w) == (0.0, 0.0)   # aborted: still, ready for the next goal
     assert ctl.set_goal(-2.5, 2.5)[0] and ctl.state != ABORTED
@@ -135,6 +136,28 @@ def test_a_back_up_recovery_reverses_and_a_spin_turns():
             seen.add("back_up" if cmd.v < 0 and cmd.w == 0 else "spin" if cmd.v == 0 and cmd.w != 0 else "?")
         t += 0.2
     assert seen == {"back_up", "spin"}
+
+
+def test_a_robot_the_monitor_holds_escapes_within_the_blocked_timeout(monkeypatch):
+    """A policy that drives into the wall ahead: the monitor stops it; two seconds later the
+    controller drives the way out the monitor finds (away from the wall), never into it."""
+    from test_collision_monitor import wall_scan
+
+    bundle = Bundle.load(S1_BUNDLE)
+    monkeypatch.setattr(bundle, "low", lambda obs, target: np.array([[0.22, 0.0]], dtype=np.float32))
+    ctl = NavigationController(bundle, ServeConfig(), goal=(4.5, 0.5))
+    wall = wall_scan(ahead=ROBOT_FRONT + 0.03)
+    commands = []
+    for k in range(20):
+        ns = int(k * 0.2e9)
+        ctl.on_odom_payload(encode_odom(ns, 0.5, 0.5, 0.0, 0.0, 0.0), k * 0.2)
+        cmd = ctl.on_scan_payload(encode_scan(ns, wall.ranges, angle_min=wall.angle_min,
+                                              angle_increment=wall.angle_increment, range_min=wall.range_min,
+                                              range_max=wall.range_max, scan_time=0.2), k * 0.2)
+        commands.append((cmd.v, cmd.w, ctl.state))
+    assert all(v <= 0.0 for v, _, _ in commands)                     # never toward the wall
+    assert any(state == RECOVERING and (v < 0 or w != 0) for v, w, state in commands)
+    assert ctl.status()["recovery"]["escapes"] >= 1
 
 
 def test_the_estop_takes_std_msgs_bool_cdr_built_by_rosbags():

@@ -115,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError("--tour runs a served bundle goal after goal: give --bundle DIR (no --checkpoint, "
                               "no --pairs)")
         emit(evaluate_tour(args.bundle, args.tour, seed=1 if args.seed is None else args.seed,
-                           steps_per_goal=args.max_steps or 1000, connect=args.connect, listen=args.listen,
+                           connect=args.connect, listen=args.listen,
                            plot=args.plot, quiet=args.quiet, serve_set=args.serve_set,
                            sim_args=embedded_sim_args(args.sim_config, args.sim_set, args.connect or args.listen)),
              args.json)

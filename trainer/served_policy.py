@@ -9,6 +9,7 @@ scan, one step per command); the evaluation only watches the sim's steps and eve
 
 from __future__ import annotations
 
+import json
 import tempfile
 import threading
 import time
@@ -19,7 +20,7 @@ import zenoh
 
 from hddpg import keys
 from hddpg.errors import HddpgError
-from hddpg.messages import decode_goal, encode_goal
+from hddpg.messages import GoalState, decode_goal, decode_goal_status, encode_goal
 from hddpg.zenoh_link import declare_latched_subscriber
 from hddpg.sim_link import LinkTimeout
 from policy_server.process import ServerProcess
@@ -54,6 +55,14 @@ class ServedPolicy:
         self._subs += [session.declare_subscriber(keys.join(ns, keys.POLICY_MARKERS),
                                                           lambda s, i=i: self._shown[i].set())
                                for i, ns in enumerate(names)]
+        self.goal_states: list[list[GoalState]] = [[] for _ in names]
+        self.statuses: list[dict[str, Any]] = [{} for _ in names]
+        self._subs += [declare_latched_subscriber(session, keys.join(ns, "policy/goal_status"),
+                                                  lambda s, i=i: self._on_goal_status(i, s.payload.to_bytes()))
+                       for i, ns in enumerate(names)]
+        self._subs += [session.declare_subscriber(keys.join(ns, "policy/status"),
+                                                  lambda s, i=i: self._on_status(i, s.payload.to_bytes()))
+                       for i, ns in enumerate(names)]
         try:
             deadline = time.monotonic() + timeout
             for server in self.servers:
@@ -112,6 +121,19 @@ class ServedPolicy:
         g = decode_goal(payload)
         if g.stamp_ns >= self._episode_start[slot]:
             self._subgoals[slot] = (g.x, g.y)
+
+    def _on_goal_status(self, slot: int, payload: bytes) -> None:
+        self.goal_states[slot] = decode_goal_status(payload)
+
+    def _on_status(self, slot: int, payload: bytes) -> None:
+        self.statuses[slot] = json.loads(payload)
+
+    def outcome(self, slot: int, number: int) -> int | None:
+        """The server's GoalStatus code for its ``number``-th goal (None: not heard of yet)."""
+        for g in self.goal_states[slot]:
+            if int.from_bytes(g.goal_id[-6:], "big") == number:
+                return g.status
+        return None
 
     def subgoal(self, slot: int) -> tuple[float, float] | None:
         """The subgoal the server last published in this episode (None before one came)."""

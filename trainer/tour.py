@@ -1,21 +1,30 @@
-"""Goal after goal on one running server (``hddpg evaluate --bundle B --tour N``): the sim is reset
-once, at the maze's start and without a goal of its own (the episode ends only on a collision or
-the tour's time-out); the served bundle gets the first goal on ``goal_pose``, and each time the
-robot comes within the reach radius l_b of the current goal (the sim's pose), the next one, from
-where it stands. A goal not reached within ``steps_per_goal`` steps is a time-out and the next
-goal is sent; a collision ends the tour.
+"""Goal after goal on one running server (``hddpg evaluate --bundle B --tour N``, ``hddpg bench
+tour``): the sim is reset once, at the maze's start and without a goal of its own (the episode
+ends only on a collision); the served bundle gets each goal on ``goal_pose`` and says what came
+of it on ``policy/goal_status``. The next goal is sent once the server has given an outcome:
+
+- ``reached``: the server says SUCCEEDED and the sim's true pose is within l_b of the goal;
+- ``stopped_short``: SUCCEEDED by the server's pose, but not within l_b in truth;
+- ``aborted``: the server gave up (no progress after its recoveries), with its reason;
+- ``collision``: the sim saw the body touch a wall (or the lidar rule): the tour ends;
+- ``no_outcome``: the server said nothing within the bench's limit for the goal, which scales
+  with the goal's geodesic distance (``limit_s + per_metre_s`` per metre): the failure a
+  deployment cannot accept.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from tqdm import tqdm
 
 from hddpg.errors import ConfigError
+from hddpg.messages import GOAL_ABORTED, GOAL_SUCCEEDED
 from hddpg.task import TaskSpec, distance
 from sim_bridge.maze import Maze, load_maze
 from sim_bridge.render import draw_maze
@@ -23,18 +32,43 @@ from trainer.bridges import Bridges
 from trainer.env import COLLISION, MazeNavEnv
 from trainer.episode_draw import MazeDraw
 from trainer.evaluate import bundle_config, served_overrides
+from trainer.geodesic import MazeGeodesic
 from trainer.plot import OUTCOME_COLOURS
 from trainer.runner import make_envs
 from trainer.served_policy import ServedPolicy
 
-REACHED, TIMED_OUT, COLLIDED, NOT_TRIED = "reached", "timeout", "collision", "not_tried"
+REACHED, SHORT, ABORTED, COLLIDED, NO_OUTCOME, NOT_TRIED = (
+    "reached", "stopped_short", "aborted", "collision", "no_outcome", "not_tried")
+OUTCOMES = (REACHED, SHORT, ABORTED, COLLIDED, NO_OUTCOME, NOT_TRIED)
+LIMIT_S, PER_METRE_S = 60.0, 4.0 / 0.22
+"""The bench's time for a goal: a minute plus four times the geodesic distance at full speed."""
+PERIOD = 0.2
 
 
-def run_tour(policy: ServedPolicy, env: MazeNavEnv, goals: list[tuple[float, float]], *, seed: int,
-             steps_per_goal: int, task: TaskSpec, bar: tqdm) -> dict[str, Any]:
-    """Drive the tour of ``goals``; its outcome per goal, the path and the counts."""
+def goal_limits(maze: Maze, start: tuple[float, float], goals: list[tuple[float, float]]) -> list[tuple[float, int]]:
+    """Each goal's geodesic distance from the previous one (m) and the bench's steps for it."""
+    geodesic = MazeGeodesic(maze)
+    points = np.array([start, *goals[:-1]], dtype=np.float64)
+    d = geodesic(points, np.array(goals, dtype=np.float64))
+    return [(float(m), int(math.ceil((LIMIT_S + PER_METRE_S * float(m)) / PERIOD))) for m in d]
+
+
+def _latest_number(policy: ServedPolicy) -> int:
+    states = policy.goal_states[0]
+    return max((int.from_bytes(g.goal_id[-6:], "big") for g in states), default=0)
+
+
+def run_tour(policy: ServedPolicy, env: MazeNavEnv, maze: Maze, goals: list[tuple[float, float]], *, seed: int,
+             task: TaskSpec, bar: tqdm) -> dict[str, Any]:
+    """Drive the tour of ``goals``; each goal's outcome, the path and the counts."""
+    limits = goal_limits(maze, maze.start[:2], goals)
     env.goal = goals[0]
-    frame = env.reset_frame(seed=seed, options={"goal": None, "max_steps": steps_per_goal * len(goals)})
+    frame = env.reset_frame(seed=seed, options={"goal": None, "max_steps": sum(s for _, s in limits) + 10})
+    deadline = time.monotonic() + 10.0
+    while not policy.goal_states[0] and time.monotonic() < deadline:  # the set-up goal's status
+        time.sleep(0.01)
+    number = _latest_number(policy) + 1
+    before = dict(policy.statuses[0].get("recovery") or {})
     policy.start(0, frame)
     outcomes: list[dict[str, Any]] = []
     points, steps, ended = [(frame.odom.x, frame.odom.y)], 0, False
@@ -44,68 +78,122 @@ def run_tour(policy: ServedPolicy, env: MazeNavEnv, goals: list[tuple[float, flo
         odom = step.frame.odom
         points.append((odom.x, odom.y))
         goal = goals[len(outcomes)]
-        if step.frame.event == COLLISION:
-            outcome, ended = COLLIDED, True
-        elif distance(odom.x, odom.y, *goal) < task.reach_radius:
-            outcome = REACHED
-        elif steps >= steps_per_goal or step.truncated:
-            outcome, ended = TIMED_OUT, step.truncated
+        code = policy.outcome(0, number)
+        if step.frame.event == COLLISION or step.truncated:
+            outcome, ended = COLLIDED if step.frame.event == COLLISION else NO_OUTCOME, True
+        elif code == GOAL_SUCCEEDED:
+            outcome = REACHED if distance(odom.x, odom.y, *goal) < task.reach_radius else SHORT
+        elif code == GOAL_ABORTED:
+            outcome = ABORTED
+        elif steps >= limits[len(outcomes)][1]:
+            outcome = NO_OUTCOME
         else:
             continue
-        outcomes.append({"goal": list(goal), "outcome": outcome, "steps": steps})
+        geodesic, _ = limits[len(outcomes)]
+        record = {"goal": list(goal), "outcome": outcome, "steps": steps, "seconds": round(steps * PERIOD, 1),
+                  "geodesic": round(geodesic, 2)}
+        if outcome == ABORTED:
+            record["reason"] = _reason(policy, number)
+        outcomes.append(record)
         bar.update(1)
         steps = 0
         if len(outcomes) < len(goals) and not ended:
             env.goal = goals[len(outcomes)]
+            number += 1
             policy.send_goal(0, env.goal)
     outcomes += [{"goal": list(g), "outcome": NOT_TRIED, "steps": 0} for g in goals[len(outcomes):]]
-    counts = {k: sum(o["outcome"] == k for o in outcomes) for k in (REACHED, COLLIDED, TIMED_OUT, NOT_TRIED)}
+    counts = {k: sum(o["outcome"] == k for o in outcomes) for k in OUTCOMES}
     path = sum(math.dist(a, b) for a, b in zip(points, points[1:]))
-    return {"tour": len(goals), **counts, "goals": outcomes, "path_length": round(path, 3), "points": points}
+    after = _settled_status(policy).get("recovery") or {}
+    kinds = {k: n - (before.get("by_kind") or {}).get(k, 0) for k, n in (after.get("by_kind") or {}).items()}
+    return {"tour": len(goals), **counts, "goals": outcomes, "path_length": round(path, 3),
+            "recoveries": after.get("total", 0) - before.get("total", 0),
+            "recovery_seconds": round(after.get("seconds", 0.0) - before.get("seconds", 0.0), 1),
+            "recoveries_by_kind": {k: n for k, n in kinds.items() if n}, "points": points}
 
 
-def evaluate_tour(bundle: Path, tour: int, *, seed: int = 1, steps_per_goal: int = 1000,
-                  connect: list[str] | None = None, listen: list[str] | None = None, plot: Path | None = None,
-                  quiet: bool = False, sim_args: tuple[str, ...] = (),
-                  serve_set: list[str] | None = None) -> dict[str, Any]:
-    """A tour of ``tour`` seeded goals (:meth:`trainer.episode_draw.MazeDraw.tour`) from the maze's
-    start for the served ``bundle``; reached, collisions, time-outs and each goal's outcome."""
+def _settled_status(policy: ServedPolicy) -> dict[str, Any]:
+    """The server's JSON status once one newer than now has come (its periodic one, 0.5 s)."""
+    first = policy.statuses[0]
+    deadline = time.monotonic() + 2.0
+    while policy.statuses[0] is first and time.monotonic() < deadline:
+        time.sleep(0.02)
+    return policy.statuses[0]
+
+
+def _reason(policy: ServedPolicy, number: int) -> str:
+    """The server's reason for aborting goal ``number`` (from its JSON status, once it has come)."""
+    deadline = time.monotonic() + 2.0
+    while time.monotonic() < deadline:
+        for g in policy.statuses[0].get("goals", []):
+            if g["number"] == number and g["reason"]:
+                return g["reason"]
+        time.sleep(0.02)
+    return ""
+
+
+class TourRunner:
+    """One sim and one served bundle, for as many tours as asked."""
+
+    def __init__(self, bundle: Path, *, connect: list[str] | None = None, listen: list[str] | None = None,
+                 sim_args: tuple[str, ...] = (), serve_set: list[str] | None = None) -> None:
+        serve_args = served_overrides(serve_set, bundle)
+        cfg = bundle_config(bundle)
+        cfg.run.anywhere, cfg.realism.randomize = False, False
+        self.bundle = bundle
+        self.task = cfg.task_spec()
+        self.maze = load_maze(cfg.bridge.maze)
+        self.bridges = Bridges(cfg, n_envs=1, connect=connect or [], listen=listen or [], sim_args=sim_args)
+        try:
+            self.envs = make_envs(cfg, self.bridges.open(), jitter=(cfg.eval.jitter_xy, cfg.eval.jitter_yaw),
+                                  max_steps=None)
+            endpoints = [self.bridges.proc.endpoint] if self.bridges.proc else (self.bridges.connect or self.bridges.listen)
+            self.policy = ServedPolicy(bundle, self.bridges.session, self.envs, endpoints,  # type: ignore[arg-type]
+                                       serve_set=serve_args)
+        except BaseException:
+            self.bridges.close()
+            raise
+
+    def tour(self, seed: int, n: int, *, quiet: bool = True, plot: Path | None = None) -> dict[str, Any]:
+        """A tour of ``n`` seeded goals (:meth:`trainer.episode_draw.MazeDraw.tour`) from the maze's start."""
+        goals = MazeDraw(self.maze).tour(seed, n, self.maze.start[:2])
+        with tqdm(total=n, disable=quiet, unit="goal", desc=f"tour {seed}", dynamic_ncols=True, leave=False) as bar:
+            result = run_tour(self.policy, self.envs[0], self.maze, goals, seed=seed, task=self.task, bar=bar)
+        points = result.pop("points")
+        result = {"seed": seed, **result}
+        if plot is not None:
+            result["plot"] = str(_plot(self.maze, points, result, plot))
+        return result
+
+    def close(self) -> None:
+        try:
+            self.policy.close()
+        finally:
+            self.bridges.close()
+
+
+def evaluate_tour(bundle: Path, tour: int, *, seed: int = 1, connect: list[str] | None = None,
+                  listen: list[str] | None = None, plot: Path | None = None, quiet: bool = False,
+                  sim_args: tuple[str, ...] = (), serve_set: list[str] | None = None) -> dict[str, Any]:
+    """One tour of ``tour`` seeded goals for the served ``bundle``: each goal's outcome and the counts."""
     if tour < 1:
         raise ConfigError(f"--tour must be a positive number of goals, got {tour}")
-    serve_args = served_overrides(serve_set, bundle)
-    cfg = bundle_config(bundle)
-    cfg.run.anywhere, cfg.realism.randomize = False, False
-    maze = load_maze(cfg.bridge.maze)
-    goals = MazeDraw(maze).tour(seed, tour, maze.start[:2])
-    bridges = Bridges(cfg, n_envs=1, connect=connect or [], listen=listen or [], sim_args=sim_args)
+    runner = TourRunner(bundle, connect=connect, listen=listen, sim_args=sim_args, serve_set=serve_set)
     try:
-        envs = make_envs(cfg, bridges.open(), jitter=(cfg.eval.jitter_xy, cfg.eval.jitter_yaw), max_steps=None)
-        endpoints = [bridges.proc.endpoint] if bridges.proc else (bridges.connect or bridges.listen)
-        policy = ServedPolicy(bundle, bridges.session, envs, endpoints,  # type: ignore[arg-type]
-                              serve_set=serve_args)
-        try:
-            with tqdm(total=tour, disable=quiet, unit="goal", desc="tour", dynamic_ncols=True) as bar:
-                result = run_tour(policy, envs[0], goals, seed=seed, steps_per_goal=steps_per_goal,  # type: ignore[arg-type]
-                                  task=cfg.task_spec(), bar=bar)
-        finally:
-            policy.close()
+        result = runner.tour(seed, tour, quiet=quiet, plot=plot)
     finally:
-        bridges.close()
-    points = result.pop("points")
-    result = {"bundle": str(bundle), "seed": seed, "steps_per_goal": steps_per_goal, **result}
-    if plot is not None:
-        result["plot"] = str(_plot(maze, points, result, plot))
-    return result
+        runner.close()
+    return {"bundle": str(bundle), **result}
 
 
 def _plot(maze: Maze, points: list[tuple[float, float]], result: dict[str, Any], out: Path) -> Path:
     """The tour's path on the maze, each goal a star in its outcome's colour (atomically)."""
     colours = {REACHED: OUTCOME_COLOURS["goal"], COLLIDED: OUTCOME_COLOURS["collision"],
-               TIMED_OUT: OUTCOME_COLOURS["timeout"], NOT_TRIED: "0.6"}
+               ABORTED: OUTCOME_COLOURS["timeout"], SHORT: "tab:olive", NO_OUTCOME: "black", NOT_TRIED: "0.6"}
     starts = [tuple(points[0])] + [tuple(g["goal"]) for g in result["goals"][:-1]]
     pairs = [(s, tuple(g["goal"]), colours[g["outcome"]]) for s, g in zip(starts, result["goals"])]
     title = (f"tour of {result['tour']}: {result[REACHED]} reached, {result[COLLIDED]} collisions, "
-             f"{result[TIMED_OUT]} time-outs")
+             f"{result[ABORTED]} aborted, {result[NO_OUTCOME]} without an outcome")
     tmp = out.with_name(f".{out.stem}.partial{out.suffix}")
     draw_maze(maze, tmp, paths=[(points, "tab:blue", "path")], pairs=pairs, title=title)
     os.replace(tmp, out)

@@ -29,8 +29,10 @@ recovery:               # progress checker and recoveries
   enabled: true
   progress_timeout: 15.0  # s of robot time without progress that start a recovery
   min_progress: 0.3     # m the distance to the goal must fall below its best to count as progress
-  max_recoveries: 4     # recoveries without progress before the goal is aborted
-  behaviours: [back_up, spin, replan, map_subgoal]
+  blocked_timeout: 2.0  # s held still away from the goal (monitor or policy): an escape at once
+  max_recoveries: 5     # recoveries without progress before the goal is aborted
+  behaviours: [map_subgoal, back_up, spin, map_subgoal, replan]  # cycling
+  guided_steps: 25      # a new map subgoal every this many steps while it leads
   back_up_distance: 0.25  # m
   back_up_speed: 0.08   # m/s
   spin_angle: 1.57      # rad

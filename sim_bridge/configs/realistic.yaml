@@ -19,6 +19,7 @@ lidar:                        # LDS-02
   blind_range: 0.16           # the smallest range ever returned
   noise_per_m: 0.004          # range noise std per metre of range (standing still)
   period_jitter: 0.0301       # scan period spread / mean (88.2 ms +- 2.7 ms)
+  scan_period: 0.09           # realtime mode: a scan every 90 ms (11 Hz), whatever the control period
 odom:
   scale_error_std: 0.01       # assumed: distance scale error (wheel radius, tyres) of 1 %
   scale_walk: 0.002           # assumed: its random walk per sqrt(m)
