@@ -4,8 +4,9 @@ one running server against one lockstep sim, never reset between goals (:mod:`tr
 Each tour starts at the maze's start; each goal ends in the server's outcome (reached, stopped
 short, aborted with its reason) or a collision, and a goal the server says nothing about within
 a time that scales with its geodesic distance is counted as ``no_outcome``. Prints the counts over
-all tours, the recoveries the server used and the robot time they took, the time to each reached
-goal, and each tour's goals.
+all tours, the recoveries the server used (``recovery_seconds``: robot time of the driving ones;
+``guided_seconds``: time driven on the map's path after a ``map_subgoal``; ``escapes``), the time
+to each reached goal, and each tour's goals.
 
 examples:
   hddpg bench tour --bundle models/hddpg_maze --tours 10 --goals 10 --seed 1 --json
@@ -75,6 +76,8 @@ def run(args: argparse.Namespace) -> int:
         "goals": len(goals), **{k: sum(g["outcome"] == k for g in goals) for k in OUTCOMES},
         "recoveries": int(sum(recoveries)),
         "recovery_seconds": round(float(np.sum([t["recovery_seconds"] for t in tours])), 1),
+        "guided_seconds": round(float(np.sum([t["guided_seconds"] for t in tours])), 1),
+        "escapes": int(sum(t["escapes"] for t in tours)),
         "time_to_goal_s": {"mean": round(float(np.mean(times)), 1), "p90": round(float(np.percentile(times, 90)), 1)}
         if times else None,
         "wall_s": round(time.perf_counter() - started, 1),

@@ -88,7 +88,8 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--goal: {err}") from None
     if args.twist_stamped:
         serve_cfg.cmd_type = "twist_stamped"
-    feed = make_feed(args.feed, args.namespace, args.domain, stamped=serve_cfg.cmd_type == "twist_stamped")
+    feed = make_feed(args.feed, args.namespace, args.domain, stamped=serve_cfg.cmd_type == "twist_stamped",
+                     map_topic=serve_cfg.localize.map_key)
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())

@@ -496,6 +496,7 @@ class NavigationController:
         """While a map_subgoal recovery leads: a new subgoal on the map's path when one is due."""
         if not self.guided:
             return
+        self.recoveries.guided_seconds += self.config.control_period
         p = self.planner
         if p.subgoal is None or p.steps_on_subgoal >= self.config.recovery.guided_steps or \
                 distance(pose.x, pose.y, *p.subgoal) < self.task.reach_radius:
@@ -529,9 +530,15 @@ class NavigationController:
             self.recoveries.drive("spin", pose, scan)
 
     def _start_recovery(self, pose: Odom, scan: Scan) -> None:
-        """The next of ``recovery.behaviours`` for a robot that makes no progress."""
+        """The next of ``recovery.behaviours`` for a robot that makes no progress (the final approach
+        when it is near its goal)."""
         self.progress.restart()
         self.blocked_since = None
+        assert self.goal is not None
+        if distance(pose.x, pose.y, *self.goal) < 2 * self.task.reach_radius:
+            self.recoveries.next_behaviour("approach")
+            self.recoveries.approach(self.goal, self.arrival_radius, pose)
+            return
         name = self.recoveries.next_behaviour()
         if name == "replan" or (name == "map_subgoal" and self.goal_field is None):
             self.planner.replan()

@@ -16,7 +16,7 @@ import time
 from dataclasses import dataclass
 
 from hddpg import keys
-from hddpg.messages import LASER_SCAN, ODOMETRY, POSE_STAMPED, TF_MESSAGE, TWIST, TWIST_STAMPED, TYPESTORE
+from hddpg.messages import LASER_SCAN, OCCUPANCY_GRID, ODOMETRY, POSE_STAMPED, TF_MESSAGE, TWIST, TWIST_STAMPED, TYPESTORE
 
 BRIDGE, RMW = "bridge", "rmw"
 
@@ -36,6 +36,7 @@ class Feed:
     alive: str
     tf: str
     tf_static: str
+    map: str
     diagnostics: str
     goal_status: str
 
@@ -45,12 +46,13 @@ class Feed:
         return self.kind == RMW
 
 
-def make_feed(kind: str, namespace: str = "", domain: int = 0, *, stamped: bool = False) -> Feed:
+def make_feed(kind: str, namespace: str = "", domain: int = 0, *, stamped: bool = False, map_topic: str = "map") -> Feed:
     """The keys of a feed layout under ``namespace`` (and ROS domain, for rmw); ``stamped``
-    publishes TwistStamped commands."""
+    publishes TwistStamped commands; the map comes on ``map_topic``."""
     ours = {n: keys.join(namespace, f"policy/{n}") for n in ("status", "estop", "alive", "diagnostics", "goal_status")}
     if kind == BRIDGE:
         topic = {t: keys.join(namespace, t) for t in ("scan", "odom", "goal_pose", "cmd_vel", "tf", "tf_static")}
+        topic["map"] = keys.join(namespace, map_topic)
     elif kind == RMW:
         def rmw(t: str, typename: str, exact: bool) -> str:
             h = TYPESTORE.hash_rihs01(typename) if exact else "*"
@@ -58,11 +60,13 @@ def make_feed(kind: str, namespace: str = "", domain: int = 0, *, stamped: bool 
 
         topic = {"scan": rmw("scan", LASER_SCAN, False), "odom": rmw("odom", ODOMETRY, False),
                  "goal_pose": rmw("goal_pose", POSE_STAMPED, False), "cmd_vel": rmw("cmd_vel", TWIST_STAMPED if stamped else TWIST, True),
-                 "tf": rmw("tf", TF_MESSAGE, True), "tf_static": rmw("tf_static", TF_MESSAGE, True)}
+                 "tf": rmw("tf", TF_MESSAGE, True), "tf_static": rmw("tf_static", TF_MESSAGE, True),
+                 "map": rmw(map_topic, OCCUPANCY_GRID, False)}
     else:
         raise ValueError(f"feed must be '{BRIDGE}' or '{RMW}', got {kind!r}")
     return Feed(kind, stamped, topic["scan"], topic["odom"], topic["goal_pose"], topic["cmd_vel"],
-                ours["status"], ours["estop"], ours["alive"], topic["tf"], topic["tf_static"], ours["diagnostics"],
+                ours["status"], ours["estop"], ours["alive"], topic["tf"], topic["tf_static"], topic["map"],
+                ours["diagnostics"],
                 ours["goal_status"])
 
 

@@ -3,9 +3,9 @@ silently.
 
 Progress is the distance to the goal (geodesic on the map when the server has one, else
 straight) falling ``recovery.min_progress`` below its best (near the goal, half of what is left
-to the arrival radius). None for ``recovery.progress_timeout``
-seconds of robot time starts the next recovery of ``recovery.behaviours`` (cycling), as Nav2's
-behaviour tree does after its progress checker fails:
+to the arrival radius). None for ``recovery.progress_timeout`` seconds of robot time starts the
+next recovery of ``recovery.behaviours`` (cycling), as Nav2's behaviour tree does after its
+progress checker fails:
 
 - ``back_up``: reverse up to ``back_up_distance`` within the free space the scan shows (the
   collision monitor checks the reverse arc; a blocked back-up ends at once);
@@ -17,10 +17,14 @@ behaviour tree does after its progress checker fails:
   replan without a map.
 
 A robot held still away from its goal for ``blocked_timeout`` seconds (the collision monitor
-stopped the policy's commands, or the policy asked for no motion) escapes at once: of a few slow motions (reversing, turning in place, arcs either way) the
-monitor picks the one that ends farthest from the scan's points and lets it through for a
-second (a spin when it lets none through). After ``max_recoveries`` recoveries
-without progress the goal is aborted with its reason.
+stopped the policy's commands, or the policy asked for no motion) escapes at once: of a few slow
+motions (reversing, turning in place, arcs either way) the monitor picks the one that ends
+farthest from the scan's points and lets it through for a second (a spin when it lets none
+through); escapes do not count as recoveries, the progress checker bounds them. A robot that
+makes no progress within twice the reach radius of its goal (the low level learned to reach
+l_b, the server stops a few centimetres inside it) makes a final approach instead: it turns to
+the goal and creeps to it. After ``max_recoveries`` recoveries without progress the goal is
+aborted with its reason.
 """
 
 from __future__ import annotations
@@ -37,6 +41,8 @@ from policy_server.config import RecoveryConfig
 BEHAVIOURS = ("back_up", "spin", "replan", "map_subgoal")
 ESCAPE_SECONDS = 1.0
 """How long an escape drives the motion the collision monitor chose."""
+APPROACH_SPEED, APPROACH_SECONDS = 0.05, 8.0
+"""The final approach: its forward speed (m/s) and how long it may take."""
 
 
 class ProgressChecker:
@@ -71,6 +77,8 @@ class Manoeuvre:
     steps_left: int
     flipped: bool = False
     fixed: tuple[float, float] = (0.0, 0.0)
+    target: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    """The final approach's goal and the distance at which it has arrived."""
 
     def command(self, pose: Odom, config: RecoveryConfig) -> tuple[float, float] | None:
         """The next command, or None when done (gone far enough, turned far enough, or out of steps)."""
@@ -79,6 +87,12 @@ class Manoeuvre:
             return None
         if self.name == "escape":
             return self.fixed
+        if self.name == "approach":
+            gx, gy, arrival = self.target
+            if math.hypot(gx - pose.x, gy - pose.y) < arrival:
+                return None
+            error = wrap_angle(math.atan2(gy - pose.y, gx - pose.x) - pose.yaw)
+            return (APPROACH_SPEED if abs(error) < 0.3 else 0.0), max(-0.6, min(0.6, 2.0 * error))
         if self.name == "back_up":
             if math.hypot(pose.x - self.start.x, pose.y - self.start.y) >= config.back_up_distance:
                 return None
@@ -111,6 +125,7 @@ class Recoveries:
         self.total = 0
         self.by_kind: dict[str, int] = {}
         self.seconds = 0.0
+        self.guided_seconds = 0.0  # robot time driven on the map's path after a map_subgoal recovery
         self.escapes = 0
         self.active: Manoeuvre | None = None
         self.last = ""
@@ -142,6 +157,11 @@ class Recoveries:
         self.escapes += 1
         self.active = Manoeuvre("escape", pose, 0.0, int(round(ESCAPE_SECONDS / self.period)), fixed=motion)
 
+    def approach(self, goal: tuple[float, float], arrival: float, pose: Odom) -> None:
+        """Start the final approach: turn to the goal and creep to it, slowly and straight."""
+        self.active = Manoeuvre("approach", pose, 0.0, int(round(APPROACH_SECONDS / self.period)),
+                                target=(goal[0], goal[1], arrival))
+
     def command(self, pose: Odom) -> tuple[float, float] | None:
         """The active recovery's next command (None: none active, or it just ended)."""
         if self.active is None:
@@ -166,4 +186,4 @@ class Recoveries:
 
     def status(self) -> dict[str, object]:
         return {"used_on_goal": self.used, "total": self.total, "by_kind": dict(self.by_kind), "escapes": self.escapes,
-                "seconds": round(self.seconds, 1), "active": self.active.name if self.active else None}
+                "seconds": round(self.seconds, 1), "guided_seconds": round(self.guided_seconds, 1), "active": self.active.name if self.active else None}

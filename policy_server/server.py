@@ -117,7 +117,7 @@ class PolicyServer:
 
         self._subs.append(session.declare_subscriber(feed.estop, on_estop))
         namespace = feed.status.removesuffix("policy/status").rstrip("/")
-        self.map_key = keys.join(namespace, controller.config.localize.map_key)
+        self.map_key = feed.map
         self._subs.append(declare_latched_subscriber(session, self.map_key,
                                                      lambda s: put("map", s.payload.to_bytes(), now())))
         self._subs.append(session.declare_subscriber(feed.tf, lambda s: put("tf", s.payload.to_bytes(), now())))

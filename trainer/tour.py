@@ -109,6 +109,8 @@ def run_tour(policy: ServedPolicy, env: MazeNavEnv, maze: Maze, goals: list[tupl
     return {"tour": len(goals), **counts, "goals": outcomes, "path_length": round(path, 3),
             "recoveries": after.get("total", 0) - before.get("total", 0),
             "recovery_seconds": round(after.get("seconds", 0.0) - before.get("seconds", 0.0), 1),
+            "guided_seconds": round(after.get("guided_seconds", 0.0) - before.get("guided_seconds", 0.0), 1),
+            "escapes": after.get("escapes", 0) - before.get("escapes", 0),
             "recoveries_by_kind": {k: n for k, n in kinds.items() if n}, "points": points}
 
 
