@@ -4,7 +4,9 @@ imports another's heavy side for a benchmark:
 - :mod:`benches.serve`: the policy server's latency, memory and start-up, and its ONNX
   inference against torch actors rebuilt from the same bundle (:mod:`export.torch_from_onnx`);
 - :mod:`benches.replay`: replay and offline evaluation of an hour of lidar recorded from the
-  simulator (:mod:`sim_bridge`).
+  simulator (:mod:`sim_bridge`);
+- :mod:`benches.safety`: the policy server's safety figures (:mod:`policy_server.safety_bench`)
+  and the sim bridge's under a command flood (:mod:`benches.sim_flood`).
 
 A bench of one package lives beside it: :mod:`sim_bridge.bench`, :mod:`trainer.bench`,
 :mod:`trainer.update_bench`, :mod:`trainer.paper_bench`, :mod:`policy_server.safety_bench`.

@@ -78,10 +78,12 @@ class SimLink:
         self.episode_info: dict[str, Any] = {}
 
     def query(self, name: str, payload: dict[str, Any] | None = None) -> dict[str, Any]:
-        """Ask one of the bridge's queryables (``sim/reset``, ``sim/maze``, ``sim/stats``)."""
+        """Ask one of the bridge's queryables (``sim/reset``, ``sim/maze``, ``sim/stats``), telling
+        it this link's timeout, after which the bridge no longer applies a reset."""
         key = keys.join(self.namespace, name)
         body = json.dumps(payload).encode() if payload is not None else None
-        for reply in self.session.get(key, payload=body, timeout=self.timeout):
+        selector = f"{key}?{keys.QUERY_TIMEOUT}={self.timeout:g}"
+        for reply in self.session.get(selector, payload=body, timeout=self.timeout):
             if reply.ok is not None:
                 return json.loads(reply.ok.payload.to_bytes())
             try:

@@ -21,7 +21,7 @@ from typing import Any, Iterator
 
 import numpy as np
 
-from hddpg.jsonout import emit
+from hddpg.polling import wait_for as _wait
 
 DEFAULT_BUNDLE = Path(__file__).resolve().parent.parent / "models" / "hddpg_s1"
 ODOM_PERIOD, SCAN_EVERY = 0.05, 4  # 20 Hz odometry, a scan with every fourth
@@ -98,14 +98,6 @@ class _Feed:
         self.scan.undeclare()
 
 
-def _wait(check: Any, what: str, timeout: float = 30.0) -> Any:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = check()
-        if value:
-            return value
-        time.sleep(0.001)
-    raise TimeoutError(f"bench safety: timed out waiting for {what}")
 
 
 def _jump(feed: _Feed, *, x: float, y: float, t0_ns: int, label: str) -> dict[str, float]:
@@ -163,8 +155,8 @@ def _flood(feed: _Feed, n: int) -> dict[str, Any]:
             "flood_latency_p99_ms": st["latency_p99_ms"]}
 
 
-def run(args: argparse.Namespace) -> int:
-    """Measure and print the figures."""
+def measure(args: argparse.Namespace) -> dict[str, Any]:
+    """The figures, as ``hddpg bench safety --json`` prints them with the sim's (:mod:`benches.safety`)."""
     from policy_server.config import ServeConfig
 
     result: dict[str, Any] = {"bundle": str(args.bundle), "stale_after_s": ServeConfig().stale_after}
@@ -175,5 +167,4 @@ def run(args: argparse.Namespace) -> int:
         result |= _jump(feed, x=0.5, y=0.5, t0_ns=40 * 10**9, label="backwards")
     with _served(args.bundle, "stale_after=600") as feed:
         result |= _flood(feed, args.flood)
-    emit(result, args.json)
-    return 0
+    return result
