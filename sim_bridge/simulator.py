@@ -220,6 +220,8 @@ class MazeSim:
             raise StartPoseError(f"start pose ({x:.3f}, {y:.3f}, {yaw:.3f}) puts the chassis into a wall")
         if isinstance(goal, str):
             goal = self.free_space.draw_goal(rng, (x, y))
+        elif goal is not None:
+            self._check_goal((x, y), goal)
         now = self.time
         self._apply_realism(rc)
         self._clock_offset = now
@@ -241,6 +243,19 @@ class MazeSim:
         self.last_event = None
         self._contact = False
         return self.pose()
+
+    def _check_goal(self, start: tuple[float, float], goal: tuple[float, float]) -> None:
+        """A :class:`GoalPoseError` when the robot does not fit at ``goal`` or no passable way leads
+        there from ``start`` (not checked from a start too near a wall to lie on a way itself)."""
+        space = self.free_space
+        clearance = space.clearance_at(goal)
+        if clearance < space.radius:
+            where = "inside a wall" if clearance <= 0 else f"{clearance:.3f} m from a wall"
+            raise GoalPoseError(f"goal ({goal[0]:.3f}, {goal[1]:.3f}) lies {where}: the robot "
+                                f"({space.radius:.3f} m about base_footprint) does not fit there")
+        if space.component(start) and not space.reachable(start, goal):
+            raise GoalPoseError(f"goal ({goal[0]:.3f}, {goal[1]:.3f}) is not reachable from the start "
+                                f"({start[0]:.3f}, {start[1]:.3f}): no way wide enough for the robot joins them")
 
     def _pose_touches_wall(self, x: float, y: float, yaw: float) -> bool:
         probe = self._probe
@@ -407,6 +422,10 @@ class MazeSim:
 
 class StartPoseError(ValueError):
     """A reset's start pose puts the robot into a wall."""
+
+
+class GoalPoseError(StartPoseError):
+    """A reset's goal lies where the robot does not fit, or where no way from the start leads."""
 
 
 def _chassis_in_contact(data: mujoco.MjData, chassis: int) -> bool:

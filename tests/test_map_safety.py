@@ -128,3 +128,28 @@ def test_a_map_moved_mirrored_or_turned_is_caught_and_the_robot_stops(bundle, ch
         assert ctl.status()["map"]["disagrees"] and ctl.status()["reason"].startswith("the scans disagree")
     else:
         assert states[-1] == RUNNING or states[-1] == "recovering"
+
+
+@pytest.mark.parametrize("goal, words", [((2.0, 0.5), "inside a wall"), ((1.8, 0.5), "from a wall")])
+def test_the_sims_reset_refuses_a_goal_in_or_beside_a_wall(goal, words):
+    from sim_bridge.simulator import GoalPoseError
+
+    sim = MazeSim(MAZE, SimConfig())
+    before = sim.episode
+    with pytest.raises(GoalPoseError, match=words):
+        sim.reset(goal=goal, seed=0)
+    assert sim.episode == before                      # the refused reset left the sim as it was
+    sim.reset(goal=(1.5, 0.5), seed=0)                # an open goal is taken
+
+
+def test_the_sims_reset_refuses_a_goal_no_way_leads_to():
+    from hddpg.world import World
+    from sim_bridge.simulator import GoalPoseError
+
+    cells = np.zeros((100, 100), dtype=np.int8)
+    cells[0, :] = cells[-1, :] = cells[:, 0] = cells[:, -1] = 100
+    cells[:, 50] = 100                                # two rooms, no door
+    world = World(name="two_rooms", cells=cells, resolution=0.05, origin=(0.0, 0.0, 0.0), start=(1.0, 2.5, 0.0))
+    sim = MazeSim(world, SimConfig())
+    with pytest.raises(GoalPoseError, match="not reachable"):
+        sim.reset(goal=(4.0, 2.5), seed=0)
