@@ -161,7 +161,7 @@ def evaluate_recording(path: str | Path, bundle_path: str | Path, *, goal: tuple
         "success": bool(closest < ctl.task.reach_radius), "closest_to_goal": round(closest, 3),
         "score": round(ctl.score, 3), "scored_steps": ctl.scored_steps,
         "seconds": round(elapsed, 4), "scans_per_s": round(ctl.scans / elapsed, 1) if elapsed > 0 else None,
-        "setup_seconds": round(started - opened, 4),
+        "setup_seconds": round(started - opened, 4), **rec.damage_report(),
     }
     if plot is not None:
         report["plot"] = str(_plot(Path(plot), trajectory, subgoals, lidar_points, goal, report))

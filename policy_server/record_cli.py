@@ -10,7 +10,11 @@ Ctrl-C or SIGTERM finishes the file. The file is flushed at least every second; 
 kill, 'hddpg record --recover FILE' writes its messages into a new, complete file beside it
 (FILE.recovered.mcap, or --out), leaving FILE as it was. An existing --out is never replaced
 without --force. When nothing arrives in the first seconds, the recorder says so (wrong
-endpoint or namespace?) and keeps listening.
+endpoint or namespace?) and keeps listening. When the disk fills, the recorder stops with one
+line: the MCAP file finished in the room kept for it (or, without that room, cut back to its
+last complete message, the line saying where to recover it to), the rosbag2 bag with every
+message committed before. Damaged chunks of a file given to --recover are reported (where, what
+they held) and the intact chunks after them recovered.
 
 examples:
   hddpg record --keys sim/scan sim/odom sim/cmd_vel sim/sim/events --out run.mcap

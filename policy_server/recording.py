@@ -5,7 +5,10 @@ The container formats come from well-kept libraries (``mcap``, ``rosbags``); not
 invents a format. MCAP files are written without chunks and flushed at least every second, so
 after a hard kill everything up to the last flush is still readable; :func:`recover` writes
 such a file's messages into a new, complete one (summary, statistics, footer) and never touches
-the input. A file is read as MCAP only when it starts with the MCAP magic bytes.
+the input. A file is read as MCAP only when it starts with the MCAP magic bytes. Every chunk of
+an MCAP file is checked (its CRC, its messages against its indexes) before it is read; a damaged
+one is left out and reported, with where it was and what it held
+(:mod:`policy_server.mcap_records`), by every reader and by :func:`recover`.
 """
 
 from __future__ import annotations
@@ -14,14 +17,16 @@ import logging
 import os
 import shutil
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, BinaryIO, Iterator
+from typing import Any, Iterator
 
 from hddpg import keys
 from hddpg.errors import HddpgError
 from hddpg.messages import TYPESTORE, encode
 from hddpg.overwrite import atomic_output, refuse_existing
+from policy_server.disk_room import RESERVE_BYTES, DiskReserve, ReservedFile, is_full
+from policy_server.mcap_records import LostChunk, damaged_chunks, summary_messages, walk
 
 log = logging.getLogger("recording")
 
@@ -94,8 +99,19 @@ def require_mcap(path: Path) -> None:
     raise RecordingError(f"{path}: not an MCAP file ({what}); an MCAP file starts with {MCAP_MAGIC!r}")
 
 
+def _reserve_beside(path: Path) -> DiskReserve:
+    try:
+        return DiskReserve(path.with_name(f".{path.name}.reserve"))
+    except OSError as err:
+        raise RecordingError(f"{path}: cannot write the recording ({err.strerror}; it keeps "
+                             f"{RESERVE_BYTES // 1024} KiB of room to finish the file if the disk fills)") from err
+
+
 class McapRecorder:
-    """Write messages to an MCAP file: one channel per topic, log and publish times."""
+    """Write messages to an MCAP file: one channel per topic, log and publish times. When the disk
+    fills, the room kept for it (:mod:`policy_server.disk_room`) finishes the file and the
+    recorder stops with a RecordingError; without that room, the file is cut back to its last
+    complete message and the error says where to recover it to."""
 
     def __init__(self, path: Path, flush_interval: float = 1.0, *, replace: bool = False) -> None:
         """Write a new MCAP file at ``path``; an existing one is replaced only with ``replace``."""
@@ -103,9 +119,11 @@ class McapRecorder:
 
         refuse_existing(path, replace, "recording")
         self.path = path
+        self._reserve = _reserve_beside(path)
         try:
-            self._file: BinaryIO = open(path, "wb")
+            self._file = ReservedFile(path, self._reserve)
         except OSError as err:
+            self._reserve.release()
             raise RecordingError(f"{path}: cannot write the recording ({err.strerror})") from err
         self._writer = Writer(self._file, use_chunking=False, compression=CompressionType.NONE)
         self._writer.start(profile="ros2", library="hddpg-tb3")
@@ -114,6 +132,7 @@ class McapRecorder:
         self._seq: dict[int, int] = {}
         self.flush_interval = flush_interval
         self._last_flush = time.monotonic()
+        self._closed = False
         self.counts: dict[str, int] = {}
 
     def _channel(self, topic: str, typename: str) -> int:
@@ -131,30 +150,62 @@ class McapRecorder:
         return cid
 
     def write(self, topic: str, typename: str, data: bytes, log_time: int, publish_time: int) -> None:
-        cid = self._channel(topic, typename)
-        seq = self._seq.get(cid, 0)
+        try:
+            cid = self._channel(topic, typename)
+            seq = self._seq.get(cid, 0)
+            self._writer.add_message(cid, log_time=log_time, data=data, publish_time=publish_time, sequence=seq)
+        except OSError as err:
+            self._cut(err)
         self._seq[cid] = seq + 1
-        self._writer.add_message(cid, log_time=log_time, data=data, publish_time=publish_time, sequence=seq)
         self.counts[topic] = self.counts.get(topic, 0) + 1
+        if self._file.full is not None:
+            self._finish_full(self._file.full)
         self.maybe_flush()
 
+    def _finish_full(self, err: OSError) -> None:
+        """The disk filled and the reserve made room for this message: finish the file there and stop."""
+        try:
+            self.close()
+        except OSError as again:
+            self._cut(again)
+        raise RecordingError(f"{self.path}: the disk is full ({err.strerror}): recording stopped after "
+                             f"{sum(self.counts.values())} messages; the file is complete (finished in the "
+                             "room kept for it)")
+
+    def _cut(self, err: OSError) -> None:
+        """A write failed even after the reserve was released: the file ends at its last complete
+        write; say where to recover it to."""
+        self._closed = True
+        self._file.close()
+        self._reserve.release()
+        raise RecordingError(f"{self.path}: cannot write ({err.strerror}): recording stopped after "
+                             f"{sum(self.counts.values())} messages and the file could not be finished; it ends "
+                             f"at its last complete message: recover it onto a disk with room with 'hddpg record "
+                             f"--recover {self.path} --out DIR/{recovered_path(self.path).name}'") from err
+
     def maybe_flush(self) -> None:
-        """Flush to disk if the last flush is older than ``flush_interval``."""
+        """Put what was written on disk if the last time is older than ``flush_interval``."""
         if time.monotonic() - self._last_flush >= self.flush_interval:
-            self._file.flush()
             os.fsync(self._file.fileno())
             self._last_flush = time.monotonic()
 
     def close(self) -> None:
-        """Write the summary and footer: a complete file."""
+        """Write the summary and footer: a complete file (once; nothing after a stop)."""
+        if self._closed:
+            return
+        self._closed = True
         self._writer.finish()
         self._file.close()
+        self._reserve.release()
 
 
 class Rosbag2Recorder:
-    """Write messages to a rosbag2 folder (sqlite3 storage); JSON keys as std_msgs/msg/String."""
+    """Write messages to a rosbag2 folder (sqlite3 storage); JSON keys as std_msgs/msg/String.
+    What it wrote is committed every ``flush_interval`` seconds; when the disk fills, the room
+    kept for it (:mod:`policy_server.disk_room`) lets it commit what it can and write
+    ``metadata.yaml``, and the recorder stops with a RecordingError."""
 
-    def __init__(self, path: Path, *, replace: bool = False) -> None:
+    def __init__(self, path: Path, flush_interval: float = 1.0, *, replace: bool = False) -> None:
         """Write a new bag folder at ``path``; ``replace`` first removes an existing rosbag2 folder
         there (a folder with metadata.yaml; anything else is refused)."""
         from rosbags.rosbag2 import Writer
@@ -168,23 +219,80 @@ class Rosbag2Recorder:
         self.path = path
         self._writer = Writer(path, version=9)
         self._writer.open()
+        self._reserve = _reserve_beside(path)
         self._conns: dict[str, Any] = {}
         self.counts: dict[str, int] = {}
+        self.flush_interval = flush_interval
+        self._last_flush = time.monotonic()
+        self._committed: tuple[dict[int, int], dict[str, int]] = ({}, {})
+        self._closed = False
 
     def write(self, topic: str, typename: str, data: bytes, log_time: int, publish_time: int) -> None:
+        import sqlite3
+
         if typename == JSON:
             data = encode(TYPESTORE.types[STRING](data=data.decode(errors="replace")), STRING)
             typename = STRING
-        if topic not in self._conns:
-            self._conns[topic] = self._writer.add_connection(topic, typename, typestore=TYPESTORE)
-        self._writer.write(self._conns[topic], log_time, data)
+        try:
+            if topic not in self._conns:
+                self._conns[topic] = self._writer.add_connection(topic, typename, typestore=TYPESTORE)
+            self._writer.write(self._conns[topic], log_time, data)
+        except (sqlite3.Error, OSError) as err:
+            if not is_full(err):
+                raise
+            self._stop_full(err)
         self.counts[topic] = self.counts.get(topic, 0) + 1
+        self.maybe_flush()
+
+    def _storage(self) -> Any:
+        """The sqlite3 connection of rosbags' storage writer (committed here as the bag grows)."""
+        return self._writer.storage.conn  # type: ignore[union-attr]
 
     def maybe_flush(self) -> None:
-        """rosbag2's sqlite storage commits as it goes."""
+        """Commit what was written if the last commit is older than ``flush_interval``."""
+        import sqlite3
+
+        if time.monotonic() - self._last_flush < self.flush_interval or self._closed:
+            return
+        try:
+            self._storage().commit()
+        except (sqlite3.Error, OSError) as err:
+            if not is_full(err):
+                raise
+            self._stop_full(err)
+        self._committed = (dict(self._writer.counts), dict(self.counts))
+        self._last_flush = time.monotonic()
+
+    def _stop_full(self, err: BaseException) -> None:
+        """The disk filled: commit what the released reserve makes room for (else keep the last
+        commit), write metadata.yaml, and stop."""
+        import sqlite3
+
+        self._reserve.release()
+        conn = self._storage()
+        rolled_back = not conn.in_transaction  # sqlite may have rolled the whole transaction back itself
+        try:
+            conn.commit()
+        except sqlite3.Error:
+            conn.rollback()
+            rolled_back = True
+        if rolled_back:
+            self._writer.counts, self.counts = (dict(c) for c in self._committed)
+        try:
+            self.close()
+        except (sqlite3.Error, OSError) as again:
+            raise RecordingError(f"{self.path}: the disk is full ({err}): recording stopped, and the bag could "
+                                 f"not be closed ({again})") from again
+        raise RecordingError(f"{self.path}: the disk is full ({err}): recording stopped; the bag keeps the "
+                             f"{sum(self.counts.values())} messages written before") from err
 
     def close(self) -> None:
+        """Commit, write metadata.yaml and drop the reserve (once)."""
+        if self._closed:
+            return
+        self._closed = True
         self._writer.close()
+        self._reserve.release()
 
 
 @dataclass(frozen=True)
@@ -204,13 +312,21 @@ class Recording:
     path: Path
     kind: str
     topics: dict[str, tuple[str, int]]
+    """Topic -> (type, messages that can be read)."""
+    damage: list[LostChunk] = field(default_factory=list)
+    """The damaged chunks of an MCAP file, left out of :meth:`messages`."""
 
     def messages(self) -> Iterator[Recorded]:
-        """Every message in log-time order."""
+        """Every message in log-time order (those of damaged chunks left out)."""
         if self.kind == "mcap":
-            yield from _mcap_messages(self.path)
+            yield from _mcap_messages(self.path, self.damage)
         else:
             yield from _bag_messages(self.path, set(self.topics))
+
+    def damage_report(self) -> dict[str, Any]:
+        """What was lost and where, for a command's report: the damaged chunks and their messages."""
+        return {"damaged_chunks": [chunk.as_dict() for chunk in self.damage],
+                "lost_messages": sum(chunk.messages or 0 for chunk in self.damage)}
 
 
 def open_recording(path: str | Path) -> Recording:
@@ -220,11 +336,14 @@ def open_recording(path: str | Path) -> Recording:
         raise RecordingError(f"{p}: no such file or folder")
     if p.is_file():
         require_mcap(p)
+        lost = _damaged_chunks(p)
+        for chunk in lost:
+            log.warning("%s: %s; the rest is read", p, chunk.describe())
         topics: dict[str, tuple[str, int]] = {}
-        for m in _mcap_messages(p):
+        for m in _mcap_messages(p, lost):
             typ, n = topics.get(m.topic, (m.typename, 0))
             topics[m.topic] = (typ, n + 1)
-        return Recording(p, "mcap", topics)
+        return Recording(p, "mcap", topics, lost)
     if p.is_dir() and (p / "metadata.yaml").is_file():
         from rosbags.highlevel import AnyReader
 
@@ -237,12 +356,20 @@ def open_recording(path: str | Path) -> Recording:
     raise RecordingError(f"{p}: expected an .mcap file or a rosbag2 folder with metadata.yaml")
 
 
-def _mcap_messages(path: Path) -> Iterator[Recorded]:
-    from mcap.reader import make_reader
-
+def _damaged_chunks(path: Path) -> list[LostChunk]:
+    """The damaged chunks of an MCAP file its summary lists (none when it has no readable summary:
+    reading it then says it is damaged)."""
     with open(path, "rb") as f:
         try:
-            for schema, channel, message in make_reader(f).iter_messages(log_time_order=True):
+            return damaged_chunks(f)[0]
+        except Exception:  # no readable footer or summary: mcap and struct raise their own
+            return []
+
+
+def _mcap_messages(path: Path, lost: list[LostChunk]) -> Iterator[Recorded]:
+    with open(path, "rb") as f:
+        try:
+            for schema, channel, message in summary_messages(f, lost):
                 typename = schema.name if schema is not None and schema.id else JSON
                 yield Recorded(channel.topic, typename, message.log_time, message.data)
         except Exception as err:  # mcap raises its own and struct errors on damage
@@ -270,10 +397,10 @@ def recover(path: Path, out: Path | None = None, *, force: bool = False) -> dict
     """Write the messages of a truncated MCAP file (a killed recorder's) into a new, complete one.
 
     The input is only read. ``out`` defaults to :func:`recovered_path`; an existing output is
-    replaced only with ``force``, atomically. Every message up to the damage is kept.
+    replaced only with ``force``, atomically. Every message up to the damage is kept, and those of
+    intact chunks after a damaged one; ``damage`` lists the damaged chunks (where, why, what they
+    held) and where a truncated or garbled tail begins.
     """
-    from mcap.records import Channel, Message, Schema
-    from mcap.stream_reader import StreamReader
     from mcap.writer import CompressionType, Writer
 
     require_mcap(path)
@@ -281,35 +408,30 @@ def recover(path: Path, out: Path | None = None, *, force: bool = False) -> dict
     if out.resolve() == path.resolve():
         raise RecordingError(f"{out}: is the input; recovery writes a new file (choose another --out)")
     refuse_existing(out, force, "recovered recording")
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
-    messages: list[Message] = []
-    damaged = None
     with open(path, "rb") as f:
-        try:
-            for record in StreamReader(f, skip_magic=False).records:
-                if isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-                elif isinstance(record, Message) and record.channel_id in channels:
-                    messages.append(record)
-        except Exception as err:  # the truncated tail
-            damaged = str(err) or type(err).__name__
-    if damaged and not messages:
-        raise RecordingError(f"{path}: no message could be recovered ({damaged}); nothing written")
-    with atomic_output(out) as tmp, open(tmp, "wb") as f:
-        w = Writer(f, compression=CompressionType.NONE, use_chunking=False)
-        w.start(profile="ros2", library="hddpg-tb3 (recovered)")
-        schema_ids = {sid: w.register_schema(s.name, s.encoding, s.data) for sid, s in schemas.items()}
-        channel_ids = {cid: w.register_channel(c.topic, c.message_encoding, schema_ids.get(c.schema_id, 0),
-                                               c.metadata) for cid, c in channels.items()}
-        for m in messages:
-            w.add_message(channel_ids[m.channel_id], log_time=m.log_time, data=m.data,
-                          publish_time=m.publish_time, sequence=m.sequence)
-        w.finish()
-    return {"input": str(path), "file": str(out), "messages": len(messages), "channels": len(channels),
-            "damage": damaged, "recovered": True}
+        found = walk(f)
+    damage = [chunk.as_dict() for chunk in found.lost] + ([found.stopped] if found.stopped else [])
+    for chunk in found.lost:
+        log.warning("%s: %s", path, chunk.describe())
+    if not found.messages:
+        raise RecordingError(f"{path}: no message could be recovered "
+                             f"({'; '.join(d['reason'] for d in damage) or 'none in it'}); nothing written")
+    try:
+        with atomic_output(out) as tmp, open(tmp, "wb") as f:
+            w = Writer(f, compression=CompressionType.NONE, use_chunking=False)
+            w.start(profile="ros2", library="hddpg-tb3 (recovered)")
+            schema_ids = {sid: w.register_schema(s.name, s.encoding, s.data) for sid, s in found.schemas.items()}
+            channel_ids = {cid: w.register_channel(c.topic, c.message_encoding, schema_ids.get(c.schema_id, 0),
+                                                   c.metadata) for cid, c in found.channels.items()}
+            for m in found.messages:
+                w.add_message(channel_ids[m.channel_id], log_time=m.log_time, data=m.data,
+                              publish_time=m.publish_time, sequence=m.sequence)
+            w.finish()
+    except OSError as err:
+        raise RecordingError(f"{out}: cannot write the recovered file there ({err.strerror}); nothing was "
+                             f"written: give --out a path on a disk with room") from err
+    return {"input": str(path), "file": str(out), "messages": len(found.messages), "channels": len(found.channels),
+            "damage": damage, "lost_messages": sum(chunk.messages or 0 for chunk in found.lost), "recovered": True}
 
 
 def summary(counts: dict[str, int], path: Path) -> dict[str, Any]:

@@ -36,7 +36,8 @@ def key_of(topic: str, namespace: str) -> str:
 def replay(session: zenoh.Session, recording: Recording, *, namespace: str = "", rate: float | None = 1.0,
            remaps: dict[str, str] | None = None, loop: bool = False,
            stop: threading.Event | None = None) -> dict[str, Any]:
-    """Publish every message of known type; ``rate=None`` is as fast as possible."""
+    """Publish every message of known type; ``rate=None`` is as fast as possible. The result lists
+    the damaged chunks left out (``damaged_chunks``, ``lost_messages``)."""
     remaps = remaps or {}
     stop = stop or threading.Event()
     known = {t for t, (typ, _) in recording.topics.items() if typ == JSON or typ in TYPESTORE.types}
@@ -76,4 +77,4 @@ def replay(session: zenoh.Session, recording: Recording, *, namespace: str = "",
     total = sum(sent.values())
     return {"input": str(recording.path), "messages": total, "topics": sent, "passes": passes,
             "skipped_topics": sorted(set(recording.topics) - known), "seconds": round(elapsed, 3),
-            "messages_per_s": round(total / elapsed, 1) if elapsed > 0 else None}
+            "messages_per_s": round(total / elapsed, 1) if elapsed > 0 else None, **recording.damage_report()}
