@@ -104,7 +104,8 @@ class BridgeInbox:
                 return
             env = self._envs[index]
             env.accepted += 1
-            env.superseded += env.command is not None
+            if env.command is not None:
+                env.superseded += 1
             self._order += 1
             env.command, env.order = cmd, self._order
             self._ready.notify()
@@ -123,7 +124,7 @@ class BridgeInbox:
     def wait(self, timeout: float) -> bool:
         """Wait up to ``timeout`` seconds for a query or a command; whether one is there."""
         with self._ready:
-            return self._ready.wait_for(lambda: self._queries or any(e.command for e in self._envs), timeout)
+            return self._ready.wait_for(lambda: self._queries or any(e.command is not None for e in self._envs), timeout)
 
     def take_queries(self) -> list[PendingQuery]:
         """Every waiting query, oldest first."""
