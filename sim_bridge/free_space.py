@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from hddpg.grid_paths import components, surface_distance
 from hddpg.world import World
 
 FOOTPRINT = (0.281, 0.306)
@@ -50,12 +51,12 @@ class FreeSpace:
         self.world = world
         self.radius = radius
         self.margin = margin
-        free = np.pad(~world.walls, 1, constant_values=False)  # off the grid is a wall
-        self.clearance = (ndimage.distance_transform_edt(free)[1:-1, 1:-1] - 0.5) * world.resolution
-        """Distance (m) from each cell's centre to the nearest wall cell's surface (<= 0 in walls)."""
+        walls = np.pad(world.walls, 1, constant_values=True)  # off the grid is a wall
+        self.clearance = surface_distance(walls, world.resolution)[1:-1, 1:-1]
+        """Distance (m) from each cell's centre to the nearest wall cell's surface (< 0 in walls)."""
         self.passable = self.clearance >= radius
         self.roomy = self.clearance >= radius + margin
-        self.labels, _ = ndimage.label(self.passable, structure=EIGHT)
+        self.labels = components(self.passable)
         self._roomy_by_label: dict[int, np.ndarray] = {}
 
     def robot_cells(self) -> np.ndarray:
@@ -79,6 +80,19 @@ class FreeSpace:
             return int(r[0]), int(c[0])
         return None
 
+    @property
+    def resolution(self) -> float:
+        return self.world.resolution
+
+    def distance_at(self, points: np.ndarray) -> np.ndarray:
+        """The clearance (m) at (n, 2) world points (their cells'; -inf off the grid): the field a
+        :class:`policy_server.subgoal_sight.GridSight` reads."""
+        r, c = self.world.cells_of(np.asarray(points, dtype=np.float64))
+        on = (r >= 0) & (c >= 0) & (r < self.world.rows) & (c < self.world.cols)
+        out = np.full(len(r), -np.inf)
+        out[on] = self.clearance[r[on], c[on]]
+        return out
+
     def clearance_at(self, point: tuple[float, float]) -> float:
         """The clearance (m) of the cell holding ``point`` (0 off the grid)."""
         cell = self._cell(point)
@@ -94,7 +108,7 @@ class FreeSpace:
         k = self.component(a)
         return k > 0 and k == self.component(b)
 
-    def _cell_point(self, rng: np.random.Generator, row: int, col: int) -> tuple[float, float]:
+    def cell_point(self, rng: np.random.Generator, row: int, col: int) -> tuple[float, float]:
         """A point drawn in the middle half of cell (row, col)."""
         u = (col + rng.uniform(0.25, 0.75)) * self.world.resolution
         v = (row + rng.uniform(0.25, 0.75)) * self.world.resolution
@@ -111,10 +125,10 @@ class FreeSpace:
                                  "from every wall for a start")
         rows, cols = np.nonzero(allowed)
         k = int(rng.integers(len(rows)))
-        x, y = self._cell_point(rng, int(rows[k]), int(cols[k]))
+        x, y = self.cell_point(rng, int(rows[k]), int(cols[k]))
         return x, y, float(rng.uniform(-math.pi, math.pi))
 
-    def _roomy_cells(self, label: int) -> np.ndarray:
+    def roomy_cells(self, label: int) -> np.ndarray:
         """(row, col) of the roomy cells of passable region ``label``, (n, 2) (cached)."""
         if label not in self._roomy_by_label:
             self._roomy_by_label[label] = np.argwhere(self.roomy & (self.labels == label))
@@ -124,13 +138,13 @@ class FreeSpace:
         """A roomy point reachable from ``start``, at least :data:`GOAL_DISTANCE` away when there is
         one: uniform over those cells (up to :data:`GOAL_TRIES` draws), else over all reachable roomy cells."""
         k = self.component(start)
-        cells = self._roomy_cells(k) if k else np.zeros((0, 2), dtype=np.int64)
+        cells = self.roomy_cells(k) if k else np.zeros((0, 2), dtype=np.int64)
         if not len(cells):
             raise FreeSpaceError(f"no roomy free space reachable from the start ({start[0]:.2f}, {start[1]:.2f}) "
                                  f"in world '{self.world.name}' to draw a goal from")
         for _ in range(GOAL_TRIES):
             row, col = cells[int(rng.integers(len(cells)))]
-            point = self._cell_point(rng, int(row), int(col))
+            point = self.cell_point(rng, int(row), int(col))
             if math.dist(point, start) >= GOAL_DISTANCE:
                 return point
         return point
@@ -139,7 +153,7 @@ class FreeSpace:
         """Where two roomy regions meet through passable cells only: each roomy region floods the
         passable cells around it, one cell a round, and where two floods meet is a passage; each
         is named at its clearest meeting cell (the middle of a door), width twice that clearance."""
-        grown, _ = ndimage.label(self.roomy, structure=EIGHT)
+        grown = components(self.roomy)
         while True:
             reach = ndimage.grey_dilation(grown, footprint=EIGHT) * (self.passable & (grown == 0))
             if not reach.any():
@@ -148,7 +162,7 @@ class FreeSpace:
         high = ndimage.grey_dilation(grown, footprint=EIGHT)
         low = -ndimage.grey_dilation(np.where(grown > 0, -grown, -np.iinfo(grown.dtype).max), footprint=EIGHT)
         front = (grown > 0) & (high != low) & (low > 0)
-        fronts, _ = ndimage.label(front, structure=EIGHT)
+        fronts = components(front)
         out = []
         for k, where in enumerate(ndimage.find_objects(fronts), start=1):
             values = np.where(fronts[where] == k, self.clearance[where], -np.inf)

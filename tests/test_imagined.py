@@ -14,12 +14,13 @@ from trainer.config import TrainConfig
 from trainer.env import Frame
 from trainer.geodesic import goal_distance
 from trainer.hddpg import HDDPGAgent
-from trainer.imagined import CONTROL_PERIOD, free_point, imagine, straight_way
+from trainer.imagined import CONTROL_PERIOD, FreePoints, imagine, straight_way
 from trainer.line_of_sight import LineOfSight
+from trainer.world_source import training_world
 
 MAZE = load_maze("paper")
 SPEC = TaskSpec()
-GEODESIC = goal_distance("geodesic", MAZE)
+GEODESIC = goal_distance("geodesic", training_world(TrainConfig()))
 
 
 def test_the_straight_way_moves_at_most_the_top_speed_per_step():
@@ -91,7 +92,8 @@ def test_each_segment_brings_its_imagined_subgoals_from_its_start(monkeypatch):
 def test_free_points_cover_the_maze_clear_of_its_walls():
     sight = LineOfSight(MAZE, 0.4)
     rng = np.random.default_rng(0)
-    points = [free_point(rng, MAZE, sight) for _ in range(3000)]
+    free = FreePoints(training_world(TrainConfig()), sight)
+    points = [free.point(rng) for _ in range(3000)]
     assert all(MAZE.inside(*p) and sight.gap(p, p) >= 0.4 for p in points)
     cells = {MAZE.cell_of(*p) for p in points}
     assert len(cells) == MAZE.rows * MAZE.cols     # every cell of the paper maze holds free space

@@ -16,7 +16,7 @@ from hddpg.task import euclidean, goal_shapings
 from sim_bridge.maze import load_maze
 from test_maze import SMALL
 from trainer.checkpoint import read_episodes
-from trainer.curriculum import CellCurriculum
+from trainer.curriculum import Curriculum
 from trainer.episode_draw import MazeDraw
 from trainer.geodesic import MazeGeodesic
 
@@ -62,17 +62,17 @@ def test_goal_shaping_measures_with_the_distance_it_is_given():
 
 def test_the_cell_curriculum_grows_on_success_and_resumes_where_it_was():
     draw = MazeDraw(load_maze("paper"), max_cells=2)
-    cur = CellCurriculum(draw, threshold=0.5, window=4)
+    cur = Curriculum(draw, threshold=0.5, window=4)
     assert [cur.book(s) for s in (True, False, False, False)] == [False] * 4  # 1 of 4: stays at 2
-    assert cur.book(True) is False and cur.book(True) is True and cur.cells == 3  # 3 of the last 4
+    assert cur.book(True) is False and cur.book(True) is True and cur.bound == 3  # 3 of the last 4
     saved = cur.state()
-    again = CellCurriculum(MazeDraw(load_maze("paper"), max_cells=2), threshold=0.5, window=4)
+    again = Curriculum(MazeDraw(load_maze("paper"), max_cells=2), threshold=0.5, window=4)
     again.load(saved)
-    assert again.cells == 3 and again.state() == saved
+    assert again.bound == 3 and again.state() == saved
     draw.max_cells = cur.span - 1
     for _ in range(4):
         cur.book(True)
-    assert cur.cells == 0  # spanning the maze: goals anywhere, and no more growth
+    assert cur.bound == 0  # spanning the maze: goals anywhere, and no more growth
     assert cur.book(True) is False
 
 
@@ -114,10 +114,10 @@ def test_a_reverse_curriculum_draws_starts_around_a_fixed_target():
         assert 0 < around[maze.cell_of(*p["start"][:2])] <= 3
     start_cell = maze.cell_of(*maze.start[:2])
     assert draw.span() == int(around.max()) >= around[start_cell] == maze.path_length("S2")
-    cur = CellCurriculum(draw, threshold=0.5, window=2)
+    cur = Curriculum(draw, threshold=0.5, window=2)
     draw.max_cells = cur.span - 1
     cur.book(True), cur.book(True)
-    assert cur.cells == 0  # the last stage: any start, the maze's own among them
+    assert cur.bound == 0  # the last stage: any start, the maze's own among them
     assert any(maze.cell_of(*draw.draw(seed)["start"][:2]) == start_cell for seed in range(400))
 
 

@@ -12,7 +12,7 @@ The x axis of every scalar is the trial's environment steps.
 - ``noise/*``: the exploration sigmas after each episode;
 - ``speed/steps_per_s``: environment steps per second since the previous episode's end;
 - ``eval/*``: each periodic evaluation's eval_sr, AS, collisions and time-outs (``run.eval_every``);
-- ``curriculum/max_cells``: the cell curriculum's bound per episode (``run.anywhere_grow``; 0: none).
+- ``curriculum/max_cells``, ``curriculum/max_metres``: the curriculum's bound per episode (``run.anywhere_grow``; 0: none).
 
 The writer is torch's ``SummaryWriter`` (the ``tensorboard`` package, in the ``train`` extra).
 """
@@ -69,8 +69,9 @@ class TrainingBoard:
             w.add_scalar(f"episode/{key}", float(bool(record[key])), steps)
         for key, value in sigma.items():
             w.add_scalar(f"noise/{key}", float(value), steps)
-        if "max_cells" in record:
-            w.add_scalar("curriculum/max_cells", float(record["max_cells"]), steps)
+        for key in ("max_cells", "max_metres"):
+            if key in record:
+                w.add_scalar(f"curriculum/{key}", float(record[key]), steps)
         now = time.monotonic()
         if self._last is not None and now > self._last[1]:
             w.add_scalar("speed/steps_per_s", (steps - self._last[0]) / (now - self._last[1]), steps)

@@ -55,7 +55,7 @@ class Bridges:
 
     def _start_child(self, port: int | None = None) -> None:
         bc = self.cfg.bridge
-        self.proc = BridgeProcess(namespace=bc.namespace, envs=self.n_envs, maze=bc.maze,
+        self.proc = BridgeProcess(namespace=bc.namespace, envs=self.n_envs, maze=bc.maze, world=bc.world or None,
                                   scenario=self.cfg.run.scenario, port=port, extra_args=self.sim_args,
                                   log_path=self.log_dir / "bridge.log" if self.log_dir else None)
         self.proc.start()

@@ -83,6 +83,17 @@ class RunConfig:
     anywhere_steps_per_move: int = option(0, "run.anywhere: an episode may take this many steps per cell move "
                                              "between its start and goal, plus one move's worth, at most "
                                              "max_steps (0: max_steps for every pair)", min=0)
+    anywhere_max_distance: float = option(0.0, "run.anywhere on any world: goals at most this far (m) along the "
+                                               "geodesic from the start, drawn over the free space with the "
+                                               "robot's clearance in place of cells (trainer/episode_draw.py; 0: "
+                                               "the cell keys on a maze, anywhere elsewhere)", min=0.0)
+    anywhere_grow_distance: float = option(1.0, "run.anywhere_max_distance with anywhere_grow: metres the bound "
+                                                "grows by at each growth (a cell move of the paper maze is 1 m)",
+                                           min=0.01)
+    anywhere_steps_per_metre: float = option(0.0, "run.anywhere_max_distance: an episode may take this many steps "
+                                                  "per metre of geodesic between its start and goal, plus one "
+                                                  "metre's worth, at most max_steps (0: max_steps for every pair)",
+                                             min=0.0)
     torch_threads: int = option(0, "torch intra-op threads (0: this training's share of the cores it may use, "
                                    "less one for its bridges; at least 1)", min=0)
     device: str = option("auto", "where the networks learn: cpu, cuda, or auto (cuda when torch sees a GPU)",
@@ -130,8 +141,10 @@ class LearnConfig:
     policy_delay: int = option(2, "TD3: critic updates per actor (and target) update", min=1)
     goal_distance: str = option("euclidean", "distance to the final goal in the learned rewards (the flat "
                                              "agents' reward, HDDPG's extrinsic high reward and goal shaping): "
-                                             "euclidean (the paper), or geodesic, the maze's shortest path "
-                                             "(Habitat PointNav's reward; trainer/geodesic.py). The metrics "
+                                             "euclidean (the paper), or geodesic, the world's shortest path "
+                                             "(Habitat PointNav's reward; on a cell maze its portals, "
+                                             "trainer/geodesic.py, elsewhere the grid, trainer/grid_geodesic.py). "
+                                             "The metrics "
                                              "stay Euclidean", choices=("euclidean", "geodesic"))
     update_path: str = option("plain", "fused: each update as one torch.compile'd graph (trainer/fused_update.py; "
                                        "1.35x faster, compiling takes 10-60 s; it learned scenario 1 as the "
@@ -312,6 +325,9 @@ class BridgeConfig:
     step_timeout: float = option(10.0, "seconds without a step before the bridge counts as gone", min=0.1)
     fault_timeout: float = option(60.0, "seconds to wait for a gone bridge to come back", min=0.0)
     maze: str = option("paper", "maze of the embedded bridge")
+    world: str = option("", "world of the embedded bridge and of what training draws and measures on, in place "
+                            "of bridge.maze: a map_server YAML, a world file, or random:SEED[:KIND] "
+                            "(trainer/world_source.py; '': bridge.maze)")
 
 
 @dataclass

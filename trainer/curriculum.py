@@ -1,52 +1,71 @@
-"""A curriculum over the maze (``run.anywhere_grow``): with ``run.anywhere`` and a first bound
-``run.anywhere_max_cells``, goals are drawn at most that many cell moves from the start along
-the maze's shortest path, and the bound grows by one move whenever the success rate of the last
-``run.anywhere_window`` training episodes reaches ``run.anywhere_grow``, until it spans the
-maze. Short hops first teach the low level to drive and avoid walls everywhere; longer ones then
-need the high level's subgoals (HIRO's AntMaze protocol with a goal-distance curriculum)."""
+"""A curriculum over the world (``run.anywhere_grow``): with ``run.anywhere`` and a first bound
+(``run.anywhere_max_cells`` cell moves on a maze, or ``run.anywhere_max_distance`` metres of
+geodesic on any world), goals are drawn within the bound of the start, and the bound grows by one
+step (a cell move, or ``run.anywhere_grow_distance`` metres) whenever the success rate of the last
+``run.anywhere_window`` training episodes reaches ``run.anywhere_grow``, until it spans the world.
+Short hops first teach the low level to drive and avoid walls everywhere; longer ones then need
+the high level's subgoals (HIRO's AntMaze protocol with a goal-distance curriculum)."""
 
 from __future__ import annotations
 
 from collections import deque
+from typing import Protocol
 
 import numpy as np
 
-from trainer.episode_draw import MazeDraw
+from hddpg.errors import ConfigError
 
 
-class CellCurriculum:
-    """Grows the bound of a shared :class:`MazeDraw` from the training episodes' outcomes."""
+class BoundedDraw(Protocol):
+    """A draw whose goals lie within a bound (:class:`MazeDraw`, :class:`WorldDraw`)."""
 
-    def __init__(self, draw: MazeDraw, *, threshold: float, window: int) -> None:
+    unit: str
+    bound: float
+    step: float
+
+    def span(self) -> float: ...
+
+
+class Curriculum:
+    """Grows the bound of a shared draw from the training episodes' outcomes."""
+
+    def __init__(self, draw: BoundedDraw, *, threshold: float, window: int) -> None:
         self.draw = draw
         self.threshold = threshold
         self.recent: deque[bool] = deque(maxlen=window)
         self.span = draw.span()
-        """The most cell moves between two reachable cells: a bound this large is no bound."""
+        """The longest pair the world holds: a bound this large is no bound."""
 
     @property
-    def cells(self) -> int:
-        """The bound in force (0: anywhere)."""
-        return self.draw.max_cells
+    def bound(self) -> float:
+        """The bound in force, in the draw's unit (0: anywhere)."""
+        return self.draw.bound
 
     def book(self, success: bool) -> bool:
         """Count one finished episode; True when the bound grew with it."""
-        if self.cells == 0:
+        if self.bound == 0:
             return False
         self.recent.append(success)
         if len(self.recent) < self.recent.maxlen or np.mean(self.recent) < self.threshold:
             return False
-        self.draw.max_cells = 0 if self.cells + 1 >= self.span else self.cells + 1
+        grown = self.bound + self.draw.step
+        self.draw.bound = 0 if grown >= self.span else grown
         self.recent.clear()
         return True
 
     def state(self) -> dict[str, object]:
-        """What a checkpoint keeps to resume the curriculum where it was."""
-        return {"cells": self.cells, "recent": list(self.recent)}
+        """What a checkpoint keeps to resume the curriculum where it was: the bound under its unit's
+        name (``cells``, as checkpoints have always kept it, or ``metres``)."""
+        return {self.draw.unit: self.bound, "recent": list(self.recent)}
 
     def load(self, state: dict[str, object] | None) -> None:
         """Continue from :meth:`state` (None: from the configured first bound)."""
-        if state:
-            self.draw.max_cells = int(state["cells"])  # type: ignore[arg-type]
-            self.recent.clear()
-            self.recent.extend(bool(s) for s in state["recent"])  # type: ignore[union-attr]
+        if not state:
+            return
+        if self.draw.unit not in state:
+            kept = next((k for k in state if k != "recent"), "?")
+            raise ConfigError(f"the checkpoint's curriculum counts {kept}, this run's draw {self.draw.unit}: "
+                              "resume with the bound keys it was trained with")
+        self.draw.bound = state[self.draw.unit]  # type: ignore[assignment]
+        self.recent.clear()
+        self.recent.extend(bool(s) for s in state["recent"])  # type: ignore[union-attr]

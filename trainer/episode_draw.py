@@ -11,12 +11,17 @@ pairs again. The sim's reset takes the pair as ``start`` and ``goal``. A tour
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sim_bridge.maze import Maze, load_maze
+from hddpg.errors import ConfigError
+from sim_bridge.maze import Maze
 from trainer.config import TrainConfig
+from trainer.world_source import training_world
+
+if TYPE_CHECKING:
+    from trainer.world_draw import WorldDraw
 
 PAIR_STEPS = 1000
 """Steps a start/goal pair is given in evaluation (``evaluate --pairs``, periodic evaluation)."""
@@ -24,6 +29,11 @@ PAIR_STEPS = 1000
 
 class MazeDraw:
     """Start and goal cells over the cells reachable from the maze's start."""
+
+    unit = "cells"
+    """What :attr:`bound` counts (a curriculum's state names it)."""
+    step = 1
+    """What a curriculum grows the bound by: one cell move."""
 
     def __init__(self, maze: Maze, *, max_cells: int = 0, steps_per_move: int = 0, max_steps: int = 0,
                  target: tuple[float, float] | None = None, frontier: float = 0.0,
@@ -45,6 +55,15 @@ class MazeDraw:
         reach = maze.bfs(maze.cell_of(*maze.start[:2]))
         self.cells = [(int(i), int(j)) for i, j in zip(*np.nonzero(reach >= 0))]
         self._moves: dict[tuple[int, int], np.ndarray] = {}
+
+    @property
+    def bound(self) -> float:
+        """The bound in force, in cell moves (0: anywhere)."""
+        return self.max_cells
+
+    @bound.setter
+    def bound(self, value: float) -> None:
+        self.max_cells = int(value)
 
     def moves(self, cell: tuple[int, int]) -> np.ndarray:
         """Cell moves along the shortest path from ``cell`` to every cell (cached)."""
@@ -79,7 +98,7 @@ class MazeDraw:
     def draw(self, seed: int | None) -> dict[str, Any]:
         """The reset fields ``start`` ([x, y, yaw]) and ``goal`` ([x, y]) of an episode."""
         rng = np.random.default_rng(None if seed is None else [int(seed), 0x6D617A65])
-        target = self.target if self.target is not None else named_target(self.maze, rng, self.named)
+        target = self.target if self.target is not None else named_target(self.maze.targets, rng, self.named)
         if target is None:
             start = self.cells[int(rng.integers(len(self.cells)))]
             goal = self._pick(rng, start)
@@ -107,23 +126,37 @@ class MazeDraw:
         return goals
 
 
-def named_target(maze: Maze, rng: np.random.Generator, share: float) -> tuple[float, float] | None:
-    """With probability ``share``, one of the maze's named targets drawn uniformly
+def named_target(targets: dict[str, tuple[float, float]], rng: np.random.Generator,
+                 share: float) -> tuple[float, float] | None:
+    """With probability ``share``, one of a world's named ``targets`` drawn uniformly
     (``run.anywhere_targets``); else None. Draws nothing from ``rng`` when ``share`` is 0."""
-    if not share or not maze.targets or rng.random() >= share:
+    if not share or not targets or rng.random() >= share:
         return None
-    names = sorted(maze.targets)
-    return maze.targets[names[int(rng.integers(len(names)))]]
+    names = sorted(targets)
+    x, y = targets[names[int(rng.integers(len(names)))]]
+    return float(x), float(y)
 
 
-def anywhere_draw(cfg: TrainConfig) -> MazeDraw | None:
-    """The draw ``run.anywhere`` asks for, over the maze ``bridge.maze`` (None when off)."""
+def anywhere_draw(cfg: TrainConfig) -> "MazeDraw | WorldDraw | None":
+    """The draw ``run.anywhere`` asks for (None when off), over the training's world: a cell maze's
+    cells as every maze-wide run drew them, unless ``run.anywhere_max_distance`` is set; any other
+    world's free space (:class:`trainer.world_draw.WorldDraw`), bounded in metres."""
     if not cfg.run.anywhere:
         return None
-    maze = load_maze(cfg.bridge.maze)
+    from trainer.world_draw import WorldDraw
+
+    run, world = cfg.run, training_world(cfg)
     target = None
-    if cfg.run.anywhere_to_target:
-        target = tuple(cfg.run.goal) if cfg.run.goal else maze.scenario_goal(cfg.run.scenario)
-    return MazeDraw(maze, max_cells=cfg.run.anywhere_max_cells, steps_per_move=cfg.run.anywhere_steps_per_move,
-                    max_steps=cfg.run.max_steps, target=target, frontier=cfg.run.anywhere_frontier,
-                    named=cfg.run.anywhere_targets)
+    if run.anywhere_to_target:
+        target = tuple(run.goal) if run.goal else world.scenario_goal(run.scenario)
+    if world.maze is not None and not run.anywhere_max_distance:
+        return MazeDraw(world.maze, max_cells=run.anywhere_max_cells, steps_per_move=run.anywhere_steps_per_move,
+                        max_steps=run.max_steps, target=target, frontier=run.anywhere_frontier,
+                        named=run.anywhere_targets)
+    cells = [k for k in ("anywhere_max_cells", "anywhere_steps_per_move") if getattr(run, k)]
+    if cells:
+        raise ConfigError(f"run.{cells[0]} counts cell moves of a maze; world '{world.name}' is drawn in metres: "
+                          "set run.anywhere_max_distance and run.anywhere_steps_per_metre instead")
+    return WorldDraw(world, max_distance=run.anywhere_max_distance, step=run.anywhere_grow_distance,
+                     steps_per_metre=run.anywhere_steps_per_metre, max_steps=run.max_steps, target=target,
+                     frontier=run.anywhere_frontier, named=run.anywhere_targets)

@@ -130,6 +130,7 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
         cfg.run.anywhere, cfg.run.anywhere_max_cells, cfg.run.goal = True, pair_cells or 0, []
         cfg.run.anywhere_to_target = False  # goals drawn too, whatever the training drove to
         cfg.run.anywhere_steps_per_move = 0  # every pair gets max_steps (PAIR_STEPS)
+        cfg.run.anywhere_max_distance = cfg.run.anywhere_steps_per_metre = 0.0
         cfg.run.anywhere_frontier = cfg.run.anywhere_targets = 0.0  # pairs uniform over the maze
         episodes, max_steps = pairs, max_steps or PAIR_STEPS
     else:

@@ -20,6 +20,7 @@ from trainer.compute import device_of
 from trainer.config import TrainConfig
 from trainer.env import COLLISION, GOAL, Frame
 from trainer.geodesic import goal_distance
+from trainer.world_source import training_world
 from trainer.noise import OUNoise
 from trainer.state import load_state, save_state
 from trainer.update import Batch, Update
@@ -43,7 +44,7 @@ class FlatAgent:
         self.scale = action_scale(cfg.task)
         self.task = cfg.task_spec()
         self.goal_distance = (None if cfg.learn.goal_distance == "euclidean"
-                              else goal_distance(cfg.learn.goal_distance, cfg.bridge.maze))
+                              else goal_distance(cfg.learn.goal_distance, training_world(cfg)))
         self.schedule = UpdateSchedule(cfg.learn.updates_per_step)
         self.updates = 0
         self.update: Update

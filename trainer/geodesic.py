@@ -20,7 +20,9 @@ from __future__ import annotations
 import numpy as np
 
 from hddpg.task import Measure, euclidean
-from sim_bridge.maze import Maze, load_maze
+from hddpg.world import World
+from sim_bridge.maze import Maze
+from trainer.world_source import grid_geodesic_of
 
 
 PORTALS_PER_SIDE = 5
@@ -86,10 +88,12 @@ class MazeGeodesic:
         return np.where(cp == cg, euclidean(p, g), np.minimum(far, 1e6))
 
 
-def goal_distance(kind: str, maze: str | Maze) -> Measure:
-    """The distance ``learn.goal_distance`` names, in the maze ``bridge.maze``."""
+def goal_distance(kind: str, world: World) -> Measure:
+    """The distance ``learn.goal_distance`` names in the training's world: geodesic through a
+    cell maze's portals (as every maze-wide run trained), on the grid of any other world
+    (:mod:`trainer.grid_geodesic`)."""
     if kind == "euclidean":
         return euclidean
     if kind == "geodesic":
-        return MazeGeodesic(maze if isinstance(maze, Maze) else load_maze(maze))
+        return MazeGeodesic(world.maze) if world.maze is not None else grid_geodesic_of(world)
     raise ValueError(f"goal distance must be 'euclidean' or 'geodesic', got {kind!r}")

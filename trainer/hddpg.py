@@ -32,7 +32,6 @@ from hddpg.observation import HIGH_DIM, HIGH_GOAL, HIGH_POSITION
 from hddpg.sight import cut_subgoal, shortest_subgoal, unblocked
 from hddpg.task import (Workspace, clip_subgoal, distance, goal_shaping, high_reward, progress_reward, reached,
                         segment_step_reward, subgoal_due, weighted_low)
-from sim_bridge.maze import load_maze
 from trainer.acting import act, action_scale, clip_action
 from trainer.actor_critic import ActorCritic, UpdateSchedule
 from trainer.board import HIGH_PREFIX
@@ -44,8 +43,9 @@ from trainer.env import COLLISION, GOAL, Frame
 from trainer.episode_draw import named_target
 from trainer.geodesic import goal_distance
 from trainer.hindsight import EpisodeLinks, hindsight_windows, relabel, relabel_high
-from trainer.imagined import free_point, imagine
-from trainer.line_of_sight import LineOfSight
+from trainer.imagined import IMAGINED_GOAL_POOL, FreePoints, imagine
+from trainer.line_of_sight import world_sight
+from trainer.world_source import training_world
 from trainer.networks import HighActor, HighCritic, low_networks
 from trainer.noise import OUNoise, ParameterNoise, actor_copies
 from trainer.state import load_state, save_state
@@ -86,15 +86,17 @@ class HDDPGAgent:
         self.task = cfg.task_spec()
         self.obs_spec = cfg.obs.spec()
         self.workspace = Workspace(*workspace)
-        self.goal_distance = goal_distance(lc.goal_distance, cfg.bridge.maze)
-        self.maze = load_maze(cfg.bridge.maze) if hc.subgoal_test == "line_of_sight" else None
-        self.sight = LineOfSight(self.maze, hc.subgoal_clearance) if self.maze is not None else None
+        self.world = training_world(cfg)
+        self.goal_distance = goal_distance(lc.goal_distance, self.world)
+        self.sight = world_sight(self.world, hc.subgoal_clearance) if hc.subgoal_test == "line_of_sight" else None
         imagining = [k for k in ("imagined_subgoals", "imagined_anywhere", "imagined_goals", "map_pretrain")
                      if getattr(hc, k)]
         if imagining and (self.sight is None or hc.high_reward != "extrinsic"):
             raise ConfigError(f"hierarchy.{imagining[0]} values subgoals on the maze's map with the extrinsic "
                               "high reward: it needs hierarchy.subgoal_test: line_of_sight and "
                               f"hierarchy.high_reward: extrinsic (got {hc.subgoal_test!r}, {hc.high_reward!r})")
+        pool = IMAGINED_GOAL_POOL if self.world.maze is None and lc.goal_distance == "geodesic" else 0
+        self.free_points = None if self.sight is None else FreePoints(self.world, self.sight, goal_pool=pool, seed=seed)
         self.device = device = device_of(cfg.run.device)
         self.low = ActorCritic(*low_networks(self.obs_spec.low_dim, cfg.task, layer_norm=lc.layer_norm,
                                              twin=lc.low_critic == "twin", device=device), lc.lr_actor, lc.lr_critic)
@@ -284,7 +286,7 @@ class HDDPGAgent:
         """``state`` moved to a point drawn over the maze's free space, and with ``goal_too``
         toward a goal drawn the same way."""
         out = state.copy()
-        out[HIGH_POSITION] = free_point(self.rng, self.maze, self.sight)
+        out[HIGH_POSITION] = self.free_points.point(self.rng)
         if goal_too:
             out[HIGH_GOAL] = self._imagined_goal()
         return out
@@ -292,8 +294,8 @@ class HDDPGAgent:
     def _imagined_goal(self) -> tuple[float, float]:
         """A goal imagined over the maze: one of its named targets in the share of draws
         ``run.anywhere_targets`` gives the episodes, else a point drawn over its free space."""
-        target = named_target(self.maze, self.rng, self.cfg.run.anywhere_targets)
-        return target if target is not None else free_point(self.rng, self.maze, self.sight)
+        target = named_target(self.world.targets, self.rng, self.cfg.run.anywhere_targets)
+        return target if target is not None else self.free_points.goal(self.rng)
 
     def _store_imagined(self, state: np.ndarray) -> None:
         """One imagined high transition from ``state`` (``hierarchy.imagined_subgoals``,

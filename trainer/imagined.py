@@ -13,7 +13,7 @@ reach of the final goal. A proposal the line-of-sight rule blocks is stored as a
 high actor is trained on real and imagined transitions alike.
 
 Starts of real segments lie where the robot has been. ``hierarchy.imagined_anywhere`` also
-imagines from points drawn over the whole maze (:func:`free_point`), so the critic learns the
+imagines from points drawn over the whole world (:class:`FreePoints`), so the critic learns the
 rooms a reverse curriculum has only just reached as well as those it started in.
 ``hierarchy.imagined_goals`` draws the goal over the maze too: a maze-wide high level then
 learns toward goals no episode drove to.
@@ -26,8 +26,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from hddpg.task import Measure, TaskSpec, high_bonuses, progress_rewards, weighted_low
-from sim_bridge.maze import Maze
-from trainer.line_of_sight import LineOfSight
+from hddpg.sight import Sight
+from hddpg.world import World
+from trainer.world_source import free_space_of
 
 CONTROL_PERIOD = 0.2
 """Simulated seconds per environment step (SPEC section 2): the imagined robot moves
@@ -70,11 +71,49 @@ def imagine(start: tuple[float, float], subgoal: tuple[float, float], goal: tupl
                     goal_reached=reached)
 
 
-def free_point(rng: np.random.Generator, maze: Maze, sight: LineOfSight) -> tuple[float, float]:
-    """A point drawn uniformly over the maze's free space: inside its outer boundary and at least
-    the subgoal clearance from every wall (where a subgoal may lie)."""
-    x_min, x_max, y_min, y_max = maze.bounds
-    while True:
-        p = (float(rng.uniform(x_min, x_max)), float(rng.uniform(y_min, y_max)))
-        if sight.gap(p, p) >= sight.clearance:
-            return p
+IMAGINED_GOAL_POOL = 256
+"""Goals imagined toward on a grid world's geodesic: this many points, a field each."""
+
+
+class FreePoints:
+    """Points drawn uniformly over a world's free space where a subgoal may lie (the sight's
+    clearance from the walls); off a cell maze, only in the region the robot can reach from the
+    world's start (a grid world may hold closed pockets: the inside of a shelf).
+
+    On a grid world each goal's geodesic is a field solved on first use (:mod:`trainer.grid_geodesic`),
+    so imagined goals come from a seeded pool of ``goal_pool`` such points, each solved once; on a
+    cell maze, whose geodesic measures any pair at once, from the free space itself."""
+
+    def __init__(self, world: World, sight: Sight, *, goal_pool: int = 0, seed: int = 0) -> None:
+        self.world, self.sight = world, sight
+        space = free_space_of(world)
+        self._space = space
+        # a cell maze draws over all its free space, as its runs did (the paper maze's 8 closed cells too)
+        self._region = space.component(world.start[:2]) if world.start is not None and world.maze is None else 0
+        self.box = world.bounds if not self._region else _box(world, space.labels == self._region)
+        """Where points are drawn by rejection: the maze's bounds, or the reachable region's box."""
+        pool = np.random.default_rng([seed, 0x706F6F6C])
+        self.goals = np.array([self.point(pool) for _ in range(goal_pool)]).reshape(-1, 2)
+
+    def point(self, rng: np.random.Generator) -> tuple[float, float]:
+        """A free point, drawn by rejection over the world's bounds."""
+        x_min, x_max, y_min, y_max = self.box
+        while True:
+            p = (float(rng.uniform(x_min, x_max)), float(rng.uniform(y_min, y_max)))
+            if not self.sight.blocked(p, p) and (not self._region or self._space.component(p) == self._region):
+                return p
+
+    def goal(self, rng: np.random.Generator) -> tuple[float, float]:
+        """A goal to imagine toward: from the pool when there is one, else a free point."""
+        if not len(self.goals):
+            return self.point(rng)
+        x, y = self.goals[int(rng.integers(len(self.goals)))]
+        return float(x), float(y)
+
+
+def _box(world: World, cells: np.ndarray) -> tuple[float, float, float, float]:
+    """The axis-aligned box (x_min, x_max, y_min, y_max) in the world of the grid's ``cells``."""
+    rows, cols = np.nonzero(cells)
+    corners = np.concatenate([np.stack([cols + dc, rows + dr], axis=1) for dr in (0, 1) for dc in (0, 1)])
+    p = world.to_world(corners * world.resolution)
+    return float(p[:, 0].min()), float(p[:, 0].max()), float(p[:, 1].min()), float(p[:, 1].max())

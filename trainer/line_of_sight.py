@@ -23,13 +23,21 @@ import math
 
 import numpy as np
 
+from hddpg.sight import Sight
+from hddpg.world import World
 from sim_bridge.maze import Maze
+from trainer.world_source import free_space_of
 
 BISECTIONS = 12
 """Bisection steps of :meth:`LineOfSight.clip` (the cut is within 1 m / 4096 of the clear end)."""
 
 STEP = 0.02
 """Steps (m) back from a cut way's clear end to a point the clearance away from the walls."""
+
+HALF_WALL = 0.05
+"""``hierarchy.subgoal_clearance`` is measured from the walls' centre lines; a grid has only their
+surface, so on a grid the clearance is this less: half the paper maze's 0.1 m walls, which makes
+the trained default (0.40) the policy server's (``sight.clearance`` 0.35 from the surface)."""
 
 
 def _point_segment(points: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
@@ -116,3 +124,15 @@ class LineOfSight:
     @staticmethod
     def _along(a: tuple[float, float], b: tuple[float, float], t: float) -> tuple[float, float]:
         return float(a[0] + t * (b[0] - a[0])), float(a[1] + t * (b[1] - a[1]))
+
+
+def world_sight(world: World, clearance: float) -> Sight:
+    """The subgoal test of ``world`` at ``clearance`` from the walls' centre lines: a cell maze's
+    wall segments (as every maze-wide bundle trained), else the policy server's own rule on the
+    world's grid (:class:`policy_server.subgoal_sight.GridSight`, its many ways at once), so what trains off the maze is
+    what serves on a map."""
+    if world.maze is not None:
+        return LineOfSight(world.maze, clearance)
+    from trainer.grid_sight import BatchedGridSight
+
+    return BatchedGridSight(free_space_of(world), max(clearance - HALF_WALL, 0.0))  # type: ignore[arg-type]

@@ -35,6 +35,7 @@ def evaluation_config(cfg: TrainConfig) -> TrainConfig:
     maze's start when it drives to the scenario's target."""
     out = copy.deepcopy(cfg)
     out.run.anywhere_max_cells = out.run.anywhere_steps_per_move = 0
+    out.run.anywhere_max_distance = out.run.anywhere_steps_per_metre = 0.0
     out.run.anywhere_frontier = out.run.anywhere_targets = 0.0
     out.run.anywhere = out.run.anywhere and not out.run.anywhere_to_target
     out.realism.randomize = False

@@ -31,8 +31,9 @@ from trainer.checkpoint import CHECKPOINT, EPISODES, EpisodeLog, load_checkpoint
 from trainer.compute import thread_count
 from trainer.config import TrainConfig
 from trainer.env import COLLISION, GOAL, TIMEOUT, Frame, MazeNavEnv
-from trainer.curriculum import CellCurriculum
+from trainer.curriculum import Curriculum
 from trainer.episode_draw import MazeDraw, anywhere_draw
+from trainer.world_draw import WorldDraw
 from trainer.hddpg import HDDPGAgent
 from trainer.interrupt import StopRequest
 from trainer.map_pretrain import pretrain_on_map
@@ -69,7 +70,7 @@ class Progress:
     learn_from_step: int = -1
     learn_from_wall: float = 0.0
     curriculum: dict[str, Any] | None = None
-    """The cell curriculum's state (``run.anywhere_grow``)."""
+    """The curriculum's state (``run.anywhere_grow``)."""
     map_pretrained: bool = False
     """Whether ``hierarchy.map_pretrain`` has run to its end."""
     evaluated_at: int = 0
@@ -79,7 +80,7 @@ class Progress:
 
 
 def make_env(cfg: TrainConfig, link: Any, *, jitter: tuple[float, float], max_steps: int | None,
-             draw: MazeDraw | None = None) -> MazeNavEnv:
+             draw: MazeDraw | WorldDraw | None = None) -> MazeNavEnv:
     """The flat-task environment of a link, with the run's scenario (or goal) and limits;
     ``max_steps`` None leaves the episode length to the scenario; ``draw`` a start and goal
     draw shared with other environments (default: the config's own, ``run.anywhere``)."""
@@ -91,18 +92,18 @@ def make_env(cfg: TrainConfig, link: Any, *, jitter: tuple[float, float], max_st
 
 
 def make_envs(cfg: TrainConfig, links: list, *, jitter: tuple[float, float],
-              max_steps: int | None, draw: MazeDraw | None = None) -> list[MazeNavEnv | None]:
+              max_steps: int | None, draw: MazeDraw | WorldDraw | None = None) -> list[MazeNavEnv | None]:
     """Environments over the links (``None`` stays ``None``: an empty discovery slot)."""
     return [None if link is None else make_env(cfg, link, jitter=jitter, max_steps=max_steps, draw=draw)
             for link in links]
 
 
-def make_curriculum(cfg: TrainConfig) -> CellCurriculum | None:
-    """The cell curriculum ``run.anywhere_grow`` asks for (None: no growing bound)."""
+def make_curriculum(cfg: TrainConfig) -> Curriculum | None:
+    """The curriculum ``run.anywhere_grow`` asks for (None: no growing bound)."""
     draw = anywhere_draw(cfg)
-    if draw is None or not cfg.run.anywhere_grow or not cfg.run.anywhere_max_cells:
+    if draw is None or not cfg.run.anywhere_grow or not draw.bound:
         return None
-    return CellCurriculum(draw, threshold=cfg.run.anywhere_grow, window=cfg.run.anywhere_window)
+    return Curriculum(draw, threshold=cfg.run.anywhere_grow, window=cfg.run.anywhere_window)
 
 
 def train_trial(cfg: TrainConfig, out: Path, trial: int, *, resume: bool, connect: list[str],
@@ -203,7 +204,7 @@ def _save(agent: Agent, progress: Progress, cfg: TrainConfig, path: Path, trial:
 
 def _loop(cfg: TrainConfig, agent: Agent, envs: list[MazeNavEnv | None], bridges: Bridges,
           progress: Progress, episode_log: EpisodeLog, ckpt_path: Path, seed: int, trial: int,
-          quiet: bool, stop: StopRequest, board: TrainingBoard, curriculum: CellCurriculum | None = None,
+          quiet: bool, stop: StopRequest, board: TrainingBoard, curriculum: Curriculum | None = None,
           evaluation: PeriodicEvaluation | None = None) -> None:
     """Collect and learn until the trial's episodes are done, its step budget is spent or a stop
     is requested; then write the checkpoint. The collection tick is :mod:`trainer.collect`'s;
@@ -246,9 +247,10 @@ def _loop(cfg: TrainConfig, agent: Agent, envs: list[MazeNavEnv | None], bridges
         env = collector.envs[i]
         extra = env.episode_record
         if curriculum is not None:
-            extra["max_cells"] = curriculum.cells
+            extra[f"max_{curriculum.draw.unit}"] = curriculum.bound
             if curriculum.book(episode.event == GOAL):
-                log.info("curriculum: goals now up to %s cell moves away", curriculum.cells or "any number of")
+                log.info("curriculum: goals now up to %s %s away", curriculum.bound or "any number of",
+                         "cell moves" if curriculum.draw.unit == "cells" else "metres")
             progress.curriculum = curriculum.state()
         record = _finish(agent, i, episode, progress, episode_log, started, env.link.namespace, extra)
         board.episode(record, agent.sigma(), average_score=progress.score_sum / progress.episodes)

@@ -47,28 +47,31 @@ def measure(checkpoint: Path, *, pairs: int, draws: int, seed: int) -> dict[str,
     from hddpg.observation import high_state
     from hddpg.sight import clear_subgoal, shortest_subgoal, unblocked
     from hddpg.task import clip_subgoal
-    from sim_bridge.maze import load_maze
     from trainer.evaluate import load_agent
     from trainer.geodesic import MazeGeodesic
-    from trainer.imagined import free_point
+    from trainer.imagined import FreePoints
     from trainer.line_of_sight import LineOfSight
     from trainer.update import first_head
 
     agent, cfg = load_agent(checkpoint, 1)
     if agent.name != "hddpg":
         raise ConfigError(f"--checkpoint {checkpoint}: a {agent.name} checkpoint has no high level")
-    maze = load_maze(cfg.bridge.maze)
+    maze = agent.world.maze
+    if maze is None:
+        raise ConfigError(f"--checkpoint {checkpoint}: bench subgoals measures on a cell maze, not world "
+                          f"'{agent.world.name}'")
     geodesic = MazeGeodesic(maze)
     sight = agent.sight or LineOfSight(maze, cfg.hierarchy.subgoal_clearance)
     task, reach, snap = agent.task, agent.task.reach_radius, cfg.hierarchy.subgoal_snap
     shortest = shortest_subgoal(reach)
     rng = np.random.default_rng(seed)
     agent.rng = np.random.default_rng(seed + 1)  # the ring draws
+    free = FreePoints(agent.world, sight)
     cells = [maze.cell_center(i, j) for i in range(maze.cols) for j in range(maze.rows)]
     chosen: dict[str, list[float]] = {"actor": [], "critic": [], "ring": []}
     blocked = 0
     for _ in range(pairs):
-        here = free_point(rng, maze, sight)
+        here = free.point(rng)
         goal = cells[int(rng.integers(len(cells)))]
         left = float(geodesic(np.array([here]), np.array([goal]))[0])
 
