@@ -166,11 +166,12 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
     if serve_set:
         result["serve_set"] = list(serve_set)
     if plot is not None:
-        from sim_bridge.maze import load_maze
         from trainer.plot import plot_paths
+        from trainer.world_source import training_world
 
         what = f"{source.get('checkpoint') or source['bundle']}: eval_sr {result['eval_sr']:.2f} over {len(records)}"
-        result["plot"] = str(plot_paths(load_maze(cfg.bridge.maze), records, plot, title=what))
+        world = training_world(cfg)
+        result["plot"] = str(plot_paths(world.maze or world, records, plot, title=what))
     if gif is not None:
         from sim_bridge.animation import animate_episode
         from sim_bridge.maze import load_maze

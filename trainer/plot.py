@@ -15,6 +15,7 @@ from hddpg.errors import HddpgError
 from trainer.checkpoint import EPISODES, read_episodes
 
 if TYPE_CHECKING:
+    from hddpg.world import World
     from sim_bridge.maze import Maze
 
 COLOURS = {"ddpg": "tab:blue", "d4pg": "tab:orange", "td3": "tab:purple", "hddpg": "tab:green"}
@@ -102,9 +103,9 @@ def plot(paths: list[Path], out: Path, window: int = 20) -> Path:
     return out
 
 
-def plot_paths(maze: Maze, episodes: list[dict[str, Any]], out: Path, title: str) -> Path:
+def plot_paths(maze: Maze | World, episodes: list[dict[str, Any]], out: Path, title: str) -> Path:
     """Write the paths of evaluation ``episodes`` (records with ``points`` and ``event``) on
-    ``maze`` to the PNG ``out``, coloured by outcome, with the subgoals the high level chose
+    ``maze`` (or any world) to the PNG ``out``, coloured by outcome, with the subgoals the high level chose
     (records' ``subgoals``) and, for episodes drawn anywhere in the maze, each one's start and
     goal in its outcome's colour; atomically."""
     from sim_bridge.animation import distinct
