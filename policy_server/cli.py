@@ -51,11 +51,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="publish geometry_msgs/msg/TwistStamped on cmd_vel (ROS 2 Jazzy robots; "
                              "= --set cmd_type=twist_stamped)")
     where = parser.add_mutually_exclusive_group()
-    where.add_argument("--localize", action="store_const", const="on", dest="localize",
+    where.add_argument("--localize", action="store_const", const="always", dest="localize",
                        help="wait for the map on [NS/]map and always correct the odometry against it "
-                            "(= --set localize.mode=on; the default, auto, does once a map has come)")
-    where.add_argument("--no-localize", action="store_const", const="off", dest="localize",
-                       help="never correct the odometry against a map (= --set localize.mode=off)")
+                            "(= --set localize.mode=always; the default, auto, does once a map has come)")
+    where.add_argument("--no-localize", action="store_const", const="never", dest="localize",
+                       help="never correct the odometry against a map (= --set localize.mode=never)")
     parser.add_argument("--config", action="append", default=[], metavar="FILE",
                         help="YAML serve config (see policy_server/configs/default.yaml)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",

@@ -13,9 +13,9 @@ class LocalizeConfig:
 
     mode: str = option("auto", "correct the odometry against the map by a scan-to-map match and publish the "
                                "map -> odom it finds on tf: 'auto' does once a map has come and as long as no "
-                               "map -> odom comes from the robot on tf (AMCL, slam_toolbox); 'on' always (the robot "
-                               "stays stopped, state 'no_map', until the map comes); 'off' never",
-                       choices=("auto", "on", "off"))
+                               "map -> odom comes from the robot on tf (AMCL, slam_toolbox); 'always' (the robot "
+                               "stays stopped, state 'no_map', until the map comes); 'never'",
+                       choices=("auto", "always", "never"))
     map_key: str = option("map", "key of the nav_msgs/msg/OccupancyGrid, under the namespace (latched: a map "
                                  "published before the server started is fetched), in frame 'map'")
     stride: int = option(2, "match every stride-th valid beam", min=1)

@@ -257,11 +257,11 @@ class NavigationController:
     def needs_map(self) -> bool:
         """Whether the server waits for a map before it drives: localisation forced on, or the
         subgoal filter of a bundle trained with it."""
-        return self.config.localize.mode == "on" or self.sight_on
+        return self.config.localize.mode == "always" or self.sight_on
 
     def map_users(self) -> str:
         """What the map is needed for, in words."""
-        return " and ".join(name for name, on in (("localisation", self.config.localize.mode == "on"),
+        return " and ".join(name for name, on in (("localisation", self.config.localize.mode == "always"),
                                                    ("the subgoal filter", self.sight_on)) if on)
 
     def on_map_payload(self, payload: bytes) -> tuple[bool, str]:
@@ -280,7 +280,7 @@ class NavigationController:
     def install_map(self, m: MapDigest) -> tuple[bool, str]:
         """Put a digested map in force: the localiser, the subgoal filter, the goal checks."""
         start = self.frames.static or (0.0, 0.0, 0.0)
-        localize = self.config.localize.mode != "off"
+        localize = self.config.localize.mode != "never"
         self.localizer = MapLocalizer(m, self.config.localize, lidar_x=self.config.robot.lidar_x,
                                       start=start) if localize else None
         self.sight = GridSight(m, self.config.sight.clearance) if self.sight_on else None
@@ -302,6 +302,7 @@ class NavigationController:
         if current is not None and current.number == number and self.map is not None and \
                 field.shape == self.map.shape:
             self.goal_field = field
+            self.progress.restart()  # the distance is measured along the map from now on
 
     def goal_distance(self, pose: Odom) -> float:
         """The distance left to the goal: geodesic on the map when known, else straight."""
@@ -646,7 +647,7 @@ class NavigationController:
         }
 
     def _localization(self) -> dict[str, Any] | None:
-        if self.config.localize.mode == "off":
+        if self.config.localize.mode == "never":
             return None
         if self.localizer is None:
             return {"map": False, "active": False}

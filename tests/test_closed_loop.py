@@ -95,7 +95,7 @@ def test_offline_evaluation_of_the_recording_agrees_with_the_live_run(live_run):
     live = live_run["status"]
     report = evaluate_recording(live_run["recording"], BUNDLE, goal=(-2.5, 2.5),
                                 stamps=(live["first_scan_stamp_ns"], live["last_scan_stamp_ns"]),
-                                config=ServeConfig(arrival_margin=0.0, localize=LocalizeConfig(mode="off")))
+                                config=ServeConfig(arrival_margin=0.0, localize=LocalizeConfig(mode="never")))
     assert report["success"] is live["success"]
     superseded = live["dropped"].get("scan_superseded", 0)
     if superseded:

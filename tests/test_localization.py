@@ -37,7 +37,7 @@ def _drive(localize: bool, seed: int) -> tuple[str | None, list[float], list[flo
     config = load(SimConfig, [PRESET], SLIPPERY)
     sim = MazeSim(maze, config)
     goal = maze.scenario_goal(1)
-    ctl = NavigationController(Bundle.load(BUNDLE), ServeConfig(localize=LocalizeConfig(mode="on" if localize else "off")), goal=goal)
+    ctl = NavigationController(Bundle.load(BUNDLE), ServeConfig(localize=LocalizeConfig(mode="always" if localize else "never")), goal=goal)
     if localize:
         assert ctl.on_map_payload(map_message(maze, config.walls.thickness))[0]
     sim.reset(goal=goal, seed=seed, max_steps=400, jitter_xy=0.1, jitter_yaw=0.785)
@@ -74,7 +74,7 @@ def _scan(ctl: NavigationController, stamp: int, now: float):
 
 
 def test_with_localisation_on_the_robot_waits_for_the_map_and_refuses_a_bad_one():
-    ctl = NavigationController(Bundle.load(BUNDLE), ServeConfig(localize=LocalizeConfig(mode="on")),
+    ctl = NavigationController(Bundle.load(BUNDLE), ServeConfig(localize=LocalizeConfig(mode="always")),
                                goal=(-2.5, 2.5))
     cmd = _scan(ctl, 1, 0.0)
     assert ctl.state == NO_MAP and (cmd.v, cmd.w) == (0.0, 0.0)
@@ -91,7 +91,7 @@ def test_with_localisation_on_the_robot_waits_for_the_map_and_refuses_a_bad_one(
 
 
 def test_with_localisation_off_a_map_only_checks_goals():
-    ctl = NavigationController(Bundle.load(BUNDLE), ServeConfig(localize=LocalizeConfig(mode="off")), goal=(-2.5, 2.5))
+    ctl = NavigationController(Bundle.load(BUNDLE), ServeConfig(localize=LocalizeConfig(mode="never")), goal=(-2.5, 2.5))
     ok, reason = ctl.on_map_payload(map_message(load_maze("paper"), SimConfig().walls.thickness))
     assert ok and "checking goals" in reason and "localising" not in reason and ctl.localizer is None
     _scan(ctl, 1, 0.0)
@@ -112,21 +112,21 @@ def test_by_default_a_map_turns_the_localiser_on_unless_the_robot_localises_itse
 
 
 def test_served_localisation_brings_the_slipping_robot_to_the_goal():
-    """The bundle served by `hddpg serve --set localize.mode=on`, which fetches the latched
+    """The bundle served by `hddpg serve --set localize.mode=always`, which fetches the latched
     map of the embedded sim over Zenoh."""
     args = ("evaluate", "--bundle", str(BUNDLE), "--episodes", "2", "--seed", "1", "--max-steps", "400",
             "--sim-config", str(PRESET), *(a for s in SLIPPERY for a in ("--set", s)), "--quiet", "--json")
-    r = hddpg(*args, "--serve-set", "localize.mode=on", timeout=300)
+    r = hddpg(*args, "--serve-set", "localize.mode=always", timeout=300)
     assert r.returncode == 0, r.stderr
     result = json.loads(r.stdout)
-    assert result["serve_set"] == ["localize.mode=on"]
+    assert result["serve_set"] == ["localize.mode=always"]
     assert result["eval_sr"] == 1.0
 
 
 def test_a_bad_server_key_fails_before_anything_starts():
     one_line_error(hddpg("evaluate", "--bundle", str(BUNDLE), "--serve-set", "localize.gain=7", timeout=60),
                    "localize.gain", "<= 1.0")
-    one_line_error(hddpg("evaluate", "--checkpoint", "x.pt", "--serve-set", "localize.mode=on", timeout=60),
+    one_line_error(hddpg("evaluate", "--checkpoint", "x.pt", "--serve-set", "localize.mode=always", timeout=60),
                    "--serve-set configures the servers of a served bundle")
 
 

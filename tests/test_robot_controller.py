@@ -14,7 +14,7 @@ from conftest import REPO
 from hddpg.messages import (GOAL_ABORTED, GOAL_CANCELED, GOAL_SUCCEEDED, FrameTransform, encode_goal, encode_odom,
                             encode_scan, encode_tf)
 from policy_server.bundle import Bundle
-from policy_server.config import LocalizeConfig, ServeConfig
+from policy_server.config import LocalizeConfig, MapConfig, ServeConfig
 from policy_server.controller import ABORTED, NO_GOAL, RECOVERING, NavigationController
 from policy_server.server import parse_estop
 from sim_bridge.config import SimConfig
@@ -70,7 +70,7 @@ def test_goals_in_other_frames_are_refused_with_the_reason(bundle):
 
 
 def test_a_map_goal_through_tf_static(bundle):
-    ctl = NavigationController(bundle, ServeConfig(localize=LocalizeConfig(mode="off")))
+    ctl = NavigationController(bundle, ServeConfig(localize=LocalizeConfig(mode="never")))
     ctl.on_tf_payload(encode_tf(0, [FrameTransform("map", "odom", 1.0, 0.0)]), 0.0, static=True)
     assert ctl.on_goal_payload(encode_goal(0, -2.5, 2.5, frame_id="map"))[0]
     assert ctl.goal == (-2.5, 2.5)
@@ -168,3 +168,18 @@ def test_the_estop_takes_std_msgs_bool_cdr_built_by_rosbags():
     assert parse_estop(latch) is True and parse_estop(clear) is False
     assert parse_estop(b"\x00\x01\x00\x00") is None          # a header without the bool: latches
     assert parse_estop(b"\x00\x01\x00\x00\x01\x00\x00\x00\x00") is None   # too long for a Bool
+
+
+def test_a_goal_field_coming_late_does_not_count_as_lost_progress(bundle):
+    """The server's geodesic field comes from its map worker after the goal: the distance it
+    measures then jumps (straight -> along the map), which must not start a recovery."""
+    ctl = NavigationController(bundle, ServeConfig(map=MapConfig(on_disagreement="ignore")), goal=(-2.5, 2.5))
+    assert ctl.on_map_payload(MAP)[0]
+    ctl.request_goal_field = lambda *args: None          # the worker's answer is late
+    assert ctl.set_goal(-2.5, 4.5)[0]
+    for k in range(40):
+        feed(ctl, 0.2 * k, x=0.5, y=0.5 + 0.02 * k)       # progress, by the straight line
+    ctl.install_goal_field(ctl.goals.current.number, ctl.map.geodesic_to(-2.5, 4.5))
+    for k in range(40, 160):                              # on along the map's way, 0.05 m/s
+        feed(ctl, 0.2 * k, x=0.5, y=1.3 + 0.01 * (k - 40))
+    assert ctl.recoveries.total == 0

@@ -30,7 +30,7 @@ examples:
   hddpg evaluate --bundle models/hddpg_s1 --episodes 20 --seed 1 --plot eval.png --json
   hddpg evaluate --bundle models/hddpg_s1 --sim-config sim_bridge/configs/realistic.yaml --json
   hddpg evaluate --bundle models/hddpg_s1 --sim-config sim_bridge/configs/realistic.yaml \
-      --serve-set localize.mode=on --json
+      --serve-set localize.mode=always --json
   hddpg evaluate --bundle models/hddpg_s1 --pairs 100 --seed 1 --plot pairs.png --json
   hddpg evaluate --bundle models/hddpg_s1 --tour 10 --seed 1 --plot tour.png --json
   hddpg evaluate --bundle models/hddpg_s1 --set odom.xy_noise_std=0.02 --episodes 50 --json
@@ -82,7 +82,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="override one value of the embedded sim's config, e.g. odom.xy_noise_std=0.02")
     parser.add_argument("--serve-set", action="append", default=[], metavar="KEY=VALUE",
                         help="with --bundle: override a value of the servers' config, e.g. "
-                             "localize.mode=on (see policy_server/configs/default.yaml)")
+                             "localize.mode=always (see policy_server/configs/default.yaml)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     add_zenoh_arguments(parser, default_namespace="sim", without_flags=EMBEDDED_SIM)

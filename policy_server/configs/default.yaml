@@ -47,7 +47,7 @@ map:                    # what is accepted on map, and goal and scan checks agai
   min_agreement: 0.7    # share of scan points on the map's walls below which the map disagrees
   on_disagreement: stop # or 'ignore': drive on odometry without the map
 localize:               # scan-to-map correction of the odometry's drift
-  mode: auto            # auto: once a map has come and the robot's tf has no map -> odom; on: wait for the map; off
+  mode: auto            # auto: once a map has come and the robot's tf has no map -> odom; always: wait for the map; never
   map_key: map          # nav_msgs/OccupancyGrid under the namespace (latched), in frame 'map'
   stride: 2             # match every 2nd valid beam
   iterations: 6         # Gauss-Newton steps per scan
