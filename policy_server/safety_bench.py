@@ -7,7 +7,11 @@ its own, fed over loopback as a robot would feed it (odometry at 20 Hz, scans at
   to another pose; a restart whose stamps begin again at zero) to the first command that moves
   the robot again, and ``*_reacquire_s``, the part the odometry filter took;
 - a flood of ``--flood`` scans published as fast as Zenoh takes them: how many were handled and
-  superseded, and ``flood_lag_s``, from the flood's last publication to the last command.
+  superseded, and ``flood_lag_s``, from the flood's last publication to the last command;
+- the largest map the server accepts (``map.max_cells``) published while the robot drives:
+  ``map_command_gap_s``, the longest gap between commands while it is digested (against
+  ``map_normal_gap_s`` before it), ``map_digest_s``, from its publication to its use, and
+  ``map_estop_s``, from an e-stop sent while it is digested to the zero command.
 """
 
 from __future__ import annotations
@@ -46,6 +50,7 @@ class _Feed:
         from hddpg.messages import decode_velocity
 
         block = zenoh.CongestionControl.BLOCK
+        self._session, self._namespace = session, namespace
         self.odom = session.declare_publisher(keys.join(namespace, "odom"), congestion_control=block)
         self.scan = session.declare_publisher(keys.join(namespace, "scan"), congestion_control=block)
         self.commands: list[tuple[float, float, float]] = []  # (arrival, v, w)
@@ -90,6 +95,12 @@ class _Feed:
             return next((t for t, v, w in list(self.commands)
                          if t > after and ((v, w) != (0.0, 0.0)) == moving), None)
         return _wait(found, what)
+
+    def put(self, topic: str, payload: bytes) -> None:
+        """One sample on ``topic`` under the feed's namespace."""
+        from hddpg import keys
+
+        self._session.put(keys.join(self._namespace, topic), payload)
 
     def close(self) -> None:
         for sub in self._subs:
@@ -155,6 +166,40 @@ def _flood(feed: _Feed, n: int) -> dict[str, Any]:
             "flood_latency_p99_ms": st["latency_p99_ms"]}
 
 
+def _map_change(feed: _Feed) -> dict[str, Any]:
+    """Drive, publish the largest accepted map, send an e-stop while it is digested (a
+    ``std_msgs/msg/Bool`` true); the gaps between commands, the digest's time, the e-stop's delay."""
+    import threading
+
+    from hddpg.messages import encode_bool, encode_grid
+    from policy_server.config import ServeConfig
+
+    side = int(math.isqrt(ServeConfig().map.max_cells))
+    cells = np.zeros((side, side), dtype=np.int8)
+    cells[0, :] = cells[-1, :] = cells[:, 0] = cells[:, -1] = 100
+    big = encode_grid(0, cells, resolution=0.05, origin=(-side * 0.025, -side * 0.025))
+    driving = threading.Thread(target=feed.stream, kwargs={"seconds": 8.0, "x": 0.5, "y": 0.5, "t0_ns": 60 * 10**9})
+    driving.start()
+    time.sleep(2.0)
+    before = [t for t, _, _ in feed.commands]
+    sent = time.perf_counter()
+    feed.put("map", big)
+    time.sleep(0.3)
+    stop_sent = time.perf_counter()
+    feed.put("policy/estop", encode_bool(True))
+    stopped = feed.first_command(stop_sent, False, "the zero command after the e-stop")
+    still_digesting = feed.status.get("map") is None
+    digested = _wait(lambda: feed.status.get("map") is not None and time.perf_counter(), "the map in force", timeout=60)
+    driving.join()
+    during = [t for t, _, _ in feed.commands if sent <= t <= digested]
+    normal = np.diff([t for t in before if t > before[-1] - 1.5]) if len(before) > 2 else np.zeros(1)
+    return {"map_cells": side * side, "map_payload_mb": round(len(big) / 2**20, 1),
+            "map_digest_s": round(digested - sent, 3),
+            "map_normal_gap_s": round(float(normal.max()), 3),
+            "map_command_gap_s": round(float(np.diff([sent, *during]).max()) if during else math.inf, 3),
+            "map_estop_s": round(stopped - stop_sent, 4), "map_estop_while_digesting": still_digesting}
+
+
 def measure(args: argparse.Namespace) -> dict[str, Any]:
     """The figures, as ``hddpg bench safety --json`` prints them with the sim's (:mod:`benches.safety`)."""
     from policy_server.config import ServeConfig
@@ -167,4 +212,6 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
         result |= _jump(feed, x=0.5, y=0.5, t0_ns=40 * 10**9, label="backwards")
     with _served(args.bundle, "stale_after=600") as feed:
         result |= _flood(feed, args.flood)
+    with _served(args.bundle, "map.on_disagreement=ignore", "recovery.enabled=false") as feed:
+        result |= _map_change(feed)
     return result
