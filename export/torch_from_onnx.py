@@ -17,7 +17,8 @@ from trainer.agent import make_agent
 from trainer.config import TrainConfig
 
 
-def _state_dict(path: Path) -> dict[str, torch.Tensor]:
+def onnx_weights(path: Path) -> dict[str, torch.Tensor]:
+    """An exported model's weights under their torch parameter names."""
     model = onnx.load(str(path))
     return {init.name: torch.from_numpy(numpy_helper.to_array(init).copy()) for init in model.graph.initializer}
 
@@ -30,6 +31,6 @@ def actors_from_bundle(bundle: Path) -> dict[str, torch.nn.Module]:
     cfg.run.device, cfg.learn.update_path = "cpu", "plain"
     policies = make_agent(cfg, 1, 0, manifest.workspace.as_list()).policies()
     for name, module in policies.items():
-        module.load_state_dict(_state_dict(bundle / manifest.models[name].file), strict=False)
+        module.load_state_dict(onnx_weights(bundle / manifest.models[name].file), strict=False)
         module.eval()
     return policies

@@ -137,6 +137,24 @@ def read_yaml(path: str | Path) -> dict[str, Any]:
     return data
 
 
+def read_stacked(path: str | Path, seen: tuple[Path, ...] = ()) -> dict[str, Any]:
+    """A YAML config with the files its ``extends:`` names (one or a list, relative to it) merged
+    under it, in order, theirs first; a file that extends itself is refused."""
+    path = Path(path)
+    here = path.resolve()
+    if here in seen:
+        raise ConfigError(f"{path}: 'extends' comes back to this file ({' -> '.join(str(p) for p in seen)})")
+    data = read_yaml(path)
+    base = data.pop("extends", [])
+    names = [base] if isinstance(base, str) else base
+    if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
+        raise ConfigError(f"{path}: 'extends' must be a file name or a list of them, got {base!r}")
+    tree: dict[str, Any] = {}
+    for name in names:
+        tree = _merge(tree, read_stacked(path.parent / name, (*seen, here)))
+    return _merge(tree, data)
+
+
 def parse_override(text: str) -> tuple[str, Any]:
     """``a.b=value`` -> (``a.b``, value parsed as YAML), or a ConfigError naming the text."""
     if "=" not in text:
@@ -150,10 +168,11 @@ def parse_override(text: str) -> tuple[str, Any]:
 
 def load(cls: type[C], files: list[str | Path] | None = None, overrides: list[str] | None = None,
          base: dict[str, Any] | None = None) -> C:
-    """Defaults of ``cls``, then ``base``, then each YAML file, then ``key=value`` overrides."""
+    """Defaults of ``cls``, then ``base``, then each YAML file (with what it ``extends:``), then
+    ``key=value`` overrides."""
     tree: dict[str, Any] = dict(base or {})
     for path in files or []:
-        tree = _merge(tree, read_yaml(path))
+        tree = _merge(tree, read_stacked(path))
     for text in overrides or []:
         key, value = parse_override(text)
         patch: dict[str, Any] = {}

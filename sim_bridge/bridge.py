@@ -41,6 +41,7 @@ import math
 import logging
 import threading
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -52,17 +53,20 @@ from hddpg.messages import Velocity, encode_clock, encode_odom, encode_scan
 from sim_bridge.commands import CommandFilter
 from sim_bridge.inbox import BridgeInbox, CommandChannel, PendingQuery
 from sim_bridge.config import SimConfig
-from hddpg.world import World
+from hddpg.world import World, WorldError
 from sim_bridge.maze import Maze
 from sim_bridge.reset import ResetError, parse_reset
 from sim_bridge.simulator import MazeSim, StartPoseError, StepResult
 from sim_bridge.visuals import SimVisuals
+from sim_bridge.worlds import RANDOM, sim_world
 
 log = logging.getLogger("sim_bridge")
 
 LOCKSTEP = "lockstep"
 REALTIME = "realtime"
 QUERY_KEYS = {"reset": keys.SIM_RESET, "maze": keys.SIM_MAZE, "stats": keys.SIM_STATS}
+GENERATED_KEPT = 8
+"""Generated worlds a bridge keeps once a reset named them."""
 
 
 @dataclass
@@ -112,6 +116,8 @@ class SimBridge:
         self.slots = [EnvSlot(i, ns, MazeSim(world, config), scenario, CommandFilter(rc.v_limit, rc.w_limit))
                       for i, ns in enumerate(namespaces)]
         self.world = self.slots[0].sim.world
+        """The world the bridge started in (a reset may switch a slot to a generated one)."""
+        self._generated: OrderedDict[str, World] = OrderedDict()
         self._maze_json = json.dumps(self.world.to_json()).encode()
         congestion = zenoh.CongestionControl.BLOCK if mode == LOCKSTEP else zenoh.CongestionControl.DROP
         for slot in self.slots:
@@ -254,7 +260,11 @@ class SimBridge:
     def _reset(self, slot: EnvSlot, request: bytes, reply: zenoh.Query | None) -> bool:
         """Reset ``slot``'s episode as ``request`` asks; whether it was applied."""
         try:
-            req = parse_reset(request, self.world, slot.scenario or 1)
+            req = parse_reset(request, slot.sim.world, slot.scenario or 1, self._generated_world)
+            if req.world is not slot.sim.world:
+                slot.sim = MazeSim(req.world, self.config)
+                if slot.visuals is not None:
+                    slot.visuals.world(slot.sim)
             seed = req.seed if req.seed is not None else self.seed
             pose = slot.sim.reset(goal=req.goal, start=req.start, seed=seed, max_steps=req.max_steps,
                                   jitter_xy=req.jitter_xy, jitter_yaw=req.jitter_yaw, realism=req.realism)
@@ -265,7 +275,7 @@ class SimBridge:
             return False
         slot.resets += 1
         slot.command, slot.command_time = Velocity(0.0, 0.0), -1e9
-        info = {"ok": True, "event": "reset", "namespace": slot.namespace, "maze": self.world.name,
+        info = {"ok": True, "event": "reset", "namespace": slot.namespace, "maze": slot.sim.world.name,
                 "scenario": req.scenario, "goal": _listed(slot.sim.goal), "start": [pose.x, pose.y, pose.yaw],
                 "max_steps": req.max_steps, "episode": slot.sim.episode, "stamp_ns": slot.sim.time_ns,
                 "seed": seed, "realism": req.realism}
@@ -276,6 +286,19 @@ class SimBridge:
             slot.visuals.goal(slot.sim.time_ns, slot.sim.goal)
         self._publish(slot, slot.sim.observe(), with_scan=True)
         return True
+
+    def _generated_world(self, spec: str) -> World:
+        """The generated world a reset's ``world`` field names (the last few kept), or a ResetError."""
+        if not spec.startswith(RANDOM):
+            raise ResetError(f"'world' must be a generated world random:SEED[:KIND], got {spec!r}")
+        if spec not in self._generated:
+            try:
+                self._generated[spec] = sim_world(world=spec)
+            except WorldError as err:
+                raise ResetError(f"'world': {err}") from None
+            if len(self._generated) > GENERATED_KEPT:
+                self._generated.popitem(last=False)
+        return self._generated[spec]
 
     def _publish(self, slot: EnvSlot, r: StepResult, *, with_scan: bool) -> None:
         pubs = slot.publishers

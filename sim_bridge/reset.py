@@ -13,7 +13,10 @@ in a world without scenarios, toward a goal drawn from the free space reachable 
   other worlds);
   ``jitter_yaw``: yaw offset drawn uniformly in [-jitter_yaw, jitter_yaw] (rad), at most pi;
 - ``realism``: this episode's values of realism keys, ``{"lidar.dropout_prob": 0.12, ...}``
-  (:data:`sim_bridge.realism.EPISODE_KEYS`, each within its config bounds).
+  (:data:`sim_bridge.realism.EPISODE_KEYS`, each within its config bounds);
+- ``world``: a generated world, ``random:SEED[:KIND]``, to run this episode and the next ones in
+  (the bridge rebuilds its model when it differs from the one it runs; the other fields are
+  checked against it); a training over many worlds names one in every reset.
 
 A request longer than :data:`MAX_REQUEST_BYTES` is refused before it is parsed; integers of more
 than 20 digits are never converted (Python refuses 4300 digits and more with a ValueError).
@@ -24,7 +27,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable
 
 from hddpg.errors import ConfigError, HddpgError
 from hddpg.world import World
@@ -32,7 +35,7 @@ from sim_bridge.config import SimConfig
 from sim_bridge.realism import episode_config
 from sim_bridge.simulator import DRAW_GOAL
 
-FIELDS = ("scenario", "goal", "start", "seed", "max_steps", "jitter_xy", "jitter_yaw", "realism")
+FIELDS = ("scenario", "goal", "start", "seed", "max_steps", "jitter_xy", "jitter_yaw", "realism", "world")
 MAX_REQUEST_BYTES = 16384
 """A reset request is a small flat object; anything longer is refused unparsed."""
 MAX_SEED = 2**63
@@ -74,6 +77,8 @@ class ResetRequest:
     jitter_xy: float
     jitter_yaw: float
     realism: dict[str, Any]
+    world: World
+    """The world the episode runs in (the bridge's own, or the one ``world`` named)."""
 
 
 def _finite(value: Any, name: str) -> float:
@@ -126,14 +131,23 @@ def _bounds_of(world: World) -> str:
     return f"the {'maze' if world.maze is not None else 'world'} bounds {list(world.bounds)}"
 
 
-def parse_reset(payload: bytes, world: World, default_scenario: int | None) -> ResetRequest:
-    """Validate a reset request's JSON bytes against ``world``."""
+def parse_reset(payload: bytes, world: World, default_scenario: int | None,
+                world_of: Callable[[str], World] | None = None) -> ResetRequest:
+    """Validate a reset request's JSON bytes against ``world``, or against the world its ``world``
+    field names (``world_of`` makes it, raising a :class:`ResetError` for a spec it refuses; None:
+    the field is refused)."""
     data = _load(payload)
     if not isinstance(data, dict):
         raise ResetError(f"request must be a JSON object, got {type(data).__name__}")
     unknown = sorted(set(data) - set(FIELDS))
     if unknown:
         raise ResetError(f"unknown field '{unknown[0]}'; expected any of {', '.join(FIELDS)}")
+    if "world" in data:
+        if world_of is None:
+            raise ResetError("'world': this bridge does not switch worlds")
+        if not isinstance(data["world"], str):
+            raise ResetError(f"'world' must be a string random:SEED[:KIND], got {data['world']!r}")
+        world = world_of(data["world"])
     if "scenario" in data and "goal" in data:
         raise ResetError("give 'scenario' or 'goal', not both")
     implied = None if "goal" in data or not world.scenarios else default_scenario
@@ -179,4 +193,5 @@ def parse_reset(payload: bytes, world: World, default_scenario: int | None) -> R
         jitter_xy = _bounded(data, "jitter_xy", MAX_JITTER, "m")
     jitter_yaw = _bounded(data, "jitter_yaw", math.pi, "rad")
     realism = _realism(data["realism"]) if "realism" in data else {}
-    return ResetRequest(scenario, goal, start, seed, max_steps, jitter_xy, jitter_yaw, realism)  # type: ignore[arg-type]
+    return ResetRequest(scenario, goal, start, seed, max_steps, jitter_xy, jitter_yaw, realism,  # type: ignore[arg-type]
+                        world)

@@ -59,6 +59,10 @@ class SimVisuals:
         self._tf = session.declare_publisher(join(namespace, "tf"), congestion_control=zenoh.CongestionControl.DROP)
         self._latched = {name: declare_latched_publisher(session, join(namespace, name))
                          for name in ("tf_static", "map", keys.SIM_GOAL)}
+        self.world(sim)
+
+    def world(self, sim: MazeSim) -> None:
+        """The sim's world on ``map`` and its static transforms (again after a reset switched worlds)."""
         stamp = sim.time_ns
         self._latched["tf_static"].put(encode_tf(stamp, static_transforms(sim)))
         self._latched["map"].put(world_map_message(sim.world, stamp))

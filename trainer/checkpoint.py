@@ -65,6 +65,27 @@ def warm_start(agent: Any, path: Path, levels: str = "all") -> None:
         raise CheckpointError(f"run.init_from {path}: its networks do not fit this run's config ({err})") from None
 
 
+def low_from_bundle(agent: Any, bundle: Path) -> None:
+    """Start a hierarchy's low actor and its target from a bundle's low model
+    (``run.init_low_bundle``): same observation and action layout, the critic new."""
+    from export.torch_from_onnx import onnx_weights
+    from hddpg.manifest import Manifest
+
+    where = f"run.init_low_bundle {bundle}"
+    try:
+        manifest = Manifest.read(bundle)
+        weights = onnx_weights(bundle / manifest.models["low"].file)
+    except (OSError, KeyError, ValueError, HddpgError) as err:
+        raise CheckpointError(f"{where}: not a hierarchical bundle with a low model ({err})") from None
+    if "low" not in getattr(agent, "NETWORKS", ()):
+        raise CheckpointError(f"{where}: a {agent.name} run has no low level to start")
+    try:
+        agent.low.actor.load_state_dict(weights)
+        agent.low.actor_target.load_state_dict(weights)
+    except RuntimeError as err:
+        raise CheckpointError(f"{where}: its low model does not fit this run's low actor ({err})") from None
+
+
 def restore(agent: Any, state: dict[str, Any], path: Path) -> None:
     """Load a checkpoint's agent state into ``agent``, or raise CheckpointError naming the file."""
     try:

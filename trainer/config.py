@@ -94,6 +94,18 @@ class RunConfig:
                                                   "per metre of geodesic between its start and goal, plus one "
                                                   "metre's worth, at most max_steps (0: max_steps for every pair)",
                                              min=0.0)
+    worlds: list[str] = option([], "train over generated worlds of these kinds (maze, rooms, hall, warehouse): "
+                                   "every run.world_every episodes a new one, random:SEED:KIND with SEED = "
+                                   "world_seed + the stint's number and the kinds in turn; the sim switches at the "
+                                   "reset that names it (trainer/world_schedule.py; []: the one world of bridge.*)")
+    world_every: int = option(10, "run.worlds: training episodes in each world", min=1)
+    world_seed: int = option(1000, "run.worlds: the seed of the first training world", min=0)
+    eval_worlds: list[str] = option([], "run.worlds: the periodic evaluation's worlds (random:SEED:KIND, never "
+                                        "among the training worlds), its pairs dealt over them in turn; []: the "
+                                        "training's world of the moment")
+    init_low_bundle: str = option("", "HDDPG: start the low actor (and its target) from this bundle's low.onnx "
+                                      "(e.g. models/hddpg_maze), the rest new; with learn.freeze_low the low level "
+                                      "then drives as that bundle's does ('': none)")
     torch_threads: int = option(0, "torch intra-op threads (0: this training's share of the cores it may use, "
                                    "less one for its bridges; at least 1)", min=0)
     device: str = option("auto", "where the networks learn: cpu, cuda, or auto (cuda when torch sees a GPU)",
@@ -128,6 +140,9 @@ class LearnConfig:
                                        "smoothing (noise.smoothing_noise), as the D4PG and TD3 baselines learn "
                                        "(Fujimoto et al. 2018: an overestimated Q drives into walls)",
                              choices=("single", "twin"))
+    freeze_low: bool = option(False, "HDDPG: the low level neither learns nor explores (no updates, no parameter "
+                                     "noise): a trained low level (run.init_low_bundle) kept as it is while the "
+                                     "high level learns")
     warmup: int = option(0, "transitions collected before learning starts (besides one batch)", min=0)
     layer_norm: bool = option(False, "LayerNorm in the actors' hidden layers (never perturbed)")
     preact_penalty: float = option(0.0, "weight of the mean squared input of the actors' sigmoid/tanh heads "
@@ -270,6 +285,18 @@ class HierarchyConfig:
                                   "along the maze before the robot drives (trainer/map_pretrain.py; 0: none)", min=0)
     map_pretrain_transitions: int = option(150_000, "map_pretrain: imagined transitions stored for it (they stay in "
                                                     "the high buffer for the trial)", min=1)
+    map_view: bool = option(False, "the high level sees the map around the robot and toward the goal instead of "
+                                   "absolute coordinates: a world-aligned crop of the walls' clearance and of the "
+                                   "geodesic distance to the goal relative to the robot's, the goal's offset and "
+                                   "the geodesic left (hddpg/map_view.py), through a small CNN; its subgoal an "
+                                   "offset from the robot (trainer/networks.py MapFeatures); the policy server "
+                                   "builds the same from the map it receives")
+    map_view_size: int = option(15, "map_view: points per side of the crop (odd)", min=3)
+    map_view_cell: float = option(0.2, "map_view: spacing of the crop's points (m)", min=0.01)
+    imagined_goal_pool: int = option(256, "imagined goals on a grid world come from a seeded pool of this many "
+                                          "points, a geodesic field each (solved on first use)", min=1)
+    map_pretrain_worlds: int = option(1, "map_pretrain under run.worlds: the imagined transitions are spread over "
+                                         "this many of the training worlds, in the schedule's order", min=1)
     high_hidden: int = option(250, "width of the high actor's and critic's hidden layers (the paper's 250)", min=1)
     high_depth: int = option(2, "hidden layers of the high actor and critic (the paper's 2)", min=1)
 

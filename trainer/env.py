@@ -38,7 +38,8 @@ TIMEOUT = "timeout"
 @dataclass(frozen=True)
 class Frame:
     """One observation of an environment: beams, odometry, the previous command, the final goal,
-    and the event that ended the episode on this step (if any)."""
+    the event that ended the episode on this step (if any), and the world the episode runs in
+    (its reset's ``world`` field; '': the bridge's own)."""
 
     beams: Beams
     odom: Odom
@@ -47,6 +48,7 @@ class Frame:
     spec: ObservationSpec
     event: str | None = None
     cause: str | None = None
+    world: str = ""
     _cache: dict[tuple[float, float], np.ndarray] = field(default_factory=dict, compare=False, repr=False)
 
     @cached_property
@@ -86,12 +88,12 @@ class Step:
 
 
 def frame_of(msg: StepMessages, prev_action: tuple[float, float], goal: tuple[float, float],
-             spec: ObservationSpec) -> Frame:
-    """The frame of a completed step."""
+             spec: ObservationSpec, world: str = "") -> Frame:
+    """The frame of a completed step in ``world``."""
     event = msg.event
     return Frame(beams=pick_beams(msg.scan, spec), odom=msg.odom, prev_action=prev_action, goal=goal,
                  spec=spec, event=event["event"] if event else None,
-                 cause=event.get("cause") if event else None)
+                 cause=event.get("cause") if event else None, world=world)
 
 
 class MazeNavEnv(gym.Env):
@@ -126,6 +128,8 @@ class MazeNavEnv(gym.Env):
         self.action_space = self.velocity_space
         self.frame: Frame | None = None
         self.goal: tuple[float, float] = (0.0, 0.0)
+        self.world = ""
+        """The world of the running episode (its reset's ``world`` field; '': the bridge's own)."""
         self._sent: tuple[float, float] | None = None
         self._asked: float | None = None
         """The forward speed of the last command sent, before the guard's cap (None until one is sent in this episode)."""
@@ -162,7 +166,8 @@ class MazeNavEnv(gym.Env):
         goal = self.link.episode_info["goal"]
         if goal is not None:  # an episode without a goal (a tour) keeps the one set from outside
             self.goal = (float(goal[0]), float(goal[1]))
-        self.frame = frame_of(msg, (0.0, 0.0), self.goal, self.obs_spec)
+        self.world = str(request.get("world", ""))
+        self.frame = frame_of(msg, (0.0, 0.0), self.goal, self.obs_spec, self.world)
         self._watch(msg)
         self.steps = 0
         self._sent = self._asked = None
@@ -177,6 +182,8 @@ class MazeNavEnv(gym.Env):
             record["realism"] = info.get("realism")
         if self.anywhere is not None:
             record["start"], record["goal"] = info.get("start"), info.get("goal")
+        if self.world:
+            record["world"] = self.world
         return record
 
     def _watch(self, msg: StepMessages) -> None:
@@ -205,7 +212,7 @@ class MazeNavEnv(gym.Env):
         prev = self.frame
         msg = self.link.receive()
         sent = self._sent if self._sent is not None else (msg.odom.v, msg.odom.w)
-        nxt = frame_of(msg, sent, self.goal, self.obs_spec)
+        nxt = frame_of(msg, sent, self.goal, self.obs_spec, self.world)
         self._watch(msg)
         self.frame, self.steps = nxt, self.steps + 1
         reward = progress_reward(distance(prev.odom.x, prev.odom.y, *self.goal),

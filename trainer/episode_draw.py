@@ -140,10 +140,15 @@ def named_target(targets: dict[str, tuple[float, float]], rng: np.random.Generat
 def anywhere_draw(cfg: TrainConfig) -> "MazeDraw | WorldDraw | None":
     """The draw ``run.anywhere`` asks for (None when off), over the training's world: a cell maze's
     cells as every maze-wide run drew them, unless ``run.anywhere_max_distance`` is set; any other
-    world's free space (:class:`trainer.world_draw.WorldDraw`), bounded in metres."""
+    world's free space (:class:`trainer.world_draw.WorldDraw`), bounded in metres; with ``run.worlds``
+    the schedule of generated worlds (:class:`trainer.world_schedule.WorldsDraw`)."""
     if not cfg.run.anywhere:
         return None
     from trainer.world_draw import WorldDraw
+    from trainer.world_schedule import training_draw
+
+    if cfg.run.worlds:
+        return training_draw(cfg)  # type: ignore[return-value]
 
     run, world = cfg.run, training_world(cfg)
     target = None

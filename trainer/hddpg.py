@@ -14,8 +14,10 @@ paper's Algorithm 1), as this agent runs it in each environment, top to bottom b
    level on subgoals relabelled by the off-policy correction
    (:mod:`trainer.correction`)                                            :meth:`learn`
 
-The high level sees (x, y, goal x, goal y); the low level the 16-value state (beams, previous
-action, heading and distance to the subgoal, final goal) plus the subgoal. Both levels learn by
+The high level sees (x, y, goal x, goal y), or under ``hierarchy.map_view`` the map around the
+robot and toward the goal (:mod:`hddpg.map_view`, in the world the episode's frame names:
+``run.worlds``); the low level the 16-value state (beams, previous action, heading and distance to
+the subgoal, final goal) plus the subgoal. Both levels learn by
 :class:`trainer.update.Update` from their own buffers once these hold a batch.
 """
 
@@ -28,6 +30,7 @@ import numpy as np
 import torch
 
 from hddpg.errors import ConfigError
+from hddpg.map_view import MapViewSpec
 from hddpg.observation import HIGH_DIM, HIGH_GOAL, HIGH_POSITION
 from hddpg.sight import cut_subgoal, shortest_subgoal, unblocked
 from hddpg.task import (Workspace, clip_subgoal, distance, goal_shaping, high_reward, progress_reward, reached,
@@ -41,15 +44,16 @@ from trainer.config import TrainConfig
 from trainer.correction import off_policy_correction
 from trainer.env import COLLISION, GOAL, Frame
 from trainer.episode_draw import named_target
-from trainer.geodesic import goal_distance
 from trainer.hindsight import EpisodeLinks, hindsight_windows, relabel, relabel_high
-from trainer.imagined import IMAGINED_GOAL_POOL, FreePoints, imagine
-from trainer.line_of_sight import world_sight
-from trainer.world_source import training_world
-from trainer.networks import HighActor, HighCritic, low_networks
+from trainer.imagined import imagine
+from trainer.networks import HighActor, HighCritic, MapFeatures, low_networks
 from trainer.noise import OUNoise, ParameterNoise, actor_copies
 from trainer.state import load_state, save_state
-from trainer.update import Batch, Update, configured_smoothing, first_head, to_device
+from trainer.update import Batch, Update, configured_smoothing, to_device
+from trainer.world_tools import WorldToolbox
+
+ANYWHERE = [-1e4, 1e4, -1e4, 1e4]
+"""The workspace of a map-aware high level: its subgoals follow the map, not a world's bounds."""
 
 
 @dataclass
@@ -85,32 +89,43 @@ class HDDPGAgent:
         lc, hc, nc = cfg.learn, cfg.hierarchy, cfg.noise
         self.task = cfg.task_spec()
         self.obs_spec = cfg.obs.spec()
+        self.map_spec = MapViewSpec(hc.map_view_size, hc.map_view_cell) if hc.map_view else None
+        if self.map_spec is not None:
+            workspace = list(ANYWHERE)
+            if lc.her_high_ratio or hc.hindsight_window:
+                raise ConfigError("hierarchy.map_view builds each high state from its goal's map field: "
+                                  "learn.her_high_ratio and hierarchy.hindsight_window, which change a stored "
+                                  f"state's goal, must be 0 (got {lc.her_high_ratio}, {hc.hindsight_window})")
+        self.workspace_bounds = list(workspace)
         self.workspace = Workspace(*workspace)
-        self.world = training_world(cfg)
-        self.goal_distance = goal_distance(lc.goal_distance, self.world)
-        self.sight = world_sight(self.world, hc.subgoal_clearance) if hc.subgoal_test == "line_of_sight" else None
+        self.toolbox = WorldToolbox(cfg, seed)
+        self.world_spec = ""
+        self.use_world("")
         imagining = [k for k in ("imagined_subgoals", "imagined_anywhere", "imagined_goals", "map_pretrain")
                      if getattr(hc, k)]
         if imagining and (self.sight is None or hc.high_reward != "extrinsic"):
             raise ConfigError(f"hierarchy.{imagining[0]} values subgoals on the maze's map with the extrinsic "
                               "high reward: it needs hierarchy.subgoal_test: line_of_sight and "
                               f"hierarchy.high_reward: extrinsic (got {hc.subgoal_test!r}, {hc.high_reward!r})")
-        pool = IMAGINED_GOAL_POOL if self.world.maze is None and lc.goal_distance == "geodesic" else 0
-        self.free_points = None if self.sight is None else FreePoints(self.world, self.sight, goal_pool=pool, seed=seed)
         self.device = device = device_of(cfg.run.device)
         self.low = ActorCritic(*low_networks(self.obs_spec.low_dim, cfg.task, layer_norm=lc.layer_norm,
                                              twin=lc.low_critic == "twin", device=device), lc.lr_actor, lc.lr_critic)
-        high_actor = HighActor(HIGH_DIM, hc.subgoal_radius, workspace, layer_norm=lc.layer_norm,
+        high_dim = HIGH_DIM if self.map_spec is None else self.map_spec.dim
+        ms = self.map_spec
+        high_actor = HighActor(high_dim, hc.subgoal_radius, workspace, layer_norm=lc.layer_norm,
                                min_distance=hc.min_subgoal_distance, goal_frame=hc.subgoal_frame == "goal",
-                               position_features=hc.position_features, hidden=hc.high_hidden, depth=hc.high_depth)
-        high_critic = HighCritic(HIGH_DIM, workspace=workspace, position_features=hc.position_features,
-                                 hidden=hc.high_hidden, depth=hc.high_depth)
+                               position_features=hc.position_features, hidden=hc.high_hidden, depth=hc.high_depth,
+                               features=None if ms is None else MapFeatures(ms))
+        high_critic = HighCritic(high_dim, workspace=workspace, position_features=hc.position_features,
+                                 hidden=hc.high_hidden, depth=hc.high_depth,
+                                 features=None if ms is None else MapFeatures(ms, radius=hc.subgoal_radius,
+                                                                              subgoal=True))
         self.high = ActorCritic(high_actor.to(device), high_critic.to(device), lc.lr_actor, lc.lr_critic)
         self.low_update = Update(cfg, [self.low], device=device)
         self.high_update = Update(cfg, [self.high], device=device, gamma=lc.high_gamma,
                                   guide_weight=lc.high_search_weight if lc.high_action_search else 0.0)
         self.low_buffer = ReplayBuffer(lc.buffer_size, low_spec(self.obs_spec.low_dim))
-        self.high_buffer = HighBuffer(hc.high_buffer_size, HIGH_DIM, hc.subgoal_steps)
+        self.high_buffer = HighBuffer(hc.high_buffer_size, high_dim, hc.subgoal_steps)
         self.low_noise = ParameterNoise(nc.param_sigma, nc.param_target, nc.param_alpha, seed=seed)
         self.high_noise = ParameterNoise(nc.param_sigma, nc.high_param_target or nc.param_target,
                                          nc.param_alpha, seed=seed + 1)
@@ -135,11 +150,34 @@ class HDDPGAgent:
         self._ws_low = torch.tensor(workspace[0::2], dtype=torch.float32, device=device)
         self._ws_high = torch.tensor(workspace[1::2], dtype=torch.float32, device=device)
 
+    # ------------------------------------------------------------------ the world
+    def use_world(self, spec: str) -> None:
+        """Measure, test and imagine in the world ``spec`` names ('': the config's own) from now on."""
+        if spec == self.world_spec and hasattr(self, "world"):
+            return
+        tools = self.toolbox.get(spec)
+        self.world_spec, self.tools = spec, tools
+        self.world, self.goal_distance, self.sight, self.free_points = (tools.world, tools.goal_distance,
+                                                                        tools.sight, tools.free_points)
+
+    def high_obs(self, frame: Frame) -> np.ndarray:
+        """The high state of a frame (the map-aware one under ``hierarchy.map_view``)."""
+        return frame.high_obs if self.map_spec is None else self.high_state((frame.odom.x, frame.odom.y), frame.goal)
+
+    def high_state(self, position: tuple[float, float], goal: tuple[float, float]) -> np.ndarray:
+        """The high state of a robot at ``position`` toward ``goal`` in the current world."""
+        return self.tools.high_state(position, goal, self.map_spec)
+
     # ------------------------------------------------------------------ 1. an episode starts
     def start_episode(self, env: int, frame: Frame) -> None:
         """Perturb both actors of this environment with the current sigmas (and reset its low-level
-        action noise); a fresh segment."""
-        self.low_noise.perturb(self.low.actor, self.low_copies[env])
+        action noise); a fresh segment, in the world the frame names. A frozen low level
+        (``learn.freeze_low``) acts unperturbed."""
+        self.use_world(frame.world)
+        if self.cfg.learn.freeze_low:
+            self.low_copies[env].load_state_dict(self.low.actor.state_dict())
+        else:
+            self.low_noise.perturb(self.low.actor, self.low_copies[env])
         if self.low_action_noise:
             self.low_action_noise[env].reset()
         self.high_noise.perturb(self.high.actor, self.high_copies[env])
@@ -159,10 +197,10 @@ class HDDPGAgent:
                 seg.subgoal = self.random_subgoal(frame.odom.x, frame.odom.y)
             else:
                 actor = self.high_copies[env] if explore else self.high.actor
-                seg.subgoal = self.propose_subgoal(frame.high_obs, frame.odom.x, frame.odom.y, actor=actor)
+                seg.subgoal = self.propose_subgoal(self.high_obs(frame), frame.odom.x, frame.odom.y, actor=actor)
             if self.sight is not None:
                 seg.subgoal = self.test_subgoal(env, frame, seg.subgoal, explore=explore)
-            seg.start_state = frame.high_obs
+            seg.start_state = self.high_obs(frame)
             seg.low_indices, seg.reward, seg.needs_subgoal = [], 0.0, False
             self.counts[env]["subgoals"] += 1
         low_actor = self.low_copies[env] if explore else self.low.actor
@@ -210,7 +248,7 @@ class HDDPGAgent:
                 self.counts[env]["subgoals_snapped"] += 1
             return point
         if explore:
-            self._store_blocked(frame.high_obs, here, subgoal)
+            self._store_blocked(self.high_obs(frame), here, subgoal)
         self.counts[env]["subgoals_blocked"] += 1
         return cut_subgoal(self.sight, here, subgoal, shortest)
 
@@ -260,7 +298,7 @@ class HDDPGAgent:
 
     def _store_segment(self, env: int, seg: SegmentState, nxt: Frame, *, collided: bool, goal_reached: bool) -> None:
         """The finished segment as a high-level transition."""
-        start, end = seg.start_state, nxt.high_obs
+        start, end = seg.start_state, self.high_obs(nxt)
         r_high = (high_reward(seg.reward, collided=collided, goal_reached=goal_reached, spec=self.task)
                   + goal_shaping(self.cfg.hierarchy.goal_shaping, _point(start, HIGH_POSITION),
                                  _point(end, HIGH_POSITION), _point(start, HIGH_GOAL), self.goal_distance))
@@ -272,7 +310,7 @@ class HDDPGAgent:
         for _ in range(self.cfg.hierarchy.imagined_subgoals):
             self._store_imagined(start)
         for _ in range(self.cfg.hierarchy.imagined_anywhere):
-            self._store_imagined(self._elsewhere(start, goal_too=False))
+            self._store_imagined(self._elsewhere(start))
         for _ in range(self.cfg.hierarchy.imagined_goals):
             self.imagine_over_maze()
 
@@ -280,16 +318,13 @@ class HDDPGAgent:
         """One imagined transition from a point drawn over the maze toward a goal drawn over it
         (``hierarchy.imagined_goals`` after each segment, ``hierarchy.map_pretrain`` before the
         first episode)."""
-        self._store_imagined(self._elsewhere(np.zeros(HIGH_DIM, dtype=np.float32), goal_too=True))
+        self._store_imagined(self._elsewhere(None))
 
-    def _elsewhere(self, state: np.ndarray, *, goal_too: bool) -> np.ndarray:
-        """``state`` moved to a point drawn over the maze's free space, and with ``goal_too``
-        toward a goal drawn the same way."""
-        out = state.copy()
-        out[HIGH_POSITION] = self.free_points.point(self.rng)
-        if goal_too:
-            out[HIGH_GOAL] = self._imagined_goal()
-        return out
+    def _elsewhere(self, state: np.ndarray | None) -> np.ndarray:
+        """The high state at a point drawn over the maze's free space, toward ``state``'s goal
+        (None: toward a goal drawn the same way)."""
+        point = self.free_points.point(self.rng)
+        return self.high_state(point, self._imagined_goal() if state is None else _point(state, HIGH_GOAL))
 
     def _imagined_goal(self) -> tuple[float, float]:
         """A goal imagined over the maze: one of its named targets in the share of draws
@@ -309,8 +344,7 @@ class HDDPGAgent:
             self._store_blocked(state, here, subgoal)
             return
         dream = imagine(here, followed[0], goal, self.goal_distance, self.task)
-        end = state.copy()
-        end[HIGH_POSITION] = dream.end
+        end = self.high_state(dream.end, goal)
         reward = dream.reward + goal_shaping(self.cfg.hierarchy.goal_shaping, here, dream.end, goal, self.goal_distance)
         self.high_buffer.add_untried(state=state, subgoal=subgoal, reward=reward, next_state=end,
                                      terminal=dream.goal_reached)
@@ -337,7 +371,7 @@ class HDDPGAgent:
         """Each sigma moves by the distance between the actor and its perturbed copy, measured
         on buffer states (``noise.adapt_against``: a fresh probe of the actor, or the copy acted with)."""
         batch, probe = self.cfg.noise.adapt_batch, self.cfg.noise.adapt_against == "probe"
-        if len(self.low_buffer):
+        if len(self.low_buffer) and not self.cfg.learn.freeze_low:
             b = to_device(self.low_buffer.tensors(self.low_buffer.sample_indices(batch, self.rng), ("obs", "goal")),
                           self.device)
             noisy = self.low_noise.probe(self.low.actor, self.low_probe) if probe else self.low_copies[env]
@@ -361,7 +395,7 @@ class HDDPGAgent:
                 self._adapt(0)
         n_low, n_high = self.low_schedule.due(new_steps), self.high_schedule.due(new_steps)
         out: dict[str, float] = {}
-        if len(self.low_buffer) >= max(lc.batch_size, lc.warmup):
+        if len(self.low_buffer) >= max(lc.batch_size, lc.warmup) and not lc.freeze_low:
             for _ in range(n_low):
                 out = self.low_update([self.low_batch()], [self.low_smoothing()])[0]
                 self.updates += 1
@@ -415,8 +449,7 @@ class HDDPGAgent:
         drawn = torch.from_numpy(self.ring_draws(states[:, HIGH_POSITION].double().numpy(), n)).float()
         drawn = torch.maximum(torch.minimum(drawn.to(self.device), self._ws_high), self._ws_low)
         candidates = torch.cat([self.high.actor(s)[:, None], drawn], 1)               # (B, n + 1, 2)
-        q = self.high.critic(s.repeat_interleave(n + 1, 0), candidates.reshape(-1, 2))
-        q = first_head(q).reshape(len(s), n + 1)
+        q = self.high.critic.values(s, candidates)
         return candidates[torch.arange(len(s)), q.argmax(1)].cpu()
 
     def corrected_subgoals(self, positions: np.ndarray) -> torch.Tensor:

@@ -71,10 +71,6 @@ def imagine(start: tuple[float, float], subgoal: tuple[float, float], goal: tupl
                     goal_reached=reached)
 
 
-IMAGINED_GOAL_POOL = 256
-"""Goals imagined toward on a grid world's geodesic: this many points, a field each."""
-
-
 class FreePoints:
     """Points drawn uniformly over a world's free space where a subgoal may lie (the sight's
     clearance from the walls); off a cell maze, only in the region the robot can reach from the

@@ -8,18 +8,23 @@ simulator knows the maze, so before a trial's first episode the high level takes
 ``map_pretrain_transitions`` transitions imagined as ``hierarchy.imagined_goals`` imagines them:
 from points drawn over the maze, toward goals drawn over it, valued as if driven straight to
 (:mod:`trainer.imagined`). The transitions stay in the high buffer for the trial. The policies
-never see the map.
+never see the map, unless the high level reads it (``hierarchy.map_view``); over many worlds
+(``run.worlds``) the transitions are spread over the schedule's first ``map_pretrain_worlds``.
 """
 
 from __future__ import annotations
 
+import json
 import logging
 import time
+from pathlib import Path
+from typing import Any
 
 from tqdm import tqdm
 
 from trainer.hddpg import HDDPGAgent
 from trainer.interrupt import StopRequest
+from trainer.world_schedule import stint_world
 
 log = logging.getLogger("trainer")
 
@@ -27,12 +32,15 @@ log = logging.getLogger("trainer")
 def pretrain_on_map(agent: HDDPGAgent, stop: StopRequest, *, quiet: bool = False) -> tuple[float, bool]:
     """Fill the high buffer with imagined maze-wide transitions and update the high level on
     them; returns the seconds it took and whether it ran to its end (a stop request cuts it short)."""
-    hc = agent.cfg.hierarchy
+    cfg = agent.cfg
+    hc = cfg.hierarchy
+    worlds = [stint_world(cfg, k) for k in range(hc.map_pretrain_worlds)] if cfg.run.worlds else [agent.world_spec]
     began = time.monotonic()
-    for _ in tqdm(range(hc.map_pretrain_transitions), desc="map: imagined transitions", unit="tr",
-                  disable=quiet, leave=False):
+    n = hc.map_pretrain_transitions
+    for i in tqdm(range(n), desc="map: imagined transitions", unit="tr", disable=quiet, leave=False):
         if stop.signal:
             return time.monotonic() - began, False
+        agent.use_world(worlds[i * len(worlds) // n])
         agent.imagine_over_maze()
     for _ in tqdm(range(hc.map_pretrain), desc="map: high-level updates", unit="upd", disable=quiet, leave=False):
         if stop.signal:
@@ -42,3 +50,22 @@ def pretrain_on_map(agent: HDDPGAgent, stop: StopRequest, *, quiet: bool = False
     log.info("map pretraining: %d imagined transitions, %d high-level updates in %.0f s",
              hc.map_pretrain_transitions, hc.map_pretrain, seconds)
     return seconds, True
+
+
+PRETRAIN_SUBGOALS = "pretrain_subgoals.json"
+HELD_OUT_PAIRS = 100
+
+
+def measure_pretraining(agent: HDDPGAgent, out: Path) -> dict[str, Any]:
+    """How far the map pretraining alone got, before any driving: ``bench subgoals``' scores on
+    each of the run's held-out worlds (``run.eval_worlds``), written to ``out``/pretrain_subgoals.json."""
+    from trainer.subgoal_bench import world_subgoal_scores
+
+    scores = {spec: world_subgoal_scores(agent, spec, pairs=HELD_OUT_PAIRS, draws=16, seed=0)
+              for spec in agent.cfg.run.eval_worlds}
+    (out / PRETRAIN_SUBGOALS).write_text(json.dumps(scores, indent=2))
+    for spec, s in scores.items():
+        log.info("after map pretraining, %s: the actor's subgoals blocked %.0f%%, forward %.0f%%, backward %.0f%% "
+                 "(the ring's best: forward %.0f%%)", spec, 100 * s["actor_blocked"], 100 * s["actor"]["forward"],
+                 100 * s["actor"]["backward"], 100 * s["ring"]["forward"])
+    return scores

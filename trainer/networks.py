@@ -9,6 +9,8 @@
 - :class:`HighCritic`: (high state, subgoal) -> 250 -> 250 -> 1.
 - :class:`PositionFeatures`: optionally, the high networks see their coordinates through sines
   and cosines (``hierarchy.position_features``).
+- :class:`MapFeatures`: under ``hierarchy.map_view``, the high networks see the map around the
+  robot (:mod:`hddpg.map_view`) through a small CNN instead, and no absolute coordinate.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from typing import TYPE_CHECKING
 import torch
 from torch import nn
 
+from hddpg.map_view import CHANNELS, MapViewSpec, SCALAR_COLUMNS
 from hddpg.observation import HIGH_GOAL, HIGH_POSITION
 
 if TYPE_CHECKING:
@@ -75,6 +78,41 @@ class PositionFeatures(nn.Module):
         u = (coords - self.centre) / self.half_span
         angles = (u[..., :, None] * self.k).flatten(-2)
         return torch.cat([u, torch.sin(angles), torch.cos(angles)], dim=-1)
+
+
+class MapFeatures(nn.Module):
+    """A map-aware high state (:mod:`hddpg.map_view`) -> its crop through a small CNN (3 x 3
+    convolutions, the later ones of stride 2), beside its scalars; with ``subgoal``, the input ends
+    with a subgoal (x, y), read as its offset from the robot over ``radius``. The absolute columns
+    (robot, goal) are never read."""
+
+    def __init__(self, spec: MapViewSpec, *, radius: float = 1.0, subgoal: bool = False,
+                 channels: tuple[int, ...] = (8, 16, 16)) -> None:
+        super().__init__()
+        self.size, self.start, self.radius, self.subgoal = spec.size, spec.crop_start, float(radius), subgoal
+        layers: list[nn.Module] = []
+        c_in, side = len(CHANNELS), spec.size
+        for i, c in enumerate(channels):
+            layers += [nn.Conv2d(c_in, c, 3, stride=1 if i == 0 else 2, padding=1), nn.ReLU()]
+            c_in, side = c, side if i == 0 else (side - 1) // 2 + 1
+        self.conv = nn.Sequential(*layers, nn.Flatten())
+        self.out_dim = c_in * side * side + len(SCALAR_COLUMNS) + (2 if subgoal else 0)
+
+    def of_state(self, x: torch.Tensor) -> torch.Tensor:
+        """The features of (B, D) high states: the crop's, then the scalars."""
+        n = len(CHANNELS) * self.size ** 2
+        crop = x[..., self.start:self.start + n].reshape(-1, len(CHANNELS), self.size, self.size)
+        return torch.cat([self.conv(crop), x[..., HIGH_GOAL.stop:self.start]], dim=-1)
+
+    def offset(self, state: torch.Tensor, subgoal: torch.Tensor) -> torch.Tensor:
+        """A subgoal's offset from the robot of ``state``, over the radius."""
+        return (subgoal - state[..., HIGH_POSITION]) / self.radius
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if not self.subgoal:
+            return self.of_state(x)
+        state = x[..., :-2]
+        return torch.cat([self.of_state(state), self.offset(state, x[..., -2:])], dim=-1)
 
 
 class Actor(nn.Module):
@@ -137,9 +175,10 @@ class HighActor(nn.Module):
 
     def __init__(self, state_dim: int, radius: float, workspace: list[float],
                  layer_norm: bool = False, min_distance: float = 0.0, goal_frame: bool = False,
-                 position_features: int = 0, hidden: int = HIDDEN, depth: int = 2) -> None:
+                 position_features: int = 0, hidden: int = HIDDEN, depth: int = 2,
+                 features: nn.Module | None = None) -> None:
         super().__init__()
-        self.features = PositionFeatures(state_dim, workspace, position_features)
+        self.features = features or PositionFeatures(state_dim, workspace, position_features)
         self.net = mlp(self.features.out_dim, 2, hidden, layer_norm, depth)
         self.radius = float(radius)
         self.min_distance = float(min_distance)
@@ -190,17 +229,28 @@ class HighCritic(nn.Module):
     """Q_h(high state, subgoal); ``position_features`` as :class:`HighActor`'s."""
 
     def __init__(self, state_dim: int, goal_dim: int = 2, workspace: list[float] | None = None,
-                 position_features: int = 0, hidden: int = HIDDEN, depth: int = 2) -> None:
+                 position_features: int = 0, hidden: int = HIDDEN, depth: int = 2,
+                 features: nn.Module | None = None) -> None:
         super().__init__()
         if position_features and workspace is None:
             raise ValueError("HighCritic: position_features scale the coordinates to the workspace; give it")
-        self.features = PositionFeatures(state_dim + goal_dim, workspace or [-1.0, 1.0, -1.0, 1.0],
-                                         position_features)
+        self.features = features or PositionFeatures(state_dim + goal_dim, workspace or [-1.0, 1.0, -1.0, 1.0],
+                                                     position_features)
         self.net = mlp(self.features.out_dim, 1, hidden, depth=depth)
         xavier_init(self)
 
     def forward(self, state: torch.Tensor, subgoal: torch.Tensor) -> torch.Tensor:
         return self.net(self.features(torch.cat([state, subgoal], dim=-1))).squeeze(-1)
+
+    def values(self, state: torch.Tensor, candidates: torch.Tensor) -> torch.Tensor:
+        """Q of each of (B, n, 2) candidate subgoals for its (B, D) state: (B, n). Map features are
+        computed once per state, not once per candidate."""
+        b, n = candidates.shape[:2]
+        if not isinstance(self.features, MapFeatures):
+            return self(state.repeat_interleave(n, 0), candidates.reshape(-1, 2)).reshape(b, n)
+        f = self.features.of_state(state)
+        rel = self.features.offset(state[:, None], candidates)
+        return self.net(torch.cat([f[:, None].expand(b, n, -1), rel], dim=-1)).squeeze(-1)
 
 
 def low_actor(obs_dim: int, task: "TaskConfig", *, layer_norm: bool = False) -> Actor:

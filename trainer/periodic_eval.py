@@ -4,7 +4,8 @@ A run's last checkpoint can be its worst policy (scenario 1, seed 0: eval_sr 0.5
 policy earlier). Every ``run.eval_every`` training episodes the loop lets the running episodes
 finish, then runs ``run.eval_episodes`` deterministic episodes of the task the trial is for, the
 same seeded ones each time: the scenario from the jittered start (``eval.*``), or with
-``run.anywhere`` seeded start/goal pairs over the whole maze (whatever bound a curriculum is at).
+``run.anywhere`` seeded start/goal pairs over the whole maze (whatever bound a curriculum is at),
+dealt over ``run.eval_worlds`` in turn when the run names held-out worlds.
 Each evaluation is a line of ``evaluations.jsonl``; the best one (eval_sr, then AS) is kept as
 ``best.pt`` beside the last ``checkpoint.pt``, with ``best.json``. ``hddpg export --checkpoint``
 takes either.
@@ -25,6 +26,7 @@ from trainer.agent import Agent
 from trainer.config import TrainConfig
 from trainer.env import MazeNavEnv
 from trainer.episode_draw import PAIR_STEPS
+from trainer.world_schedule import evaluation_draw
 
 BEST, BEST_JSON, EVALUATIONS = "best.pt", "best.json", "evaluations.jsonl"
 
@@ -62,8 +64,10 @@ class PeriodicEvaluation:
         from trainer.evaluate import CheckpointPolicy, run_episodes, summarise
 
         ec = self.cfg.eval
+        draw = evaluation_draw(self.cfg)
         envs = [make_env(self.cfg, link, jitter=(ec.jitter_xy, ec.jitter_yaw),
-                         max_steps=PAIR_STEPS if self.cfg.run.anywhere else None) for link in links if link]
+                         max_steps=PAIR_STEPS if self.cfg.run.anywhere else None, draw=draw)
+                for link in links if link]
         began = time.monotonic()
         with tqdm(total=self.episodes, disable=True) as bar:
             records = run_episodes(CheckpointPolicy(agent), envs, self.episodes, ec.seed, bar)

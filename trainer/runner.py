@@ -27,16 +27,18 @@ from trainer.agent import Agent, make_agent
 from trainer.board import TrainingBoard
 from trainer.bridges import Bridges
 from trainer.collect import Collector, Episode
-from trainer.checkpoint import CHECKPOINT, EPISODES, EpisodeLog, load_checkpoint, restore, save_atomic, warm_start
+from trainer.checkpoint import (CHECKPOINT, EPISODES, EpisodeLog, load_checkpoint, low_from_bundle, restore,
+                                save_atomic, warm_start)
 from trainer.compute import thread_count
 from trainer.config import TrainConfig
 from trainer.env import COLLISION, GOAL, TIMEOUT, Frame, MazeNavEnv
 from trainer.curriculum import Curriculum
 from trainer.episode_draw import MazeDraw, anywhere_draw
 from trainer.world_draw import WorldDraw
+from trainer.world_schedule import WorldsDraw
 from trainer.hddpg import HDDPGAgent
 from trainer.interrupt import StopRequest
-from trainer.map_pretrain import pretrain_on_map
+from trainer.map_pretrain import measure_pretraining, pretrain_on_map
 from trainer.periodic_eval import PeriodicEvaluation
 from trainer.randomization import from_config as realism_draw
 
@@ -123,22 +125,30 @@ def train_trial(cfg: TrainConfig, out: Path, trial: int, *, resume: bool, connec
             if cfg.run.init_from and not (resume and ckpt_path.exists()):
                 warm_start(agent, Path(cfg.run.init_from), cfg.run.init_levels)
                 log.info("trial %d: networks (%s) from %s", trial, cfg.run.init_levels, cfg.run.init_from)
+            if cfg.run.init_low_bundle and not (resume and ckpt_path.exists()):
+                low_from_bundle(agent, Path(cfg.run.init_low_bundle))
+                log.info("trial %d: low actor from the bundle %s", trial, cfg.run.init_low_bundle)
             progress = _resume(agent, ckpt_path, trial) if resume else Progress()
             if isinstance(agent, HDDPGAgent) and cfg.hierarchy.map_pretrain and not progress.map_pretrained:
                 seconds, progress.map_pretrained = pretrain_on_map(agent, stop, quiet=quiet)
                 progress.wall += seconds
                 progress.time_learn += seconds
+                if progress.map_pretrained and cfg.hierarchy.map_view and cfg.run.eval_worlds:
+                    measure_pretraining(agent, out)
             curriculum = make_curriculum(cfg)
             if curriculum is not None:
                 curriculum.load(progress.curriculum)
+            draw = curriculum.draw if curriculum is not None else anywhere_draw(cfg)
+            if isinstance(draw, WorldsDraw):
+                draw.draws = progress.episodes  # the schedule's stint, where the trial left it
             envs = make_envs(cfg, links, jitter=(cfg.run.start_jitter_xy, cfg.run.start_jitter_yaw),
-                             max_steps=cfg.run.max_steps, draw=curriculum and curriculum.draw)
+                             max_steps=cfg.run.max_steps, draw=draw)
             episode_log = EpisodeLog(out / EPISODES, keep=progress.episodes if resume else None)
             board = TrainingBoard(out, every=cfg.run.tensorboard_every, hierarchical="high" in agent.policies())
             try:
                 evaluation = PeriodicEvaluation(cfg, out, progress.best_eval) if cfg.run.eval_every else None
                 _loop(cfg, agent, envs, bridges, progress, episode_log, ckpt_path, seed, trial, quiet, stop, board,
-                      curriculum, evaluation)
+                      curriculum, evaluation, draw)
             finally:
                 episode_log.close()
                 board.close()
@@ -198,14 +208,14 @@ def _save(agent: Agent, progress: Progress, cfg: TrainConfig, path: Path, trial:
     save_atomic({"agent": agent.state_dict(), "progress": progress.__dict__, "config": to_dict(cfg),
                  "trial": trial, "random": random.getstate(), "numpy": np.random.get_state(),
                  "torch": torch.get_rng_state(), "algo": cfg.run.algo,
-                 "workspace": maze["workspace"], "maze": maze["name"],
+                 "workspace": getattr(agent, "workspace_bounds", maze["workspace"]), "maze": maze["name"],
                  "goal": list(cfg.run.goal) or maze["scenarios"][str(cfg.run.scenario)]["goal"]}, path)
 
 
 def _loop(cfg: TrainConfig, agent: Agent, envs: list[MazeNavEnv | None], bridges: Bridges,
           progress: Progress, episode_log: EpisodeLog, ckpt_path: Path, seed: int, trial: int,
           quiet: bool, stop: StopRequest, board: TrainingBoard, curriculum: Curriculum | None = None,
-          evaluation: PeriodicEvaluation | None = None) -> None:
+          evaluation: PeriodicEvaluation | None = None, draw: MazeDraw | WorldDraw | WorldsDraw | None = None) -> None:
     """Collect and learn until the trial's episodes are done, its step budget is spent or a stop
     is requested; then write the checkpoint. The collection tick is :mod:`trainer.collect`'s;
     this loop supervises the bridges around it (discovery, faults) and books the episodes."""
@@ -278,7 +288,7 @@ def _loop(cfg: TrainConfig, agent: Agent, envs: list[MazeNavEnv | None], bridges
                 launched -= abandon(i)
             for i in filled:
                 collector.envs[i] = make_env(cfg, bridges.slots[i], jitter=jitter, max_steps=cfg.run.max_steps,
-                                             draw=curriculum and curriculum.draw)
+                                             draw=draw)
             pausing = evaluation is not None and evaluation.due(progress.episodes, progress.evaluated_at)
             try:
                 launched = collector.fill(launched, launched if pausing else cfg.run.episodes,
