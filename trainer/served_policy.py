@@ -2,8 +2,9 @@
 environment, driving the lockstep sim over Zenoh by itself.
 
 Per episode the evaluation resets the sim (seeded, as for a checkpoint) and then sends the goal
-on ``<ns>/goal_pose`` (PoseStamped, frame ``odom``) so that the server starts the episode
-afresh. From the reset's first observation on, server and sim drive each other (one command per
+on ``<ns>/goal_pose`` (PoseStamped, frame ``map``: the sim's world, where its goals lie; the
+server places it on its map -> odom, which its localiser keeps as the odometry drifts) so that
+the server starts the episode afresh. From the reset's first observation on, server and sim drive each other (one command per
 scan, one step per command); the evaluation only watches the sim's steps and events.
 """
 
@@ -107,7 +108,7 @@ class ServedPolicy:
     def send_goal(self, slot: int, goal: tuple[float, float]) -> None:
         """A goal on the server's ``goal_pose`` (the next one of a tour, without a reset)."""
         self._subgoals[slot] = None
-        self._goals[slot].put(encode_goal(time.time_ns(), *goal, frame_id="odom"))
+        self._goals[slot].put(encode_goal(time.time_ns(), *goal, frame_id="map"))
 
     def act(self, slot: int, frame: Frame) -> None:
         """Nothing to send: the server commands the robot."""
