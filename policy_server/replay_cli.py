@@ -7,7 +7,7 @@ warning each. Payloads are published exactly as recorded.
 
 examples:
   hddpg replay run.mcap --namespace replay
-  hddpg replay ../shared/data/real_tb3/sesasr_yousefh112_lab07_real_17_22_58 --max
+  hddpg replay tests/data/real_tb3/sesasr_yousefh112_lab07_real_17_22_58 --max
   hddpg replay run.mcap --rate 2 --remap /sim/scan:=/scan --remap /sim/odom:=/odom --loop
 """
 

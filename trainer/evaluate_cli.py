@@ -35,7 +35,7 @@ examples:
   hddpg evaluate --bundle models/hddpg_s1 --tour 10 --seed 1 --plot tour.png --json
   hddpg evaluate --bundle models/hddpg_s1 --set odom.xy_noise_std=0.02 --episodes 50 --json
   hddpg evaluate --recording run.mcap --bundle models/hddpg_s1 --plot run.png --json
-  hddpg evaluate --recording ../shared/data/real_tb3/sesasr_yousefh112_lab07_real_17_22_58 \
+  hddpg evaluate --recording tests/data/real_tb3/sesasr_yousefh112_lab07_real_17_22_58 \
       --bundle models/hddpg_s1 --goal 1.0,0.5
 """
 
