@@ -7,6 +7,7 @@ A bundle is a folder::
                    the training config, versions, and the sha256 of each model
     low.onnx       (state[B,16], goal[B,2]) -> action[B,2]      (v, w) in the policy limits
     high.onnx      state[B,4] -> subgoal[B,2]                   HDDPG only; absolute (x, y)
+                   (map-aware: state[B,457], the columns of hddpg.map_view, 15 x 15 crop)
     MODEL_CARD.md  how it was trained, its figures, the command that reproduces it (optional)
     SHA256SUMS     sha256 of every file above; SHA256SUMS.sig its ed25519 signature (optional)
 
@@ -30,7 +31,7 @@ import torch
 import hddpg
 from hddpg.errors import HddpgError
 from hddpg.manifest import Manifest, ModelFile, TrainingRecord
-from hddpg.observation import HIGH_DIM, ObservationSpec
+from hddpg.observation import ObservationSpec
 from hddpg.task import TaskSpec, Workspace
 from policy_server import signing
 from policy_server.bundle import seal, sha256_of, sign
@@ -81,8 +82,10 @@ def _low_inputs(n: int, rng: np.random.Generator, spec: ObservationSpec, task: T
 
 
 def _high_inputs(n: int, rng: np.random.Generator, buffer: dict[str, np.ndarray]) -> np.ndarray:
+    """``n`` high-level inputs as wide as the run's stored states: half drawn uniformly within
+    +-5, half stored states."""
     half = n // 2
-    state = rng.uniform(-SAMPLE_SCALE, SAMPLE_SCALE, (half, HIGH_DIM))
+    state = rng.uniform(-SAMPLE_SCALE, SAMPLE_SCALE, (half, buffer["state"].shape[1]))
     stored = len(buffer["state"])
     idx = rng.integers(0, stored, n - half) if stored else rng.integers(0, half, n - half)
     return np.concatenate([state, buffer["state"][idx] if stored else state[idx]]).astype(np.float32)
@@ -192,6 +195,7 @@ def export_bundle(checkpoint: Path, out: Path, *, samples: int = 10_000, seed: i
         observation=cfg.obs.spec(), task=cfg.task_spec(), workspace=Workspace(*state["workspace"]),
         goal=tuple(state["goal"]), maze=state.get("maze"),
         training=_training_record(checkpoint, state["progress"], state["config"]), metrics=metrics or {},
+        map_view=getattr(agent, "map_spec", None),
         versions={"hddpg": hddpg.__version__, "torch": str(torch.__version__), "onnx": onnx.__version__,
                   "onnxruntime": onnxruntime.__version__, "opset": OPSET, "python": platform.python_version()})
     manifest.write(out)

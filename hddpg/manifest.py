@@ -4,7 +4,8 @@ and checks it, so both sides agree on every field.
 
 Format 1 holds: ``kind`` (flat or hierarchical), ``algo``, ``created``, ``models`` (file, input
 and output shapes, sha256 of each ONNX model), ``observation`` (the :class:`ObservationSpec` and
-the columns of both levels' states), ``action``, ``subgoal`` and ``thresholds`` (the
+the columns of both levels' states; a map-aware high level's ``observation.high.map_view``, the
+crop's size, resolution and scales of :class:`hddpg.map_view.MapViewSpec`), ``action``, ``subgoal`` and ``thresholds`` (the
 :class:`TaskSpec` the server acts under), ``workspace``, ``goal``, ``maze``, ``training`` (the
 run and its config), ``metrics`` and ``versions``. Manifests written before a field existed
 still load: an absent field takes its default, and ``observation.low.fov_deg: [min, max]``
@@ -20,6 +21,7 @@ from typing import Any
 import yaml
 
 from hddpg.errors import HddpgError
+from hddpg.map_view import MapViewSpec
 from hddpg.observation import HIGH_COLUMNS, HIGH_DIM, ObservationSpec
 from hddpg.task import TaskSpec, Workspace
 
@@ -115,8 +117,26 @@ class TrainingRecord:
                    wall_s=_field(data, "training.wall_s"), config=_field(data, "training.config", dict))
 
 
-def _observation_block(spec: ObservationSpec) -> dict[str, Any]:
-    return {"low": {"layout": list(spec.low_columns), **spec.as_dict()}, "high": {"layout": list(HIGH_COLUMNS)}}
+def _observation_block(spec: ObservationSpec, view: MapViewSpec | None) -> dict[str, Any]:
+    high: dict[str, Any] = {"layout": list(HIGH_COLUMNS if view is None else view.columns)}
+    if view is not None:
+        high["map_view"] = view.to_dict()
+    return {"low": {"layout": list(spec.low_columns), **spec.as_dict()}, "high": high}
+
+
+def _map_view(data: Any) -> MapViewSpec | None:
+    """The map-aware high state ``observation.high.map_view`` describes (None: the paper's four
+    columns), its layout checked against the builder's."""
+    high = data["observation"].get("high") or {}
+    view = None
+    if "map_view" in high:
+        values = _field(data, "observation.high.map_view", dict)
+        try:
+            view = MapViewSpec(**values)
+        except (TypeError, ValueError) as err:
+            raise ManifestError(f"'observation.high.map_view': {err}") from None
+    _check_layout(high.get("layout"), HIGH_COLUMNS if view is None else view.columns, "observation.high.layout")
+    return view
 
 
 def _observation(data: Any) -> ObservationSpec:
@@ -131,7 +151,6 @@ def _observation(data: Any) -> ObservationSpec:
     except (TypeError, ValueError) as err:
         raise ManifestError(f"'observation.low': {err}") from None
     _check_layout(low.get("layout"), spec.low_columns, "observation.low.layout")
-    _check_layout((data["observation"].get("high") or {}).get("layout"), HIGH_COLUMNS, "observation.high.layout")
     return spec
 
 
@@ -145,7 +164,9 @@ def _check_layout(layout: Any, columns: tuple[str, ...], path: str) -> None:
     if layout is None:
         return
     if not isinstance(layout, list) or len(layout) != len(columns):
-        raise ManifestError(f"'{path}': expected the {len(columns)} columns {list(columns)}, got {layout!r}")
+        shown = list(columns) if len(columns) <= 32 else f"{list(columns[:8])} ... ({len(columns)} in all)"
+        raise ManifestError(f"'{path}': expected the {len(columns)} columns {shown}, got "
+                            f"{layout!r:.300}")
     for k, (name, want) in enumerate(zip(layout, columns)):
         name = OLD_COLUMN_NAMES.get(name, name)
         if name != want and not (name == "beams / range_max" and want.startswith("beam_")):
@@ -200,6 +221,8 @@ class Manifest:
     maze: str | None = None
     metrics: dict[str, Any] = field(default_factory=dict)
     versions: dict[str, Any] = field(default_factory=dict)
+    map_view: MapViewSpec | None = None
+    """The map-aware high state's crop and scales (None: the paper's (x, y, goal x, goal y))."""
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -223,7 +246,7 @@ class Manifest:
         takes its state and gives an (x, y) subgoal."""
         if name == "low":
             return {"state": self.observation.low_dim, "goal": 2}, 2
-        return {"state": HIGH_DIM}, 2
+        return {"state": HIGH_DIM if self.map_view is None else self.map_view.dim}, 2
 
     @property
     def hierarchical(self) -> bool:
@@ -234,7 +257,7 @@ class Manifest:
         """The manifest as the plain values ``policy.yaml`` holds."""
         return {"format": FORMAT, "kind": self.kind, "algo": self.algo, "created": self.created,
                 "models": {name: asdict(m) for name, m in self.models.items()},
-                "observation": _observation_block(self.observation), **_task_block(self.task),
+                "observation": _observation_block(self.observation, self.map_view), **_task_block(self.task),
                 "workspace": self.workspace.as_list(), "goal": list(self.goal), "maze": self.maze,
                 "training": self.training.to_dict(), "metrics": self.metrics, "versions": self.versions}
 
@@ -249,7 +272,8 @@ class Manifest:
                    observation=_observation(data), task=_task(data),
                    workspace=Workspace(*_floats(data, "workspace", 4)), goal=_floats(data, "goal", 2),
                    training=TrainingRecord.from_dict(data), maze=data.get("maze"),
-                   metrics=data.get("metrics") or {}, versions=data.get("versions") or {})
+                   metrics=data.get("metrics") or {}, versions=data.get("versions") or {},
+                   map_view=_map_view(data))
 
     def write(self, folder: Path) -> Path:
         """Write ``folder/policy.yaml``."""

@@ -34,6 +34,10 @@ from hddpg.grid_paths import geodesic_from, surface_distance
 
 OCCUPIED = 50
 """Cells at or above this occupancy are walls (the server's rule)."""
+LEFT_REACH = 0.3
+"""The robot's geodesic distance is the best of the cells within this much (m) of it (field plus the
+straight leg): a robot nearer a wall than the field's clearance still has one, and no cell beyond a
+wall is that near (the field's cells keep 0.2 m from every wall's surface)."""
 POSE_COLUMNS = ("x", "y", "goal_x", "goal_y")
 SCALAR_COLUMNS = ("goal_dx", "goal_dy", "geodesic_left")
 CHANNELS = ("clear", "geo")
@@ -97,12 +101,14 @@ class MapLayers:
     @classmethod
     def from_cells(cls, cells: np.ndarray, resolution: float, origin: tuple[float, float], *,
                    clearance: float = 0.2, unknown_is_wall: bool = True) -> "MapLayers":
-        """The layers of an OccupancyGrid's cells (-1 unknown, 0-100), as the server digests them."""
+        """The layers of an OccupancyGrid's cells (-1 unknown, 0-100), as the server digests them:
+        the resolution rounded to the float32 an OccupancyGrid carries, so both index the same cells."""
+        resolution = float(np.float32(resolution))
         walls = cells >= OCCUPIED
         if unknown_is_wall:
             walls |= cells < 0
         surface = surface_distance(walls, resolution)
-        return cls(float(resolution), (float(origin[0]), float(origin[1])), surface, surface >= clearance)
+        return cls(resolution, (float(origin[0]), float(origin[1])), surface, surface >= clearance)
 
     def cell(self, x: float, y: float) -> tuple[int, int] | None:
         """The [row, col] of a point, None off the grid."""
@@ -130,6 +136,21 @@ def _sample(grid: np.ndarray, origin: tuple[float, float], resolution: float, xs
     return np.where(on, grid[np.clip(row, 0, rows - 1), np.clip(col, 0, cols - 1)], outside)
 
 
+def _left(field: np.ndarray, origin: tuple[float, float], resolution: float, x: float, y: float) -> float:
+    """The geodesic distance (m) of a robot at (x, y): the least of field plus the straight leg over
+    the cells whose centres lie within :data:`LEFT_REACH` of it (inf when none has a way)."""
+    r = math.ceil(LEFT_REACH / resolution)
+    col, row = math.floor((x - origin[0]) / resolution), math.floor((y - origin[1]) / resolution)
+    rows, cols = field.shape
+    r0, r1, c0, c1 = max(row - r, 0), min(row + r + 1, rows), max(col - r, 0), min(col + r + 1, cols)
+    if r0 >= r1 or c0 >= c1:
+        return math.inf
+    cy = origin[1] + (np.arange(r0, r1) + 0.5) * resolution
+    cx = origin[0] + (np.arange(c0, c1) + 0.5) * resolution
+    leg = np.hypot(cx[None, :] - x, cy[:, None] - y)
+    return float(np.min(np.where(leg <= LEFT_REACH, field[r0:r1, c0:c1] + leg, np.inf)))
+
+
 def high_state(surface: np.ndarray, field: np.ndarray | None, resolution: float, origin: tuple[float, float],
                position: tuple[float, float], goal: tuple[float, float], spec: MapViewSpec) -> np.ndarray:
     """The map-aware high state (:meth:`MapViewSpec.columns`) of a robot at ``position`` toward
@@ -144,8 +165,7 @@ def high_state(surface: np.ndarray, field: np.ndarray | None, resolution: float,
         geo, left = np.ones_like(clear), np.inf
     else:
         g = _sample(field, origin, resolution, xs, ys, np.inf).astype(np.float64)
-        here = _sample(field, origin, resolution, np.array([x]), np.array([y]), np.inf)[0]
-        left = float(min(here, np.min(g + np.hypot(xs - x, ys - y))))
+        left = _left(field, origin, resolution, x, y)
         geo = np.ones_like(clear) if not math.isfinite(left) else np.where(
             np.isfinite(g), np.clip((g - left) / spec.geodesic_scale, -1.0, 1.0), 1.0)
     out = np.empty(spec.dim, dtype=np.float32)

@@ -24,6 +24,7 @@ import numpy as np
 
 from hddpg.errors import HddpgError
 from hddpg.manifest import MANIFEST, Manifest, ManifestError, ModelFile
+from hddpg.map_view import MapViewSpec
 from hddpg.observation import ObservationSpec
 from hddpg.task import TaskSpec, Workspace
 from policy_server import signing
@@ -237,6 +238,11 @@ class Bundle:
     @property
     def workspace(self) -> Workspace:
         return self.manifest.workspace
+
+    @property
+    def map_view(self) -> MapViewSpec | None:
+        """The map-aware high state's crop and scales (None: the paper's four columns)."""
+        return self.manifest.map_view
 
     def low(self, state: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """(v, w) for a batch of low-level states and (sub)goals (float32 in, float32 out)."""

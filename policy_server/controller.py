@@ -35,6 +35,7 @@ from hddpg.errors import DecodeError
 from hddpg.guard import Guard, trained_guard
 from hddpg.messages import (GOAL_ABORTED, GOAL_SUCCEEDED, Odom, Scan, decode_goal, decode_odom,
                             decode_scan)
+from hddpg.map_view import high_state
 from hddpg.observation import Beams, ScanError, min_valid_range, pick_beams
 from hddpg.task import Workspace, distance, progress_reward, reached
 from policy_server.bundle import Bundle
@@ -304,6 +305,14 @@ class NavigationController:
             self.goal_field = field
             self.progress.restart()  # the distance is measured along the map from now on
 
+    def map_high_state(self, pose: Odom) -> np.ndarray | None:
+        """A map-aware high level's state at the map-frame ``pose`` (:mod:`hddpg.map_view`, from the
+        map's digest and the goal's field, as the trainer builds it); None until both have come."""
+        view, m = self.bundle.map_view, self.map
+        if view is None or m is None or self.goal_field is None or self.goal is None:
+            return None
+        return high_state(m.field, self.goal_field, m.resolution, m.origin, (pose.x, pose.y), self.goal, view)
+
     def goal_distance(self, pose: Odom) -> float:
         """The distance left to the goal: geodesic on the map when known, else straight."""
         assert self.goal is not None
@@ -474,7 +483,7 @@ class NavigationController:
             return self._send(f.v, f.w, RECOVERING)
         self._guide(pose)
         sight = self.sight if self._map_trusted else None
-        target, high_ran = self.planner.target(pose, self.goal, sight)
+        target, high_ran = self.planner.target(pose, self.goal, sight, lambda: self.map_high_state(pose))
         v, w = self.local.command(beams, pose, target, self.goal)
         self.planner.stepped()
         self.held = (v, w)

@@ -3,12 +3,15 @@ recoveries' replans.
 
 A subgoal falls due as the trainer's rule says (:func:`hddpg.task.subgoal_due`: none yet,
 reached, or ``subgoal.steps`` policy steps on it). The high level proposes it from the map-frame
-pose and goal; it is clipped to the subgoal radius and the workspace and, with a map and the
-filter on, replaced by its clear part as training did (:func:`hddpg.sight.clear_subgoal`). A
-flat bundle has no planner: the goal is its target.
+pose and goal (a map-aware one from the map around the robot, :mod:`hddpg.map_view`); it is
+clipped to the subgoal radius and the workspace and, with a map and the filter on, replaced by its
+clear part as training did (:func:`hddpg.sight.clear_subgoal`). A flat bundle has no planner: the
+goal is its target.
 """
 
 from __future__ import annotations
+
+from typing import Callable
 
 import numpy as np
 
@@ -44,13 +47,19 @@ class SubgoalPlanner:
         self.subgoal, self.steps_on_subgoal = subgoal, 0
         self.imposed += 1
 
-    def target(self, pose: Odom, goal: Point, sight: Sight | None) -> tuple[Point, bool]:
-        """The point the low level drives to at ``pose``, and whether the high level ran for it."""
+    def target(self, pose: Odom, goal: Point, sight: Sight | None,
+               map_state: Callable[[], np.ndarray | None] | None = None) -> tuple[Point, bool]:
+        """The point the low level drives to at ``pose``, and whether the high level ran for it.
+        A map-aware high level (``bundle.map_view``) takes ``map_state()``; until that is known (no
+        map or no goal field yet) the robot holds where it stands."""
         if not self.bundle.hierarchical:
             return goal, False
         ran = False
         if subgoal_due(self.subgoal, self.steps_on_subgoal, pose.x, pose.y, self.task):
-            proposal = self.bundle.high(high_observation(pose, goal)[None])[0]
+            state = high_observation(pose, goal) if self.bundle.map_view is None else map_state and map_state()
+            if state is None:
+                return (pose.x, pose.y), False
+            proposal = self.bundle.high(state[None])[0]
             subgoal = (clip_subgoal(pose.x, pose.y, proposal, self.task, self.workspace)
                        if np.all(np.isfinite(proposal)) else (pose.x, pose.y))
             if sight is not None:
