@@ -1,5 +1,5 @@
 # One map-aware bundle for worlds it has never seen (issue 39), in one command:
-#   hddpg train --config trainer/configs/anymap.yaml --seed 1 --out runs/anymap_s1
+#   hddpg train --config trainer/configs/anymap.yaml --seed 1 --set run.torch_threads=1 --out runs/anymap_s1
 # The maze-wide recipe on any world (improved, maze, far_target, world: the curriculum in metres of
 # geodesic, the collision guard, imagined subgoals and goals, map pretraining), over generated
 # worlds: a new one every 10 episodes (random:1000+k, maze, rooms and hall in turn), the sim
@@ -8,7 +8,7 @@
 # from the robot, so nothing it learns is tied to one world's coordinates. The low level is the
 # shipped maze bundle's, kept as it is (learn.freeze_low). Before the first episode the high level
 # learns on transitions imagined over the first 30 training worlds' maps. The periodic evaluation
-# drives 30 pairs over three held-out worlds (seeds the schedule never trains on) and keeps
+# drives 15 pairs over three held-out worlds (seeds the schedule never trains on) and keeps
 # best.pt. docs/training.md ("A map-aware high level over generated worlds") has what it measured.
 extends: [improved.yaml, maze.yaml, far_target.yaml, world.yaml]
 run:
@@ -17,9 +17,11 @@ run:
   world_seed: 1000
   eval_worlds: ["random:1:maze", "random:2:rooms", "random:3:hall"]
   eval_every: 50
-  eval_episodes: 30
+  eval_episodes: 15              # 5 pairs per held-out world (at most 1000 steps each)
   checkpoint_every: 10
   init_low_bundle: models/hddpg_maze
+  anywhere_max_distance: 4.0     # the low level drives already and the high level is pretrained
+  anywhere_window: 30
 learn:
   freeze_low: true
   update_path: plain
