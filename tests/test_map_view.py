@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import zenoh
 
+from conftest import REPO
 from hddpg import keys
 from hddpg import config as cfgmod
 from hddpg.map_view import MapLayers, MapViewSpec, high_state
@@ -172,3 +173,16 @@ def test_a_reset_naming_a_generated_world_switches_the_sim_to_it(bridge, session
     assert refused.err is not None and "'world' must be a generated world" in refused.err.payload.to_bytes().decode()
     back = json.loads(_reset(session, {"world": "random:1:maze"}).ok.payload.to_bytes())
     assert back["maze"] == sim_world(world="random:1:maze").name
+
+
+def test_the_low_level_is_the_maze_bundles_and_stays_it(run: Path):
+    import torch
+
+    from export.torch_from_onnx import onnx_weights
+
+    episodes = [json.loads(line) for line in (run / "episodes.jsonl").read_text().splitlines()]
+    assert all(e["updates"] == 0 for e in episodes)                    # no low-level update
+    low = torch.load(run / "checkpoint.pt", weights_only=False)["agent"]["low"]
+    weights = onnx_weights(REPO / "models" / "hddpg_maze" / "low.onnx")
+    for net in ("actor", "actor_target"):
+        assert low[net].keys() == weights.keys() and all(torch.equal(low[net][k], weights[k]) for k in weights)

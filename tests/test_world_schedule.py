@@ -1,0 +1,57 @@
+"""Training over many worlds: the schedule of generated worlds and its held-out evaluation worlds,
+and configs that extend others."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from hddpg import config as cfgmod
+from hddpg.errors import ConfigError
+from trainer.config import CONFIG_DIR, TrainConfig
+from trainer.world_schedule import evaluation_draw, training_draw
+
+
+def _cfg(*overrides: str) -> TrainConfig:
+    return cfgmod.load(TrainConfig, [CONFIG_DIR / "anymap.yaml"], list(overrides))
+
+
+def test_anymap_extends_the_maze_wide_recipe():
+    cfg = _cfg()
+    assert cfg.learn.preact_penalty == 0.01 and cfg.run.anywhere and cfg.learn.low_critic == "twin"  # improved, maze, far
+    assert cfg.run.anywhere_max_cells == 0 and cfg.run.anywhere_steps_per_metre == 60                # world.yaml
+    assert cfg.hierarchy.map_view and cfg.run.worlds == ["maze", "rooms", "hall"]
+
+
+def test_a_config_that_extends_itself_is_refused(tmp_path: Path):
+    (tmp_path / "a.yaml").write_text("extends: b.yaml\nrun: {episodes: 3}\n")
+    (tmp_path / "b.yaml").write_text("extends: [a.yaml]\n")
+    with pytest.raises(ConfigError, match="'extends' comes back"):
+        cfgmod.load(TrainConfig, [tmp_path / "a.yaml"])
+    (tmp_path / "c.yaml").write_text("extends: {x: 1}\n")
+    with pytest.raises(ConfigError, match="'extends' must be a file name or a list"):
+        cfgmod.load(TrainConfig, [tmp_path / "c.yaml"])
+
+
+def test_every_reset_names_the_world_of_its_stint():
+    draw = training_draw(_cfg("run.world_every=2"))
+    worlds = [draw.draw(seed)["world"] for seed in range(7)]
+    assert worlds == ["random:1000:maze"] * 2 + ["random:1001:rooms"] * 2 + ["random:1002:hall"] * 2 + \
+        ["random:1003:maze"]
+    draw.draws = 4                                                     # a resumed trial's episodes
+    assert draw.current() == "random:1002:hall"
+
+
+def test_the_evaluation_deals_its_pairs_over_the_held_out_worlds():
+    draw = evaluation_draw(_cfg())
+    pairs = [draw.draw(seed) for seed in range(4)]
+    assert [p["world"] for p in pairs] == ["random:1:maze", "random:2:rooms", "random:3:hall", "random:1:maze"]
+    assert all("max_steps" not in p for p in pairs)                    # the evaluation's own step limit
+
+
+def test_an_evaluation_world_the_schedule_trains_on_is_refused():
+    with pytest.raises(ConfigError, match="random:1005:hall is a training world"):
+        training_draw(_cfg("run.eval_worlds=['random:1005:hall']"))
+    with pytest.raises(ConfigError, match="expected random:SEED:KIND"):
+        training_draw(_cfg("run.eval_worlds=['tests/data/maps/tb3_world.yaml']"))
