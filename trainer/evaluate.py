@@ -225,7 +225,8 @@ def run_episodes(policy: Policy, envs: list[MazeNavEnv], episodes: int, seed: in
         records.append({"steps": episode.steps, "score": episode.score, "path": episode.path,
                         "seed": episode.seed, "points": episode.points, "yaws": episode.yaws,
                         "subgoals": episode.subgoals, "event": episode.event, "drive": episode.drive,
-                        "goal": list(episode.frame.goal), "anywhere": envs[i].anywhere is not None})
+                        "goal": list(episode.frame.goal), "anywhere": envs[i].anywhere is not None,
+                        "world": episode.frame.world})
         bar.update(1)
         bar.set_postfix(SR=f"{sum(r['event'] == GOAL for r in records) / len(records):.0%}", refresh=False)
 

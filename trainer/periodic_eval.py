@@ -74,6 +74,9 @@ class PeriodicEvaluation:
         result = {"episode": episodes, "total_steps": steps,
                   **summarise(records, task="pairs" if self.cfg.run.anywhere else f"scenario {self.cfg.run.scenario}"),
                   "seconds": round(time.monotonic() - began, 1)}
+        if self.cfg.run.eval_worlds:
+            result["worlds"] = {w: summarise([r for r in records if r["world"] == w])
+                                for w in self.cfg.run.eval_worlds if any(r["world"] == w for r in records)}
         if self.best is None or (result["eval_sr"], result["as"]) > (self.best["eval_sr"], self.best["as"]):
             self.best = result
             save_best(self.out / BEST)
