@@ -25,6 +25,9 @@ run:
 learn:
   freeze_low: true
   update_path: plain
+noise:
+  param_sigma: 0.05              # the high actor's (the low one is frozen): 0.2 made a pretrained actor's
+                                 # proposals blocked in 8 of 8 segments; adapting down from 0.2 takes ~7000 steps
 hierarchy:
   map_view: true
   subgoal_test: line_of_sight
