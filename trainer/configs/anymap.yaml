@@ -26,8 +26,8 @@ learn:
   freeze_low: true
   update_path: plain
 noise:
-  param_sigma: 0.05              # the high actor's (the low one is frozen): 0.2 made a pretrained actor's
-                                 # proposals blocked in 8 of 8 segments; adapting down from 0.2 takes ~7000 steps
+  param_sigma: 0.05              # the high actor's (the low one is frozen); at 0.2 a pretrained actor's
+                                 # perturbed copies pointed the way in 20-35 % of held-out pairs (docs/training.md)
 hierarchy:
   map_view: true
   subgoal_test: line_of_sight
