@@ -34,6 +34,6 @@ hierarchy:
   blocked_subgoal_bootstrap: true
   imagined_goals: 8
   imagined_goal_pool: 32
-  map_pretrain: 6000
+  map_pretrain: 4000
   map_pretrain_transitions: 60000
   map_pretrain_worlds: 30
