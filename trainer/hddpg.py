@@ -98,8 +98,11 @@ class HDDPGAgent:
                                   f"state's goal, must be 0 (got {lc.her_high_ratio}, {hc.hindsight_window})")
         self.workspace_bounds = list(workspace)
         self.workspace = Workspace(*workspace)
+        if cfg.run.worlds and not (cfg.run.anywhere and n_envs == 1):
+            raise ConfigError(f"run.worlds draws its pairs over a schedule of worlds followed one at a time: it needs "
+                              f"run.anywhere: true and one environment (got {cfg.run.anywhere}, {n_envs})")
         self.toolbox = WorldToolbox(cfg, seed)
-        self.world_spec = ""
+        self.world_spec: str | None = None
         self.use_world("")
         imagining = [k for k in ("imagined_subgoals", "imagined_anywhere", "imagined_goals", "map_pretrain")
                      if getattr(hc, k)]
@@ -153,7 +156,7 @@ class HDDPGAgent:
     # ------------------------------------------------------------------ the world
     def use_world(self, spec: str) -> None:
         """Measure, test and imagine in the world ``spec`` names ('': the config's own) from now on."""
-        if spec == self.world_spec and hasattr(self, "world"):
+        if spec == self.world_spec:
             return
         tools = self.toolbox.get(spec)
         self.world_spec, self.tools = spec, tools
