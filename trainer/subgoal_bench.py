@@ -132,11 +132,11 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         emit(out, True)
         return 0
-    print(f"{args.checkpoint}: {args.pairs} pairs over the maze, {args.draws} ring draws each; "
+    print(f"{args.checkpoint}: {args.pairs} pairs over {args.world or 'the maze'}, {args.draws} ring draws each; "
           f"the actor's proposals blocked: {out['actor_blocked']:.0%}")
     print(f"{'chooser':26s} {'progress (m)':>12s} {'forward':>8s} {'backward':>9s}")
     for key, label in (("actor", "high actor"), ("critic", "critic's best draw"), ("ring", "best draw (geodesic)")):
         s = out[key]
         print(f"{label:26s} {s['mean_progress_m']:12.3f} {s['forward']:8.0%} {s['backward']:9.0%}")
-    print(f"forward: progress above {FORWARD} m along the maze; backward: below 0")
+    print(f"forward: progress above {FORWARD} m along the {'world' if args.world else 'maze'}; backward: below 0")
     return 0
