@@ -37,21 +37,24 @@ from hddpg.messages import (GOAL_ABORTED, GOAL_SUCCEEDED, Odom, Scan, decode_goa
                             decode_scan)
 from hddpg.map_view import high_state
 from hddpg.observation import Beams, ScanError, min_valid_range, pick_beams
-from hddpg.task import Workspace, distance, progress_reward, reached
+from hddpg.task import Workspace, distance
 from policy_server.bundle import Bundle
 from policy_server.config import GuardConfig, ServeConfig
 from policy_server.control_clock import ControlClock
 from policy_server.frames import MapOdomSources, Pose2, point_to_map, to_map
+from policy_server.flat_score import FlatScore
+from policy_server.goal_check import check_goal
 from policy_server.local_controller import LocalController
 from policy_server.localizer import MapLocalizer
 from policy_server.map_digest import MapDigest, MapRefused, digest
 from policy_server.map_fit import MapAgreement
+from policy_server.map_guide import geodesic_left, map_subgoal
 from policy_server.odometry_filter import FilterLimits, OdometryFilter, Verdict, finite
 from policy_server.planner import SubgoalPlanner
-from policy_server.recovery import ProgressChecker, Recoveries
+from policy_server.recovery_supervisor import RecoverySupervisor
 from policy_server.safety import SafetyLayer
 from policy_server.subgoal_sight import GridSight
-from policy_server.telemetry import GoalBook
+from policy_server.telemetry import GoalBook, controller_status
 
 (WAITING, RUNNING, RECOVERING, STALE, ESTOP, GOAL_REACHED, NO_GOAL, REACQUIRING, NO_MAP, MAP_MISMATCH,
  ABORTED) = ("waiting", "running", "recovering", "stale", "estop", "goal_reached", "no_goal", "reacquiring",
@@ -94,8 +97,9 @@ class NavigationController:
         self.planner = SubgoalPlanner(bundle, self.workspace, trained_snap(bundle))
         self.local = LocalController(bundle)
         self.clock = ControlClock(c.control_period)
-        self.progress = ProgressChecker(c.recovery, self.arrival_radius)
-        self.recoveries = Recoveries(c.recovery, c.control_period)
+        self.recovery = RecoverySupervisor(c, self.task, self.planner, self.safety.monitor, self.arrival_radius,
+                                           self._map_subgoal)
+        self.progress, self.recoveries = self.recovery.progress, self.recovery.recoveries
         self.frames = MapOdomSources()
         self.goals = GoalBook()
         self.sight_on = subgoal_filter_on(bundle, c.sight.mode)
@@ -115,8 +119,6 @@ class NavigationController:
         self.odom: Odom | None = None
         self.pose: Odom | None = None  # the map-frame pose of the last scan
         self.held = (0.0, 0.0)
-        self.blocked_since: float | None = None
-        self.guided = False  # a map_subgoal recovery leads to the goal
         self.state = WAITING
         self.reason = "waiting for the first scan and odometry"
         self.arrived = False
@@ -125,14 +127,11 @@ class NavigationController:
         self.min_range = math.inf
         self.latencies: deque[float] = deque(maxlen=c.latency_window)
         self.last_refusal = ""
-        self.score = 0.0
-        self.scored_steps = 0
+        self.flat = FlatScore(self.task)
         self.first_scan_stamp: int | None = None
         self.last_scan_stamp: int | None = None
         self.lidar_collisions = 0
         self._in_collision = False
-        self._score_from: tuple[float, float] | None = None
-        self._score_done = False
         if goal is not None:
             ok, reason = self.set_goal(*goal, frame="odom")
             if not ok:
@@ -150,6 +149,14 @@ class NavigationController:
     @property
     def estop(self) -> bool:
         return self.safety.estop
+
+    @property
+    def score(self) -> float:
+        return self.flat.score
+
+    @property
+    def scored_steps(self) -> int:
+        return self.flat.steps
 
     # ------------------------------------------------------------------ frames
     def map_odom(self, now: float | None = None) -> tuple[Pose2 | None, str]:
@@ -190,7 +197,7 @@ class NavigationController:
         mx, my = point_to_map(t or (0.0, 0.0, 0.0), frame, x, y)
         if not self.workspace.contains(mx, my):
             return self._refuse(f"goal ({mx:.2f}, {my:.2f}) is outside the workspace {self.workspace.as_list()}")
-        checked = self._check_on_map(mx, my)
+        checked = check_goal(self.map, self.pose, mx, my, self.config.map) if self.map is not None else ((mx, my), "")
         if isinstance(checked, str):
             return self._refuse(checked)
         (mx, my), moved = checked
@@ -198,10 +205,8 @@ class NavigationController:
         record = self.goals.accept(mx, my, frame, stamp_ns)
         self.planner.replan()
         self.clock.restart()
-        self.progress.restart()
-        self.recoveries.new_goal()
-        self.blocked_since, self.guided = None, False
-        self._restart_score()
+        self.recovery.new_goal()
+        self.flat.restart()
         self.arrived = False
         self.goal_field = None
         if self.map is not None:
@@ -210,34 +215,6 @@ class NavigationController:
             self.state = RUNNING
         self.last_refusal = ""
         return True, f"goal set to ({mx:.2f}, {my:.2f}) in map{moved}" + (f" (from {frame})" if frame != "map" else "")
-
-    def _check_on_map(self, x: float, y: float) -> str | tuple[tuple[float, float], str]:
-        """The goal if the map allows it (or the nearest point that does, with ``map.goal_policy:
-        nearest``), else the reason it does not."""
-        m = self.map
-        if m is None:
-            return (x, y), ""
-        clearance = self.config.map.clearance
-        here = self.pose
-        region = m.region_near(here.x, here.y, 2 * clearance + 0.1) if here is not None else 0
-        d = float(m.distance_at(np.array([[x, y]]))[0])
-        cell = m.cell(x, y)
-        problem = ""
-        if cell is None:
-            problem = f"goal ({x:.2f}, {y:.2f}) is off the map"
-        elif m.walls[cell]:
-            problem = f"goal ({x:.2f}, {y:.2f}) lies in an occupied or unknown cell of the map"
-        elif d < clearance:
-            problem = f"goal ({x:.2f}, {y:.2f}) lies {max(d, 0.0):.2f} m from a wall, nearer than map.clearance={clearance} m"
-        elif region and m.regions[cell] != region:
-            problem = f"goal ({x:.2f}, {y:.2f}) is not reachable from the robot at ({here.x:.2f}, {here.y:.2f}) on the map"
-        if not problem:
-            return (x, y), ""
-        if self.config.map.goal_policy == "nearest" and region:
-            nearest = m.nearest_in(region, x, y)
-            if nearest is not None:
-                return nearest, f" (moved from ({x:.2f}, {y:.2f}): {problem.split(') ', 1)[1]})"
-        return problem
 
     def _refuse(self, reason: str) -> tuple[bool, str]:
         self.dropped["goal_refused"] += 1
@@ -316,17 +293,9 @@ class NavigationController:
     def goal_distance(self, pose: Odom) -> float:
         """The distance left to the goal: geodesic on the map when known, else straight."""
         assert self.goal is not None
-        straight = distance(pose.x, pose.y, *self.goal)
-        if self.goal_field is None or self.map is None:
-            return straight
-        cell = self.map.cell(pose.x, pose.y)
-        if cell is None:
-            return straight
-        r = 3
-        i, j = cell
-        window = self.goal_field[max(0, i - r): i + r + 1, max(0, j - r): j + r + 1]
-        near = float(window.min()) if window.size else math.inf
-        return near if math.isfinite(near) else straight
+        along = geodesic_left(self.map, self.goal_field, pose) if self.map is not None and \
+            self.goal_field is not None else None
+        return along if along is not None else distance(pose.x, pose.y, *self.goal)
 
     # ------------------------------------------------------------------ inputs
     def set_estop(self, on: bool) -> None:
@@ -367,15 +336,12 @@ class NavigationController:
         self.local.reset()
         self.clock.restart()
         self.progress.restart()
-        self._restart_score()
+        self.flat.restart()
         if self.localizer is not None:
             self.localizer.reset()
         if self.arrived or self.state == GOAL_REACHED:
             self.arrived = False
             self.state = RUNNING
-
-    def _restart_score(self) -> None:
-        self.score, self.scored_steps, self._score_from, self._score_done = 0.0, 0, None, False
 
     def on_scan_payload(self, payload: bytes, now: float) -> Command | None:
         """Decode a LaserScan and answer it; None when nothing should be published."""
@@ -414,8 +380,14 @@ class NavigationController:
             return self._stop(ESTOP if self.estop else REACQUIRING)
         pose = self._locate(scan)
         if pose is None:
-            return self._stop(ESTOP if self.estop else NO_MAP)
-        self._score(pose, collided)
+            if self.estop:
+                return self._stop(ESTOP)
+            # waiting for the map (digested beside the loop): one stop, then nothing, so that a
+            # lockstep sim waits too instead of running its episode on stops
+            entering = self.state != NO_MAP
+            stop = self._stop(NO_MAP)
+            return stop if entering else None
+        self.flat.book(pose, self.goal, collided)
         return self.decide(beams, pose, scan)
 
     def _locate(self, scan: Scan) -> Odom | None:
@@ -432,20 +404,6 @@ class NavigationController:
         if self.agreement is not None:
             self.agreement.book(self.pose, scan)
         return self.pose
-
-    def _score(self, pose: Odom, collided: bool) -> None:
-        """The flat score of SPEC section 3 toward the goal, one term per scan, until the first
-        collision (lidar rule) or arrival."""
-        if self.goal is None or self._score_done:
-            return
-        here = (pose.x, pose.y)
-        if self._score_from is not None:
-            arrived = reached(pose.x, pose.y, *self.goal, self.task)
-            self.score += progress_reward(distance(*self._score_from, *self.goal), distance(*here, *self.goal),
-                                          collided=collided, arrived=arrived, spec=self.task)
-            self.scored_steps += 1
-            self._score_done = collided or arrived
-        self._score_from = here
 
     # ------------------------------------------------------------------ decisions
     def decide(self, beams: Beams, pose: Odom, scan: Scan) -> Command:
@@ -467,13 +425,8 @@ class NavigationController:
             return self._send(*self._held_command(), RUNNING if self.state != RECOVERING else RECOVERING)
         self.steps += 1
         now = scan.stamp_ns * 1e-9
-        if self.config.recovery.enabled and self.recoveries.active is None:
-            if self.progress.stuck(self.goal_distance(pose), now):
-                if self.recoveries.exhausted:
-                    return self._abort(pose)
-                self._start_recovery(pose, scan)
-            elif self._blocked_for(now) >= self.config.recovery.blocked_timeout:
-                self._escape(pose, scan)
+        if self.recovery.due(pose, scan, self.goal, self.goal_distance(pose), now):
+            return self._abort(pose)
         cmd = self.recoveries.command(pose)
         if cmd is not None:
             self.held = cmd
@@ -481,41 +434,15 @@ class NavigationController:
             if f.monitor_scale == 0.0:
                 self.recoveries.blocked()
             return self._send(f.v, f.w, RECOVERING)
-        self._guide(pose)
+        self.recovery.guide(pose)
         sight = self.sight if self._map_trusted else None
         target, high_ran = self.planner.target(pose, self.goal, sight, lambda: self.map_high_state(pose))
         v, w = self.local.command(beams, pose, target, self.goal)
         self.planner.stepped()
         self.held = (v, w)
         f = self.safety.policy_command(v, w)
-        self._book_blocked(now, abs(f.v) < STILL_V and abs(f.w) < STILL_W)
+        self.recovery.book_still(now, abs(f.v) < STILL_V and abs(f.w) < STILL_W)
         return self._send(f.v, f.w, RUNNING, high_ran)
-
-    def _book_blocked(self, now: float, blocked: bool) -> None:
-        """Remember since when the robot has been sent no motion (the monitor stopped the policy's
-        command, or the policy itself asked for none) away from the goal."""
-        if not blocked:
-            self.blocked_since = None
-        elif self.blocked_since is None:
-            self.blocked_since = now
-
-    def _blocked_for(self, now: float) -> float:
-        return 0.0 if self.blocked_since is None else now - self.blocked_since
-
-    def _guide(self, pose: Odom) -> None:
-        """While a map_subgoal recovery leads: a new subgoal on the map's path when one is due."""
-        if not self.guided:
-            return
-        self.recoveries.guided_seconds += self.config.control_period
-        p = self.planner
-        if p.subgoal is None or p.steps_on_subgoal >= self.config.recovery.guided_steps or \
-                distance(pose.x, pose.y, *p.subgoal) < self.task.reach_radius:
-            subgoal = self._map_subgoal(pose)
-            if subgoal is None:
-                self.guided = False
-                p.replan()
-            else:
-                p.impose(subgoal)
 
     @property
     def _map_trusted(self) -> bool:
@@ -527,64 +454,13 @@ class NavigationController:
         f = self.safety.recovery_command(v, w) if self.state == RECOVERING else self.safety.policy_command(v, w)
         return f.v, f.w
 
-    def _escape(self, pose: Odom, scan: Scan) -> None:
-        """A robot held still away from its goal: the way out the monitor finds (a spin when there is none). Escapes do not
-        count toward ``recovery.max_recoveries``: the progress checker bounds them."""
-        self.blocked_since = None
-        s = self.config.recovery.back_up_speed
-        way_out = self.safety.monitor.escape([(-s, 0.0), (-s, 0.5), (-s, -0.5), (0.0, 0.6), (0.0, -0.6),
-                                              (s, 0.5), (s, -0.5)], duration=1.0)
-        if way_out:
-            self.recoveries.escape(way_out, pose)
-        else:
-            self.recoveries.drive("spin", pose, scan)
-
-    def _start_recovery(self, pose: Odom, scan: Scan) -> None:
-        """The next of ``recovery.behaviours`` for a robot that makes no progress (the final approach
-        when it is near its goal)."""
-        self.progress.restart()
-        self.blocked_since = None
-        assert self.goal is not None
-        if distance(pose.x, pose.y, *self.goal) < 2 * self.task.reach_radius:
-            self.recoveries.next_behaviour("approach")
-            self.recoveries.approach(self.goal, self.arrival_radius, pose)
-            return
-        name = self.recoveries.next_behaviour()
-        if name == "replan" or (name == "map_subgoal" and self.goal_field is None):
-            self.planner.replan()
-        elif name == "map_subgoal":
-            self.guided = True
-            self.planner.replan()
-            self._guide(pose)
-        else:
-            self.recoveries.drive(name, pose, scan)
-
     def _map_subgoal(self, pose: Odom) -> tuple[float, float] | None:
-        """The farthest point along the map's shortest path to the goal within the subgoal radius
-        that the robot sees clearly (None without a map and a goal field)."""
-        m, field = self.map, self.goal_field
-        if m is None or field is None:
+        """Where the map's shortest way to the goal leads within the subgoal radius (None without a
+        map and a goal field)."""
+        if self.map is None or self.goal_field is None:
             return None
-        radius = self.task.subgoal_radius
-        cell = m.cell(pose.x, pose.y)
-        if cell is None:
-            return None
-        r = int(radius / m.resolution)
-        i0, j0 = max(0, cell[0] - r), max(0, cell[1] - r)
-        window = field[i0: cell[0] + r + 1, j0: cell[1] + r + 1]
-        ii, jj = np.nonzero(np.isfinite(window))
-        if ii.size == 0:
-            return None
-        xs = m.origin[0] + (jj + j0 + 0.5) * m.resolution
-        ys = m.origin[1] + (ii + i0 + 0.5) * m.resolution
-        inside = np.hypot(xs - pose.x, ys - pose.y) <= radius
-        order = np.argsort(window[ii, jj][inside])
-        sight = GridSight(m, self.config.sight.clearance) if self.sight is None else self.sight
-        for k in order[:400]:
-            p = (float(xs[inside][k]), float(ys[inside][k]))
-            if not sight.blocked((pose.x, pose.y), p):
-                return p
-        return None
+        sight = self.sight or GridSight(self.map, self.config.sight.clearance)
+        return map_subgoal(self.map, self.goal_field, pose, self.task.subgoal_radius, sight)
 
     def _abort(self, pose: Odom) -> Command:
         c = self.config.recovery
@@ -621,46 +497,7 @@ class NavigationController:
     # ------------------------------------------------------------------ status
     def status(self) -> dict[str, Any]:
         """The state as JSON-able values (what the server publishes on its status key)."""
-        lat = np.array(self.latencies) if self.latencies else np.zeros(0)
-        here = self.pose if self.pose is not None else self.odom
-        t, source = self.map_odom()
-        return {
-            "state": self.state, "reason": self.reason or None,
-            "goal": list(self.goal) if self.goal else None, "goal_frame": "map",
-            "subgoal": list(self.subgoal) if self.subgoal else None,
-            "pose": None if here is None else [here.x, here.y, here.yaw],
-            "distance_remaining": (round(self.goal_distance(here), 3) if here is not None and self.goal else None),
-            "success": self.arrived, "estop": self.estop,
-            "scans": self.scans, "steps": self.steps, "high_runs": self.high_runs,
-            "min_range": None if math.isinf(self.min_range) else round(self.min_range, 3),
-            "score": round(self.score, 3), "scored_steps": self.scored_steps,
-            "lidar_collisions": self.lidar_collisions,
-            "first_scan_stamp_ns": self.first_scan_stamp, "last_scan_stamp_ns": self.last_scan_stamp,
-            "last_latency_ms": round(lat[-1] * 1e3, 3) if lat.size else None,
-            "latency_p50_ms": round(float(np.percentile(lat, 50)) * 1e3, 3) if lat.size else None,
-            "latency_p99_ms": round(float(np.percentile(lat, 99)) * 1e3, 3) if lat.size else None,
-            "dropped": dict(self.dropped), "filled": dict(self.filled),
-            "reacquisitions": self.reacquisitions, "last_reacquisition": self.last_reacquisition,
-            "limits": {"v": self.safety.v_max, "w": self.safety.w_max},
-            "last_refusal": self.last_refusal or None,
-            "map_odom": {"source": source, "transform": None if t is None else [round(v, 4) for v in t]},
-            "localization": self._localization(),
-            "map": None if self.map is None else {"cells": list(self.map.shape[::-1]), "resolution": self.map.resolution,
-                                                  **(self.agreement.status() if self.agreement else {})},
-            "subgoal_filter": ({"map": self.sight is not None, "cut": self.planner.cut} if self.sight_on else None),
-            "guard": ({"stop": self.safety.guard.stop, "slow": self.safety.guard.slow, "capped": self.safety.guard_caps}
-                      if self.safety.guard.on else None),
-            "monitor": self.safety.monitor.status() if self.safety.monitor.on else None,
-            "recovery": self.recoveries.status() if self.config.recovery.enabled else None,
-            "goals": [g.as_dict() for g in self.goals.goals],
-        }
-
-    def _localization(self) -> dict[str, Any] | None:
-        if self.config.localize.mode == "never":
-            return None
-        if self.localizer is None:
-            return {"map": False, "active": False}
-        return {"map": True, "active": self.localizing, **self.localizer.status()}
+        return controller_status(self)
 
 
 def subgoal_filter_on(bundle: Bundle, mode: str) -> bool:

@@ -6,7 +6,7 @@
   diagnostics and the JSON status), or CANCELED (replaced by a newer goal). The array of the
   last few goals is published on ``policy/goal_status`` at every change, as an action server's
   ``_action/status`` topic is, so ``ros2 topic echo`` shows it and a script can wait for it.
-- Status: the JSON status (``policy/status``) as a ``diagnostic_msgs/msg/DiagnosticArray`` on
+- Status: :func:`controller_status`, the controller's state as JSON (``policy/status``), and as a ``diagnostic_msgs/msg/DiagnosticArray`` on
   ``policy/diagnostics``: level OK while running or at the goal, WARN while waiting, stopped or
   recovering, ERROR on e-stop, stale data or an aborted goal; the message says the state and its
   reason; the key-value pairs carry pose, goal, distance remaining and the counters.
@@ -15,9 +15,12 @@
 from __future__ import annotations
 
 import json
+import math
 from collections import deque
 from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
 
 from hddpg.messages import (DIAGNOSTIC_ERROR, DIAGNOSTIC_OK, DIAGNOSTIC_WARN, GOAL_ABORTED, GOAL_CANCELED,
                             GOAL_EXECUTING, GOAL_SUCCEEDED, Diagnostic, GoalState)
@@ -92,3 +95,50 @@ def diagnostics(status: dict[str, Any], name: str) -> Diagnostic:
     level = LEVELS.get(state, DIAGNOSTIC_WARN)
     values = tuple((k, v if isinstance(v, str) else json.dumps(v)) for k, v in status.items())
     return Diagnostic(level, f"hddpg_policy: {name}", f"{state}: {reason}" if reason else state, values, name)
+
+
+def controller_status(ctl: Any) -> dict[str, Any]:
+    """A controller's state as JSON-able values (what the server publishes on ``policy/status``
+    and, as key-value pairs, in its diagnostics)."""
+    lat = np.array(ctl.latencies) if ctl.latencies else np.zeros(0)
+    here = ctl.pose if ctl.pose is not None else ctl.odom
+    t, source = ctl.map_odom()
+    return {
+        "state": ctl.state, "reason": ctl.reason or None,
+        "goal": list(ctl.goal) if ctl.goal else None, "goal_frame": "map",
+        "subgoal": list(ctl.subgoal) if ctl.subgoal else None,
+        "pose": None if here is None else [here.x, here.y, here.yaw],
+        "distance_remaining": (round(ctl.goal_distance(here), 3) if here is not None and ctl.goal else None),
+        "success": ctl.arrived, "estop": ctl.estop,
+        "scans": ctl.scans, "steps": ctl.steps, "high_runs": ctl.high_runs,
+        "min_range": None if math.isinf(ctl.min_range) else round(ctl.min_range, 3),
+        "score": round(ctl.score, 3), "scored_steps": ctl.scored_steps,
+        "lidar_collisions": ctl.lidar_collisions,
+        "first_scan_stamp_ns": ctl.first_scan_stamp, "last_scan_stamp_ns": ctl.last_scan_stamp,
+        "last_latency_ms": round(lat[-1] * 1e3, 3) if lat.size else None,
+        "latency_p50_ms": round(float(np.percentile(lat, 50)) * 1e3, 3) if lat.size else None,
+        "latency_p99_ms": round(float(np.percentile(lat, 99)) * 1e3, 3) if lat.size else None,
+        "dropped": dict(ctl.dropped), "filled": dict(ctl.filled),
+        "reacquisitions": ctl.reacquisitions, "last_reacquisition": ctl.last_reacquisition,
+        "limits": {"v": ctl.safety.v_max, "w": ctl.safety.w_max},
+        "last_refusal": ctl.last_refusal or None,
+        "map_odom": {"source": source, "transform": None if t is None else [round(v, 4) for v in t]},
+        "localization": _localization(ctl),
+        "map": None if ctl.map is None else {"cells": list(ctl.map.shape[::-1]), "resolution": ctl.map.resolution,
+                                              **(ctl.agreement.status() if ctl.agreement else {})},
+        "subgoal_filter": ({"map": ctl.sight is not None, "cut": ctl.planner.cut} if ctl.sight_on else None),
+        "guard": ({"stop": ctl.safety.guard.stop, "slow": ctl.safety.guard.slow, "capped": ctl.safety.guard_caps}
+                  if ctl.safety.guard.on else None),
+        "monitor": ctl.safety.monitor.status() if ctl.safety.monitor.on else None,
+        "recovery": ctl.recoveries.status() if ctl.config.recovery.enabled else None,
+        "goals": [g.as_dict() for g in ctl.goals.goals],
+    }
+
+
+def _localization(ctl: Any) -> dict[str, Any] | None:
+    """The localiser's part of the status (None while it is off)."""
+    if ctl.config.localize.mode == "never":
+        return None
+    if ctl.localizer is None:
+        return {"map": False, "active": False}
+    return {"map": True, "active": ctl.localizing, **ctl.localizer.status()}
