@@ -153,3 +153,19 @@ def test_the_sims_reset_refuses_a_goal_no_way_leads_to():
     sim = MazeSim(world, SimConfig())
     with pytest.raises(GoalPoseError, match="not reachable"):
         sim.reset(goal=(4.0, 2.5), seed=0)
+
+
+def test_the_s1_bundle_drives_to_the_open_goal_beside_the_wall_without_touching_it(bundle):
+    """The probe's row: the S1 bundle sent to (1.5, 0.5), 0.45 m from the wall at x = 2, collided;
+    with the collision monitor it stops short of the wall or reaches the goal, never a contact."""
+    sim = MazeSim(MAZE, SimConfig())
+    ctl = NavigationController(bundle, ServeConfig(), goal=(1.5, 0.5))
+    assert ctl.on_map_payload(MAP)[0]
+    sim.reset(goal=(1.5, 0.5), seed=0, max_steps=300)
+    r, t = sim.observe(), 0.0
+    while r.event is None:
+        t += 0.2
+        ctl.on_odom_payload(encode_odom(r.time_ns, r.pose.x, r.pose.y, r.pose.yaw, r.v, r.w), t)
+        cmd = ctl.on_scan_payload(encode_scan(r.time_ns, r.ranges, **r.scan_fields), t)
+        r = sim.step(cmd.v, cmd.w)
+    assert r.event != "collision"

@@ -272,5 +272,9 @@ def test_real_bags_evaluate_offline_without_error(bag: Path, tmp_path: Path):
     assert report["dropped"].get("odom_spike", 0) == {"22_58": 0, "29_46": 2}[bag.name[-5:]]
     assert report["filled"]["missing_beams"] > 0                 # inf ranges
     assert report["comparison"]["pairs"] > 0.8 * expected["/scan"]
+    # open loop, and it says so: which figures are the recording's, which the policy's
+    assert report["loop"] == "open" and "open loop" in report["describes"]["note"]
+    assert {"success", "score", "path_length"} <= set(report["describes"]["recording"])
+    assert report["policy_steps"] < report["scans_used"]   # ~11 Hz scans, one policy step per 0.2 s
     assert abs(report["path_length"] - {"22_58": 4.7, "29_46": 7.3}[bag.name[-5:]]) < 0.15
     assert (tmp_path / "p.png").read_bytes()[:4] == b"\x89PNG"
