@@ -37,7 +37,7 @@ def test_the_search_keeps_the_critics_best_candidate_on_the_ring():
     cfg.hierarchy.min_subgoal_distance = 0.5
     agent = HDDPGAgent(cfg, 1, seed=0, workspace=MAZE.workspace.as_list())
     target = torch.tensor([0.3, -0.2])
-    agent.high.critic = lambda s, a: -(a - target).pow(2).sum(-1, keepdim=True)   # prefers one point
+    agent.high.critic.values = lambda s, a: -(a - target).pow(2).sum(-1)   # prefers one point
     states = torch.tensor([[0.0, 0.0, 4.5, 4.5]] * 64)
     best = agent.searched_subgoals(states, 16)
     reach = (best - states[:, HIGH_POSITION]).norm(dim=-1)
