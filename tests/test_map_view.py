@@ -103,9 +103,13 @@ def bundle(run: Path, tmp_path_factory) -> tuple[Path, dict]:
     return out, json.loads(r.stdout)
 
 
-def test_the_training_ran_in_the_schedules_worlds(run: Path):
+def test_the_training_ran_in_the_schedules_worlds_and_measured_its_pretraining_on_the_held_out_ones(run: Path):
     worlds = [json.loads(line)["world"] for line in (run / "episodes.jsonl").read_text().splitlines()]
     assert worlds == ["random:1000:maze", "random:1001:rooms"]
+    scores = json.loads((run / "pretrain_subgoals.json").read_text())
+    assert list(scores) == ["random:1:maze", "random:2:rooms", "random:3:hall"]
+    assert all(s["pairs"] == 100 and 0 <= s["actor_blocked"] <= 1 and 0 <= s["actor"]["forward"] <= 1
+               for s in scores.values())
 
 
 def test_the_map_aware_high_networks_export_to_onnx_and_agree_with_torch(bundle):
