@@ -55,3 +55,12 @@ def test_an_evaluation_world_the_schedule_trains_on_is_refused():
         training_draw(_cfg("run.eval_worlds=['random:1005:hall']"))
     with pytest.raises(ConfigError, match="expected random:SEED:KIND"):
         training_draw(_cfg("run.eval_worlds=['tests/data/maps/tb3_world.yaml']"))
+
+
+def test_evaluate_pairs_draw_over_the_sims_own_world_not_the_training_schedule():
+    from trainer.episode_draw import MazeDraw, anywhere_draw
+    from trainer.evaluate import as_pairs
+
+    cfg = _cfg()
+    as_pairs(cfg, None)
+    assert isinstance(anywhere_draw(cfg), MazeDraw)                    # the paper maze's cells, anywhere

@@ -95,6 +95,17 @@ def bundle_config(bundle: Path) -> TrainConfig:
     return cfg
 
 
+def as_pairs(cfg: TrainConfig, pair_cells: int | None) -> None:
+    """Make ``cfg`` draw seeded start/goal pairs uniformly over the sim's own world (``--pairs``),
+    with ``pair_cells`` K goals at most K cell moves away, whatever the training drew."""
+    cfg.run.anywhere, cfg.run.anywhere_max_cells, cfg.run.goal = True, pair_cells or 0, []
+    cfg.run.anywhere_to_target = False  # goals drawn too, whatever the training drove to
+    cfg.run.anywhere_steps_per_move = 0  # every pair gets max_steps (PAIR_STEPS)
+    cfg.run.anywhere_max_distance = cfg.run.anywhere_steps_per_metre = 0.0
+    cfg.run.anywhere_frontier = cfg.run.anywhere_targets = 0.0  # pairs uniform over the maze
+    cfg.run.worlds = []  # over the sim's own world, never a training's schedule of worlds (run.worlds)
+
+
 def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, episodes: int | None = None,
              seed: int | None = None, envs: int = 1, connect: list[str] | None = None,
              listen: list[str] | None = None, scenario: int | None = None, max_steps: int | None = None,
@@ -127,11 +138,7 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
     if pairs is not None:
         if pairs < 1:
             raise ConfigError(f"--pairs must be a positive number of start/goal pairs, got {pairs}")
-        cfg.run.anywhere, cfg.run.anywhere_max_cells, cfg.run.goal = True, pair_cells or 0, []
-        cfg.run.anywhere_to_target = False  # goals drawn too, whatever the training drove to
-        cfg.run.anywhere_steps_per_move = 0  # every pair gets max_steps (PAIR_STEPS)
-        cfg.run.anywhere_max_distance = cfg.run.anywhere_steps_per_metre = 0.0
-        cfg.run.anywhere_frontier = cfg.run.anywhere_targets = 0.0  # pairs uniform over the maze
+        as_pairs(cfg, pair_cells)
         episodes, max_steps = pairs, max_steps or PAIR_STEPS
     else:
         cfg.run.anywhere = False  # the scenario's start and goal, whatever the training drew
