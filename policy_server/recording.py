@@ -40,6 +40,11 @@ OTHER_FORMATS = {b"#ROSBAG V2.0": "a ROS 1 bag; convert it to rosbag2 with rosba
 """What the first bytes of a file that is not MCAP say it is."""
 
 
+COMMIT_EVERY = 256
+"""A rosbag2 bag is also committed after this many messages: a disk that fills within a second
+keeps what came before."""
+
+
 class RecordingError(HddpgError):
     """A recording cannot be written or read; the message names the file or key."""
 
@@ -252,7 +257,8 @@ class Rosbag2Recorder:
         """Commit what was written if the last commit is older than ``flush_interval``."""
         import sqlite3
 
-        if time.monotonic() - self._last_flush < self.flush_interval or self._closed:
+        written = sum(self.counts.values()) - sum(self._committed[1].values())
+        if self._closed or (time.monotonic() - self._last_flush < self.flush_interval and written < COMMIT_EVERY):
             return
         try:
             self._storage().commit()
@@ -278,6 +284,8 @@ class Rosbag2Recorder:
             rolled_back = True
         if rolled_back:
             self._writer.counts, self.counts = (dict(c) for c in self._committed)
+            for connection in self._writer.connections:  # one added since the last commit has no count yet
+                self._writer.counts.setdefault(connection.id, 0)
         try:
             self.close()
         except (sqlite3.Error, OSError) as again:

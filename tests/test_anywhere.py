@@ -97,10 +97,10 @@ def test_a_tour_sends_goal_after_goal_to_one_running_server(tmp_path: Path):
     plot = tmp_path / "tour.png"
     result = _evaluate_bundle("--tour", "3", "--seed", "2", "--max-steps", "40", "--plot", str(plot))
     assert result["tour"] == 3 and len(result["goals"]) == 3
-    assert result["reached"] + result["collision"] + result["timeout"] + result["not_tried"] == 3
+    assert sum(result[k] for k in ("reached", "stopped_short", "aborted", "collision", "no_outcome", "not_tried")) == 3
     maze = load_maze("paper")
     assert MazeDraw(maze).tour(2, 3, maze.start[:2]) == [tuple(g["goal"]) for g in result["goals"]]
-    # 40 steps (8 m at most) per goal: each goal tried was reached or timed out, or the tour hit a wall
+    # 40 steps (8 m at most) per goal: each goal tried ended within them, reached or without an outcome
     tried = [g for g in result["goals"] if g["outcome"] != "not_tried"]
     assert tried and all(0 < g["steps"] <= 40 for g in tried)
     assert plot.stat().st_size > 10_000

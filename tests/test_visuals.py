@@ -159,8 +159,13 @@ def test_a_served_run_records_robot_scan_maze_and_subgoals_to_mcap(tmp_path: Pat
     assert types["/sim/policy/subgoal"] == types["/sim/sim/goal"] == "geometry_msgs/msg/PoseStamped"
     last: dict[str, bytes] = {}
     for m in recording.messages():
+        if m.topic == "/sim/tf" and TFMessage.deserialize(m.data).transforms[0].child_frame_id != "base_footprint":
+            last["server's map -> odom"] = m.data   # the server's localiser publishes on tf too
+            continue
         last[m.topic] = m.data
     assert TFMessage.deserialize(last["/sim/tf"]).transforms[0].child_frame_id == "base_footprint"
+    (corrected,) = TFMessage.deserialize(last["server's map -> odom"]).transforms
+    assert (corrected.header.frame_id, corrected.child_frame_id) == ("map", "odom")
     assert OccupancyGrid.deserialize(last["/sim/map"]).info.resolution == pytest.approx(0.05)
     subgoal = PoseStamped.deserialize(last["/sim/policy/subgoal"]).pose.position
     marks = {m.ns: m.pose.position for m in MarkerArray.deserialize(last["/sim/policy/markers"]).markers}

@@ -17,8 +17,9 @@ existing FILE is replaced only with --force.
 as fast as possible, through the policy server's controller; compares its actions with the
 recorded cmd_vel and reports the trajectory's metrics. Needs no torch.
 --tour N (with --bundle): goal after goal on one running server, no reset: N seeded goals in
-turn from the maze's start, each next one sent when the robot comes within l_b of the current
-one; prints reached / collisions / time-outs per goal (--plot: the path and the goals).
+turn from the maze's start, each next one sent once the server gives the current one's outcome
+(policy/goal_status); prints reached / aborted / collisions / without an outcome per goal (--plot:
+the path and the goals; hddpg bench tour runs many tours).
 --pairs N: anywhere in the maze instead of the scenario: N seeded pairs, each from a random free
 cell with a random yaw to another random free cell, at most 1000 steps (--max-steps); --plot
 marks each pair's start and goal in its outcome's colour.
@@ -67,7 +68,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scenario", type=int, choices=(1, 2, 3), help="scenario (default: the policy's)")
     parser.add_argument("--tour", type=int, metavar="N",
                         help="with --bundle: one running server, N seeded goals in turn from the maze's start "
-                             "(each next one from where the robot stands; at most 1000 steps each unless --max-steps)")
+                             "(each next one from where the robot stands, once the server gave the last one's outcome; "
+                             "at most 60 s + 4 s per metre of geodesic distance each, or --max-steps)")
     parser.add_argument("--pairs", type=int, metavar="N",
                         help="N seeded random start/goal pairs over the maze (a random free cell and yaw to a "
                              "random free cell, at most 1000 steps unless --max-steps) instead of the scenario")
@@ -115,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError("--tour runs a served bundle goal after goal: give --bundle DIR (no --checkpoint, "
                               "no --pairs)")
         emit(evaluate_tour(args.bundle, args.tour, seed=1 if args.seed is None else args.seed,
-                           connect=args.connect, listen=args.listen,
+                           max_steps=args.max_steps, connect=args.connect, listen=args.listen,
                            plot=args.plot, quiet=args.quiet, serve_set=args.serve_set,
                            sim_args=embedded_sim_args(args.sim_config, args.sim_set, args.connect or args.listen)),
              args.json)

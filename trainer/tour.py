@@ -59,9 +59,10 @@ def _latest_number(policy: ServedPolicy) -> int:
 
 
 def run_tour(policy: ServedPolicy, env: MazeNavEnv, maze: Maze, goals: list[tuple[float, float]], *, seed: int,
-             task: TaskSpec, bar: tqdm) -> dict[str, Any]:
-    """Drive the tour of ``goals``; each goal's outcome, the path and the counts."""
-    limits = goal_limits(maze, maze.start[:2], goals)
+             task: TaskSpec, bar: tqdm, max_steps: int | None = None) -> dict[str, Any]:
+    """Drive the tour of ``goals`` (each given at most ``max_steps`` when set); each goal's outcome,
+    the path and the counts."""
+    limits = [(m, min(s, max_steps) if max_steps else s) for m, s in goal_limits(maze, maze.start[:2], goals)]
     env.goal = goals[0]
     frame = env.reset_frame(seed=seed, options={"goal": None, "max_steps": sum(s for _, s in limits) + 10})
     deadline = time.monotonic() + 10.0
@@ -156,11 +157,14 @@ class TourRunner:
             self.bridges.close()
             raise
 
-    def tour(self, seed: int, n: int, *, quiet: bool = True, plot: Path | None = None) -> dict[str, Any]:
-        """A tour of ``n`` seeded goals (:meth:`trainer.episode_draw.MazeDraw.tour`) from the maze's start."""
+    def tour(self, seed: int, n: int, *, quiet: bool = True, plot: Path | None = None,
+             max_steps: int | None = None) -> dict[str, Any]:
+        """A tour of ``n`` seeded goals (:meth:`trainer.episode_draw.MazeDraw.tour`) from the maze's
+        start, each given at most ``max_steps`` when set (else its geodesic limit)."""
         goals = MazeDraw(self.maze).tour(seed, n, self.maze.start[:2])
         with tqdm(total=n, disable=quiet, unit="goal", desc=f"tour {seed}", dynamic_ncols=True, leave=False) as bar:
-            result = run_tour(self.policy, self.envs[0], self.maze, goals, seed=seed, task=self.task, bar=bar)
+            result = run_tour(self.policy, self.envs[0], self.maze, goals, seed=seed, task=self.task, bar=bar,
+                              max_steps=max_steps)
         points = result.pop("points")
         result = {"seed": seed, **result}
         if plot is not None:
@@ -176,13 +180,14 @@ class TourRunner:
 
 def evaluate_tour(bundle: Path, tour: int, *, seed: int = 1, connect: list[str] | None = None,
                   listen: list[str] | None = None, plot: Path | None = None, quiet: bool = False,
-                  sim_args: tuple[str, ...] = (), serve_set: list[str] | None = None) -> dict[str, Any]:
+                  sim_args: tuple[str, ...] = (), serve_set: list[str] | None = None,
+                  max_steps: int | None = None) -> dict[str, Any]:
     """One tour of ``tour`` seeded goals for the served ``bundle``: each goal's outcome and the counts."""
     if tour < 1:
         raise ConfigError(f"--tour must be a positive number of goals, got {tour}")
     runner = TourRunner(bundle, connect=connect, listen=listen, sim_args=sim_args, serve_set=serve_set)
     try:
-        result = runner.tour(seed, tour, quiet=quiet, plot=plot)
+        result = runner.tour(seed, tour, quiet=quiet, plot=plot, max_steps=max_steps)
     finally:
         runner.close()
     return {"bundle": str(bundle), **result}
