@@ -37,7 +37,6 @@ from typing import Any
 
 import zenoh
 
-from hddpg import keys
 from hddpg.errors import DecodeError
 from hddpg.messages import (CDR_BE, CDR_LE, FrameTransform, decode_bool, encode_diagnostics, encode_goal_status,
                             encode_tf, encode_twist, encode_twist_stamped)
