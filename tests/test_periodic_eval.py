@@ -38,3 +38,11 @@ def test_the_best_periodic_evaluation_is_kept_beside_the_last_checkpoint(tmp_pat
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     assert "the best of the run's periodic deterministic evaluations" in (bundle / "MODEL_CARD.md").read_text()
+
+
+def test_a_collision_ranks_an_evaluation_below_an_equally_successful_one():
+    from trainer.periodic_eval import rank
+
+    clean = {"eval_sr": 0.8, "collisions": 0, "as": -900.0}
+    touched = {"eval_sr": 0.8, "collisions": 1, "as": -100.0}
+    assert rank(clean) > rank(touched) and rank({**touched, "eval_sr": 0.85}) > rank(clean)

@@ -6,7 +6,8 @@ finish, then runs ``run.eval_episodes`` deterministic episodes of the task the t
 same seeded ones each time: the scenario from the jittered start (``eval.*``), or with
 ``run.anywhere`` seeded start/goal pairs over the whole maze (whatever bound a curriculum is at),
 dealt over ``run.eval_worlds`` in turn when the run names held-out worlds.
-Each evaluation is a line of ``evaluations.jsonl``; the best one (eval_sr, then AS) is kept as
+Each evaluation is a line of ``evaluations.jsonl``; the best one (eval_sr, then the fewest
+collisions, then AS: a deployment cannot accept a policy that touches walls) is kept as
 ``best.pt`` beside the last ``checkpoint.pt``, with ``best.json``. ``hddpg export --checkpoint``
 takes either.
 """
@@ -77,7 +78,7 @@ class PeriodicEvaluation:
         if self.cfg.run.eval_worlds:
             result["worlds"] = {w: summarise([r for r in records if r["world"] == w])
                                 for w in self.cfg.run.eval_worlds if any(r["world"] == w for r in records)}
-        if self.best is None or (result["eval_sr"], result["as"]) > (self.best["eval_sr"], self.best["as"]):
+        if self.best is None or rank(result) > rank(self.best):
             self.best = result
             save_best(self.out / BEST)
             with atomic_output(self.out / BEST_JSON) as tmp:
@@ -86,3 +87,8 @@ class PeriodicEvaluation:
         with open(self.out / EVALUATIONS, "a") as f:
             f.write(json.dumps(result) + "\n")
         return result
+
+
+def rank(result: dict[str, Any]) -> tuple[float, float, float]:
+    """How an evaluation ranks for ``best.pt``: success, then the fewest collisions, then AS."""
+    return result["eval_sr"], -result.get("collisions", 0), result["as"]
