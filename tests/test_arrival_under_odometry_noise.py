@@ -18,6 +18,7 @@ from policy_server.controller import GOAL_REACHED, RUNNING, NavigationController
 from sim_bridge.config import SimConfig
 from sim_bridge.maze import load_maze
 from sim_bridge.simulator import MazeSim
+from driving import drive_episode
 
 BUNDLE = REPO / "models" / "hddpg_s1"
 
@@ -33,13 +34,7 @@ def _episodes(margin: float, n: int) -> list[str]:
     for k in range(n):
         ctl = NavigationController(bundle, ServeConfig(arrival_margin=margin), goal=goal)
         sim.reset(goal=goal, seed=1 + k, jitter_xy=0.1, jitter_yaw=0.785)
-        r, t = sim.observe(), 0.0
-        while r.event is None:
-            t += 0.2
-            ctl.on_odom_payload(encode_odom(r.time_ns, r.pose.x, r.pose.y, r.pose.yaw, r.v, r.w), t)
-            cmd = ctl.on_scan_payload(encode_scan(r.time_ns, r.ranges, **r.scan_fields), t)
-            r = sim.step(cmd.v, cmd.w)
-        events.append(r.event)
+        events.append(drive_episode(ctl, sim).event)
     return events
 
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from conftest import REPO
+from driving import drive_episode
 from hddpg.messages import decode_grid, encode_grid, encode_odom, encode_scan
 from policy_server.bundle import Bundle
 from policy_server.config import MapConfig, ServeConfig
@@ -162,10 +163,4 @@ def test_the_s1_bundle_drives_to_the_open_goal_beside_the_wall_without_touching_
     ctl = NavigationController(bundle, ServeConfig(), goal=(1.5, 0.5))
     assert ctl.on_map_payload(MAP)[0]
     sim.reset(goal=(1.5, 0.5), seed=0, max_steps=300)
-    r, t = sim.observe(), 0.0
-    while r.event is None:
-        t += 0.2
-        ctl.on_odom_payload(encode_odom(r.time_ns, r.pose.x, r.pose.y, r.pose.yaw, r.v, r.w), t)
-        cmd = ctl.on_scan_payload(encode_scan(r.time_ns, r.ranges, **r.scan_fields), t)
-        r = sim.step(cmd.v, cmd.w)
-    assert r.event != "collision"
+    assert drive_episode(ctl, sim).event != "collision"
