@@ -85,13 +85,8 @@ class MapLocalizer:
     # ------------------------------------------------------------------ matching
     def _scan_points(self, scan: Scan) -> np.ndarray | None:
         """The valid beams' endpoints in base_footprint, (n, 2); None when too few are valid."""
-        r = np.asarray(scan.ranges, dtype=np.float64)
-        angles = scan.angle_min + scan.angle_increment * np.arange(r.size)
-        valid = np.isfinite(r) & (r > max(scan.range_min, 0.0)) & (r < scan.range_max)
-        idx = np.flatnonzero(valid)[:: max(self.options.stride, 1)]
-        if idx.size < 10:
-            return None
-        return np.column_stack([self.lidar_x + r[idx] * np.cos(angles[idx]), r[idx] * np.sin(angles[idx])])
+        points = beam_endpoints(scan, self.lidar_x)[:: max(self.options.stride, 1)]
+        return None if len(points) < 10 else points
 
     def _refine(self, prior: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, float, float]:
         """Gauss-Newton on the endpoints' distances from the walls; the pose, the inlier share and
@@ -134,6 +129,16 @@ class MapLocalizer:
         bottom = a[i + 1, j] * (1 - fu) + a[i + 1, j + 1] * fu
         d, gx, gy = np.where(inside[:, None], top * (1 - fv) + bottom * fv, (self.far, 0.0, 0.0)).T
         return d, gx, gy
+
+
+def beam_endpoints(scan: Scan, lidar_x: float) -> np.ndarray:
+    """The endpoints (n, 2) in base_footprint of the scan's valid beams (finite, beyond range_min,
+    short of range_max), the lidar ``lidar_x`` ahead of base_footprint."""
+    r = np.asarray(scan.ranges, dtype=np.float64)
+    angles = scan.angle_min + scan.angle_increment * np.arange(r.size)
+    valid = np.isfinite(r) & (r > max(scan.range_min, 0.0)) & (r < scan.range_max)
+    r, a = r[valid], angles[valid]
+    return np.column_stack([lidar_x + r * np.cos(a), r * np.sin(a)])
 
 
 def compose(t: np.ndarray | tuple[float, float, float], p: tuple[float, float, float]) -> tuple[float, float, float]:

@@ -17,6 +17,7 @@ import numpy as np
 
 from hddpg.messages import Odom, Scan
 from policy_server.config import MapConfig
+from policy_server.localizer import beam_endpoints
 from policy_server.map_digest import MapDigest
 
 MIN_POINTS = 20
@@ -37,13 +38,10 @@ class MapAgreement:
 
     def book(self, pose: Odom, scan: Scan) -> None:
         """Add one scan taken at the map-frame ``pose``."""
-        r = np.asarray(scan.ranges, dtype=np.float64)
-        angles = scan.angle_min + scan.angle_increment * np.arange(r.size)
-        valid = np.isfinite(r) & (r > max(scan.range_min, 0.0)) & (r < scan.range_max)
-        if valid.sum() < MIN_POINTS:
+        ends = beam_endpoints(scan, self.lidar_x)
+        if len(ends) < MIN_POINTS:
             return
-        r, a = r[valid][::2], angles[valid][::2]
-        bx, by = self.lidar_x + r * np.cos(a), r * np.sin(a)
+        bx, by = ends[::2, 0], ends[::2, 1]
         c, s = math.cos(pose.yaw), math.sin(pose.yaw)
         points = np.column_stack([pose.x + c * bx - s * by, pose.y + s * bx + c * by])
         d = self.map.distance_at(points)
