@@ -32,6 +32,16 @@ SNAP_STEP = 0.05
 SNAP_DIRECTIONS = 16
 """Points tried on each ring of a snap."""
 
+HALF_WALL = 0.05
+"""``hierarchy.subgoal_clearance`` is measured from the walls' centre lines; a grid has only their
+surface, so on a grid the clearance is this less: half the paper maze's 0.1 m walls, which makes
+the trained default (0.40) the policy server's (``sight.clearance`` 0.35 from the surface)."""
+
+
+def surface_clearance(centre_line_clearance: float) -> float:
+    """The clearance from a grid's wall surface that a subgoal clearance from centre lines means."""
+    return max(centre_line_clearance - HALF_WALL, 0.0)
+
 
 def shortest_subgoal(reach_radius: float) -> float:
     """The shortest clear part worth following: twice the reach radius (a shorter one is reached

@@ -43,8 +43,9 @@ class SightConfig:
                                "the robot stays stopped until it comes (state 'no_map')",
                        choices=("auto", "always", "never"))
     clearance: float = option(0.35, "a subgoal must lie this far from the walls' surface, and its way stay as far, "
-                                    "or as far as the robot already is (m; training's 0.40 m from the centre "
-                                    "lines of 0.1 m walls)", min=0.0)
+                                    "or as far as the robot already is (m); under 'auto' a bundle's own "
+                                    "hierarchy.subgoal_clearance less 0.05 m (half the paper maze's walls) "
+                                    "replaces it", min=0.0)
 
 
 @dataclass

@@ -37,9 +37,10 @@ from hddpg.messages import (GOAL_ABORTED, GOAL_SUCCEEDED, Odom, Scan, decode_goa
                             decode_scan)
 from hddpg.map_view import high_state
 from hddpg.observation import Beams, ScanError, min_valid_range, pick_beams
+from hddpg.sight import surface_clearance
 from hddpg.task import Workspace, distance
 from policy_server.bundle import Bundle
-from policy_server.config import GuardConfig, ServeConfig
+from policy_server.config import GuardConfig, ServeConfig, SightConfig
 from policy_server.control_clock import ControlClock
 from policy_server.frames import MapOdomSources, Pose2, point_to_map, to_map
 from policy_server.flat_score import FlatScore
@@ -103,6 +104,7 @@ class NavigationController:
         self.frames = MapOdomSources()
         self.goals = GoalBook()
         self.sight_on = subgoal_filter_on(bundle, c.sight.mode)
+        self.sight_clearance = served_sight_clearance(bundle, c.sight)
         self.map: MapDigest | None = None
         self.localizer: MapLocalizer | None = None
         self.sight: GridSight | None = None
@@ -261,7 +263,7 @@ class NavigationController:
         localize = self.config.localize.mode != "never"
         self.localizer = MapLocalizer(m, self.config.localize, lidar_x=self.config.robot.lidar_x,
                                       start=start) if localize else None
-        self.sight = GridSight(m, self.config.sight.clearance) if self.sight_on else None
+        self.sight = GridSight(m, self.sight_clearance) if self.sight_on else None
         self.agreement = MapAgreement(m, self.config.map, self.config.robot.lidar_x)
         self.map = m
         if self.goal is not None and self.goals.current is not None:
@@ -459,7 +461,7 @@ class NavigationController:
         map and a goal field)."""
         if self.map is None or self.goal_field is None:
             return None
-        sight = self.sight or GridSight(self.map, self.config.sight.clearance)
+        sight = self.sight or GridSight(self.map, self.sight_clearance)
         return map_subgoal(self.map, self.goal_field, pose, self.task.subgoal_radius, sight)
 
     def _abort(self, pose: Odom) -> Command:
@@ -507,6 +509,16 @@ def subgoal_filter_on(bundle: Bundle, mode: str) -> bool:
         return mode == "always" and bundle.hierarchical
     trained = bundle.manifest.training.config.get("hierarchy", {}).get("subgoal_test", "none")
     return bundle.hierarchical and trained != "none"
+
+
+def served_sight_clearance(bundle: Bundle, config: SightConfig) -> float:
+    """The subgoal filter's clearance from the walls' surface: under ``sight.mode`` 'auto' the one
+    the bundle was trained with (``hierarchy.subgoal_clearance``, from centre lines), else
+    ``sight.clearance``."""
+    trained = bundle.manifest.training.config.get("hierarchy", {}).get("subgoal_clearance")
+    if config.mode != "auto" or trained is None:
+        return config.clearance
+    return surface_clearance(float(trained))
 
 
 def served_guard(bundle: Bundle, config: GuardConfig) -> Guard:

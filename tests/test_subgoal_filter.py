@@ -111,6 +111,17 @@ def test_auto_filters_only_bundles_trained_with_the_subgoal_test(tmp_path):
     assert not NavigationController(tested, ServeConfig(sight=SightConfig(mode="never"))).sight_on
 
 
+def test_auto_filters_with_the_clearance_the_bundle_was_trained_with(tmp_path):
+    default = NavigationController(_trained_with(tmp_path / "a", subgoal_test="line_of_sight"), ServeConfig())
+    assert default.sight_clearance == pytest.approx(0.35)       # the S1 bundle's recorded 0.40 less half a wall
+    narrow = _trained_with(tmp_path / "b", subgoal_test="line_of_sight", subgoal_clearance=0.30)
+    ctl = NavigationController(narrow, ServeConfig())
+    ctl.on_map_payload(MAP)
+    assert ctl.sight_clearance == pytest.approx(0.25) and ctl.sight.clearance == pytest.approx(0.25)
+    fixed = ServeConfig(sight=SightConfig(mode="always", clearance=0.3))
+    assert NavigationController(narrow, fixed).sight_clearance == 0.3
+
+
 def test_a_served_bundle_with_the_filter_fetches_the_map_and_drives():
     """`hddpg serve --set sight.mode=always` subscribes to the sim's latched map over Zenoh: without
     it the robot would stay stopped in no_map and every episode would time out."""

@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from hddpg.sight import Sight
+from hddpg.sight import Sight, surface_clearance
 from hddpg.world import World
 from sim_bridge.maze import Maze
 from trainer.world_source import free_space_of
@@ -33,11 +33,6 @@ BISECTIONS = 12
 
 STEP = 0.02
 """Steps (m) back from a cut way's clear end to a point the clearance away from the walls."""
-
-HALF_WALL = 0.05
-"""``hierarchy.subgoal_clearance`` is measured from the walls' centre lines; a grid has only their
-surface, so on a grid the clearance is this less: half the paper maze's 0.1 m walls, which makes
-the trained default (0.40) the policy server's (``sight.clearance`` 0.35 from the surface)."""
 
 
 def _point_segment(points: np.ndarray, p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
@@ -135,4 +130,4 @@ def world_sight(world: World, clearance: float) -> Sight:
         return LineOfSight(world.maze, clearance)
     from trainer.grid_sight import BatchedGridSight
 
-    return BatchedGridSight(free_space_of(world), max(clearance - HALF_WALL, 0.0))  # type: ignore[arg-type]
+    return BatchedGridSight(free_space_of(world), surface_clearance(clearance))  # type: ignore[arg-type]

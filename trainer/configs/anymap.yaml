@@ -8,7 +8,7 @@
 # from the robot, so nothing it learns is tied to one world's coordinates. The low level is the
 # shipped maze bundle's, kept as it is (learn.freeze_low). Before the first episode the high level
 # learns on transitions imagined over the first 30 training worlds' maps. The periodic evaluation
-# drives 15 pairs over three held-out worlds (seeds the schedule never trains on) and keeps
+# drives 60 pairs over three held-out worlds (seeds the schedule never trains on) and keeps
 # best.pt. docs/training.md ("A map-aware high level over generated worlds") has what it measured.
 extends: [improved.yaml, maze.yaml, far_target.yaml, world.yaml]
 run:
@@ -17,7 +17,7 @@ run:
   world_seed: 1000
   eval_worlds: ["random:1:maze", "random:2:rooms", "random:3:hall"]
   eval_every: 50
-  eval_episodes: 15              # 5 pairs per held-out world (at most 1000 steps each)
+  eval_episodes: 60              # 20 pairs per held-out world (at most 1000 steps each)
   checkpoint_every: 10
   init_low_bundle: models/hddpg_maze
   anywhere_max_distance: 4.0     # the low level drives already and the high level is pretrained
@@ -31,6 +31,7 @@ noise:
 hierarchy:
   map_view: true
   subgoal_test: line_of_sight
+  subgoal_clearance: 0.30        # 0.25 m from the surface: a 0.8 m door leaves a 0.3 m band (0.1 m at 0.40)
   blocked_subgoal_bootstrap: true
   imagined_goals: 8
   imagined_goal_pool: 32
