@@ -95,8 +95,8 @@ def _terminate(signum: int, frame: object) -> None:
     raise KeyboardInterrupt
 
 
-POINT_OPTIONS = ("--goal",)
-"""Options whose value may start with a minus sign (``--goal -2.5,2.5``)."""
+POINT_OPTIONS = ("--goal", "--start")
+"""Options whose value may start with a minus sign (``--goal -2.5,2.5``, ``--start -2,-0.5,0``)."""
 
 
 def parse_point(text: str) -> tuple[float, float]:
