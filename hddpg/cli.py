@@ -18,22 +18,6 @@ from types import ModuleType
 from hddpg import __version__
 from hddpg.errors import HddpgError
 
-SUBCOMMANDS: list[tuple[str, str, str]] = [
-    ("sim", "sim_bridge.cli", "serve the MuJoCo maze simulator over Zenoh (or draw/check a maze)"),
-    ("train", "trainer.train_cli", "train HDDPG, DDPG or D4PG against the sim over Zenoh"),
-    ("evaluate", "trainer.evaluate_cli", "evaluate a policy deterministically"),
-    ("plot", "trainer.plot_cli", "plot AS and SR learning curves of runs"),
-    ("export", "export.cli", "export trained actors to an ONNX policy bundle"),
-    ("bundle", "export.bundle_cli", "seal, sign or verify a policy bundle; create a signing key pair"),
-    ("serve", "policy_server.cli", "serve an ONNX policy bundle on a TurtleBot over Zenoh"),
-    ("deploy", "deploy.cli", "package a bundle for a robot computer, or verify a package"),
-    ("record", "policy_server.record_cli", "record Zenoh keys to MCAP or a rosbag2 folder"),
-    ("replay", "policy_server.replay_cli", "publish a recording onto Zenoh with its timing"),
-    ("view", "viewer.cli", "forward a sim's or a robot's Zenoh keys to the Foxglove app (live view)"),
-    ("router", "hddpg.router_cli", "run a Zenoh router (to join bridges and trainers on several machines)"),
-    ("bench", "hddpg.bench", "measure speed: sim, train, update, serve, safety, replay; paper, value-fit"),
-]
-
 BENCHES: list[tuple[str, str, str]] = [
     ("sim", "sim_bridge.bench", "simulator speed in process and over Zenoh lockstep"),
     ("train", "trainer.bench", "training steps per second with learning on, and where time goes"),
@@ -47,6 +31,22 @@ BENCHES: list[tuple[str, str, str]] = [
     ("value-fit", "trainer.value_fit_bench",
      "whether the high networks can hold the maze's value: raw or Fourier inputs"),
     ("subgoals", "trainer.subgoal_bench", "how well a trained high level points the way over the maze"),
+]
+
+SUBCOMMANDS: list[tuple[str, str, str]] = [
+    ("sim", "sim_bridge.cli", "serve the MuJoCo maze simulator over Zenoh (or draw/check a maze)"),
+    ("train", "trainer.train_cli", "train HDDPG, DDPG, D4PG or TD3 against the sim over Zenoh"),
+    ("evaluate", "trainer.evaluate_cli", "evaluate a policy deterministically"),
+    ("plot", "trainer.plot_cli", "plot AS and SR learning curves of runs"),
+    ("export", "export.cli", "export trained actors to an ONNX policy bundle"),
+    ("bundle", "export.bundle_cli", "seal, sign or verify a policy bundle; create a signing key pair"),
+    ("serve", "policy_server.cli", "serve an ONNX policy bundle on a TurtleBot over Zenoh"),
+    ("deploy", "deploy.cli", "package a bundle for a robot computer, or verify a package"),
+    ("record", "policy_server.record_cli", "record Zenoh keys to MCAP or a rosbag2 folder"),
+    ("replay", "policy_server.replay_cli", "publish a recording onto Zenoh with its timing"),
+    ("view", "viewer.cli", "forward a sim's or a robot's Zenoh keys to the Foxglove app (live view)"),
+    ("router", "hddpg.router_cli", "run a Zenoh router (to join bridges and trainers on several machines)"),
+    ("bench", "hddpg.bench", "measure and reproduce: " + ", ".join(name for name, _, _ in BENCHES)),
 ]
 
 
