@@ -7,7 +7,9 @@ exist. A second check reads the Zenoh namespaces: a block that starts ``hddpg si
 under its ``--namespace`` (default ``sim``), and every command beside it that consumes those keys
 (serve, view, train, evaluate, record) must name a namespace that matches, as must a consumer that
 connects to a sim on loopback. The dated training log is left out: it records the commands as
-they were run, with options since retired.
+they were run, with options since retired. Every page's relative links must resolve, and every
+``docs/results/`` path a page names must be on this branch or marked as being on the
+``results-archive`` branch.
 """
 
 from __future__ import annotations
@@ -32,6 +34,9 @@ SHELL_OPERATORS = {"&&", "||", ";", "|", "&"}
 CONSUMERS = {"serve", "view", "train", "evaluate", "record"}
 """Subcommands that read a sim's keys (or write its cmd_vel) under a namespace."""
 LOOPBACK = re.compile(r"/(127\.0\.0\.1|localhost|\[::1\]):")
+ALL_PAGES = DOC_PAGES + [ROOT / "docs" / name for name in sorted(LOG_PAGES)] + sorted(ROOT.glob("models/*/MODEL_CARD.md"))
+ARCHIVED = " *(results-archive)*"
+"""How a page marks a results path that left this branch for ``results-archive``."""
 
 
 @dataclass(frozen=True)
@@ -230,3 +235,14 @@ def test_the_namespace_check_catches_a_server_that_waits_forever(parser: argpars
     problems = [namespace_problem(parser, c, [d for d in commands if d.block == c.block]) for c in commands]
     assert [p is not None for p in problems] == [False, True, True, True], problems
     assert "add --namespace sim" in problems[1] and "'odom'" in problems[2]
+
+
+@pytest.mark.parametrize("page", ALL_PAGES, ids=lambda p: str(p.relative_to(ROOT)))
+def test_links_resolve(page: Path) -> None:
+    text = page.read_text()
+    broken = [m[1] for m in re.finditer(r"\]\(([^)\s#]+)(?:#[^)]*)?\)", text)
+              if not re.match(r"[a-z]+:", m[1]) and not (page.parent / m[1]).exists()]
+    named = [m[1] for m in re.finditer(r"`(docs/results/[^`\s{.]+(?:\.[a-z]+)?/?)`", text)
+             if not text[m.end():].startswith(ARCHIVED) and not (ROOT / m[1]).exists()]
+    assert not broken and not named, (f"{page.name}: links to nothing {broken}; results not here and not "
+                                      f"marked{ARCHIVED}: {named}")
