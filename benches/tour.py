@@ -4,7 +4,8 @@ one running server against one lockstep sim, never reset between goals (:mod:`tr
 Each tour starts at the maze's start; each goal ends in the server's outcome (reached, stopped
 short, aborted with its reason) or a collision, and a goal the server says nothing about within
 a time that scales with its geodesic distance is counted as ``no_outcome``. Prints the counts over
-all tours, the recoveries the server used (``recovery_seconds``: robot time of the driving ones;
+all tours, the navigation metrics per world (success, SPL, collisions, time-outs, time to goal;
+each goal an episode from where the robot stood when it was sent), the recoveries the server used (``recovery_seconds``: robot time of the driving ones;
 ``guided_seconds``: time driven on the map's path after a ``map_subgoal``; ``escapes``), the time
 to each reached goal, and each tour's goals.
 
@@ -22,7 +23,6 @@ from pathlib import Path
 import numpy as np
 
 from hddpg.errors import ConfigError
-from hddpg.jsonout import emit
 from hddpg.zenoh_link import add_zenoh_arguments
 
 DEFAULT_BUNDLE = Path(__file__).resolve().parent.parent / "models" / "hddpg_maze"
@@ -51,7 +51,8 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from trainer.evaluate import embedded_sim_args
-    from trainer.tour import OUTCOMES, REACHED, TourRunner
+    from trainer.nav_metrics import emit_with_table, navigation, per_world, world_rows
+    from trainer.tour import OUTCOMES, REACHED, TourRunner, navigation_records
 
     if args.tours < 1 or args.goals < 1:
         raise ConfigError(f"--tours and --goals must be positive, got {args.tours} and {args.goals}")
@@ -69,11 +70,13 @@ def run(args: argparse.Namespace) -> int:
     finally:
         runner.close()
     goals = [g for t in tours for g in t["goals"]]
+    records = [r for t in tours for r in navigation_records(t["goals"], t["world"])]
     times = [g["seconds"] for g in goals if g["outcome"] == REACHED]
     recoveries = [t["recoveries"] for t in tours]
     result = {
         "bundle": str(args.bundle), "tours": args.tours, "goals_per_tour": args.goals, "seed": args.seed,
         "goals": len(goals), **{k: sum(g["outcome"] == k for g in goals) for k in OUTCOMES},
+        "spl": navigation(records)["spl"],
         "recoveries": int(sum(recoveries)),
         "recovery_seconds": round(float(np.sum([t["recovery_seconds"] for t in tours])), 1),
         "guided_seconds": round(float(np.sum([t["guided_seconds"] for t in tours])), 1),
@@ -82,7 +85,8 @@ def run(args: argparse.Namespace) -> int:
         if times else None,
         "wall_s": round(time.perf_counter() - started, 1),
         "aborted_reasons": [g.get("reason", "") for g in goals if g["outcome"] == "aborted"],
+        "worlds": per_world(records),
         "per_tour": tours,
     }
-    emit(result, args.json)
+    emit_with_table(result, args.json, world_rows(result["worlds"], str(args.bundle)))
     return 0

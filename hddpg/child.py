@@ -25,16 +25,17 @@ class ChildStartError(HddpgError):
 
 
 class ChildCommand:
-    """``python -m hddpg ARGS`` in its own session (so that signals to the parent's group spare it)."""
+    """``python -m hddpg ARGS`` (or another ``module``) in its own session (so that signals to the
+    parent's group spare it)."""
 
     error: type[ChildStartError] = ChildStartError
 
-    def __init__(self, args: list[str], *, log_path: str | Path | None = None) -> None:
+    def __init__(self, args: list[str], *, log_path: str | Path | None = None, module: str = "hddpg") -> None:
         """Describe the child; ``log_path`` collects its stderr (a temp file by default)."""
-        self.args = [sys.executable, "-m", "hddpg", *args]
-        self.name = f"hddpg {args[0]}"
+        self.args = [sys.executable, "-m", module, *args]
+        self.name = f"hddpg {args[0]}" if module == "hddpg" else module
         if log_path is None:
-            fd, log_path = tempfile.mkstemp(prefix=f"hddpg-{args[0]}-", suffix=".log")
+            fd, log_path = tempfile.mkstemp(prefix=f"{self.name.replace(' ', '-')}-", suffix=".log")
             os.close(fd)
         self.log_path = Path(log_path)
         self.proc: subprocess.Popen[str] | None = None

@@ -24,6 +24,8 @@ BENCHES: list[tuple[str, str, str]] = [
     ("update", "trainer.update_bench", "one update on each path: plain fp32, autocast, fused fp32 and bf16"),
     ("serve", "benches.serve", "policy server latency, memory, start-up; ONNX against torch"),
     ("tour", "benches.tour", "goal after goal on one running server: reached, collisions, aborts, recoveries"),
+    ("worlds", "benches.worlds",
+     "policies (and the classical reference) on many worlds' random pairs: success, SPL, time to goal"),
     ("safety", "benches.safety",
      "policy server stops (feed loss, odometry jumps, a scan flood); the sim under a command flood"),
     ("replay", "benches.replay", "replay throughput and offline evaluation speed"),

@@ -31,6 +31,7 @@ import argparse
 import logging
 import signal
 import threading
+from typing import Any
 
 from hddpg.cli import parse_point
 from hddpg.errors import ConfigError
@@ -42,6 +43,13 @@ log = logging.getLogger("policy_server")
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags of ``hddpg serve``."""
     parser.add_argument("--bundle", required=True, help="policy bundle folder (policy.yaml + ONNX)")
+    parser.add_argument("--public-key", metavar="PEM",
+                        help="serve only a bundle signed by this ed25519 key (default: the config's trusted_key)")
+    add_serving_arguments(parser)
+
+
+def add_serving_arguments(parser: argparse.ArgumentParser) -> None:
+    """The flags of ``hddpg serve`` that do not concern the bundle: goal, feed, config, Zenoh."""
     parser.add_argument("--goal", type=parse_point, metavar="X,Y",
                         help="a first goal in the odom frame, e.g. --goal -2.5,2.5, for the sim (else stand "
                              "still until one comes on goal_pose)")
@@ -60,32 +68,46 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="YAML serve config (see policy_server/configs/default.yaml)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a serve config value, e.g. --set stale_after=1.0")
-    parser.add_argument("--public-key", metavar="PEM",
-                        help="serve only a bundle signed by this ed25519 key (default: the config's trusted_key)")
     parser.add_argument("--json", action="store_true", help="print a JSON ready line and final status")
     add_zenoh_arguments(parser, default_namespace="", private=True)
 
 
 def run(args: argparse.Namespace) -> int:
     """Run ``hddpg serve``."""
-    import json
-
-    from hddpg import config as cfgmod
-    from hddpg.zenoh_link import config_from_args, open_session
     from policy_server.bundle import Bundle
-    from policy_server.config import ServeConfig
     from policy_server.controller import NavigationController
-    from policy_server.feeds import make_feed
-    from policy_server.server import PolicyServer
 
-    serve_cfg = cfgmod.load(ServeConfig, args.config, args.set)
-    if args.localize:
-        serve_cfg.localize.mode = args.localize
+    serve_cfg = serve_config(args)
     bundle = Bundle.load(args.bundle, trusted_key=args.public_key or serve_cfg.trusted_key or None)
     try:
         controller = NavigationController(bundle, serve_cfg, goal=args.goal)
     except ValueError as err:
         raise ConfigError(f"--goal: {err}") from None
+    return serve(controller, args, {"bundle": str(bundle.path)})
+
+
+def serve_config(args: argparse.Namespace) -> Any:
+    """The :class:`policy_server.config.ServeConfig` of ``--config``, ``--set`` and ``--localize``."""
+    from hddpg import config as cfgmod
+    from policy_server.config import ServeConfig
+
+    serve_cfg = cfgmod.load(ServeConfig, args.config, args.set)
+    if args.localize:
+        serve_cfg.localize.mode = args.localize
+    return serve_cfg
+
+
+def serve(controller: Any, args: argparse.Namespace, ready: dict[str, Any]) -> int:
+    """Serve ``controller`` (a :class:`policy_server.controller.NavigationController`) on the feed
+    and Zenoh session ``args`` name (the flags of ``hddpg serve`` but the bundle's) until SIGINT or
+    SIGTERM; with ``args.json`` a JSON ready line (``ready`` added to it) and the final status."""
+    import json
+
+    from hddpg.zenoh_link import config_from_args, open_session
+    from policy_server.feeds import make_feed
+    from policy_server.server import PolicyServer
+
+    serve_cfg = controller.config
     if args.twist_stamped:
         serve_cfg.cmd_type = "twist_stamped"
     feed = make_feed(args.feed, args.namespace, args.domain, stamped=serve_cfg.cmd_type == "twist_stamped",
@@ -97,11 +119,10 @@ def run(args: argparse.Namespace) -> int:
     try:
         server = PolicyServer(session, controller, feed)
         try:
-            ready = {"event": "ready", "bundle": str(bundle.path), "feed": feed.kind, "scan": feed.scan,
-                     "odom": feed.odom, "cmd_vel": feed.cmd_vel, "status": feed.status,
-                     "goal": list(args.goal) if args.goal else None}
+            line = {"event": "ready", **ready, "feed": feed.kind, "scan": feed.scan, "odom": feed.odom,
+                    "cmd_vel": feed.cmd_vel, "status": feed.status, "goal": list(args.goal) if args.goal else None}
             if args.json:
-                print(json.dumps(ready), flush=True)
+                print(json.dumps(line), flush=True)
             log.info("ready: %s feed, scan %s -> cmd_vel %s, goal %s", feed.kind, feed.scan,
                      feed.cmd_vel, args.goal)
             server.run(stop)

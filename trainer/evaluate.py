@@ -12,6 +12,8 @@ embedded sim (the realism model, noise); the result names them.
 
 from __future__ import annotations
 
+import copy
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -29,7 +31,10 @@ from trainer.env import COLLISION, GOAL, TIMEOUT, Frame, MazeNavEnv
 from trainer.agent import Agent, make_agent
 from trainer.collect import Collector, Episode
 from trainer.episode_draw import PAIR_STEPS
+from trainer.nav_metrics import add_shortest_paths, navigation, per_world
 from trainer.runner import make_envs
+from trainer.served_policy import Served, ServedPolicy, bundle_server
+from trainer.world_source import bridge_spec
 
 
 class Policy(Protocol):
@@ -106,30 +111,41 @@ def as_pairs(cfg: TrainConfig, pair_cells: int | None) -> None:
     cfg.run.worlds = []  # over the sim's own world, never a training's schedule of worlds (run.worlds)
 
 
-def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, episodes: int | None = None,
-             seed: int | None = None, envs: int = 1, connect: list[str] | None = None,
+def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, served: Served | None = None,
+             episodes: int | None = None, seed: int | None = None, envs: int = 1, connect: list[str] | None = None,
              listen: list[str] | None = None, scenario: int | None = None, max_steps: int | None = None,
              plot: Path | None = None, gif: Path | None = None, quiet: bool = False,
              sim_config: list[Path] | None = None, sim_set: list[str] | None = None, pairs: int | None = None,
-             pair_cells: int | None = None, serve_set: list[str] | None = None) -> dict[str, Any]:
-    """Run the deterministic policy of a ``checkpoint`` (from this process) or of a ``bundle``
-    (served by ``hddpg serve`` processes) for ``episodes`` episodes; the metrics (a progress bar
-    on stderr unless ``quiet``), with ``plot`` a PNG of every episode's path and the subgoals on
-    the maze, with ``gif`` an animated GIF of the first episode. ``pairs`` N evaluates N seeded
-    random start/goal pairs over the maze instead (:mod:`trainer.episode_draw`), each at most
-    ``max_steps`` (default :data:`PAIR_STEPS`) long, with ``pair_cells`` K goals at most K cell moves
-    from their start. ``serve_set`` overrides the servers' config
-    (``KEY=VALUE``, a bundle only)."""
-    if (checkpoint is None) == (bundle is None):
-        raise ConfigError("evaluate takes exactly one of a checkpoint and a bundle")
-    serve_set = served_overrides(serve_set, bundle)
+             pair_cells: int | None = None, serve_set: list[str] | None = None,
+             world: str | None = None, namespace: str | None = None, progress: tqdm | None = None) -> dict[str, Any]:
+    """Run the deterministic policy of a ``checkpoint`` (from this process), of a ``bundle``
+    (served by ``hddpg serve`` processes) or of another ``served`` policy (its own server
+    processes) for ``episodes`` episodes; the metrics (a progress bar on stderr unless ``quiet``),
+    with ``plot`` a PNG of every episode's path and the subgoals on the maze, with ``gif`` an
+    animated GIF of the first episode. ``pairs`` N evaluates N seeded random start/goal pairs over
+    the world instead (:mod:`trainer.episode_draw`), each at most ``max_steps`` (default
+    :data:`PAIR_STEPS`) long, with ``pair_cells`` K goals at most K cell moves from their start.
+    ``progress`` is a bar to advance per episode in place of the evaluation's own. ``world`` names
+    the embedded sim's world (:func:`trainer.world_source.bridge_spec`; default the
+    policy's own), ``namespace`` the sim's key namespace (default ``bridge.namespace``). ``serve_set``
+    overrides the servers' config (``KEY=VALUE``, a served policy only)."""
+    if sum(x is not None for x in (checkpoint, bundle, served)) != 1:
+        raise ConfigError("evaluate takes exactly one of a checkpoint, a bundle and a served policy")
+    if bundle is not None:
+        served = Served(str(bundle), bundle_config(bundle), bundle_server(bundle), bundle=True)
+    serve_set = served_overrides(serve_set, served)
     sim_args = embedded_sim_args(sim_config or [], sim_set or [], connect or listen)
     if checkpoint is not None:
         agent, cfg = load_agent(checkpoint, envs)
         source = {"checkpoint": str(checkpoint)}
     else:
-        cfg = bundle_config(bundle)  # type: ignore[arg-type]
-        source = {"bundle": str(bundle)}
+        assert served is not None
+        cfg = copy.deepcopy(served.cfg)
+        source = {"bundle" if served.bundle else "policy": served.name}
+    if world is not None:
+        cfg.bridge.maze, cfg.bridge.world = bridge_spec(world)
+    if namespace is not None:
+        cfg.bridge.namespace = namespace
     if scenario is not None:
         cfg.run.scenario = scenario
     if pair_cells is not None and (pairs is None or pair_cells < 1):
@@ -152,13 +168,13 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
         if checkpoint is not None:
             policy: Policy = CheckpointPolicy(agent)
         else:
-            from trainer.served_policy import ServedPolicy
-
             endpoints = [bridges.proc.endpoint] if bridges.proc else (bridges.connect or bridges.listen)
-            policy = ServedPolicy(bundle, bridges.session, run_envs, endpoints,  # type: ignore[arg-type]
+            policy = ServedPolicy(served.launch, bridges.session, run_envs, endpoints,  # type: ignore[arg-type]
                                   serve_set=serve_set)
         try:
-            with tqdm(total=episodes, disable=quiet, unit="ep", desc="evaluate", dynamic_ncols=True) as bar:
+            own = tqdm(total=episodes, disable=quiet, unit="ep", desc="evaluate", dynamic_ncols=True) \
+                if progress is None else nullcontext(progress)
+            with own as bar:
                 records = run_episodes(policy, run_envs, episodes, seed, bar)  # type: ignore[arg-type]
         finally:
             policy.close()
@@ -166,6 +182,7 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
         bridges.close()
     where = ({"pairs": len(records), **({"pair_cells": pair_cells} if pair_cells else {})} if pairs is not None
              else {"scenario": cfg.run.scenario})
+    add_shortest_paths(records, cfg)
     result = summarise(records, **source, seed=seed, algo=cfg.run.algo, **where)
     if sim_args:
         result["sim_config"] = [str(f) for f in sim_config or []]
@@ -176,7 +193,7 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
         from trainer.plot import plot_paths
         from trainer.world_source import training_world
 
-        what = f"{source.get('checkpoint') or source['bundle']}: eval_sr {result['eval_sr']:.2f} over {len(records)}"
+        what = f"{next(iter(source.values()))}: eval_sr {result['eval_sr']:.2f} over {len(records)}"
         world = training_world(cfg)
         result["plot"] = str(plot_paths(world.maze or world, records, plot, title=what))
     if gif is not None:
@@ -184,7 +201,7 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
         from sim_bridge.maze import load_maze
 
         first = records[0]
-        what = f"{source.get('checkpoint') or source['bundle']}: episode seed {first['seed']}, {first['event']}"
+        what = f"{next(iter(source.values()))}: episode seed {first['seed']}, {first['event']}"
         result["gif"] = str(animate_episode(load_maze(cfg.bridge.maze), first["points"], first["yaws"], gif,
                                             subgoals=first["subgoals"], title=what))
     return result
@@ -205,11 +222,12 @@ def embedded_sim_args(files: list[Path], overrides: list[str], elsewhere: list[s
     return (*(a for f in files for a in ("--config", str(f))), *(a for o in overrides for a in ("--set", o)))
 
 
-def served_overrides(overrides: list[str] | None, bundle: Path | None) -> tuple[str, ...]:
-    """The servers' ``--set`` overrides, checked here first (a ConfigError naming the key)."""
+def served_overrides(overrides: list[str] | None, served: object | None) -> tuple[str, ...]:
+    """The servers' ``--set`` overrides, checked here first (a ConfigError naming the key);
+    ``served`` is the bundle or served policy they are for (None: none is served)."""
     if not overrides:
         return ()
-    if bundle is None:
+    if served is None:
         raise ConfigError("--serve-set configures the servers of a served bundle: give --bundle DIR")
     from hddpg import config as cfg
     from policy_server.config import ServeConfig
@@ -244,19 +262,24 @@ def run_episodes(policy: Policy, envs: list[MazeNavEnv], episodes: int, seed: in
 
 
 def summarise(records: list[dict[str, Any]], **extra: Any) -> dict[str, Any]:
-    """Metrics of evaluation episodes. Over all their steps: the mean measured forward speed and,
-    where this process commanded the robot (a checkpoint; a served bundle's commands are the
-    server's), the mean forward speed asked for and the share of commands the collision guard
-    capped."""
+    """Metrics of evaluation episodes: success, AS, SPL, collisions, time-outs, lengths and the
+    time to the goal over all of them and per world (:mod:`trainer.nav_metrics`; SPL where the
+    records carry their shortest paths, :func:`trainer.nav_metrics.add_shortest_paths`). Over all
+    their steps: the mean measured forward speed and, where this process commanded the robot (a
+    checkpoint; a served bundle's commands are the server's), the mean forward speed asked for and
+    the share of commands the collision guard capped."""
     n = len(records)
     success = [r for r in records if r["event"] == GOAL]
     drives = [r["drive"] for r in records]
     commands = sum(d.commands for d in drives)
+    overall = navigation(records)
     return {
         **extra,
         "episodes": n,
         "eval_sr": len(success) / n,
         "as": float(np.mean([r["score"] for r in records])),
+        "spl": overall["spl"],
+        "time_to_goal_s": overall["time_to_goal_s"],
         "mean_episode_length": float(np.mean([r["steps"] for r in records])),
         "mean_success_length": float(np.mean([r["steps"] for r in success])) if success else None,
         "mean_path_length": float(np.mean([r["path"] for r in success])) if success else None,
@@ -265,4 +288,5 @@ def summarise(records: list[dict[str, Any]], **extra: Any) -> dict[str, Any]:
         "mean_speed": sum(d.speed for d in drives) / max(sum(d.steps for d in drives), 1),
         "mean_asked_speed": sum(d.asked for d in drives) / commands if commands else None,
         "guard_capped": sum(d.capped for d in drives) / commands if commands else None,
+        "worlds": per_world(records),
     }

@@ -22,7 +22,10 @@ turn from the maze's start, each next one sent once the server gives the current
 the path and the goals; hddpg bench tour runs many tours).
 --pairs N: anywhere in the maze instead of the scenario: N seeded pairs, each from a random free
 cell with a random yaw to another random free cell, at most 1000 steps (--max-steps); --plot
-marks each pair's start and goal in its outcome's colour.
+marks each pair's start and goal in its outcome's colour; --world runs the sim and draws the pairs
+in another world (a generated one, a map, a maze). Besides eval_sr, every evaluation reports SPL
+(success weighted by the shortest path on the inflated grid over the path driven) and the time to
+the goal, and, without --json, a table of them per world.
 --sim-config FILE / --set KEY=VALUE: the embedded sim's configuration, for instance the
 realistic TurtleBot3 (sim_bridge/configs/realistic.yaml); the result names them.
 
@@ -76,6 +79,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--pair-cells", type=int, metavar="K",
                         help="with --pairs: goals at most K cell moves from their start along the maze's shortest "
                              "path (default: anywhere)")
+    parser.add_argument("--world", metavar="NAME",
+                        help="the embedded sim's world, where --pairs are drawn: random:SEED[:KIND], a map or world "
+                             "file, or a maze name such as paper (default: the policy's own)")
     parser.add_argument("--max-steps", type=int, help="steps per episode (default: the scenario's)")
     parser.add_argument("--envs", type=int, default=1, help="environments evaluated at once")
     parser.add_argument("--sim-config", action="append", default=[], type=Path, metavar="FILE",
@@ -94,6 +100,9 @@ def run(args: argparse.Namespace) -> int:
     """Run ``hddpg evaluate``."""
     from hddpg.errors import ConfigError
 
+    if args.world is not None and (args.recording is not None or args.tour is not None):
+        raise ConfigError("--world names the sim's world of an evaluation in the sim (episodes or --pairs); "
+                          "not with --recording or --tour")
     if args.recording is not None:
         from policy_server.offline import evaluate_recording
 
@@ -132,6 +141,9 @@ def run(args: argparse.Namespace) -> int:
                       envs=args.envs, connect=args.connect, listen=args.listen, scenario=args.scenario,
                       max_steps=args.max_steps, plot=args.plot, gif=args.gif, quiet=args.quiet,
                       sim_config=args.sim_config, sim_set=args.sim_set, pairs=args.pairs, pair_cells=args.pair_cells,
-                      serve_set=args.serve_set)
-    emit(result, args.json)
+                      serve_set=args.serve_set, world=args.world,
+                      namespace=args.namespace)
+    from trainer.nav_metrics import emit_with_table, world_rows
+
+    emit_with_table(result, args.json, world_rows(result["worlds"]))
     return 0

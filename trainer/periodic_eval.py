@@ -6,8 +6,9 @@ finish, then runs ``run.eval_episodes`` deterministic episodes of the task the t
 same seeded ones each time: the scenario from the jittered start (``eval.*``), or with
 ``run.anywhere`` seeded start/goal pairs over the whole maze (whatever bound a curriculum is at),
 dealt over ``run.eval_worlds`` in turn when the run names held-out worlds.
-Each evaluation is a line of ``evaluations.jsonl``; the best one (eval_sr, then the fewest
-collisions, then AS: a deployment cannot accept a policy that touches walls) is kept as
+Each evaluation is a line of ``evaluations.jsonl`` (success, AS, SPL, collisions, time-outs and
+the time to the goal, overall and per world: :mod:`trainer.nav_metrics`); the best one (eval_sr,
+then the fewest collisions, then AS: a deployment cannot accept a policy that touches walls) is kept as
 ``best.pt`` beside the last ``checkpoint.pt``, with ``best.json``. ``hddpg export --checkpoint``
 takes either.
 """
@@ -27,6 +28,7 @@ from trainer.agent import Agent
 from trainer.config import TrainConfig
 from trainer.env import MazeNavEnv
 from trainer.episode_draw import PAIR_STEPS
+from trainer.nav_metrics import add_shortest_paths
 from trainer.world_schedule import evaluation_draw
 
 BEST, BEST_JSON, EVALUATIONS = "best.pt", "best.json", "evaluations.jsonl"
@@ -72,12 +74,10 @@ class PeriodicEvaluation:
         began = time.monotonic()
         with tqdm(total=self.episodes, disable=True) as bar:
             records = run_episodes(CheckpointPolicy(agent), envs, self.episodes, ec.seed, bar)
+        add_shortest_paths(records, self.cfg)
         result = {"episode": episodes, "total_steps": steps,
                   **summarise(records, task="pairs" if self.cfg.run.anywhere else f"scenario {self.cfg.run.scenario}"),
                   "seconds": round(time.monotonic() - began, 1)}
-        if self.cfg.run.eval_worlds:
-            result["worlds"] = {w: summarise([r for r in records if r["world"] == w])
-                                for w in self.cfg.run.eval_worlds if any(r["world"] == w for r in records)}
         if self.best is None or rank(result) > rank(self.best):
             self.best = result
             save_best(self.out / BEST)

@@ -1,5 +1,6 @@
 """A policy bundle evaluated the way it ships: ``hddpg serve --bundle B``, one process per
-environment, driving the lockstep sim over Zenoh by itself.
+environment, driving the lockstep sim over Zenoh by itself (or another server that takes the same
+inputs, such as the benchmarks' classical reference, :mod:`benches.classical`).
 
 Per episode the evaluation resets the sim (seeded, as for a checkpoint) and then sends the goal
 on ``<ns>/goal_pose`` (PoseStamped, frame ``map``: the sim's world, where its goals lie; the
@@ -14,17 +15,20 @@ import json
 import tempfile
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import zenoh
 
 from hddpg import keys
+from hddpg.child import ChildCommand
 from hddpg.errors import HddpgError
 from hddpg.messages import GoalState, decode_goal, decode_goal_status, encode_goal
 from hddpg.zenoh_link import declare_latched_subscriber
 from hddpg.sim_link import LinkTimeout
 from policy_server.process import ServerProcess
+from trainer.config import TrainConfig
 from trainer.env import Frame, MazeNavEnv
 
 
@@ -32,19 +36,42 @@ class ServerError(HddpgError):
     """A policy server does not drive the sim; the message carries its log."""
 
 
-class ServedPolicy:
-    """The episode loop's policy for a bundle: servers in child processes act, this only sends
-    each episode's goal."""
+Launcher = Callable[[str, list[str], tuple[str, ...], Path], ChildCommand]
+"""Makes, without starting it, the child process of one server: from its namespace, the Zenoh
+endpoints it connects to, its extra flags and the file its log goes to."""
 
-    def __init__(self, bundle: Path, session: zenoh.Session, envs: list[MazeNavEnv], endpoints: list[str],
+
+def bundle_server(bundle: Path) -> Launcher:
+    """``hddpg serve --bundle B``: a bundle served the way it ships."""
+    return lambda ns, endpoints, extra, log: ServerProcess(bundle, namespace=ns, connect=endpoints,
+                                                           extra_args=extra, log_path=log)
+
+
+@dataclass(frozen=True)
+class Served:
+    """A policy served by processes of its own: its name in results, the training config its
+    evaluation draws, measures and scores by, how to start one of its servers, and whether it is a
+    bundle (named ``bundle`` in results) or another server (named ``policy``)."""
+
+    name: str
+    cfg: TrainConfig
+    launch: Launcher
+    bundle: bool = False
+
+
+class ServedPolicy:
+    """The episode loop's policy for a served policy: servers in child processes act, this only
+    sends each episode's goal."""
+
+    def __init__(self, launch: Launcher, session: zenoh.Session, envs: list[MazeNavEnv], endpoints: list[str],
                  *, timeout: float = 60.0, serve_set: tuple[str, ...] = ()) -> None:
-        """Start one server per environment (``serve_set``: their ``--set KEY=VALUE`` overrides)
-        and wait until each drives its sim."""
+        """Start one server per environment (``launch``: a bundle's, :func:`bundle_server`, or a
+        benchmark's reference; ``serve_set``: their ``--set KEY=VALUE`` overrides) and wait until
+        each drives its sim."""
         self._logs: tempfile.TemporaryDirectory[str] | None = tempfile.TemporaryDirectory(prefix="hddpg-serve-")
         names = [env.link.namespace for env in envs]
         extra = tuple(a for kv in serve_set for a in ("--set", kv))
-        self.servers = [ServerProcess(bundle, namespace=ns, connect=endpoints, extra_args=extra,
-                                      log_path=Path(self._logs.name) / f"serve-{i}.log")
+        self.servers = [launch(ns, list(endpoints), extra, Path(self._logs.name) / f"serve-{i}.log")
                         for i, ns in enumerate(names)]
         self._goals = [session.declare_publisher(keys.join(ns, "goal_pose")) for ns in names]
         self._subgoals: list[tuple[float, float] | None] = [None] * len(names)
@@ -94,7 +121,7 @@ class ServedPolicy:
                 except LinkTimeout:
                     pass
                 if time.monotonic() > deadline:
-                    raise ServerError(f"hddpg serve on {link.namespace} does not drive the sim (or its "
+                    raise ServerError(f"{self.servers[slot].name} on {link.namespace} does not drive the sim (or its "
                                       f"{keys.POLICY_MARKERS} do not reach this process): "
                                       f"{self.servers[slot].log_tail()}")
         finally:

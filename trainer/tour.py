@@ -10,6 +10,11 @@ of it on ``policy/goal_status``. The next goal is sent once the server has given
 - ``no_outcome``: the server said nothing within the bench's limit for the goal, which scales
   with the goal's geodesic distance (``limit_s + per_metre_s`` per metre): the failure a
   deployment cannot accept.
+
+Each goal also counts as an episode of the navigation metrics (:mod:`trainer.nav_metrics`) from
+where the robot stood when the goal was sent: reached a success, a collision a collision,
+``no_outcome`` a time-out; its SPL measures the path driven to it against the inflated grid's
+geodesic from there.
 """
 
 from __future__ import annotations
@@ -18,7 +23,7 @@ import math
 import os
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from tqdm import tqdm
@@ -29,20 +34,23 @@ from hddpg.task import TaskSpec, distance
 from sim_bridge.maze import Maze, load_maze
 from sim_bridge.render import draw_maze
 from trainer.bridges import Bridges
-from trainer.env import COLLISION, MazeNavEnv
+from trainer.env import COLLISION, GOAL, TIMEOUT, MazeNavEnv
 from trainer.episode_draw import MazeDraw
 from trainer.evaluate import bundle_config, served_overrides
 from trainer.geodesic import MazeGeodesic
+from trainer.nav_metrics import STEP_SECONDS, navigation, shortest_path, world_name
 from trainer.plot import OUTCOME_COLOURS
 from trainer.runner import make_envs
-from trainer.served_policy import ServedPolicy
+from trainer.served_policy import ServedPolicy, bundle_server
 
 REACHED, SHORT, ABORTED, COLLIDED, NO_OUTCOME, NOT_TRIED = (
     "reached", "stopped_short", "aborted", "collision", "no_outcome", "not_tried")
 OUTCOMES = (REACHED, SHORT, ABORTED, COLLIDED, NO_OUTCOME, NOT_TRIED)
 LIMIT_S, PER_METRE_S = 60.0, 4.0 / 0.22
 """The bench's time for a goal: a minute plus four times the geodesic distance at full speed."""
-PERIOD = 0.2
+Point = tuple[float, float]
+EVENTS = {REACHED: GOAL, COLLIDED: COLLISION, NO_OUTCOME: TIMEOUT}
+"""The episode event each tour outcome counts as in the navigation metrics (any other: a failure)."""
 
 
 def goal_limits(maze: Maze, start: tuple[float, float], goals: list[tuple[float, float]]) -> list[tuple[float, int]]:
@@ -50,7 +58,18 @@ def goal_limits(maze: Maze, start: tuple[float, float], goals: list[tuple[float,
     geodesic = MazeGeodesic(maze)
     points = np.array([start, *goals[:-1]], dtype=np.float64)
     d = geodesic(points, np.array(goals, dtype=np.float64))
-    return [(float(m), int(math.ceil((LIMIT_S + PER_METRE_S * float(m)) / PERIOD))) for m in d]
+    return [(float(m), int(math.ceil((LIMIT_S + PER_METRE_S * float(m)) / STEP_SECONDS))) for m in d]
+
+
+def path_length(points: list[Point]) -> float:
+    """The length (m) of a polyline."""
+    return sum(math.dist(a, b) for a, b in zip(points, points[1:]))
+
+
+def navigation_records(goals: list[dict[str, Any]], world: str) -> list[dict[str, Any]]:
+    """A tour's tried goals as episode records of ``world`` for :mod:`trainer.nav_metrics`."""
+    return [{"event": EVENTS.get(g["outcome"], g["outcome"]), "steps": g["steps"], "path": g["path"],
+             "shortest": g["shortest"], "world": world} for g in goals if g["outcome"] != NOT_TRIED]
 
 
 def _latest_number(policy: ServedPolicy) -> int:
@@ -59,9 +78,11 @@ def _latest_number(policy: ServedPolicy) -> int:
 
 
 def run_tour(policy: ServedPolicy, env: MazeNavEnv, maze: Maze, goals: list[tuple[float, float]], *, seed: int,
-             task: TaskSpec, bar: tqdm, max_steps: int | None = None) -> dict[str, Any]:
+             task: TaskSpec, bar: tqdm, shortest: Callable[[Point, Point], float],
+             max_steps: int | None = None) -> dict[str, Any]:
     """Drive the tour of ``goals`` (each given at most ``max_steps`` when set); each goal's outcome,
-    the path and the counts."""
+    the path driven to it from where the robot stood when it was sent and that way's ``shortest``
+    path, the whole path and the counts."""
     limits = [(m, min(s, max_steps) if max_steps else s) for m, s in goal_limits(maze, maze.start[:2], goals)]
     env.goal = goals[0]
     frame = env.reset_frame(seed=seed, options={"goal": None, "max_steps": sum(s for _, s in limits) + 10})
@@ -72,7 +93,7 @@ def run_tour(policy: ServedPolicy, env: MazeNavEnv, maze: Maze, goals: list[tupl
     before = dict(policy.statuses[0].get("recovery") or {})
     policy.start(0, frame)
     outcomes: list[dict[str, Any]] = []
-    points, steps, ended = [(frame.odom.x, frame.odom.y)], 0, False
+    points, steps, ended, sent_at = [(frame.odom.x, frame.odom.y)], 0, False, 0
     while len(outcomes) < len(goals) and not ended:
         step = env.receive_step()
         steps += 1
@@ -91,23 +112,24 @@ def run_tour(policy: ServedPolicy, env: MazeNavEnv, maze: Maze, goals: list[tupl
         else:
             continue
         geodesic, _ = limits[len(outcomes)]
-        record = {"goal": list(goal), "outcome": outcome, "steps": steps, "seconds": round(steps * PERIOD, 1),
-                  "geodesic": round(geodesic, 2)}
+        way = points[sent_at:]
+        record = {"goal": list(goal), "outcome": outcome, "steps": steps, "seconds": round(steps * STEP_SECONDS, 1),
+                  "geodesic": round(geodesic, 2), "path": round(path_length(way), 3),
+                  "shortest": round(shortest(way[0], goal), 3)}
         if outcome == ABORTED:
             record["reason"] = _reason(policy, number)
         outcomes.append(record)
         bar.update(1)
-        steps = 0
+        steps, sent_at = 0, len(points) - 1
         if len(outcomes) < len(goals) and not ended:
             env.goal = goals[len(outcomes)]
             number += 1
             policy.send_goal(0, env.goal)
     outcomes += [{"goal": list(g), "outcome": NOT_TRIED, "steps": 0} for g in goals[len(outcomes):]]
     counts = {k: sum(o["outcome"] == k for o in outcomes) for k in OUTCOMES}
-    path = sum(math.dist(a, b) for a, b in zip(points, points[1:]))
     after = _settled_status(policy).get("recovery") or {}
     kinds = {k: n - (before.get("by_kind") or {}).get(k, 0) for k, n in (after.get("by_kind") or {}).items()}
-    return {"tour": len(goals), **counts, "goals": outcomes, "path_length": round(path, 3),
+    return {"tour": len(goals), **counts, "goals": outcomes, "path_length": round(path_length(points), 3),
             "recoveries": after.get("total", 0) - before.get("total", 0),
             "recovery_seconds": round(after.get("seconds", 0.0) - before.get("seconds", 0.0), 1),
             "guided_seconds": round(after.get("guided_seconds", 0.0) - before.get("guided_seconds", 0.0), 1),
@@ -144,6 +166,8 @@ class TourRunner:
         cfg = bundle_config(bundle)
         cfg.run.anywhere, cfg.realism.randomize = False, False
         self.bundle = bundle
+        self.cfg = cfg
+        self.world = world_name(cfg, "")
         self.task = cfg.task_spec()
         self.maze = load_maze(cfg.bridge.maze)
         self.bridges = Bridges(cfg, n_envs=1, connect=connect or [], listen=listen or [], sim_args=sim_args)
@@ -151,7 +175,7 @@ class TourRunner:
             self.envs = make_envs(cfg, self.bridges.open(), jitter=(cfg.eval.jitter_xy, cfg.eval.jitter_yaw),
                                   max_steps=None)
             endpoints = [self.bridges.proc.endpoint] if self.bridges.proc else (self.bridges.connect or self.bridges.listen)
-            self.policy = ServedPolicy(bundle, self.bridges.session, self.envs, endpoints,  # type: ignore[arg-type]
+            self.policy = ServedPolicy(bundle_server(bundle), self.bridges.session, self.envs, endpoints,  # type: ignore[arg-type]
                                        serve_set=serve_args)
         except BaseException:
             self.bridges.close()
@@ -164,9 +188,11 @@ class TourRunner:
         goals = MazeDraw(self.maze).tour(seed, n, self.maze.start[:2])
         with tqdm(total=n, disable=quiet, unit="goal", desc=f"tour {seed}", dynamic_ncols=True, leave=False) as bar:
             result = run_tour(self.policy, self.envs[0], self.maze, goals, seed=seed, task=self.task, bar=bar,
-                              max_steps=max_steps)
+                              shortest=lambda a, b: shortest_path(self.cfg, self.world, a, b), max_steps=max_steps)
         points = result.pop("points")
-        result = {"seed": seed, **result}
+        metrics = navigation(navigation_records(result["goals"], self.world))
+        result = {"seed": seed, "world": self.world, **result, "spl": metrics["spl"],
+                  "time_to_goal_s": metrics["time_to_goal_s"]}
         if plot is not None:
             result["plot"] = str(_plot(self.maze, points, result, plot))
         return result

@@ -5,10 +5,11 @@ embedded sim is started in (:class:`sim_bridge.process.BridgeProcess` takes the 
 from __future__ import annotations
 
 from functools import lru_cache
+from pathlib import Path
 
 from hddpg.world import World
 from sim_bridge.free_space import FreeSpace
-from sim_bridge.worlds import sim_world
+from sim_bridge.worlds import RANDOM, sim_world
 from trainer.config import TrainConfig
 from trainer.grid_geodesic import GridGeodesic
 
@@ -18,6 +19,20 @@ def load_training_world(maze: str, world: str) -> World:
     """The world ``world`` names (a map, a world file or ``random:SEED[:KIND]``), else the maze
     ``maze``; a world without a start gets the one the sim draws for it (seed 0)."""
     return sim_world(maze=maze, world=world or None)
+
+
+def bridge_spec(name: str) -> tuple[str, str]:
+    """The (``bridge.maze``, ``bridge.world``) a world's name means: a generated world
+    (``random:SEED[:KIND]``) or a file (a map, a world or a maze file) is a world, anything else the
+    name of a maze (``paper``)."""
+    if name.startswith(RANDOM) or Path(name).is_file():
+        return "paper", name
+    return name, ""
+
+
+def named_world(name: str) -> World:
+    """The world ``name`` names (:func:`bridge_spec`)."""
+    return load_training_world(*bridge_spec(name))
 
 
 def training_world(cfg: TrainConfig) -> World:
