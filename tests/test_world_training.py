@@ -106,6 +106,18 @@ def test_the_same_draws_are_reachable_in_both_pictures():
         assert space.component(cell_pair["start"][:2]) == home == space.component(cell_pair["goal"])
 
 
+def test_a_world_draws_starts_the_chassis_fits_at_and_no_evaluation_jitter_moves_them():
+    """An evaluation's 0.1 m start jitter moved a drawn start into a wall (a run stopped on it)."""
+    from sim_bridge.simulator import MazeSim
+
+    world = load_training_world("paper", "random:3:hall")
+    draw, sim = WorldDraw(world), MazeSim(world)
+    for seed in range(300):
+        fields = draw.draw(10_000 + seed)
+        assert fields["jitter_xy"] == 0.0
+        assert not sim._pose_touches_wall(*fields["start"])
+
+
 def test_a_world_draw_keeps_its_bound_and_gives_steps_per_metre():
     world = load_training_world("paper", TB3)
     draw = WorldDraw(world, max_distance=2.0, steps_per_metre=60, max_steps=600)
@@ -136,12 +148,12 @@ def test_the_metre_curriculum_grows_and_resumes_and_refuses_a_cell_state():
 
 def test_the_cell_keys_stay_on_a_maze_and_are_refused_on_a_map():
     cfg = TrainConfig()
-    cfg.run.anywhere, cfg.run.anywhere_max_cells = True, 2
+    cfg.anywhere.enabled, cfg.anywhere.max_cells = True, 2
     assert isinstance(anywhere_draw(cfg), MazeDraw)          # the paper maze's configs and checkpoints
-    cfg.run.anywhere_max_distance = 2.0
+    cfg.anywhere.max_distance = 2.0
     with pytest.raises(ConfigError, match="counts cell moves"):
         anywhere_draw(cfg)
-    cfg.run.anywhere_max_cells = 0
+    cfg.anywhere.max_cells = 0
     assert isinstance(anywhere_draw(cfg), WorldDraw)         # metres on the maze too, when asked
     cfg.bridge.world = TB3
     assert isinstance(anywhere_draw(cfg), WorldDraw)

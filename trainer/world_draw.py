@@ -1,10 +1,10 @@
-"""Episodes anywhere in any world (``run.anywhere`` with ``run.anywhere_max_distance``, or on a
+"""Episodes anywhere in any world (``anywhere.enabled`` with ``anywhere.max_distance``, or on a
 world that is not a cell maze): starts and goals drawn over the free space where the robot fits
 with its margin (:class:`sim_bridge.free_space.FreeSpace`'s roomy cells, a point in the middle of
 one) in the region reachable from the world's start, bounded in metres of geodesic distance
 (:mod:`trainer.grid_geodesic`) instead of cell moves. The same protocol as :class:`MazeDraw`:
-seeded by the episode's seed, a fixed target or a share of named targets, a frontier share, steps
-for the pair's length, tours."""
+seeded by the episode's seed, a fixed target or a share of named targets, steps for the pair's
+length, tours."""
 
 from __future__ import annotations
 
@@ -31,12 +31,11 @@ class WorldDraw:
 
     def __init__(self, world: World, *, max_distance: float = 0.0, step: float = 1.0,
                  steps_per_metre: float = 0.0, max_steps: int = 0, target: tuple[float, float] | None = None,
-                 frontier: float = 0.0, named: float = 0.0) -> None:
+                 named: float = 0.0) -> None:
         """``max_distance``: goals at most this far (m) from the start (0: anywhere); ``step``: what
-        a curriculum grows the bound by, and the width of the frontier (the farthest ``step`` metres);
-        ``steps_per_metre``: each episode may take this many steps per metre of its pair, plus one
-        metre's worth, at most ``max_steps`` (0: the run's episode length); ``target``, ``frontier``
-        and ``named`` as :class:`trainer.episode_draw.MazeDraw` takes them."""
+        a curriculum grows the bound by; ``steps_per_metre``: each episode may take this many steps
+        per metre of its pair, plus one metre's worth, at most ``max_steps`` (0: the run's episode
+        length); ``target`` and ``named`` as :class:`trainer.episode_draw.MazeDraw` takes them."""
         if world.start is None:
             raise FreeSpaceError(f"world '{world.name}' has no start to draw the reachable free space from")
         self.world = world
@@ -52,7 +51,6 @@ class WorldDraw:
         self.steps_per_metre = steps_per_metre
         self.max_steps = max_steps
         self.target = target
-        self.frontier = frontier
         self.named = named
 
     def distances(self, point: tuple[float, float]) -> np.ndarray:
@@ -60,14 +58,11 @@ class WorldDraw:
         return self.geodesic.at_cells(point, self.cells)
 
     def _pick(self, rng: np.random.Generator, point: tuple[float, float]) -> tuple[float, float]:
-        """A point within the bound of ``point`` (at least :data:`MIN_DISTANCE` away when any is),
-        among the farthest ``step`` metres with probability ``frontier``."""
+        """A point within the bound of ``point`` (at least :data:`MIN_DISTANCE` away when any is)."""
         d = self.distances(point)
         ok = np.isfinite(d) & (d >= MIN_DISTANCE) & ((d <= self.bound) if self.bound else True)
         if not ok.any():
             ok = np.isfinite(d) & (d > 0) & (d <= max(self.bound, MIN_DISTANCE))
-        if self.frontier and rng.random() < self.frontier:
-            ok &= d >= d[ok].max() - self.step
         row, col = self.cells[np.flatnonzero(ok)[int(rng.integers(int(ok.sum())))]]
         return self.space.cell_point(rng, int(row), int(col))
 
@@ -82,7 +77,8 @@ class WorldDraw:
 
     def draw(self, seed: int | None) -> dict[str, Any]:
         """The reset fields ``start`` ([x, y, yaw]), ``goal`` ([x, y]) and, with steps per metre,
-        ``max_steps`` of an episode."""
+        ``max_steps`` of an episode; ``jitter_xy`` 0 over an evaluation's jitter (a start drawn
+        with :data:`sim_bridge.free_space.MARGIN` to spare, moved 0.1 m, may put the chassis into a wall)."""
         rng = np.random.default_rng(None if seed is None else [int(seed), 0x6D617A65])
         target = self.target if self.target is not None else named_target(self.world.targets, rng, self.named)
         if target is None:
@@ -91,7 +87,8 @@ class WorldDraw:
             goal = self._pick(rng, start)
         else:
             goal, start = (float(target[0]), float(target[1])), self._pick(rng, target)
-        out: dict[str, Any] = {"start": [*start, float(rng.uniform(-math.pi, math.pi))], "goal": list(goal)}
+        out: dict[str, Any] = {"start": [*start, float(rng.uniform(-math.pi, math.pi))], "goal": list(goal),
+                               "jitter_xy": 0.0}
         if self.steps_per_metre:
             metres = float(self.geodesic(np.array([start]), np.array(goal))[0])
             steps = int(math.ceil(self.steps_per_metre * (metres + 1.0)))
