@@ -17,14 +17,14 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
-## The main job: HDDPG on scenario 1 (the improved configuration) against its own embedded sim
-## bridge (an in-process Zenoh peer link, no router), then its deterministic evaluation.
-## Run again, it continues (or, when finished, only re-evaluates) the run in runs/hddpg_s1.
+## The main job: the S1 recipe (trainer/recipes/s1.yaml, models/hddpg_s1: HDDPG on scenario 1
+## with the improved configuration) against its own embedded sim bridge (a Zenoh peer link on
+## loopback, no router), then the deterministic evaluation of the checkpoint the recipe chose
+## (best.pt). Run again, it continues (or, when finished, only re-evaluates) runs/hddpg_s1.
 train: $(STAMP)
-	if [ -f runs/hddpg_s1/config.yaml ]; then $(BIN)/hddpg train --resume runs/hddpg_s1 $(ARGS); \
-	else $(BIN)/hddpg train --algo hddpg --scenario 1 --config trainer/configs/improved.yaml --seed 1 \
-		--out runs/hddpg_s1 $(ARGS); fi
-	$(BIN)/hddpg evaluate --checkpoint runs/hddpg_s1/trial_0/checkpoint.pt --episodes 100 --seed 1
+	if [ -f runs/hddpg_s1/recipe.yaml ]; then $(BIN)/hddpg train --resume runs/hddpg_s1 $(ARGS); \
+	else $(BIN)/hddpg train --recipe s1 --out runs/hddpg_s1 $(ARGS); fi
+	$(BIN)/hddpg evaluate --checkpoint runs/hddpg_s1/s1/trial_0/best.pt --episodes 100 --seed 1
 
 ## The whole test suite.
 test: $(STAMP)

@@ -36,6 +36,7 @@ from hddpg.task import TaskSpec, Workspace
 from policy_server import signing
 from policy_server.bundle import seal, sha256_of, sign
 from trainer.checkpoint import load_checkpoint
+from trainer.config_upgrade import upgrade
 from trainer.periodic_eval import BEST
 
 OPSET = 17
@@ -228,13 +229,13 @@ def model_card(bundle: Path, command: str = "", shown: Path | None = None) -> Pa
                  "the best of the run's periodic deterministic evaluations (`best.json`, `evaluations.jsonl` "
                  "beside it)" if Path(t.checkpoint).name == BEST else "the run's last"),
              "- config: the `training.config` section of `policy.yaml`"]
-    run = cfg["run"]
-    if run.get("anywhere"):
+    aw = upgrade(cfg).get("anywhere", {})
+    if aw.get("enabled"):
         lines.insert(-1, "- episodes from random free cells to " + (
-            "the scenario's target (a reverse curriculum, `run.anywhere_to_target`)" if run.get("anywhere_to_target")
-            else "random free cells (`run.anywhere`)") + (
-            f", first at most {run['anywhere_max_cells']} cell moves apart, growing"
-            if run.get("anywhere_grow") else ""))
+            "the scenario's target (a reverse curriculum, `anywhere.to_target`)" if aw.get("to_target")
+            else "random free cells (`anywhere.enabled`)") + (
+            f", first at most {aw['max_cells']} cell moves apart, growing"
+            if aw.get("grow") else ""))
     if command:
         lines += ["", "Reproduce:", "", "```sh", command, "```"]
     lines += ["", "## Evaluation", ""]

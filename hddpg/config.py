@@ -87,7 +87,12 @@ def _convert(key: str, value: Any, hint: Any, meta: typing.Mapping[str, Any]) ->
 
 
 def from_dict(cls: type[C], data: dict[str, Any], prefix: str = "") -> C:
-    """Build the dataclass ``cls`` from a mapping, validating every value and rejecting unknown keys."""
+    """Build the dataclass ``cls`` from a mapping, validating every value and rejecting unknown keys.
+    A class with an ``upgrade_tree(data) -> data`` static method reads mappings of its earlier
+    versions through it first (keys retired or moved)."""
+    upgrade = getattr(cls, "upgrade_tree", None)
+    if upgrade is not None:
+        data = upgrade(data)
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     unknown = sorted(set(data) - set(fields))
@@ -144,14 +149,20 @@ def read_stacked(path: str | Path, seen: tuple[Path, ...] = ()) -> dict[str, Any
     here = path.resolve()
     if here in seen:
         raise ConfigError(f"{path}: 'extends' comes back to this file ({' -> '.join(str(p) for p in seen)})")
-    data = read_yaml(path)
+    return with_extends(read_yaml(path), path.parent, source=str(path), seen=(*seen, here))
+
+
+def with_extends(data: dict[str, Any], folder: Path, *, source: str, seen: tuple[Path, ...] = ()) -> dict[str, Any]:
+    """A config mapping with the files its ``extends:`` names (relative to ``folder``) merged under
+    it, as :func:`read_stacked` reads a file's; ``source`` names the mapping in errors."""
+    data = dict(data)
     base = data.pop("extends", [])
     names = [base] if isinstance(base, str) else base
     if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
-        raise ConfigError(f"{path}: 'extends' must be a file name or a list of them, got {base!r}")
+        raise ConfigError(f"{source}: 'extends' must be a file name or a list of them, got {base!r}")
     tree: dict[str, Any] = {}
     for name in names:
-        tree = _merge(tree, read_stacked(path.parent / name, (*seen, here)))
+        tree = _merge(tree, read_stacked(folder / name, seen))
     return _merge(tree, data)
 
 

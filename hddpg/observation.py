@@ -40,14 +40,13 @@ class ObservationSpec:
     beam_tolerance: float = 1.5
     """A target angle with no beam within this many increments is a gap (reads as range_max)."""
     beam_mode: str = "nearest"
-    """``nearest``: the beam nearest each angle (the paper's 10 measurements); ``sector_min``:
-    the smallest range within half the spacing on either side of each angle, so that a thin wall
-    end between two measurement angles is not missed."""
+    """How a beam is picked for each angle: ``nearest``, the beam nearest it (the paper's 10
+    measurements; the one mode, named in manifests)."""
     beam_angles: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        if self.beam_mode not in ("nearest", "sector_min"):
-            raise ValueError(f"beam_mode must be 'nearest' or 'sector_min', got {self.beam_mode!r}")
+        if self.beam_mode != "nearest":
+            raise ValueError(f"beam_mode must be 'nearest', got {self.beam_mode!r}")
         angles = np.deg2rad(np.linspace(self.fov_min_deg, self.fov_max_deg, self.n_beams))
         object.__setattr__(self, "beam_angles", angles)
 
@@ -124,17 +123,6 @@ def _beam_indices(n: int, angle_min: float, increment: float, spec: ObservationS
     return idx, gap
 
 
-@lru_cache(maxsize=1024)
-def _sectors(n: int, angle_min: float, increment: float, spec: ObservationSpec) -> np.ndarray:
-    """(n_beams, n) mask of the scan's beams within half the spacing of each target angle."""
-    angles = angle_min + increment * np.arange(n, dtype=np.float64)
-    diff = np.abs((angles[None, :] - spec.beam_angles[:, None] + math.pi) % (2.0 * math.pi) - math.pi)
-    spacing = (spec.fov_max_deg - spec.fov_min_deg) / max(spec.n_beams - 1, 1)
-    mask = diff <= np.deg2rad(spacing) / 2.0
-    mask.setflags(write=False)
-    return mask
-
-
 def pick_beams(scan: Scan, spec: ObservationSpec) -> Beams:
     """The ``spec.n_beams`` ranges nearest to equidistant angles across the field of view.
 
@@ -158,11 +146,6 @@ def pick_beams(scan: Scan, spec: ObservationSpec) -> Beams:
     missing = ~np.isfinite(values) | (values <= 0.0)
     values[missing | gap] = spec.range_max
     np.minimum(values, spec.range_max, out=values)
-    if spec.beam_mode == "sector_min":
-        r = scan.ranges.astype(np.float64)
-        r[~np.isfinite(r) | (r <= 0.0)] = spec.range_max
-        sector = np.where(_sectors(n, float(scan.angle_min), float(increment), spec), r[None, :], np.inf).min(axis=1)
-        values = np.minimum(values, np.minimum(sector, spec.range_max))
     return Beams(ranges=values, missing=int(np.count_nonzero(missing & ~gap)), gaps=int(gap.sum()))
 
 

@@ -156,23 +156,6 @@ def euclidean(points: np.ndarray, goals: np.ndarray) -> np.ndarray:
     return np.hypot(d[:, 0], d[:, 1])
 
 
-def goal_shaping(weight: float, start: tuple[float, float], end: tuple[float, float],
-                 goal: tuple[float, float], measure: Measure | None = None) -> float:
-    """``weight`` times the decrease of the distance to ``goal`` from ``start`` to ``end``
-    (potential-based shaping, Ng et al. 1999: it guides exploration without changing the optimal
-    policy), measured by ``measure``."""
-    if weight == 0.0:
-        return 0.0
-    return float(goal_shapings(weight, np.array([start]), np.array([end]), np.array([goal]), measure)[0])
-
-
-def goal_shapings(weight: float, start: np.ndarray, end: np.ndarray, goal: np.ndarray,
-                  measure: Measure | None = None) -> np.ndarray:
-    """:func:`goal_shaping` for arrays of (x, y) rows."""
-    m = measure or euclidean
-    return weight * (m(start, goal) - m(end, goal))
-
-
 def subgoal_due(subgoal: tuple[float, float] | None, steps_on_subgoal: int, x: float, y: float,
                 spec: TaskSpec) -> bool:
     """Whether the high level chooses a new subgoal at (x, y): at the start (no subgoal yet), when

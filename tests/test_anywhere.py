@@ -39,14 +39,14 @@ def test_draws_are_seeded_reachable_and_within_the_cell_limit():
 
 @pytest.mark.parametrize("algo", ["hddpg", "ddpg", "d4pg"])
 def test_training_anywhere_on_a_maze_of_ones_own(tmp_path: Path, algo: str):
-    """run.anywhere draws starts and goals over a small maze of one's own, for HDDPG and the
+    """anywhere.enabled draws starts and goals over a small maze of one's own, for HDDPG and the
     baselines alike."""
     maze_file = tmp_path / "own.yaml"
     maze_file.write_text(SMALL)
     maze = parse_maze(SMALL)
     out = tmp_path / "run"
     r = subprocess.run([sys.executable, "-m", "hddpg", "train", "--algo", algo, "--episodes", "6",
-                        "--max-steps", "40", "--set", f"bridge.maze={maze_file}", "--set", "run.anywhere=true",
+                        "--max-steps", "40", "--set", f"bridge.maze={maze_file}", "--set", "anywhere.enabled=true",
                         "--set", "learn.batch_size=16", "--out", str(out), "--quiet", "--json"],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]

@@ -39,7 +39,7 @@ def test_the_shipped_manifest_reads_as_the_server_needs_it():
 
 def test_a_manifest_survives_writing_and_reading(tmp_path: Path):
     m = replace(Manifest.read(SHIPPED), observation=ObservationSpec(n_beams=10, fov_min_deg=-80.0, fov_max_deg=80.0,
-                                                                     beam_mode="sector_min", beam_tolerance=2.0))
+                                                                     beam_tolerance=2.0))
     assert Manifest.read(m.write(tmp_path).parent) == m
     low = yaml.safe_load((tmp_path / MANIFEST).read_text())["observation"]["low"]
     assert low["layout"] == list(m.observation.low_columns) and len(low["layout"]) == 16

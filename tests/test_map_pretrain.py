@@ -102,7 +102,7 @@ def test_a_run_pretrains_once_and_a_resumed_run_does_not_again(tmp_path: Path):
 
 def test_a_share_of_the_imagined_goals_are_the_mazes_named_targets():
     agent = _agent(map_pretrain=1, map_pretrain_transitions=1000)
-    agent.cfg.run.anywhere_targets = 0.5
+    agent.cfg.anywhere.targets = 0.5
     pretrain_on_map(agent, _Stop(), quiet=True)
     goals = agent.high_buffer.data["state"][:len(agent.high_buffer), 2:4]
     named = np.array([v for v in MAZE.targets.values()], dtype=np.float32)

@@ -1,6 +1,6 @@
 """Means for the far targets and the maze-wide policy: the geodesic goal distance the training
 rewards may measure (``learn.goal_distance``) and the growing cell curriculum
-(``run.anywhere_grow``)."""
+(``anywhere.grow``)."""
 
 from __future__ import annotations
 
@@ -10,9 +10,8 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
 
-from hddpg.task import euclidean, goal_shapings
+from hddpg.task import euclidean
 from sim_bridge.maze import load_maze
 from test_maze import SMALL
 from trainer.checkpoint import read_episodes
@@ -52,14 +51,6 @@ def test_the_geodesic_distance_changes_little_step_by_step():
     assert np.all(excess <= 0.2 + 1e-9) and np.mean(excess > 1e-9) < 0.02
 
 
-def test_goal_shaping_measures_with_the_distance_it_is_given():
-    maze = load_maze("paper")
-    start, end, goal = np.array([[0.5, 0.5]]), np.array([[0.5, 1.5]]), np.array([[-2.5, 2.5]])
-    straight = goal_shapings(1.0, start, end, goal)
-    along_the_maze = goal_shapings(1.0, start, end, goal, MazeGeodesic(maze))
-    assert straight[0] > 0 and along_the_maze[0] != straight[0]
-
-
 def test_the_cell_curriculum_grows_on_success_and_resumes_where_it_was():
     draw = MazeDraw(load_maze("paper"), max_cells=2)
     cur = Curriculum(draw, threshold=0.5, window=4)
@@ -82,9 +73,9 @@ def test_training_with_the_curriculum_and_the_geodesic_reward(tmp_path: Path):
     out = tmp_path / "run"
     for algo in ("hddpg", "ddpg"):
         r = subprocess.run([sys.executable, "-m", "hddpg", "train", "--algo", algo, "--episodes", "4",
-                            "--max-steps", "30", "--set", f"bridge.maze={maze_file}", "--set", "run.anywhere=true",
-                            "--set", "run.anywhere_max_cells=1", "--set", "run.anywhere_grow=0.5",
-                            "--set", "run.anywhere_window=2", "--set", "learn.goal_distance=geodesic",
+                            "--max-steps", "30", "--set", f"bridge.maze={maze_file}", "--set", "anywhere.enabled=true",
+                            "--set", "anywhere.max_cells=1", "--set", "anywhere.grow=0.5",
+                            "--set", "anywhere.window=2", "--set", "learn.goal_distance=geodesic",
                             "--set", "learn.batch_size=16", "--out", str(out / algo), "--quiet", "--json"],
                            capture_output=True, text=True, timeout=300)
         assert r.returncode == 0, r.stderr[-2000:]
@@ -124,8 +115,8 @@ def test_a_reverse_curriculum_draws_starts_around_a_fixed_target():
 def test_training_toward_the_scenario_target_evaluates_the_scenario(tmp_path: Path):
     out = tmp_path / "run"
     r = subprocess.run([sys.executable, "-m", "hddpg", "train", "--algo", "hddpg", "--scenario", "2",
-                        "--episodes", "4", "--max-steps", "30", "--set", "run.anywhere=true",
-                        "--set", "run.anywhere_to_target=true", "--set", "run.anywhere_max_cells=2",
+                        "--episodes", "4", "--max-steps", "30", "--set", "anywhere.enabled=true",
+                        "--set", "anywhere.to_target=true", "--set", "anywhere.max_cells=2",
                         "--set", "run.eval_every=2", "--set", "run.eval_episodes=1",
                         "--set", "learn.batch_size=16", "--out", str(out), "--quiet", "--json"],
                        capture_output=True, text=True, timeout=300)
@@ -143,36 +134,17 @@ def test_training_toward_the_scenario_target_evaluates_the_scenario(tmp_path: Pa
                         "--card", "hddpg train ...", "--json"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     card = (tmp_path / "bundle" / "MODEL_CARD.md").read_text()
-    assert "to the scenario's target (a reverse curriculum, `run.anywhere_to_target`)" in card
+    assert "to the scenario's target (a reverse curriculum, `anywhere.to_target`)" in card
     assert "eval_sr 0.93 over 100 deterministic episodes of scenario 2" in card
     assert "served by `hddpg serve` against `hddpg sim`" in card
 
 
 def test_a_reverse_curriculum_without_draws_over_the_maze_is_refused(tmp_path: Path):
     r = subprocess.run([sys.executable, "-m", "hddpg", "train", "--scenario", "2", "--set",
-                        "run.anywhere_to_target=true", "--out", str(tmp_path / "run")],
+                        "anywhere.to_target=true", "--out", str(tmp_path / "run")],
                        capture_output=True, text=True, timeout=120)
-    assert r.returncode != 0 and "needs run.anywhere: true" in r.stderr
+    assert r.returncode != 0 and "needs anywhere.enabled: true" in r.stderr
     assert not (tmp_path / "run").exists()
-
-
-@pytest.mark.parametrize("to_target", [True, False])
-def test_the_frontier_share_draws_the_bounds_farthest_cells(to_target):
-    maze = load_maze("paper")
-    s3 = maze.targets["S3"]
-    target = s3 if to_target else None
-    plain, edge = (MazeDraw(maze, max_cells=6, target=target, frontier=f) for f in (0.0, 0.75))
-
-    def moves(p):
-        anchor = p["goal"] if to_target else p["start"][:2]
-        other = p["start"][:2] if to_target else p["goal"]
-        return int(maze.bfs(maze.cell_of(*anchor))[maze.cell_of(*other)])
-
-    near = [moves(plain.draw(seed)) for seed in range(400)]
-    far = [moves(edge.draw(seed)) for seed in range(400)]
-    assert max(near) == max(far) == 6 and min(far) >= 1
-    at_edge = [np.mean([m >= 5 for m in ms]) for ms in (near, far)]
-    assert at_edge[1] > at_edge[0] + 0.3  # about 0.75 + 0.25 * the uniform share
 
 
 def test_a_periodic_evaluation_draws_uniformly_whatever_the_training_draws():
@@ -180,10 +152,10 @@ def test_a_periodic_evaluation_draws_uniformly_whatever_the_training_draws():
     from trainer.periodic_eval import evaluation_config
 
     cfg = TrainConfig()
-    cfg.run.anywhere, cfg.run.anywhere_max_cells, cfg.run.anywhere_frontier = True, 3, 0.5
+    cfg.anywhere.enabled, cfg.anywhere.max_cells, cfg.anywhere.targets = True, 3, 0.5
     out = evaluation_config(cfg)
-    assert (out.run.anywhere, out.run.anywhere_max_cells, out.run.anywhere_frontier) == (True, 0, 0.0)
-    assert cfg.run.anywhere_frontier == 0.5  # the training's own config is left as it was
+    assert (out.anywhere.enabled, out.anywhere.max_cells, out.anywhere.targets) == (True, 0, 0.0)
+    assert cfg.anywhere.max_cells == 3  # the training's own config is left as it was
 
 
 def test_a_share_of_the_pairs_drives_to_the_mazes_named_targets():
@@ -201,5 +173,5 @@ def test_a_share_of_the_pairs_drives_to_the_mazes_named_targets():
         start, goal = maze.cell_of(*pair["start"][:2]), maze.cell_of(*pair["goal"])
         assert 1 <= mixed.moves(goal)[start] <= 4
     cfg = TrainConfig()
-    cfg.run.anywhere, cfg.run.anywhere_targets = True, 0.5
-    assert evaluation_config(cfg).run.anywhere_targets == 0.0  # evaluations stay uniform
+    cfg.anywhere.enabled, cfg.anywhere.targets = True, 0.5
+    assert evaluation_config(cfg).anywhere.targets == 0.0  # evaluations stay uniform

@@ -152,14 +152,3 @@ def test_direct_beam_picks_equal_a_brute_force_nearest_search():
         best = diff.min(axis=1)
         assert np.allclose(diff[np.arange(10), idx], best, atol=1e-9)
         assert np.array_equal(gap, best > SPEC.beam_tolerance * abs(inc))
-
-
-def test_sector_min_sees_a_thin_wall_end_between_measurement_angles():
-    spec = ObservationSpec(beam_mode="sector_min")
-    ranges = np.full(360, 3.0, dtype=np.float32)
-    ranges[[0, 1, 2]] = 0.8  # a thin pillar end straight ahead, between the +-10 degree beams
-    nearest = pick_beams(_scan(ranges), SPEC)
-    sector = pick_beams(_scan(ranges), spec)
-    assert nearest.ranges.min() == 3.0         # the paper's nearest-beam pick misses it
-    assert sector.ranges[5] == pytest.approx(0.8)  # the +10 degree measurement covers 0..20 degrees
-    assert np.all(sector.ranges <= nearest.ranges)

@@ -166,14 +166,12 @@ def test_parameter_noise_sigma_grows_when_close_and_shrinks_when_far():
 
 
 def test_parameter_noise_perturbs_linear_layers_with_the_current_sigma():
-    actor = Actor(16, 2, 0.22, 1.0, layer_norm=True)
+    actor = Actor(16, 2, 0.22, 1.0)
     copy_ = copy.deepcopy(actor)
     pn = ParameterNoise(sigma=0.05, seed=3)
     pn.perturb(actor, copy_)
     diffs = torch.cat([(a - b).flatten() for a, b in zip(perturbable(copy_), perturbable(actor))])
     assert diffs.std().item() == pytest.approx(0.05, rel=0.05)
-    norms = [m for m in copy_.modules() if isinstance(m, torch.nn.LayerNorm)]
-    assert norms and all(torch.equal(n.weight, torch.ones_like(n.weight)) for n in norms)
 
 
 def test_the_adapted_sigma_is_the_one_used_to_perturb():
@@ -196,10 +194,9 @@ def test_the_adapted_sigma_is_the_one_used_to_perturb():
 
 
 
-@pytest.mark.parametrize("against, grows", [("probe", True), ("acting", False)])
-def test_the_sigma_adapts_to_what_the_noise_does_not_to_what_the_actor_learned(against, grows):
+def test_the_sigma_adapts_to_what_the_noise_does_not_to_what_the_actor_learned():
     cfg = TrainConfig()
-    cfg.noise.param_sigma, cfg.noise.adapt_against = 0.001, against
+    cfg.noise.param_sigma = 0.001
     agent = HDDPGAgent(cfg, 1, seed=0, workspace=WS)
     agent.start_episode(0, _frame(0.5, 0.5, 0.0))  # the copy acted with: sigma 0.001
     for _ in range(300):
@@ -211,7 +208,7 @@ def test_the_sigma_adapts_to_what_the_noise_does_not_to_what_the_actor_learned(a
             p.add_(0.3 * torch.randn_like(p))
     agent.end_episode(0)
     sigma = agent.sigma()["sigma_low"]
-    assert sigma == (pytest.approx(0.001 * 1.01) if grows else pytest.approx(0.001 / 1.01))
+    assert sigma == pytest.approx(0.001 * 1.01)  # a fresh probe at 0.001 is close: sigma grows
     assert agent.low_noise.last_sigma_used == 0.001  # probing does not count as acting
 
 # ---------------------------------------------------------------- hierarchy

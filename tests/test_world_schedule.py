@@ -19,8 +19,8 @@ def _cfg(*overrides: str) -> TrainConfig:
 
 def test_anymap_extends_the_maze_wide_recipe():
     cfg = _cfg()
-    assert cfg.learn.preact_penalty == 0.01 and cfg.run.anywhere and cfg.learn.low_critic == "twin"  # improved, maze, far
-    assert cfg.run.anywhere_max_cells == 0 and cfg.run.anywhere_steps_per_metre == 60                # world.yaml
+    assert cfg.learn.preact_penalty == 0.01 and cfg.anywhere.enabled and cfg.learn.low_critic == "twin"  # improved, maze, far
+    assert cfg.anywhere.max_cells == 0 and cfg.anywhere.steps_per_metre == 60                # world.yaml
     assert cfg.hierarchy.map_view and cfg.run.worlds == ["maze", "rooms", "hall"]
 
 

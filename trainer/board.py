@@ -12,7 +12,7 @@ The x axis of every scalar is the trial's environment steps.
 - ``noise/*``: the exploration sigmas after each episode;
 - ``speed/steps_per_s``: environment steps per second since the previous episode's end;
 - ``eval/*``: each periodic evaluation's eval_sr, AS, collisions and time-outs (``run.eval_every``);
-- ``curriculum/max_cells``, ``curriculum/max_metres``: the curriculum's bound per episode (``run.anywhere_grow``; 0: none).
+- ``curriculum/max_cells``, ``curriculum/max_metres``: the curriculum's bound per episode (``anywhere.grow``; 0: none).
 
 The writer is torch's ``SummaryWriter`` (the ``tensorboard`` package, in the ``train`` extra).
 """

@@ -64,7 +64,8 @@ class ReplayBuffer:
             raise ValueError(f"buffer capacity {self.capacity} != checkpoint's {state['capacity']}")
         self.total = int(state["total"])
         for k, v in state["data"].items():
-            self.data[k][: len(v)] = v
+            if k in self.data:  # a column an earlier version kept and this one does not is left out
+                self.data[k][: len(v)] = v
 
 
 def low_spec(obs_dim: int) -> Spec:
@@ -106,22 +107,17 @@ class HighBuffer(ReplayBuffer):
             "state": ((state_dim,), f32), "subgoal": ((2,), f32), "reward": ((), f32),
             "next_state": ((state_dim,), f32), "done": ((), f32),
             "seg": ((max_segment,), np.int32), "seg_len": ((), np.int32),
-            "seg_first": ((), np.int64), "relabeled": ((2,), f32), "relabel_update": ((), np.int64),
-            "low_part": ((), f32), "collided": ((), f32), "next": ((), np.int64), "remaining": ((), np.int32)})
+            "seg_first": ((), np.int64), "relabeled": ((2,), f32), "relabel_update": ((), np.int64)})
         self.max_segment = max_segment
 
     def add_transition(self, low: ReplayBuffer, segment: list[int], **values: Any) -> int:
-        """Store a high transition whose segment is the low transitions ``segment`` (global ids);
-        ``low_part`` (the kappa-weighted low rewards) and ``collided`` let hindsight recompute
-        the reward for another goal."""
+        """Store a high transition whose segment is the low transitions ``segment`` (global ids)."""
         if not 0 < len(segment) <= self.max_segment:
             raise ValueError(f"segment of {len(segment)} steps; expected 1..{self.max_segment}")
         seg = np.zeros(self.max_segment, dtype=np.int32)
         seg[: len(segment)] = np.asarray(segment) % low.capacity
-        values.setdefault("low_part", 0.0)
-        values.setdefault("collided", 0.0)
         return self.add(seg=seg, seg_len=len(segment), seg_first=segment[0], relabel_update=-1,
-                        relabeled=values["subgoal"], next=-1, remaining=-1, **values)
+                        relabeled=values["subgoal"], **values)
 
     def add_untried(self, *, state: np.ndarray, subgoal: tuple[float, float], reward: float,
                     terminal: bool = True, next_state: np.ndarray | None = None) -> int:
@@ -131,7 +127,7 @@ class HighBuffer(ReplayBuffer):
         nxt = state if next_state is None else next_state
         return self.add(state=state, subgoal=subgoal, reward=reward, next_state=nxt, done=float(terminal),
                         seg=np.zeros(self.max_segment, dtype=np.int32), seg_len=0, seg_first=-1,
-                        relabeled=subgoal, relabel_update=-1, low_part=0.0, collided=0.0, next=-1, remaining=-1)
+                        relabeled=subgoal, relabel_update=-1)
 
     def sample_resident(self, batch: int, low: ReplayBuffer, rng: np.random.Generator) -> np.ndarray:
         """Positions of ``batch`` transitions whose segments are still in the low buffer (or

@@ -7,14 +7,17 @@ each run's algorithm and scenario budget; any value can be overridden with
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
-from hddpg.config import option
+from hddpg.config import describe, option
 from hddpg.errors import ConfigError
 from hddpg.guard import Guard
 from hddpg.observation import ObservationSpec
 from hddpg.task import HIGH_REWARD_MODES, TaskSpec
+from trainer.config_upgrade import upgrade
 
 CONFIG_DIR = Path(__file__).parent / "configs"
 ALGORITHMS = {
@@ -42,7 +45,7 @@ class RunConfig:
     eval_every: int = option(0, "episodes between periodic deterministic evaluations; the best is kept as "
                                 "best.pt beside checkpoint.pt (trainer/periodic_eval.py; 0: none)", min=0)
     eval_episodes: int = option(10, "run.eval_every: seeded deterministic episodes per evaluation (the "
-                                    "scenario's, or with run.anywhere start/goal pairs over the maze)", min=1)
+                                    "scenario's, or with anywhere.enabled start/goal pairs over the world)", min=1)
     step_budget: int = option(0, "stop a trial after this many environment steps (0: no limit)", min=0)
     start_jitter_xy: float = option(0.0, "training start drawn within this radius of the maze start (m)",
                                     min=0.0)
@@ -54,46 +57,6 @@ class RunConfig:
                                 "empty: fresh networks)")
     init_levels: str = option("all", "HDDPG: what run.init_from starts: 'all' networks, or the 'low' level only "
                                      "(the high level starts new, e.g. of another size)", choices=("all", "low"))
-    anywhere: bool = option(False, "each episode starts in a random free cell of the maze with a random yaw and "
-                                   "drives to another random free cell, in place of the scenario's start and "
-                                   "target (HIRO's AntMaze protocol; trainer/episode_draw.py)")
-    anywhere_to_target: bool = option(False, "run.anywhere: every episode drives to the scenario's target (run.goal "
-                                             "when set) and only the start is drawn, within anywhere_max_cells "
-                                             "of it (a reverse curriculum, Florensa et al. 2017); the periodic "
-                                             "evaluation runs the scenario from the maze's start")
-    anywhere_max_cells: int = option(0, "run.anywhere: goals at most this many cell moves along the maze's "
-                                        "shortest path from the start (0: anywhere)", min=0)
-    anywhere_grow: float = option(0.0, "run.anywhere with anywhere_max_cells: the bound grows by one cell move "
-                                       "whenever the success rate of the last anywhere_window episodes reaches "
-                                       "this, until it spans the maze (trainer/curriculum.py; 0: a fixed bound)",
-                                  min=0.0, max=1.0)
-    anywhere_window: int = option(50, "run.anywhere_grow: episodes whose success rate decides a growth", min=1)
-    anywhere_frontier: float = option(0.0, "run.anywhere: the share of training episodes drawn at the bound's "
-                                           "frontier: the start (anywhere_to_target) or the goal is one of the cells "
-                                           "the bound's last two moves away (anywhere_max_cells, or the farthest the "
-                                           "maze holds), the starts a reverse curriculum is learning (Florensa et "
-                                           "al. 2017); 0: uniform within the bound", min=0.0, max=1.0)
-    anywhere_targets: float = option(0.0, "run.anywhere (goals drawn): the share of training episodes that drive "
-                                          "to one of the maze's named targets (S1-S3 on the paper maze), from a "
-                                          "start drawn within the bound of it, so a maze-wide policy also learns "
-                                          "the approaches the scenarios test, and the same share of the goals "
-                                          "hierarchy.imagined_goals and map_pretrain imagine; 0: goals uniform "
-                                          "over the maze",
-                                     min=0.0, max=1.0)
-    anywhere_steps_per_move: int = option(0, "run.anywhere: an episode may take this many steps per cell move "
-                                             "between its start and goal, plus one move's worth, at most "
-                                             "max_steps (0: max_steps for every pair)", min=0)
-    anywhere_max_distance: float = option(0.0, "run.anywhere on any world: goals at most this far (m) along the "
-                                               "geodesic from the start, drawn over the free space with the "
-                                               "robot's clearance in place of cells (trainer/episode_draw.py; 0: "
-                                               "the cell keys on a maze, anywhere elsewhere)", min=0.0)
-    anywhere_grow_distance: float = option(1.0, "run.anywhere_max_distance with anywhere_grow: metres the bound "
-                                                "grows by at each growth (a cell move of the paper maze is 1 m)",
-                                           min=0.01)
-    anywhere_steps_per_metre: float = option(0.0, "run.anywhere_max_distance: an episode may take this many steps "
-                                                  "per metre of geodesic between its start and goal, plus one "
-                                                  "metre's worth, at most max_steps (0: max_steps for every pair)",
-                                             min=0.0)
     worlds: list[str] = option([], "train over generated worlds of these kinds (maze, rooms, hall, warehouse): "
                                    "every run.world_every episodes a new one, random:SEED:KIND with SEED = "
                                    "world_seed + the stint's number and the kinds in turn; the sim switches at the "
@@ -112,6 +75,40 @@ class RunConfig:
                          choices=("auto", "cpu", "cuda"))
     tensorboard_every: int = option(100, "TensorBoard: log the update scalars once every this many updates "
                                          "(0: write no event files)", min=0)
+
+
+@dataclass
+class AnywhereConfig:
+    """Episodes drawn over the world in place of the scenario's start and target (``anywhere:``)."""
+
+    enabled: bool = option(False, "each episode starts at a random free place of the world with a random yaw and "
+                                  "drives to another one, in place of the scenario's start and target (HIRO's "
+                                  "AntMaze protocol; trainer/episode_draw.py)")
+    to_target: bool = option(False, "every episode drives to the scenario's target (run.goal when set) and only the "
+                                    "start is drawn, within the bound of it (a reverse curriculum, Florensa et al. "
+                                    "2017); the periodic evaluation runs the scenario from the maze's start")
+    max_cells: int = option(0, "goals at most this many cell moves along the maze's shortest path from the start "
+                               "(0: anywhere)", min=0)
+    grow: float = option(0.0, "with a bound (max_cells or max_distance): the bound grows by one step whenever the "
+                              "success rate of the last anywhere.window episodes reaches this, until it spans the "
+                              "world (trainer/curriculum.py; 0: a fixed bound)", min=0.0, max=1.0)
+    window: int = option(50, "anywhere.grow: episodes whose success rate decides a growth", min=1)
+    targets: float = option(0.0, "goals drawn: the share of training episodes that drive to one of the maze's named "
+                                 "targets (S1-S3 on the paper maze) from a start drawn within the bound of it, and "
+                                 "the same share of the goals hierarchy.imagined_goals and map_pretrain imagine; "
+                                 "0: goals uniform over the world", min=0.0, max=1.0)
+    steps_per_move: int = option(0, "an episode may take this many steps per cell move between its start and goal, "
+                                    "plus one move's worth, at most run.max_steps (0: run.max_steps for every pair)",
+                                 min=0)
+    max_distance: float = option(0.0, "on any world: goals at most this far (m) along the geodesic from the start, "
+                                      "drawn over the free space with the robot's clearance in place of cells "
+                                      "(trainer/world_draw.py; 0: the cell keys on a maze, anywhere elsewhere)",
+                                 min=0.0)
+    grow_distance: float = option(1.0, "anywhere.max_distance with anywhere.grow: metres the bound grows by at each "
+                                       "growth (a cell move of the paper maze is 1 m)", min=0.01)
+    steps_per_metre: float = option(0.0, "anywhere.max_distance: an episode may take this many steps per metre of "
+                                         "geodesic between its start and goal, plus one metre's worth, at most "
+                                         "run.max_steps (0: run.max_steps for every pair)", min=0.0)
 
 
 @dataclass
@@ -137,41 +134,33 @@ class LearnConfig:
                                               "actor's subgoal to the best one in its loss", min=0.0)
     low_critic: str = option("single", "HDDPG: the low level's critic: 'single', the paper's DDPG critic, or 'twin', "
                                        "two critics whose smaller target value is learned, with target-policy "
-                                       "smoothing (noise.smoothing_noise), as the D4PG and TD3 baselines learn "
-                                       "(Fujimoto et al. 2018: an overestimated Q drives into walls)",
+                                       "smoothing (noise.smoothing_noise), as TD3 and the D4PG baseline learn",
                              choices=("single", "twin"))
     freeze_low: bool = option(False, "HDDPG: the low level neither learns nor explores (no updates, no parameter "
                                      "noise): a trained low level (run.init_low_bundle) kept as it is while the "
                                      "high level learns")
-    warmup: int = option(0, "transitions collected before learning starts (besides one batch)", min=0)
-    layer_norm: bool = option(False, "LayerNorm in the actors' hidden layers (never perturbed)")
     preact_penalty: float = option(0.0, "weight of the mean squared input of the actors' sigmoid/tanh heads "
                                         "in the actor loss (0: none, as in the paper)", min=0.0)
     reward_scale: float = option(1.0, "rewards are multiplied by this before learning (both levels); "
                                       "0.01 keeps Q values near 1 instead of hundreds", min=0.0)
-    her_high_ratio: float = option(0.0, "HDDPG: share of sampled high-level transitions relabelled in "
-                                        "hindsight toward a final goal reached later (0: none)", min=0.0, max=1.0)
     her_ratio: float = option(0.0, "HDDPG: share of sampled low-level transitions relabelled in hindsight "
                                    "toward a position reached later (0: none, as in the paper)", min=0.0, max=1.0)
     policy_delay: int = option(2, "TD3: critic updates per actor (and target) update", min=1)
     goal_distance: str = option("euclidean", "distance to the final goal in the learned rewards (the flat "
-                                             "agents' reward, HDDPG's extrinsic high reward and goal shaping): "
+                                             "agents' reward, and HDDPG's extrinsic high reward): "
                                              "euclidean (the paper), or geodesic, the world's shortest path "
                                              "(Habitat PointNav's reward; on a cell maze its portals, "
                                              "trainer/geodesic.py, elsewhere the grid, trainer/grid_geodesic.py). "
                                              "The metrics "
                                              "stay Euclidean", choices=("euclidean", "geodesic"))
     update_path: str = option("plain", "fused: each update as one torch.compile'd graph (trainer/fused_update.py; "
-                                       "1.35x faster, compiling takes 10-60 s; it learned scenario 1 as the "
-                                       "plain path did over three seeds each, docs/training.md); plain: the eager "
+                                       "faster per update, compiling takes 10-60 s at the start); plain: the eager "
                                        "path, op by op; auto: fused when a trial may run fused_from_steps steps",
                               choices=("auto", "fused", "plain"))
     fused_from_steps: int = option(20_000, "update_path auto: the trial's step budget (run.step_budget, else "
                                            "episodes x max_steps) from which compiling pays back", min=0)
     matmul_dtype: str = option("fp32", "dtype of the updates' matrix products (fused updates only): fp32, bf16 "
-                                       "(fp32 weights, Adam state, losses and targets; 1.9x faster here; one of "
-                                       "two scenario-1 seeds learned, and S2 with far_target.yaml on seed 0 "
-                                       "in 1.5x less time, docs/training.md), or auto (bf16 on CPUs with "
+                                       "(fp32 weights, Adam state, losses and targets), or auto (bf16 on CPUs with "
                                        "AMX-BF16 and on GPUs with bf16)", choices=("auto", "bf16", "fp32"))
 
 
@@ -180,19 +169,12 @@ class NoiseConfig:
     ou_theta: float = option(0.15, "DDPG/D4PG: OU mean reversion", min=0.0)
     ou_sigma: float = option(0.1, "DDPG/D4PG: OU sigma on the normalised action", min=0.0)
     param_sigma: float = option(0.2, "HDDPG: initial parameter-noise sigma", min=0.0)
-    param_target: float = option(0.2, "HDDPG: distance threshold of the sigma adaptation", min=0.0)
+    param_target: float = option(0.2, "HDDPG: distance threshold of the sigma adaptation (between the actor and a "
+                                      "fresh perturbation of it at the current sigma, Plappert et al. 2017)", min=0.0)
     param_alpha: float = option(1.01, "HDDPG: sigma adaptation factor", min=1.0)
-    high_param_target: float = option(0.0, "HDDPG: distance threshold of the high actor's sigma adaptation "
-                                           "(0: param_target, as in the paper)", min=0.0)
     adapt_batch: int = option(256, "HDDPG: buffer states used to measure the policy distance", min=1)
     adapt_interval: int = option(0, "HDDPG: adapt sigma every this many steps (0: after each episode, "
                                     "the paper)", min=0)
-    adapt_against: str = option("probe", "HDDPG: what the sigma adaptation measures the actor against: 'probe', "
-                                         "the actor as it is now perturbed with the current sigma (Plappert et al. "
-                                         "2017); 'acting', the perturbed copy acted with, made at the episode's "
-                                         "start: what the actor learned since then counts as noise, and sigma "
-                                         "collapsed to 0.001 in long runs (the measure until 2026-12-16, which "
-                                         "trained the shipped bundles)", choices=("probe", "acting"))
     smoothing_noise: float = option(0.2, "D4PG, TD3 and learn.low_critic twin: target-policy smoothing noise "
                                          "(normalised)", min=0.0)
     smoothing_clip: float = option(0.5, "D4PG, TD3 and learn.low_critic twin: target-policy smoothing clip "
@@ -200,8 +182,8 @@ class NoiseConfig:
     gaussian_sigma: float = option(0.1, "TD3: Gaussian exploration noise on the normalised action", min=0.0)
     low_action_noise: str = option("none", "HDDPG: action noise on the low level's commands while training, on "
                                            "top of its parameter noise: 'ou', the Ornstein-Uhlenbeck noise the flat "
-                                           "baselines explore with (ou_theta, ou_sigma), which keeps a low actor "
-                                           "whose speed head has saturated at 0 moving; 'none', as in the paper",
+                                           "baselines explore with (ou_theta, ou_sigma), which moves a low actor "
+                                           "whose speed head has saturated; 'none', as in the paper",
                                    choices=("none", "ou"))
 
 
@@ -222,17 +204,6 @@ class HierarchyConfig:
                                        "final goal (dense, as HIRO's high level)",
                               choices=HIGH_REWARD_MODES)
     high_buffer_size: int = option(200_000, "high-level replay capacity (transitions)", min=1)
-    goal_shaping: float = option(0.0, "potential-based shaping of the high-level reward: this times the "
-                                      "decrease of the distance to the final goal over the segment "
-                                      "(0: none, as in the paper; it leaves the optimal policy unchanged)", min=0.0)
-    random_subgoal_steps: int = option(0, "for the first this many steps, subgoals are drawn uniformly in the "
-                                          "subgoal region (HIRO's warm-up; 0: the high actor from the start)", min=0)
-    hindsight_window: int = option(0, "at each episode's end, also store high-level transitions for "
-                                      "windows of this many steps with the position reached as the "
-                                      "subgoal (HAC's hindsight actions; 0: none)", min=0)
-    hindsight_stride: int = option(5, "steps between the starts of those windows", min=1)
-    random_subgoal_prob: float = option(0.0, "while training, each new subgoal is drawn uniformly in the "
-                                             "subgoal region with this probability (0: never)", min=0.0, max=1.0)
     position_features: int = option(0, "the high actor and critic see each coordinate (robot, final goal, "
                                        "subgoal) scaled to [-1, 1] and through sin and cos at this many "
                                        "frequencies, periods from the workspace's span down (Fourier "
@@ -247,15 +218,10 @@ class HierarchyConfig:
                                        "(trainer/line_of_sight.py); 'none': follow every proposal, as in the paper",
                                choices=("none", "line_of_sight"))
     subgoal_clearance: float = option(0.40, "subgoal_test: a subgoal must lie this far from the walls' centre lines, "
-                                            "and its way stay as far, or as far as the robot already is (m; the "
-                                            "Waffle's half-diagonal, 0.21 m, and half a 0.1 m wall are 0.26 m, and "
-                                            "a subgoal counts as reached 0.2 m short: at 0.25 the robot grazed walls "
-                                            "with a corner)", min=0.0)
+                                            "and its way stay as far, or as far as the robot already is (m)", min=0.0)
     subgoal_snap: float = option(0.0, "subgoal_test: a blocked proposal moves to the nearest clear point within "
-                                      "this distance (m), unpenalised, before its way is cut (hddpg/sight.py; in "
-                                      "a 1 m corridor a subgoal must lie in the middle 0.2 m, and about half the "
-                                      "blocked proposals are blocked by the clearance alone); 0: no snap",
-                                 min=0.0, max=0.5)
+                                      "this distance (m), unpenalised, before its way is cut (hddpg/sight.py); "
+                                      "0: no snap", min=0.0, max=0.5)
     blocked_subgoal_reward: float = option(-500.0, "subgoal_test: the high-level reward of a blocked proposal "
                                                    "(a collision's r^h by default), see blocked_subgoal_penalty")
     blocked_subgoal_penalty: str = option("share", "subgoal_test: 'share' pays blocked_subgoal_reward times the "
@@ -275,10 +241,9 @@ class HierarchyConfig:
                                     "space toward a goal drawn the same way: a maze-wide high level learns "
                                     "goals no episode drove to (0: none)", min=0)
     blocked_subgoal_bootstrap: bool = option(False, "subgoal_test: store a blocked proposal as a step that leaves the "
-                                                    "robot where it stands (next state = its state, bootstrapped) "
-                                                    "instead of a terminal one: a terminal penalty is worth more than "
-                                                    "a future valued below it, so far from the goal the actor came to "
-                                                    "prefer blocked proposals")
+                                                    "robot where it stands (next state = its state, bootstrapped: "
+                                                    "the penalty on top of what the state is worth) instead of a "
+                                                    "terminal one")
     map_pretrain: int = option(0, "subgoal_test: before a trial's first episode, this many high-level updates on "
                                   "map_pretrain_transitions transitions imagined as imagined_goals imagines them "
                                   "(from points over the maze toward goals over it): the high level learns the way "
@@ -334,13 +299,10 @@ class TaskConfig:
 class ObsConfig:
     n_beams: int = option(10, "lidar beams in the observation, from -90 to +90 degrees", min=1)
     range_max: float = option(3.5, "ranges are clipped to and divided by this (m)", min=0.1)
-    beam_mode: str = option("nearest", "each of the beams: 'nearest' range to its angle (the paper) or "
-                                       "'sector_min', the smallest within half the spacing around it",
-                            choices=("nearest", "sector_min"))
 
     def spec(self) -> ObservationSpec:
         """The observation builder's spec of these settings."""
-        return ObservationSpec(n_beams=self.n_beams, range_max=self.range_max, beam_mode=self.beam_mode)
+        return ObservationSpec(n_beams=self.n_beams, range_max=self.range_max)
 
 
 @dataclass
@@ -390,6 +352,7 @@ class TrainConfig:
     """A whole training run."""
 
     run: RunConfig = field(default_factory=RunConfig)
+    anywhere: AnywhereConfig = field(default_factory=AnywhereConfig)
     learn: LearnConfig = field(default_factory=LearnConfig)
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     hierarchy: HierarchyConfig = field(default_factory=HierarchyConfig)
@@ -399,6 +362,11 @@ class TrainConfig:
     bridge: BridgeConfig = field(default_factory=BridgeConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     realism: RealismConfig = field(default_factory=RealismConfig)
+
+    @staticmethod
+    def upgrade_tree(tree: dict[str, Any]) -> dict[str, Any]:
+        """A config tree of an earlier version read as this one (:func:`trainer.config_upgrade.upgrade`)."""
+        return upgrade(tree)
 
     def task_spec(self) -> TaskSpec:
         """The task's thresholds and reward constants under these settings (:mod:`hddpg.task`)."""
@@ -410,3 +378,41 @@ class TrainConfig:
 def config_file(algo: str, scenario: int) -> Path:
     """The shipped config of an algorithm and scenario."""
     return CONFIG_DIR / f"{algo}_s{scenario}.yaml"
+
+
+_HDDPG = ("hddpg",)
+READ_BY: dict[str, tuple[str, ...]] = {
+    "hierarchy": _HDDPG, "correction": _HDDPG,
+    **dict.fromkeys(("learn.high_updates_per_step", "learn.high_gamma", "learn.high_action_search",
+                     "learn.high_search_weight", "learn.low_critic", "learn.freeze_low", "learn.her_ratio",
+                     "noise.param_sigma", "noise.param_target", "noise.param_alpha", "noise.adapt_batch",
+                     "noise.adapt_interval", "noise.low_action_noise", "run.init_levels", "run.init_low_bundle"),
+                    _HDDPG),
+    "learn.policy_delay": ("td3",), "noise.gaussian_sigma": ("td3",),
+    "noise.ou_theta": ("ddpg", "d4pg", "hddpg"), "noise.ou_sigma": ("ddpg", "d4pg", "hddpg"),
+    "noise.smoothing_noise": ("d4pg", "td3", "hddpg"), "noise.smoothing_clip": ("d4pg", "td3", "hddpg"),
+}
+"""A key (or a whole section) -> the algorithms that read it; keys not named are read by all."""
+
+
+def unread_keys(cfg: TrainConfig) -> list[str]:
+    """The keys set away from their defaults that ``cfg.run.algo`` does not read (:data:`READ_BY`),
+    as ``key=value``: under ``--algo ddpg`` a ``hierarchy.*`` key does nothing."""
+    out = []
+    for key, default, _ in describe(TrainConfig):
+        section, leaf = key.split(".")
+        readers = READ_BY.get(key) or READ_BY.get(section)
+        value = getattr(getattr(cfg, section), leaf)
+        if readers and cfg.run.algo not in readers and value != default:
+            out.append(f"{key}={value!r}")
+    return out
+
+
+def warn_unread_keys(cfg: TrainConfig) -> None:
+    """Log a warning naming each key :func:`unread_keys` finds (a config stacked for HDDPG and
+    trained with a flat algorithm, as ``hddpg bench paper --algos hddpg,ddpg`` does, is allowed)."""
+    unread = unread_keys(cfg)
+    if unread:
+        logging.getLogger("trainer").warning("run.algo %s does not read %s: %s (set, it does nothing here)",
+                                             cfg.run.algo, "this key" if len(unread) == 1 else "these keys",
+                                             ", ".join(unread))

@@ -1,8 +1,8 @@
-"""A curriculum over the world (``run.anywhere_grow``): with ``run.anywhere`` and a first bound
-(``run.anywhere_max_cells`` cell moves on a maze, or ``run.anywhere_max_distance`` metres of
+"""A curriculum over the world (``anywhere.grow``): with ``anywhere.enabled`` and a first bound
+(``anywhere.max_cells`` cell moves on a maze, or ``anywhere.max_distance`` metres of
 geodesic on any world), goals are drawn within the bound of the start, and the bound grows by one
-step (a cell move, or ``run.anywhere_grow_distance`` metres) whenever the success rate of the last
-``run.anywhere_window`` training episodes reaches ``run.anywhere_grow``, until it spans the world.
+step (a cell move, or ``anywhere.grow_distance`` metres) whenever the success rate of the last
+``anywhere.window`` training episodes reaches ``anywhere.grow``, until it spans the world.
 Short hops first teach the low level to drive and avoid walls everywhere; longer ones then need
 the high level's subgoals (HIRO's AntMaze protocol with a goal-distance curriculum)."""
 

@@ -29,8 +29,7 @@ class DDPGAgent(FlatAgent):
     def __init__(self, cfg: TrainConfig, n_envs: int, seed: int, workspace: list[float]) -> None:
         super().__init__(cfg, n_envs, seed, workspace)
         lc = cfg.learn
-        self.ac = ActorCritic(*low_networks(self.obs_spec.low_dim, cfg.task, layer_norm=lc.layer_norm,
-                                            device=self.device), lc.lr_actor, lc.lr_critic)
+        self.ac = ActorCritic(*low_networks(self.obs_spec.low_dim, cfg.task, device=self.device), lc.lr_actor, lc.lr_critic)
         self.update = Update(cfg, [self.ac], device=self.device)
 
     def choose(self, obs: np.ndarray, goal: tuple[float, float]) -> np.ndarray:

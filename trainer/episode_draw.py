@@ -1,7 +1,7 @@
-"""Episodes anywhere in the maze (``run.anywhere``, HIRO's AntMaze protocol): each episode
+"""Episodes anywhere in the maze (``anywhere.enabled``, HIRO's AntMaze protocol): each episode
 starts at the centre of a random free cell with a random yaw and drives to the centre of another
 random free cell, optionally within a number of cells along the maze's shortest path (a
-curriculum's stage). With a fixed ``target`` (``run.anywhere_to_target``) only the start is
+curriculum's stage). With a fixed ``target`` (``anywhere.to_target``) only the start is
 drawn, within the bound of the target: a reverse curriculum (Florensa et al. 2017) whose last
 stage holds the maze's start. Drawn from the episode's seed, so a seeded run or evaluation sees the same
 pairs again. The sim's reset takes the pair as ``start`` and ``goal``. A tour
@@ -36,19 +36,16 @@ class MazeDraw:
     """What a curriculum grows the bound by: one cell move."""
 
     def __init__(self, maze: Maze, *, max_cells: int = 0, steps_per_move: int = 0, max_steps: int = 0,
-                 target: tuple[float, float] | None = None, frontier: float = 0.0,
-                 named: float = 0.0) -> None:
+                 target: tuple[float, float] | None = None, named: float = 0.0) -> None:
         """``max_cells``: goals at most this many cell moves from the start cell (0: anywhere);
         ``steps_per_move``: each episode may take this many steps per cell move of its pair, plus
         one move's worth, at most ``max_steps`` (0: the run's episode length); ``target``: every
         episode's goal, the start drawn within ``max_cells`` moves of it (None: goals drawn too);
-        ``frontier``: the share of draws among the farthest of those cells (:meth:`frontier_of`);
         ``named``: with goals drawn, the share of episodes whose goal is one of the maze's named
         targets, the start drawn within ``max_cells`` moves of it."""
         self.maze = maze
         self.target = target
         self.max_cells = max_cells
-        self.frontier = frontier
         self.named = named
         self.steps_per_move = steps_per_move
         self.max_steps = max_steps
@@ -76,17 +73,9 @@ class MazeDraw:
         d = self.moves(cell)
         return [c for c in self.cells if d[c] > 0 and (self.max_cells == 0 or d[c] <= self.max_cells)]
 
-    def frontier_of(self, cell: tuple[int, int], cells: list[tuple[int, int]]) -> list[tuple[int, int]]:
-        """Those of ``cells`` (drawn from ``cell``) at most one move short of the farthest."""
-        d = self.moves(cell)
-        top = max(int(d[c]) for c in cells)
-        return [c for c in cells if d[c] >= top - 1]
-
     def _pick(self, rng: np.random.Generator, cell: tuple[int, int]) -> tuple[int, int]:
-        """A cell within the bound of ``cell``: at the frontier with probability ``frontier``."""
+        """A cell within the bound of ``cell``."""
         cells = self.goals_from(cell)
-        if self.frontier and rng.random() < self.frontier:
-            cells = self.frontier_of(cell, cells)
         return cells[int(rng.integers(len(cells)))]
 
     def span(self) -> int:
@@ -129,7 +118,7 @@ class MazeDraw:
 def named_target(targets: dict[str, tuple[float, float]], rng: np.random.Generator,
                  share: float) -> tuple[float, float] | None:
     """With probability ``share``, one of a world's named ``targets`` drawn uniformly
-    (``run.anywhere_targets``); else None. Draws nothing from ``rng`` when ``share`` is 0."""
+    (``anywhere.targets``); else None. Draws nothing from ``rng`` when ``share`` is 0."""
     if not share or not targets or rng.random() >= share:
         return None
     names = sorted(targets)
@@ -138,11 +127,11 @@ def named_target(targets: dict[str, tuple[float, float]], rng: np.random.Generat
 
 
 def anywhere_draw(cfg: TrainConfig) -> "MazeDraw | WorldDraw | None":
-    """The draw ``run.anywhere`` asks for (None when off), over the training's world: a cell maze's
-    cells as every maze-wide run drew them, unless ``run.anywhere_max_distance`` is set; any other
+    """The draw ``anywhere.enabled`` asks for (None when off), over the training's world: a cell maze's
+    cells as every maze-wide run drew them, unless ``anywhere.max_distance`` is set; any other
     world's free space (:class:`trainer.world_draw.WorldDraw`), bounded in metres; with ``run.worlds``
     the schedule of generated worlds (:class:`trainer.world_schedule.WorldsDraw`)."""
-    if not cfg.run.anywhere:
+    if not cfg.anywhere.enabled:
         return None
     from trainer.world_draw import WorldDraw
     from trainer.world_schedule import training_draw
@@ -150,18 +139,17 @@ def anywhere_draw(cfg: TrainConfig) -> "MazeDraw | WorldDraw | None":
     if cfg.run.worlds:
         return training_draw(cfg)  # type: ignore[return-value]
 
-    run, world = cfg.run, training_world(cfg)
+    run, aw, world = cfg.run, cfg.anywhere, training_world(cfg)
     target = None
-    if run.anywhere_to_target:
+    if aw.to_target:
         target = tuple(run.goal) if run.goal else world.scenario_goal(run.scenario)
-    if world.maze is not None and not run.anywhere_max_distance:
-        return MazeDraw(world.maze, max_cells=run.anywhere_max_cells, steps_per_move=run.anywhere_steps_per_move,
-                        max_steps=run.max_steps, target=target, frontier=run.anywhere_frontier,
-                        named=run.anywhere_targets)
-    cells = [k for k in ("anywhere_max_cells", "anywhere_steps_per_move") if getattr(run, k)]
+    if world.maze is not None and not aw.max_distance:
+        return MazeDraw(world.maze, max_cells=aw.max_cells, steps_per_move=aw.steps_per_move,
+                        max_steps=run.max_steps, target=target, named=aw.targets)
+    cells = [k for k in ("max_cells", "steps_per_move") if getattr(aw, k)]
     if cells:
-        raise ConfigError(f"run.{cells[0]} counts cell moves of a maze; world '{world.name}' is drawn in metres: "
-                          "set run.anywhere_max_distance and run.anywhere_steps_per_metre instead")
-    return WorldDraw(world, max_distance=run.anywhere_max_distance, step=run.anywhere_grow_distance,
-                     steps_per_metre=run.anywhere_steps_per_metre, max_steps=run.max_steps, target=target,
-                     frontier=run.anywhere_frontier, named=run.anywhere_targets)
+        raise ConfigError(f"anywhere.{cells[0]} counts cell moves of a maze; world '{world.name}' is drawn in metres: "
+                          "set anywhere.max_distance and anywhere.steps_per_metre instead")
+    return WorldDraw(world, max_distance=aw.max_distance, step=aw.grow_distance,
+                     steps_per_metre=aw.steps_per_metre, max_steps=run.max_steps, target=target,
+                     named=aw.targets)

@@ -103,11 +103,12 @@ def bundle_config(bundle: Path) -> TrainConfig:
 def as_pairs(cfg: TrainConfig, pair_cells: int | None) -> None:
     """Make ``cfg`` draw seeded start/goal pairs uniformly over the sim's own world (``--pairs``),
     with ``pair_cells`` K goals at most K cell moves away, whatever the training drew."""
-    cfg.run.anywhere, cfg.run.anywhere_max_cells, cfg.run.goal = True, pair_cells or 0, []
-    cfg.run.anywhere_to_target = False  # goals drawn too, whatever the training drove to
-    cfg.run.anywhere_steps_per_move = 0  # every pair gets max_steps (PAIR_STEPS)
-    cfg.run.anywhere_max_distance = cfg.run.anywhere_steps_per_metre = 0.0
-    cfg.run.anywhere_frontier = cfg.run.anywhere_targets = 0.0  # pairs uniform over the maze
+    aw = cfg.anywhere
+    aw.enabled, aw.max_cells, cfg.run.goal = True, pair_cells or 0, []
+    aw.to_target = False  # goals drawn too, whatever the training drove to
+    aw.steps_per_move = 0  # every pair gets max_steps (PAIR_STEPS)
+    aw.max_distance = aw.steps_per_metre = 0.0
+    aw.targets = 0.0  # pairs uniform over the maze
     cfg.run.worlds = []  # over the sim's own world, never a training's schedule of worlds (run.worlds)
 
 
@@ -157,7 +158,7 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, serv
         as_pairs(cfg, pair_cells)
         episodes, max_steps = pairs, max_steps or PAIR_STEPS
     else:
-        cfg.run.anywhere = False  # the scenario's start and goal, whatever the training drew
+        cfg.anywhere.enabled = False  # the scenario's start and goal, whatever the training drew
     cfg.realism.randomize = False  # the sim as configured (--sim-config, --set), never a training draw
     ec = cfg.eval
     episodes = episodes or ec.episodes

@@ -97,7 +97,7 @@ class FlatAgent:
     def learn(self, new_steps: int) -> dict[str, float]:
         """The updates ``new_steps`` collected steps pay for (none until the buffer holds a batch)."""
         n = self.schedule.due(new_steps)
-        if len(self.buffer) < max(self.cfg.learn.batch_size, self.cfg.learn.warmup):
+        if len(self.buffer) < self.cfg.learn.batch_size:
             return {}
         out: dict[str, float] = {}
         for _ in range(n):

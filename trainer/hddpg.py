@@ -33,8 +33,8 @@ from hddpg.errors import ConfigError
 from hddpg.map_view import MapViewSpec
 from hddpg.observation import HIGH_DIM, HIGH_GOAL, HIGH_POSITION
 from hddpg.sight import cut_subgoal, shortest_subgoal, unblocked
-from hddpg.task import (Workspace, clip_subgoal, distance, goal_shaping, high_reward, progress_reward, reached,
-                        segment_step_reward, subgoal_due, weighted_low)
+from hddpg.task import (Workspace, clip_subgoal, distance, high_reward, progress_reward, reached,
+                        segment_step_reward, subgoal_due)
 from trainer.acting import act, action_scale, clip_action
 from trainer.actor_critic import ActorCritic, UpdateSchedule
 from trainer.board import HIGH_PREFIX
@@ -44,7 +44,7 @@ from trainer.config import TrainConfig
 from trainer.correction import off_policy_correction
 from trainer.env import COLLISION, GOAL, Frame
 from trainer.episode_draw import named_target
-from trainer.hindsight import EpisodeLinks, hindsight_windows, relabel, relabel_high
+from trainer.hindsight import EpisodeLinks, relabel
 from trainer.imagined import imagine
 from trainer.networks import HighActor, HighCritic, MapFeatures, low_networks
 from trainer.noise import OUNoise, ParameterNoise, actor_copies
@@ -92,15 +92,11 @@ class HDDPGAgent:
         self.map_spec = MapViewSpec(hc.map_view_size, hc.map_view_cell) if hc.map_view else None
         if self.map_spec is not None:
             workspace = list(ANYWHERE)
-            if lc.her_high_ratio or hc.hindsight_window:
-                raise ConfigError("hierarchy.map_view builds each high state from its goal's map field: "
-                                  "learn.her_high_ratio and hierarchy.hindsight_window, which change a stored "
-                                  f"state's goal, must be 0 (got {lc.her_high_ratio}, {hc.hindsight_window})")
         self.workspace_bounds = list(workspace)
         self.workspace = Workspace(*workspace)
-        if cfg.run.worlds and not (cfg.run.anywhere and n_envs == 1):
+        if cfg.run.worlds and not (cfg.anywhere.enabled and n_envs == 1):
             raise ConfigError(f"run.worlds draws its pairs over a schedule of worlds followed one at a time: it needs "
-                              f"run.anywhere: true and one environment (got {cfg.run.anywhere}, {n_envs})")
+                              f"anywhere.enabled: true and one environment (got {cfg.anywhere.enabled}, {n_envs})")
         self.toolbox = WorldToolbox(cfg, seed)
         self.world_spec: str | None = None
         self.use_world("")
@@ -111,11 +107,11 @@ class HDDPGAgent:
                               "high reward: it needs hierarchy.subgoal_test: line_of_sight and "
                               f"hierarchy.high_reward: extrinsic (got {hc.subgoal_test!r}, {hc.high_reward!r})")
         self.device = device = device_of(cfg.run.device)
-        self.low = ActorCritic(*low_networks(self.obs_spec.low_dim, cfg.task, layer_norm=lc.layer_norm,
+        self.low = ActorCritic(*low_networks(self.obs_spec.low_dim, cfg.task,
                                              twin=lc.low_critic == "twin", device=device), lc.lr_actor, lc.lr_critic)
         high_dim = HIGH_DIM if self.map_spec is None else self.map_spec.dim
         ms = self.map_spec
-        high_actor = HighActor(high_dim, hc.subgoal_radius, workspace, layer_norm=lc.layer_norm,
+        high_actor = HighActor(high_dim, hc.subgoal_radius, workspace,
                                min_distance=hc.min_subgoal_distance, goal_frame=hc.subgoal_frame == "goal",
                                position_features=hc.position_features, hidden=hc.high_hidden, depth=hc.high_depth,
                                features=None if ms is None else MapFeatures(ms))
@@ -130,8 +126,7 @@ class HDDPGAgent:
         self.low_buffer = ReplayBuffer(lc.buffer_size, low_spec(self.obs_spec.low_dim))
         self.high_buffer = HighBuffer(hc.high_buffer_size, high_dim, hc.subgoal_steps)
         self.low_noise = ParameterNoise(nc.param_sigma, nc.param_target, nc.param_alpha, seed=seed)
-        self.high_noise = ParameterNoise(nc.param_sigma, nc.high_param_target or nc.param_target,
-                                         nc.param_alpha, seed=seed + 1)
+        self.high_noise = ParameterNoise(nc.param_sigma, nc.param_target, nc.param_alpha, seed=seed + 1)
         self.low_action_noise = ([OUNoise(2, nc.ou_theta, nc.ou_sigma, seed=seed + 3 + i) for i in range(n_envs)]
                                  if nc.low_action_noise == "ou" else [])
         self.low_copies = actor_copies(self.low.actor, n_envs)
@@ -140,7 +135,6 @@ class HDDPGAgent:
         self.segments = [SegmentState() for _ in range(n_envs)]
         self.counts = [self._no_counts() for _ in range(n_envs)]
         self.links = EpisodeLinks(n_envs)
-        self.high_links = EpisodeLinks(n_envs)
         self.steps_since_adapt = 0
         self.rng = np.random.default_rng(seed)
         self.generator = torch.Generator().manual_seed(seed + 2)
@@ -187,20 +181,16 @@ class HDDPGAgent:
         self.segments[env] = SegmentState()
         self.counts[env] = self._no_counts()
         self.links.drop(env)
-        self.high_links.drop(env)
 
     # ------------------------------------------------------------------ 2-3. acting
     def act(self, env: int, frame: Frame, *, explore: bool = True) -> np.ndarray:
         """(v, w) for this environment; chooses a new subgoal first when one is due."""
         seg = self.segments[env]
         if seg.needs_subgoal:
-            hc = self.cfg.hierarchy
-            if explore and (self.low_buffer.total < hc.random_subgoal_steps
-                            or self.rng.random() < hc.random_subgoal_prob):
-                seg.subgoal = self.random_subgoal(frame.odom.x, frame.odom.y)
-            else:
-                actor = self.high_copies[env] if explore else self.high.actor
-                seg.subgoal = self.propose_subgoal(self.high_obs(frame), frame.odom.x, frame.odom.y, actor=actor)
+            if explore:
+                self.rng.random()  # a retired option's draw, kept: a seed explores as the shipped bundles' runs did
+            actor = self.high_copies[env] if explore else self.high.actor
+            seg.subgoal = self.propose_subgoal(self.high_obs(frame), frame.odom.x, frame.odom.y, actor=actor)
             if self.sight is not None:
                 seg.subgoal = self.test_subgoal(env, frame, seg.subgoal, explore=explore)
             seg.start_state = self.high_obs(frame)
@@ -302,14 +292,10 @@ class HDDPGAgent:
     def _store_segment(self, env: int, seg: SegmentState, nxt: Frame, *, collided: bool, goal_reached: bool) -> None:
         """The finished segment as a high-level transition."""
         start, end = seg.start_state, self.high_obs(nxt)
-        r_high = (high_reward(seg.reward, collided=collided, goal_reached=goal_reached, spec=self.task)
-                  + goal_shaping(self.cfg.hierarchy.goal_shaping, _point(start, HIGH_POSITION),
-                                 _point(end, HIGH_POSITION), _point(start, HIGH_GOAL), self.goal_distance))
-        h = self.high_buffer.add_transition(
+        r_high = high_reward(seg.reward, collided=collided, goal_reached=goal_reached, spec=self.task)
+        self.high_buffer.add_transition(
             self.low_buffer, seg.low_indices, state=start, subgoal=seg.subgoal, reward=r_high, next_state=end,
-            done=float(collided or goal_reached), low_part=weighted_low(seg.reward, self.task),
-            collided=float(collided))
-        self.high_links.append(env, h)
+            done=float(collided or goal_reached))
         for _ in range(self.cfg.hierarchy.imagined_subgoals):
             self._store_imagined(start)
         for _ in range(self.cfg.hierarchy.imagined_anywhere):
@@ -331,8 +317,8 @@ class HDDPGAgent:
 
     def _imagined_goal(self) -> tuple[float, float]:
         """A goal imagined over the maze: one of its named targets in the share of draws
-        ``run.anywhere_targets`` gives the episodes, else a point drawn over its free space."""
-        target = named_target(self.world.targets, self.rng, self.cfg.run.anywhere_targets)
+        ``anywhere.targets`` gives the episodes, else a point drawn over its free space."""
+        target = named_target(self.world.targets, self.rng, self.cfg.anywhere.targets)
         return target if target is not None else self.free_points.goal(self.rng)
 
     def _store_imagined(self, state: np.ndarray) -> None:
@@ -348,42 +334,32 @@ class HDDPGAgent:
             return
         dream = imagine(here, followed[0], goal, self.goal_distance, self.task)
         end = self.high_state(dream.end, goal)
-        reward = dream.reward + goal_shaping(self.cfg.hierarchy.goal_shaping, here, dream.end, goal, self.goal_distance)
-        self.high_buffer.add_untried(state=state, subgoal=subgoal, reward=reward, next_state=end,
+        self.high_buffer.add_untried(state=state, subgoal=subgoal, reward=dream.reward, next_state=end,
                                      terminal=dream.goal_reached)
 
     # ------------------------------------------------------------------ 5. an episode ends
     def end_episode(self, env: int) -> None:
-        """Hindsight windows (``hierarchy.hindsight_window``), the episode links hindsight follows,
-        and both sigmas adapted from this environment's perturbed actors (unless
+        """The episode links hindsight follows closed, and both sigmas adapted (unless
         ``noise.adapt_interval`` adapts them every so many steps instead)."""
-        hc = self.cfg.hierarchy
-        if hc.hindsight_window:
-            for t in hindsight_windows(self.low_buffer, self.links.running[env], window=hc.hindsight_window,
-                                       stride=hc.hindsight_stride, task=self.task, spec=self.obs_spec,
-                                       mode=hc.high_reward, shaping=hc.goal_shaping,
-                                       measure=self.goal_distance):
-                self.high_buffer.add_transition(self.low_buffer, t.low_indices, **t.fields)
         self.links.close(env, self.low_buffer)
-        self.high_links.close(env, self.high_buffer)
         if self.cfg.noise.adapt_interval == 0:
-            self._adapt(env)
+            self._adapt()
 
     @torch.no_grad()
-    def _adapt(self, env: int) -> None:
-        """Each sigma moves by the distance between the actor and its perturbed copy, measured
-        on buffer states (``noise.adapt_against``: a fresh probe of the actor, or the copy acted with)."""
-        batch, probe = self.cfg.noise.adapt_batch, self.cfg.noise.adapt_against == "probe"
+    def _adapt(self) -> None:
+        """Each sigma moves by the distance between the actor and a fresh perturbation of it at the
+        current sigma, measured on buffer states (Plappert et al. 2017)."""
+        batch = self.cfg.noise.adapt_batch
         if len(self.low_buffer) and not self.cfg.learn.freeze_low:
             b = to_device(self.low_buffer.tensors(self.low_buffer.sample_indices(batch, self.rng), ("obs", "goal")),
                           self.device)
-            noisy = self.low_noise.probe(self.low.actor, self.low_probe) if probe else self.low_copies[env]
+            noisy = self.low_noise.probe(self.low.actor, self.low_probe)
             self.low_noise.adapt(ParameterNoise.distance(self.low.actor(b["obs"], b["goal"]),
                                                          noisy(b["obs"], b["goal"]), self.scale))
         if len(self.high_buffer):
             s = self.high_buffer.tensors(self.high_buffer.sample_indices(batch, self.rng), ("state",))["state"]
             s = s.to(self.device)
-            noisy = self.high_noise.probe(self.high.actor, self.high_probe) if probe else self.high_copies[env]
+            noisy = self.high_noise.probe(self.high.actor, self.high_probe)
             self.high_noise.adapt(ParameterNoise.distance(self.high.actor(s), noisy(s), self.task.subgoal_radius))
 
     # ------------------------------------------------------------------ 6. learning
@@ -395,10 +371,10 @@ class HDDPGAgent:
             self.steps_since_adapt += new_steps
             if self.steps_since_adapt >= interval:
                 self.steps_since_adapt = 0
-                self._adapt(0)
+                self._adapt()
         n_low, n_high = self.low_schedule.due(new_steps), self.high_schedule.due(new_steps)
         out: dict[str, float] = {}
-        if len(self.low_buffer) >= max(lc.batch_size, lc.warmup) and not lc.freeze_low:
+        if len(self.low_buffer) >= lc.batch_size and not lc.freeze_low:
             for _ in range(n_low):
                 out = self.low_update([self.low_batch()], [self.low_smoothing()])[0]
                 self.updates += 1
@@ -430,16 +406,11 @@ class HDDPGAgent:
         return configured_smoothing(self.cfg, self.low.actor.scale, self.generator)
 
     def high_batch(self) -> Batch:
-        """A sampled high-level batch with corrected subgoals, a share relabelled in hindsight
-        toward a goal reached later (``learn.her_high_ratio``)."""
+        """A sampled high-level batch with corrected subgoals."""
         lc = self.cfg.learn
         pos = self.high_buffer.sample_resident(lc.batch_size, self.low_buffer, self.rng)
         subgoal = self.corrected_subgoals(pos)
         b = self.high_buffer.tensors(pos, ("state", "reward", "next_state", "done"))
-        if lc.her_high_ratio > 0:
-            b = relabel_high(self.high_buffer, pos, b, self.rng, ratio=lc.her_high_ratio, task=self.task,
-                             mode=self.cfg.hierarchy.high_reward, low=self.low_buffer,
-                             shaping=self.cfg.hierarchy.goal_shaping, measure=self.goal_distance)
         if lc.high_action_search:
             b["guide"] = self.searched_subgoals(b["state"], lc.high_action_search)
         return Batch.high({**b, "subgoal": subgoal}, lc.reward_scale, self.device)

@@ -40,11 +40,11 @@ def xavier_init(module: nn.Module) -> None:
             nn.init.constant_(layer.bias, 0.01)
 
 
-def mlp(n_in: int, n_out: int, hidden: int = HIDDEN, layer_norm: bool = False, depth: int = 2) -> nn.Sequential:
-    """``depth`` hidden ReLU layers (the paper's two), optionally layer-normalised."""
+def mlp(n_in: int, n_out: int, hidden: int = HIDDEN, depth: int = 2) -> nn.Sequential:
+    """``depth`` hidden ReLU layers (the paper's two)."""
     layers: list[nn.Module] = []
     for a, b in zip([n_in] + [hidden] * (depth - 1), [hidden] * depth):
-        layers += [nn.Linear(a, b)] + ([nn.LayerNorm(b)] if layer_norm else []) + [nn.ReLU()]
+        layers += [nn.Linear(a, b), nn.ReLU()]
     layers.append(nn.Linear(hidden, n_out))
     return nn.Sequential(*layers)
 
@@ -118,10 +118,9 @@ class MapFeatures(nn.Module):
 class Actor(nn.Module):
     """Low-level (or flat) actor: velocity command from state and goal."""
 
-    def __init__(self, state_dim: int, goal_dim: int, v_max: float, w_max: float,
-                 layer_norm: bool = False) -> None:
+    def __init__(self, state_dim: int, goal_dim: int, v_max: float, w_max: float) -> None:
         super().__init__()
-        self.net = mlp(state_dim + goal_dim, 2, layer_norm=layer_norm)
+        self.net = mlp(state_dim + goal_dim, 2)
         self.register_buffer("scale", torch.tensor([v_max, w_max], dtype=torch.float32))
         xavier_init(self)
 
@@ -174,12 +173,12 @@ class HighActor(nn.Module):
     """
 
     def __init__(self, state_dim: int, radius: float, workspace: list[float],
-                 layer_norm: bool = False, min_distance: float = 0.0, goal_frame: bool = False,
+                 min_distance: float = 0.0, goal_frame: bool = False,
                  position_features: int = 0, hidden: int = HIDDEN, depth: int = 2,
                  features: nn.Module | None = None) -> None:
         super().__init__()
         self.features = features or PositionFeatures(state_dim, workspace, position_features)
-        self.net = mlp(self.features.out_dim, 2, hidden, layer_norm, depth)
+        self.net = mlp(self.features.out_dim, 2, hidden, depth)
         self.radius = float(radius)
         self.min_distance = float(min_distance)
         self.goal_frame = goal_frame
@@ -253,14 +252,14 @@ class HighCritic(nn.Module):
         return self.net(torch.cat([f[:, None].expand(b, n, -1), rel], dim=-1)).squeeze(-1)
 
 
-def low_actor(obs_dim: int, task: "TaskConfig", *, layer_norm: bool = False) -> Actor:
+def low_actor(obs_dim: int, task: "TaskConfig") -> Actor:
     """The low-level (or flat) actor of the paper within the task's action limits."""
-    return Actor(obs_dim, 2, task.v_max, task.w_max, layer_norm=layer_norm)
+    return Actor(obs_dim, 2, task.v_max, task.w_max)
 
 
-def low_networks(obs_dim: int, task: "TaskConfig", *, layer_norm: bool = False, twin: bool = False,
+def low_networks(obs_dim: int, task: "TaskConfig", *, twin: bool = False,
                  device: torch.device | None = None) -> tuple[Actor, Critic | TwinCritic]:
     """The low-level (or flat) actor and critic of the paper (``twin``: a twin critic), on ``device``."""
-    actor = low_actor(obs_dim, task, layer_norm=layer_norm)
+    actor = low_actor(obs_dim, task)
     critic = TwinCritic(obs_dim, 2, 2) if twin else Critic(obs_dim, 2, 2)
     return actor.to(device), critic.to(device)

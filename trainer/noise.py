@@ -38,8 +38,7 @@ class OUNoise:
 
 
 def perturbable(module: nn.Module) -> list[torch.Tensor]:
-    """The parameters parameter noise perturbs: weights and biases of linear layers only
-    (never LayerNorm's)."""
+    """The parameters parameter noise perturbs: weights and biases of linear layers only."""
     return [p for m in module.modules() if isinstance(m, nn.Linear) for p in (m.weight, m.bias)]
 
 

@@ -59,7 +59,7 @@ def _trial(args: argparse.Namespace, scenario: int, algo: str, trial: int) -> di
     import yaml
 
     from hddpg import config as cfgmod
-    from trainer.config import TrainConfig, config_file
+    from trainer.config import TrainConfig, config_file, warn_unread_keys
     from trainer.evaluate import evaluate
     from trainer.runner import train_trial
 
@@ -75,6 +75,7 @@ def _trial(args: argparse.Namespace, scenario: int, algo: str, trial: int) -> di
     if args.episodes:
         overrides.append(f"run.episodes={args.episodes}")
     cfg = cfgmod.load(TrainConfig, [config_file(algo, scenario), *args.config], overrides)
+    warn_unread_keys(cfg)
     (folder.parent / "config.yaml").parent.mkdir(parents=True, exist_ok=True)
     (folder.parent / "config.yaml").write_text(yaml.safe_dump(cfgmod.to_dict(cfg), sort_keys=False))
     started = time.monotonic()

@@ -4,7 +4,7 @@ A run's last checkpoint can be its worst policy (scenario 1, seed 0: eval_sr 0.5
 policy earlier). Every ``run.eval_every`` training episodes the loop lets the running episodes
 finish, then runs ``run.eval_episodes`` deterministic episodes of the task the trial is for, the
 same seeded ones each time: the scenario from the jittered start (``eval.*``), or with
-``run.anywhere`` seeded start/goal pairs over the whole maze (whatever bound a curriculum is at),
+``anywhere.enabled`` seeded start/goal pairs over the whole maze (whatever bound a curriculum is at),
 dealt over ``run.eval_worlds`` in turn when the run names held-out worlds.
 Each evaluation is a line of ``evaluations.jsonl`` (success, AS, SPL, collisions, time-outs and
 the time to the goal, overall and per world: :mod:`trainer.nav_metrics`); the best one (eval_sr,
@@ -39,10 +39,10 @@ def evaluation_config(cfg: TrainConfig) -> TrainConfig:
     (no domain randomisation), over the whole maze when the trial draws pairs, the scenario from the
     maze's start when it drives to the scenario's target."""
     out = copy.deepcopy(cfg)
-    out.run.anywhere_max_cells = out.run.anywhere_steps_per_move = 0
-    out.run.anywhere_max_distance = out.run.anywhere_steps_per_metre = 0.0
-    out.run.anywhere_frontier = out.run.anywhere_targets = 0.0
-    out.run.anywhere = out.run.anywhere and not out.run.anywhere_to_target
+    aw = out.anywhere
+    aw.max_cells = aw.steps_per_move = 0
+    aw.max_distance = aw.steps_per_metre = aw.targets = 0.0
+    aw.enabled = aw.enabled and not aw.to_target
     out.realism.randomize = False
     return out
 
@@ -69,14 +69,14 @@ class PeriodicEvaluation:
         ec = self.cfg.eval
         draw = evaluation_draw(self.cfg)
         envs = [make_env(self.cfg, link, jitter=(ec.jitter_xy, ec.jitter_yaw),
-                         max_steps=PAIR_STEPS if self.cfg.run.anywhere else None, draw=draw)
+                         max_steps=PAIR_STEPS if self.cfg.anywhere.enabled else None, draw=draw)
                 for link in links if link]
         began = time.monotonic()
         with tqdm(total=self.episodes, disable=True) as bar:
             records = run_episodes(CheckpointPolicy(agent), envs, self.episodes, ec.seed, bar)
         add_shortest_paths(records, self.cfg)
         result = {"episode": episodes, "total_steps": steps,
-                  **summarise(records, task="pairs" if self.cfg.run.anywhere else f"scenario {self.cfg.run.scenario}"),
+                  **summarise(records, task="pairs" if self.cfg.anywhere.enabled else f"scenario {self.cfg.run.scenario}"),
                   "seconds": round(time.monotonic() - began, 1)}
         if self.best is None or rank(result) > rank(self.best):
             self.best = result

@@ -72,7 +72,7 @@ class Progress:
     learn_from_step: int = -1
     learn_from_wall: float = 0.0
     curriculum: dict[str, Any] | None = None
-    """The curriculum's state (``run.anywhere_grow``)."""
+    """The curriculum's state (``anywhere.grow``)."""
     map_pretrained: bool = False
     """Whether ``hierarchy.map_pretrain`` has run to its end."""
     evaluated_at: int = 0
@@ -85,7 +85,7 @@ def make_env(cfg: TrainConfig, link: Any, *, jitter: tuple[float, float], max_st
              draw: MazeDraw | WorldDraw | None = None) -> MazeNavEnv:
     """The flat-task environment of a link, with the run's scenario (or goal) and limits;
     ``max_steps`` None leaves the episode length to the scenario; ``draw`` a start and goal
-    draw shared with other environments (default: the config's own, ``run.anywhere``)."""
+    draw shared with other environments (default: the config's own, ``anywhere:``)."""
     goal = {"goal": list(cfg.run.goal)} if cfg.run.goal else None
     return MazeNavEnv(link, scenario=cfg.run.scenario, max_steps=max_steps, spec=cfg.obs.spec(),
                       task=cfg.task_spec(), start_jitter_xy=jitter[0], start_jitter_yaw=jitter[1], options=goal,
@@ -101,11 +101,11 @@ def make_envs(cfg: TrainConfig, links: list, *, jitter: tuple[float, float],
 
 
 def make_curriculum(cfg: TrainConfig) -> Curriculum | None:
-    """The curriculum ``run.anywhere_grow`` asks for (None: no growing bound)."""
+    """The curriculum ``anywhere.grow`` asks for (None: no growing bound)."""
     draw = anywhere_draw(cfg)
-    if draw is None or not cfg.run.anywhere_grow or not draw.bound:
+    if draw is None or not cfg.anywhere.grow or not draw.bound:
         return None
-    return Curriculum(draw, threshold=cfg.run.anywhere_grow, window=cfg.run.anywhere_window)
+    return Curriculum(draw, threshold=cfg.anywhere.grow, window=cfg.anywhere.window)
 
 
 def train_trial(cfg: TrainConfig, out: Path, trial: int, *, resume: bool, connect: list[str],

@@ -39,8 +39,7 @@ class TD3Agent(FlatAgent):
     def __init__(self, cfg: TrainConfig, n_envs: int, seed: int, workspace: list[float]) -> None:
         super().__init__(cfg, n_envs, seed, workspace)
         lc = cfg.learn
-        self.ac = ActorCritic(*low_networks(self.obs_spec.low_dim, cfg.task, layer_norm=lc.layer_norm, twin=True,
-                                            device=self.device), lc.lr_actor, lc.lr_critic)
+        self.ac = ActorCritic(*low_networks(self.obs_spec.low_dim, cfg.task, twin=True, device=self.device), lc.lr_actor, lc.lr_critic)
         self.generator = torch.Generator().manual_seed(seed)
         self.update = Update(cfg, [self.ac], device=self.device)
 

@@ -164,7 +164,7 @@ class TourRunner:
                  sim_args: tuple[str, ...] = (), serve_set: list[str] | None = None) -> None:
         serve_args = served_overrides(serve_set, bundle)
         cfg = bundle_config(bundle)
-        cfg.run.anywhere, cfg.realism.randomize = False, False
+        cfg.anywhere.enabled, cfg.realism.randomize = False, False
         self.bundle = bundle
         self.cfg = cfg
         self.world = world_name(cfg, "")

@@ -58,7 +58,7 @@ class WorldsDraw:
                  steps_per_metre: float) -> None:
         self.cfg, self.world_of, self.every = cfg, world_of, every
         self.bound = float(max_distance)
-        self.step = cfg.run.anywhere_grow_distance
+        self.step = cfg.anywhere.grow_distance
         self.steps_per_metre = steps_per_metre
         self.draws = 0
         """Draws so far (a resumed trial sets it to its episodes)."""
@@ -76,7 +76,7 @@ class WorldsDraw:
             run = self.cfg.run
             self._kept[spec] = WorldDraw(load_training_world(self.cfg.bridge.maze, spec),
                                          step=self.step, steps_per_metre=self.steps_per_metre,
-                                         max_steps=run.max_steps, frontier=run.anywhere_frontier)
+                                         max_steps=run.max_steps)
             if len(self._kept) > DRAWS_KEPT:
                 self._kept.popitem(last=False)
         return self._kept[spec]
@@ -97,9 +97,8 @@ class WorldsDraw:
 def training_draw(cfg: TrainConfig) -> WorldsDraw:
     """The training's draw over the schedule of ``run.worlds``."""
     check_held_out(cfg)
-    run = cfg.run
-    return WorldsDraw(cfg, lambda k: stint_world(cfg, k), every=run.world_every,
-                      max_distance=run.anywhere_max_distance, steps_per_metre=run.anywhere_steps_per_metre)
+    return WorldsDraw(cfg, lambda k: stint_world(cfg, k), every=cfg.run.world_every,
+                      max_distance=cfg.anywhere.max_distance, steps_per_metre=cfg.anywhere.steps_per_metre)
 
 
 def evaluation_draw(cfg: TrainConfig) -> WorldsDraw | None:

@@ -20,8 +20,9 @@ run:
   eval_episodes: 60              # 20 pairs per held-out world (at most 1000 steps each)
   checkpoint_every: 10
   init_low_bundle: models/hddpg_maze
-  anywhere_max_distance: 4.0     # the low level drives already and the high level is pretrained
-  anywhere_window: 30
+anywhere:
+  max_distance: 4.0              # the low level drives already and the high level is pretrained
+  window: 30
 learn:
   freeze_low: true
   update_path: plain

@@ -10,13 +10,14 @@
 run:
   episodes: 3000
   max_steps: 600
-  anywhere: true
-  anywhere_max_cells: 2
-  anywhere_grow: 0.5
-  anywhere_window: 50
-  anywhere_steps_per_move: 60   # a pair k cell moves apart gets 60 (k + 1) steps, at most max_steps
   eval_every: 200
   eval_episodes: 20
   checkpoint_every: 20
+anywhere:
+  enabled: true
+  max_cells: 2
+  grow: 0.5
+  window: 50
+  steps_per_move: 60            # a pair k cell moves apart gets 60 (k + 1) steps, at most max_steps
 learn:
   goal_distance: geodesic

@@ -10,15 +10,16 @@
 # coordinates. Every 50 episodes, 10 seeded episodes of the scenario from the maze's start are
 # evaluated deterministically and the best checkpoint is kept as best.pt (docs/training.md).
 run:
-  anywhere: true
-  anywhere_to_target: true
-  anywhere_max_cells: 2
-  anywhere_grow: 0.5
-  anywhere_window: 30
-  anywhere_steps_per_move: 60
   eval_every: 50
   eval_episodes: 10
   checkpoint_every: 20
+anywhere:
+  enabled: true
+  to_target: true
+  max_cells: 2
+  grow: 0.5
+  window: 30
+  steps_per_move: 60
 learn:
   goal_distance: geodesic
 hierarchy:

@@ -4,9 +4,9 @@
 # metre's worth. Name the world with --set bridge.world=..., e.g.
 #   hddpg train --algo hddpg --config trainer/configs/improved.yaml --config trainer/configs/maze.yaml \
 #       --config trainer/configs/world.yaml --set bridge.world=tests/data/worlds/tb3_world.yaml --out runs/tb3
-run:
-  anywhere_max_cells: 0
-  anywhere_steps_per_move: 0
-  anywhere_max_distance: 2.0
-  anywhere_grow_distance: 1.0
-  anywhere_steps_per_metre: 60
+anywhere:
+  max_cells: 0
+  steps_per_move: 0
+  max_distance: 2.0
+  grow_distance: 1.0
+  steps_per_metre: 60
