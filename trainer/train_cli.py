@@ -156,8 +156,9 @@ def run_recipe(args: argparse.Namespace) -> int:
     from trainer.config import warn_unread_keys
     from trainer.recipe import CHOSEN, RECIPE_FILE, load_recipe, recipe_path, save_recipe, saved_recipe
 
-    given = [f"--{name.replace('_', '-')}" for name in ("config", "trials", "seed", "episodes", "max_steps", "envs")
-             if getattr(args, name)] + (["--algo", "--scenario"] if (args.algo, args.scenario) != ("hddpg", 1) else [])
+    given = [f"--{name.replace('_', '-')}" for name in ("config", "trials", "seed", "episodes", "max_steps", "envs",
+                                                       "map", "init_from") if getattr(args, name, None)]
+    given += ["--algo", "--scenario"] if (args.algo, args.scenario) != ("hddpg", 1) else []
     if args.resume:
         out = args.resume
         if given or args.set or args.out:
