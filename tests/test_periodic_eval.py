@@ -27,6 +27,9 @@ def test_the_best_periodic_evaluation_is_kept_beside_the_last_checkpoint(tmp_pat
     evaluations = [json.loads(line) for line in (trial / "evaluations.jsonl").read_text().splitlines()]
     assert [e["episode"] for e in evaluations] == [2, 4]
     assert all(e["episodes"] == 2 and e["task"] == "scenario 1" for e in evaluations)
+    # Every row carries the navigation metrics, overall and per world (trainer/nav_metrics.py).
+    assert all(0.0 <= e["spl"] <= 1.0 and list(e["worlds"]) == ["paper"] for e in evaluations)
+    assert all(e["worlds"]["paper"]["episodes"] == 2 and "time_to_goal_s" in e for e in evaluations)
     best = json.loads((trial / "best.json").read_text())
     assert best["episode"] in (2, 4) and evaluations[-1]["best"] == best["episode"]
     assert load_checkpoint(trial / "best.pt")["progress"]["episodes"] == best["episode"]
