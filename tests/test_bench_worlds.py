@@ -19,6 +19,8 @@ from trainer.nav_metrics import navigation, per_world, spl, table
 REPO = Path(__file__).resolve().parent.parent
 MAZE_BUNDLE = REPO / "models" / "hddpg_maze"
 SMALL_WORLD = "random:1:hall"
+TB3_WORLD = "tests/data/worlds/tb3_world.yaml"
+"""The TurtleBot3 world: 5 x 5 m, its pairs a few metres apart."""
 
 
 def _record(event: str, shortest: float, path: float, steps: int = 100, world: str = "w") -> dict:
@@ -89,18 +91,18 @@ def test_the_classical_reference_reaches_its_goals_through_the_real_sim():
 
 def test_bench_worlds_prints_one_row_per_world_and_policy():
     out = subprocess.run([sys.executable, "-m", "hddpg", "bench", "worlds", "--bundle", "classical",
-                          "--bundle", str(MAZE_BUNDLE), "--worlds", SMALL_WORLD, "--pairs", "2", "--seed", "3",
-                          "--max-steps", "400", "--json", "--quiet"], capture_output=True, text=True, cwd=REPO,
+                          "--bundle", str(MAZE_BUNDLE), "--worlds", TB3_WORLD, "--pairs", "2", "--seed", "3",
+                          "--max-steps", "300", "--json", "--quiet"], capture_output=True, text=True, cwd=REPO,
                          timeout=300, env=dict(os.environ, OMP_NUM_THREADS="1"))
     assert out.returncode == 0, out.stderr
     result = json.loads(out.stdout)
     assert result["pairs"] == 2 and result["policies"] == ["classical", str(MAZE_BUNDLE)]
-    assert [(r["world"], r["policy"]) for r in result["rows"]] == [(SMALL_WORLD, "classical"),
-                                                                     (SMALL_WORLD, str(MAZE_BUNDLE))]
+    assert [(r["world"], r["policy"]) for r in result["rows"]] == [(TB3_WORLD, "classical"),
+                                                                     (TB3_WORLD, str(MAZE_BUNDLE))]
     for row in result["rows"]:
         assert row["episodes"] == 2 and 0.0 <= row["success"] <= 1.0
         assert {"spl", "collisions", "timeouts", "time_to_goal_s"} <= set(row)
-    full = result["worlds"][SMALL_WORLD]
+    full = result["worlds"][TB3_WORLD]
     assert full["classical"]["policy"] == "classical" and full[str(MAZE_BUNDLE)]["bundle"] == str(MAZE_BUNDLE)
     assert full["classical"]["eval_sr"] == 1.0
 
