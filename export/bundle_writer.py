@@ -9,6 +9,8 @@ A bundle is a folder::
     high.onnx      state[B,4] -> subgoal[B,2]                   HDDPG only; absolute (x, y)
                    (map-aware: state[B,457], the columns of hddpg.map_view, 15 x 15 crop)
     MODEL_CARD.md  how it was trained, its figures, the command that reproduces it (optional)
+    warm_start.pt  the networks with their critics and targets, for ``hddpg train --init-from``
+                   (``--warm-start``; torch, never read by the server)
     SHA256SUMS     sha256 of every file above; SHA256SUMS.sig its ed25519 signature (optional)
 
 Export runs ``onnx.checker`` on each model and compares onnxruntime with torch on at least
@@ -35,7 +37,7 @@ from hddpg.observation import ObservationSpec
 from hddpg.task import TaskSpec, Workspace
 from policy_server import signing
 from policy_server.bundle import seal, sha256_of, sign
-from trainer.checkpoint import load_checkpoint
+from trainer.checkpoint import WARM_START, load_checkpoint, networks_only, save_atomic
 from trainer.config_upgrade import upgrade
 from trainer.periodic_eval import BEST
 
@@ -158,8 +160,10 @@ def _replace_folder(new: Path, dest: Path) -> None:
 
 
 def export_bundle(checkpoint: Path, out: Path, *, samples: int = 10_000, seed: int = 0,
-                  tolerance: float = 1e-5, metrics: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Write the bundle of ``checkpoint`` into ``out``; returns the export report."""
+                  tolerance: float = 1e-5, metrics: dict[str, Any] | None = None,
+                  warm_start: bool = False) -> dict[str, Any]:
+    """Write the bundle of ``checkpoint`` into ``out``; returns the export report. With
+    ``warm_start`` the bundle also carries its networks for ``hddpg train --init-from``."""
     import onnx
     import onnxruntime
 
@@ -200,7 +204,9 @@ def export_bundle(checkpoint: Path, out: Path, *, samples: int = 10_000, seed: i
         versions={"hddpg": hddpg.__version__, "torch": str(torch.__version__), "onnx": onnx.__version__,
                   "onnxruntime": onnxruntime.__version__, "opset": OPSET, "python": platform.python_version()})
     manifest.write(out)
-    return {"bundle": str(out), "kind": manifest.kind, "samples": samples,
+    if warm_start:
+        save_atomic(networks_only(state, agent.NETWORKS), out / WARM_START)
+    return {"bundle": str(out), "kind": manifest.kind, "samples": samples, "warm_start": warm_start,
             "max_abs_diff": diffs, "float32_rounding": roundings, "models": {k: m.sha256 for k, m in models.items()}}
 
 

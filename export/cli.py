@@ -31,6 +31,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--metrics", type=Path, help="a JSON file of evaluation metrics to record in the manifest")
     parser.add_argument("--card", metavar="COMMAND", nargs="?", const="",
                         help="also write MODEL_CARD.md (optionally with the command that trained it)")
+    parser.add_argument("--warm-start", action="store_true",
+                        help="also write warm_start.pt (the networks with their critics and targets) for 'hddpg train --init-from'")
     parser.add_argument("--sign", type=Path, metavar="KEY", help="sign the bundle with this ed25519 private key")
     parser.add_argument("--force", action="store_true", help="replace an existing --out folder")
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
@@ -42,6 +44,7 @@ def run(args: argparse.Namespace) -> int:
 
     metrics = json.loads(args.metrics.read_text()) if args.metrics else None
     report = write_bundle(args.checkpoint, args.out, card=args.card, sign_key=args.sign, force=args.force,
-                          samples=args.samples, metrics=metrics)
+                          samples=args.samples, metrics=metrics,
+                          warm_start=args.warm_start)
     emit(report, args.json)
     return 0

@@ -145,3 +145,40 @@ def test_rounding_beyond_the_fixed_tolerance_is_judged_against_torchs_own(tmp_pa
     diff, rounding = _compare(tmp_path / "net.onnx", net, feeds)
     assert diff > 1e-5                                   # the fixed tolerance alone would refuse it
     assert diff <= ROUNDING_MARGIN * rounding            # within torch's own rounding
+
+
+def test_a_warm_start_bundle_starts_a_fine_tuning_run_and_a_plain_one_is_refused(checkpoint, bundle, tmp_path):
+    import torch
+
+    from hddpg.config import load
+    from trainer.agent import make_agent
+    from trainer.checkpoint import WARM_START, CheckpointError, load_checkpoint, warm_start
+    from trainer.config import TrainConfig, config_file
+    from policy_server.bundle import Bundle
+
+    out = tmp_path / "warm"
+    r = subprocess.run([sys.executable, "-m", "hddpg", "export", "--checkpoint", str(checkpoint), "--out", str(out),
+                        "--warm-start", "--json"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["warm_start"] and (out / WARM_START).is_file()
+    Bundle.load(out)                                       # sealed with it, and still served as it is
+    saved = load_checkpoint(out / WARM_START)
+    assert set(saved["agent"]) == {"low", "high"}          # networks only: no buffers, noise or counters ...
+    assert set(saved["agent"]["high"]) == {"actor", "critic", "actor_target", "critic_target"}   # ... nor optimisers
+    cfg = load(TrainConfig, [config_file("hddpg", 1)], ["hierarchy.subgoal_frame=goal"])
+    agent = make_agent(cfg, 1, 3, [-4.7, 4.7, -4.7, 4.7])
+    warm_start(agent, out)
+    for name in ("low", "high"):
+        for key in ("actor", "critic"):
+            for mine, theirs in zip(getattr(agent, name).state_dict()[key].values(),
+                                    load_checkpoint(checkpoint)["agent"][name][key].values()):
+                assert torch.equal(mine, theirs)
+    with pytest.raises(CheckpointError, match=f"without {WARM_START}.*--warm-start"):
+        warm_start(agent, bundle[0])
+    run = subprocess.run([sys.executable, "-m", "hddpg", "train", "--episodes", "1", "--max-steps", "20",
+                          "--set", "learn.batch_size=16", "--set", "hierarchy.subgoal_frame=goal",
+                          "--init-from", str(out), "--map", "random:5:hall", "--print-config"],
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    printed = yaml.safe_load(run.stdout)
+    assert printed["run"]["init_from"] == str(out) and printed["bridge"]["world"] == "random:5:hall"

@@ -64,3 +64,13 @@ def test_evaluate_pairs_draw_over_the_sims_own_world_not_the_training_schedule()
     cfg = _cfg()
     as_pairs(cfg, None)
     assert isinstance(anywhere_draw(cfg), MazeDraw)                    # the paper maze's cells, anywhere
+
+
+def test_adapt_fine_tunes_the_anymap_recipe_on_the_one_map_it_is_given():
+    cfg = cfgmod.load(TrainConfig, [CONFIG_DIR / "hddpg_s1.yaml", CONFIG_DIR / "adapt.yaml"],
+                      ["bridge.world=random:9:rooms", "run.init_from=models/hddpg_anymap"])
+    assert cfg.hierarchy.map_view and cfg.learn.freeze_low       # the anymap networks, as they were trained
+    assert cfg.run.worlds == [] and cfg.run.eval_worlds == []    # one world: the map's
+    assert cfg.run.init_low_bundle == ""                          # the low level comes with the warm start
+    assert cfg.anywhere.enabled and cfg.anywhere.max_distance == 0.0
+    assert evaluation_draw(cfg) is None                           # its pairs over the sim's own world

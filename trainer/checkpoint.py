@@ -20,6 +20,8 @@ from trainer.state import StateError, load_state
 
 CHECKPOINT = "checkpoint.pt"
 EPISODES = "episodes.jsonl"
+WARM_START = "warm_start.pt"
+"""A bundle's networks for fine-tuning (``hddpg export --warm-start``; the server never reads it)."""
 
 
 class CheckpointError(HddpgError):
@@ -49,7 +51,13 @@ def load_checkpoint(path: Path) -> dict[str, Any]:
 def warm_start(agent: Any, path: Path, levels: str = "all") -> None:
     """Start ``agent``'s networks, their targets and optimisers from the checkpoint at ``path``
     (``run.init_from``): same algorithm, same network shapes; buffers, noise and counters stay new.
-    ``levels="low"`` (``run.init_levels``) takes a hierarchy's low level only."""
+    ``levels="low"`` (``run.init_levels``) takes a hierarchy's low level only. ``path`` may be a
+    bundle folder exported with ``--warm-start``."""
+    if path.is_dir():
+        if not (path / WARM_START).is_file():
+            raise CheckpointError(f"run.init_from {path}: a folder without {WARM_START} (a bundle carries its "
+                                  f"networks only when exported with 'hddpg export --warm-start')")
+        path = path / WARM_START
     state = load_checkpoint(path)
     algo = state.get("config", {}).get("run", {}).get("algo")
     if algo != agent.name:
@@ -63,6 +71,14 @@ def warm_start(agent: Any, path: Path, levels: str = "all") -> None:
         load_state(agent, networks, state["agent"])
     except (StateError, RuntimeError) as err:  # torch names the mismatched tensors
         raise CheckpointError(f"run.init_from {path}: its networks do not fit this run's config ({err})") from None
+
+
+def networks_only(state: dict[str, Any], networks: tuple[str, ...]) -> dict[str, Any]:
+    """A checkpoint cut to what a fine-tuning run starts from: the config and the agent's networks
+    with their targets; optimisers, buffers, noise and counters start new."""
+    kept = ("actor", "critic", "actor_target", "critic_target")
+    return {"config": state["config"],
+            "agent": {name: {k: state["agent"][name][k] for k in kept} for name in networks}}
 
 
 def low_from_bundle(agent: Any, bundle: Path) -> None:

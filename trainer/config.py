@@ -51,10 +51,10 @@ class RunConfig:
                                     min=0.0)
     start_jitter_yaw: float = option(0.0, "training start yaw drawn within +- this (rad)", min=0.0)
     goal: list[float] = option([], "a goal [x, y] in place of the scenario's target (empty: the scenario's)")
-    init_from: str = option("", "start the networks (actors, critics, their targets and optimisers) from this "
-                                "checkpoint of the same algorithm and network shapes; replay buffers, noise and "
-                                "counters start new (fine-tuning, e.g. a maze-wide policy toward one target; "
-                                "empty: fresh networks)")
+    init_from: str = option("", "start the networks (actors, critics and their targets; a checkpoint's optimisers "
+                                "too) from this checkpoint of the same algorithm and network shapes, or from a "
+                                "bundle exported with --warm-start (its warm_start.pt); replay buffers, noise and "
+                                "counters start new (fine-tuning; empty: fresh networks)")
     init_levels: str = option("all", "HDDPG: what run.init_from starts: 'all' networks, or the 'low' level only "
                                      "(the high level starts new, e.g. of another size)", choices=("all", "low"))
     worlds: list[str] = option([], "train over generated worlds of these kinds (maze, rooms, hall, warehouse): "

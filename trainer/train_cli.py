@@ -12,6 +12,8 @@ examples:
   hddpg train --algo hddpg --scenario 1 --set learn.updates_per_step=0.5 --envs 2 --out runs/fast
   hddpg train --recipe s2 --out runs/s2              # a shipped model from scratch (trainer/recipes/)
   hddpg train --resume runs/hddpg_s1                 # continue a killed run (a recipe's too)
+  hddpg train --config trainer/configs/adapt.yaml --map my_map.yaml --init-from models/hddpg_anymap \
+      --out runs/my_map                              # fine-tune the map-aware bundle on one map
 """
 
 from __future__ import annotations
@@ -46,6 +48,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--episodes", type=int, help="episodes per trial (default: the scenario's)")
     parser.add_argument("--max-steps", type=int, help="steps per episode (default: the scenario's)")
     parser.add_argument("--envs", type=int, help="environments collected from at once (default: 1)")
+    parser.add_argument("--map", metavar="WORLD", help="train in this world: a map_server YAML, a world file or "
+                                                       "random:SEED[:KIND] (bridge.world)")
+    parser.add_argument("--init-from", metavar="PATH", help="start the networks from a checkpoint.pt or a bundle "
+                                                            "exported with --warm-start (run.init_from)")
     parser.add_argument("--discover", action="store_true",
                         help="use bridges found by their liveliness tokens under --namespace (see hddpg router)")
     parser.add_argument("--out", type=Path, help="run folder")
@@ -65,7 +71,8 @@ def build_config(args: argparse.Namespace):  # -> TrainConfig
 
     overrides = list(args.set)
     for flag, key in (("trials", "run.trials"), ("seed", "run.seed"), ("episodes", "run.episodes"),
-                      ("max_steps", "run.max_steps"), ("envs", "run.envs")):
+                      ("max_steps", "run.max_steps"), ("envs", "run.envs"), ("map", "bridge.world"),
+                      ("init_from", "run.init_from")):
         value = getattr(args, flag)
         if value is not None:
             overrides.append(f"{key}={value}")
