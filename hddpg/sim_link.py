@@ -4,7 +4,9 @@ A :class:`SimLink` talks to one environment of ``hddpg sim`` through the same ke
 (``scan``, ``odom``, ``cmd_vel``) plus the bridge's ``sim/reset`` queryable and ``sim/events``.
 In lockstep mode every command yields exactly one scan and one odometry message with the same
 stamp; the bridge publishes events first and the scan last, so a step is complete when its scan
-arrives. Zenoh callbacks only enqueue raw payloads; decoding happens in :meth:`SimLink.receive`.
+arrives. A link subscribes to those three keys only (not ``tf`` nor ``clock``, which the bridge
+then need not send); Zenoh callbacks only enqueue raw payloads; decoding happens in
+:meth:`SimLink.receive`.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ import json
 import queue
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 import zenoh
 
@@ -21,6 +23,10 @@ from hddpg import keys
 from hddpg.errors import HddpgError
 from hddpg.messages import Odom, Scan, decode_odom, decode_scan, encode_twist
 from hddpg.zenoh_link import direct
+
+
+STEP_TOPICS = ("scan", "odom", keys.SIM_EVENTS)
+"""The keys of one environment a link subscribes to: a step's messages."""
 
 
 class LinkError(HddpgError):
@@ -60,22 +66,23 @@ class SimLink:
         self.namespace = namespace
         self.timeout = timeout
         self._inbox: queue.SimpleQueue[tuple[str, bytes]] = queue.SimpleQueue()
-        put = self._inbox.put
-        wanted = {keys.join(namespace, t): t for t in ("scan", "odom", keys.SIM_EVENTS)}
-
-        def on_sample(sample: zenoh.Sample) -> None:
-            topic = wanted.get(str(sample.key_expr))
-            if topic is not None:
-                put((topic, sample.payload.to_bytes()))
-
-        # One subscription for every key of the environment: Zenoh keeps the order of samples
-        # within a subscription, not across subscriptions, and a step's events come first.
-        self._subscribers = [session.declare_subscriber(keys.join(namespace, "**"), direct(on_sample))]
+        # Only the keys a step needs: what nobody subscribes to (tf, clock) the bridge need not send.
+        # The callbacks run on Zenoh's receiving thread, which calls them in the order the bridge
+        # published (:func:`hddpg.zenoh_link.direct`), so a step's events still come before its scan.
+        self._subscribers = [session.declare_subscriber(keys.join(namespace, topic), direct(self._enqueue(topic)))
+                             for topic in STEP_TOPICS]
         self._cmd = session.declare_publisher(keys.join(namespace, "cmd_vel"), express=False,
                                               allowed_destination=zenoh.Locality.REMOTE,
                                               congestion_control=zenoh.CongestionControl.BLOCK)
         self._last_stamp = -1
         self.episode_info: dict[str, Any] = {}
+
+    def _enqueue(self, topic: str) -> Callable[[zenoh.Sample], None]:
+        put = self._inbox.put
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            put((topic, sample.payload.to_bytes()))
+        return on_sample
 
     def query(self, name: str, payload: dict[str, Any] | None = None) -> dict[str, Any]:
         """Ask one of the bridge's queryables (``sim/reset``, ``sim/maze``, ``sim/stats``), telling

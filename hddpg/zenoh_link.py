@@ -107,8 +107,9 @@ def open_session(conf: zenoh.Config) -> zenoh.Session:
 
 def direct(callback: Callable[[Any], None]) -> zenoh.handlers.Callback:
     """A subscriber callback run on Zenoh's own receiving thread instead of a Python thread of
-    its own: one thread hand-off less per sample. Only for callbacks that just enqueue (they
-    must never block nor call Zenoh)."""
+    its own: one thread hand-off less per sample, and samples that came over one link reach such
+    callbacks in their order, whichever subscriptions they match. Only for callbacks that just
+    enqueue (they must never block nor call Zenoh)."""
     return zenoh.handlers.Callback(callback, indirect=False)
 
 

@@ -15,10 +15,12 @@ Keys of one environment under namespace ``ns`` (``zenoh-bridge-ros2dds`` layout)
 | `ns/sim/alive`   | liveliness token                               |
 
 With ``visuals`` (the default) also `ns/tf`, `ns/tf_static`, `ns/map` and `ns/sim/goal`
-(:mod:`sim_bridge.visuals`), for RViz and Foxglove.
+(:mod:`sim_bridge.visuals`), for RViz and Foxglove. `clock` and `tf` are encoded and put only
+while a subscriber matches them (a trainer reads neither).
 
 Modes: ``lockstep`` (each accepted ``cmd_vel`` advances exactly one control period, then events,
-odom, clock and scan are published, in that order) and ``realtime`` (the simulation runs at
+odom, clock and scan are published, in that order; a round of the loop steps every environment
+whose command waits, then publishes their steps together) and ``realtime`` (the simulation runs at
 ``speed`` times wall-clock rate; the last command holds, and one older than
 ``command_timeout`` seconds of simulated time counts as zero).
 
@@ -206,31 +208,41 @@ class SimBridge:
             self._publish(slot, sim.observe_odom(), with_scan=False)
 
     def _serve_inbox(self, *, lockstep: bool) -> bool:
-        """Answer every waiting query, then drain each environment's ``cmd_vel`` FIFO and run its
-        newest command; whether commands are still waiting in a FIFO."""
+        """Answer every waiting query, then drain each environment's ``cmd_vel`` FIFO and take its
+        newest command: in lockstep, step every environment that has one, then publish their steps
+        together (one burst a round: Zenoh sends it in fewer batches, and each wake-up of its
+        sending thread or of a client serves several steps); in realtime, hold it. Whether
+        commands are still waiting in a FIFO."""
         for pending in self._inbox.take_queries():
             self._answer(pending)
         more = False
+        stepped: list[tuple[EnvSlot, StepResult]] = []
         for slot, channel in zip(self.slots, self._commands):
             try:
                 more |= channel.drain()
-                self._command(slot, self._inbox.take_command(slot.index), lockstep=lockstep)
+                cmd = self._inbox.take_command(slot.index)
+                if cmd is not None and lockstep:
+                    stepped.append((slot, self._step(slot, cmd)))
+                elif cmd is not None:
+                    slot.command, slot.command_time = cmd, slot.sim.time
             except Exception:  # last line of defence: no command ends the bridge
                 log.exception("%s: cmd_vel failed; the bridge carries on", slot.namespace)
+        for slot, result in stepped:
+            try:
+                t0 = time.perf_counter()
+                self._publish(slot, result, with_scan=True)
+                slot.publish_seconds += time.perf_counter() - t0
+            except Exception:  # last line of defence: no publication ends the bridge
+                log.exception("%s: publishing a step failed; the bridge carries on", slot.namespace)
         return more
 
-    def _command(self, slot: EnvSlot, cmd: Velocity | None, *, lockstep: bool) -> None:
-        if cmd is not None:
-            if lockstep:
-                slot.steps += 1
-                t0 = time.perf_counter()
-                result = slot.sim.step(cmd.v, cmd.w)
-                t1 = time.perf_counter()
-                self._publish(slot, result, with_scan=True)
-                slot.sim_seconds += t1 - t0
-                slot.publish_seconds += time.perf_counter() - t1
-            else:
-                slot.command, slot.command_time = cmd, slot.sim.time
+    def _step(self, slot: EnvSlot, cmd: Velocity) -> StepResult:
+        """One lockstep control period of ``slot`` under ``cmd``, timed."""
+        slot.steps += 1
+        t0 = time.perf_counter()
+        result = slot.sim.step(cmd.v, cmd.w)
+        slot.sim_seconds += time.perf_counter() - t0
+        return result
 
     def _answer(self, pending: PendingQuery) -> None:
         """Reply to a query on the queryable's own key, then drop it at once: zenoh finishes a
@@ -311,7 +323,8 @@ class SimBridge:
         pubs["odom"].put(encode_odom(r.time_ns, r.pose.x, r.pose.y, r.pose.yaw, r.v, r.w))
         if slot.visuals is not None:
             slot.visuals.odometry(r)
-        pubs["clock"].put(encode_clock(r.time_ns))
+        if pubs["clock"].matching_status.matching:  # no subscriber: neither encoded nor sent
+            pubs["clock"].put(encode_clock(r.time_ns))
         if with_scan:
             pubs["scan"].put(encode_scan(r.time_ns, r.ranges, **r.scan_fields))
 

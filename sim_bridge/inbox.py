@@ -170,8 +170,10 @@ class BridgeInbox:
 class CommandChannel:
     """One environment's ``cmd_vel`` subscription: a Zenoh FIFO that the loop drains into the
     inbox (:meth:`drain`). A waiter thread blocks on the FIFO while it is empty and hands the
-    first command that comes to the inbox, which wakes an idle loop; it then waits until the
-    loop has emptied the FIFO, so under a flood no Python runs beside the loop."""
+    first command that comes to the inbox, which wakes an idle loop. If that command came alone
+    (a lockstep client's), it blocks on the FIFO again at once; if more wait behind it (a burst,
+    a flood), it hands one more and then waits until the loop has emptied the FIFO, so under a
+    flood no Python runs beside the loop, and a lockstep command costs no second wake-up."""
 
     def __init__(self, session: zenoh.Session, key: str, index: int, inbox: BridgeInbox,
                  accept: Callable[[bytes], Velocity | None]) -> None:
@@ -191,6 +193,10 @@ class CommandChannel:
                 return
             self._emptied.clear()
             self._inbox.put_command(self._index, sample.payload.to_bytes(), self._accept)
+            burst = self._fifo.try_recv()
+            if burst is None:  # a lockstep client's one command: wait for the next at once
+                continue
+            self._inbox.put_command(self._index, burst.payload.to_bytes(), self._accept)
             self._emptied.wait()
 
     def drain(self) -> bool:

@@ -5,7 +5,7 @@ machine running the bridge sees ordinary topics):
 
 | key            | type                          | when                                        |
 |----------------|-------------------------------|---------------------------------------------|
-| `ns/tf`        | tf2_msgs/msg/TFMessage        | with each odometry: `odom` -> `base_footprint` |
+| `ns/tf`        | tf2_msgs/msg/TFMessage        | with each odometry: `odom` -> `base_footprint` (while subscribed) |
 | `ns/tf_static` | tf2_msgs/msg/TFMessage        | once: `map` -> `odom`, `base_footprint` -> `base_scan` |
 | `ns/map`       | nav_msgs/msg/OccupancyGrid    | once: the world's grid, in frame `map`      |
 | `ns/sim/goal`  | geometry_msgs/msg/PoseStamped | at each reset: the episode's goal, in `odom` |
@@ -69,6 +69,8 @@ class SimVisuals:
 
     def odometry(self, r: StepResult) -> None:
         """``odom`` -> ``base_footprint`` at the pose the odometry of ``r`` carries."""
+        if not self._tf.matching_status.matching:  # no viewer: neither encoded nor sent
+            return
         p = r.pose
         self._tf.put(encode_tf(r.time_ns, [FrameTransform("odom", "base_footprint", p.x, p.y, 0.0, p.yaw)]))
 
