@@ -11,6 +11,15 @@ core's load), so the in-process and Zenoh measurements alternate over ``--rounds
 figures are the medians; ``zenoh_to_inproc_ratio`` is the median of the per-round ratios, with
 their range beside it.
 
+On a loaded machine that ratio measures the scheduler more than the bridge: the in-process loop
+never sleeps, while each lockstep round trip wakes half a dozen threads of two processes, and each
+wake-up waits its turn behind the other work. So the bench also reports CPU time per step, which
+the load changes far less: ``inproc_cpu_us_per_step`` (the in-process loop's thread) and
+``bridge_loop_cpu_us_per_step`` (the bridge's busiest thread, its loop), read from
+``/proc/<pid>/task``; ``zenoh_cpu_ratio``, their ratio, bounds ``zenoh_to_inproc_ratio`` from
+above: it is what the ratio comes to when the bridge's loop has a core and never waits for a
+command, which an idle 2-core machine approaches (Linux only; else null).
+
 With ``--map FILE`` (or ``--world``) it measures instead, in process and alternating round by round,
 the paper maze and that world (resets toward its first scenario's target, or drawn goals), and
 prints both medians and their ratio (``map_to_maze_ratio``); nothing runs over Zenoh.
@@ -20,8 +29,10 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import statistics
 import time
+from pathlib import Path
 from typing import Any
 
 from hddpg.jsonout import emit
@@ -68,6 +79,25 @@ def _drive(links: list, steps: int) -> int:
     return sum(counts)
 
 
+def _thread_cpu(pid: int) -> dict[str, float]:
+    """CPU seconds of each thread of process ``pid`` so far (``/proc/<pid>/task/<tid>/stat``);
+    empty where /proc is not there."""
+    tick = os.sysconf("SC_CLK_TCK")
+    seconds = {}
+    for stat in Path(f"/proc/{pid}/task").glob("*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:  # the thread ended meanwhile
+            continue
+        seconds[stat.parent.name] = (int(fields[11]) + int(fields[12])) / tick  # utime + stime
+    return seconds
+
+
+def _busiest_thread(before: dict[str, float], after: dict[str, float]) -> float:
+    """CPU seconds the busiest thread spent between two :func:`_thread_cpu` readings."""
+    return max((t - before.get(tid, 0.0) for tid, t in after.items()), default=math.nan)
+
+
 def _inproc_rate(sim: Any, goal: Any, steps: int) -> tuple[float, int]:
     """Full environment steps per second in process (lidar included), and the resets done."""
     sim.reset(goal=goal, seed=0)
@@ -109,17 +139,23 @@ def run(args: argparse.Namespace) -> int:
 
     sim_args = (*(a for f in args.config for a in ("--config", f)), *(a for o in args.set for a in ("--set", o)))
     bridge = BridgeProcess(envs=args.envs, maze=args.maze, extra_args=sim_args).start()
+    assert bridge.proc is not None
     session = open_session(make_config(connect=[bridge.endpoint]))
     inproc, zenoh_rates, ratios, resets = [], [], [], 0
+    inproc_cpu, loop_cpu = [], []
     try:
         links = [SimLink(session, ns) for ns in keys.env_namespaces("sim", args.envs)]
         _drive(links, 50)  # warm-up: connections, caches
         for _ in range(args.rounds):
+            c0 = time.thread_time()
             rate, n_resets = _inproc_rate(sim, goal, args.steps)
+            inproc_cpu.append((time.thread_time() - c0) / args.steps)
             resets += n_resets
+            threads = _thread_cpu(bridge.proc.pid)
             t0 = time.perf_counter()
             done = _drive(links, args.steps)
             zenoh_rate = done / (time.perf_counter() - t0)
+            loop_cpu.append(_busiest_thread(threads, _thread_cpu(bridge.proc.pid)) / done)
             inproc.append(rate)
             zenoh_rates.append(zenoh_rate)
             ratios.append(zenoh_rate / rate)
@@ -131,12 +167,16 @@ def run(args: argparse.Namespace) -> int:
     finally:
         session.close()
         bridge.stop()
+    cpu_ratios = [c / b for c, b in zip(inproc_cpu, loop_cpu) if b > 0]  # NaN (no /proc) is not > 0
     result = {
         "physics_steps_per_s": round(physics),
         "env_steps_per_s_inproc": round(statistics.median(inproc)),
         "env_steps_per_s_zenoh": round(statistics.median(zenoh_rates)),
         "zenoh_to_inproc_ratio": round(statistics.median(ratios), 3),
         "zenoh_to_inproc_ratio_range": [round(min(ratios), 3), round(max(ratios), 3)],
+        "inproc_cpu_us_per_step": round(1e6 * statistics.median(inproc_cpu)),
+        "bridge_loop_cpu_us_per_step": _rounded(1e6 * statistics.median(loop_cpu)),
+        "zenoh_cpu_ratio": round(statistics.median(cpu_ratios), 3) if cpu_ratios else None,
         "realtime_factor_inproc": round(statistics.median(inproc) * sim.config.physics.control_period),
         "envs_over_zenoh": args.envs,
         "env_steps_per_s_zenoh_1env": round(zenoh_single),
@@ -149,6 +189,11 @@ def run(args: argparse.Namespace) -> int:
     }
     emit(result, args.json)
     return 0
+
+
+def _rounded(value: float) -> int | None:
+    """``value`` rounded, or None where it could not be measured (NaN: no /proc)."""
+    return None if math.isnan(value) else round(value)
 
 
 def _compare_world(args: argparse.Namespace, maze_sim: Any, maze_goal: tuple[float, float]) -> dict[str, Any]:
