@@ -15,7 +15,8 @@ from the same inputs over Zenoh: scan, odom, map, tf and goal_pose.
 - The controller. Pure pursuit (Coulter 1992): the carrot is the point within :data:`LOOKAHEAD` of
   the robot nearest the goal along that field that the robot sees with :data:`SIGHT_CLEARANCES`
   (:func:`policy_server.map_guide.map_subgoal`; the goal itself once it is that near and in
-  sight); the robot drives the arc through it at 0.26 m/s, slower where the arc's turn rate would
+  sight), or one in the middle of the corridor (:data:`ROOMY_CLEARANCE`) that is nearly as far
+  along; the robot drives the arc through it at 0.26 m/s, slower where the arc's turn rate would
   pass 1.82 rad/s, and turns in place toward a carrot more than :data:`ROTATE_ABOVE` off its
   heading, as Regulated Pure Pursuit does.
 - Everything else is the policy server's: :class:`policy_server.controller.NavigationController`
@@ -60,6 +61,11 @@ SIGHT_CLEARANCES = (0.26, 0.2, 0.0)
 """The straight way to the carrot keeps the first of these (m) from the walls' surface that some
 point of the way allows (or as far as the robot already is): the Waffle's half width, 0.153 m,
 with the collision monitor's 0.04 m margin and some to spare, before less."""
+ROOMY_CLEARANCE, ROOMY_SLACK = 0.35, 0.1
+"""A carrot this far (m) from the walls, its way as far, is taken instead when it lies at most
+``ROOMY_SLACK`` (m) farther from the goal along the way: the robot keeps to the middle of a
+corridor, where it can turn in place (its rear corners 0.255 m from base_footprint, the
+monitor's 0.04 m margin), wherever that costs the way next to nothing."""
 ROTATE_ABOVE = 0.8
 """A carrot more than this (rad) off the heading: turn in place first."""
 TURN_GAIN = 2.5
@@ -100,9 +106,10 @@ class PurePursuit:
         """Pure pursuit does not look at what was sent."""
 
     def sights(self, m: MapDigest) -> list[GridSight]:
-        """Line of sight on ``m`` with each of :data:`SIGHT_CLEARANCES` (made once per map)."""
+        """Line of sight on ``m`` with :data:`ROOMY_CLEARANCE` and each of :data:`SIGHT_CLEARANCES`
+        (made once per map)."""
         if self._sights is None or self._sights[0] is not m:
-            self._sights = (m, [GridSight(m, c) for c in SIGHT_CLEARANCES])
+            self._sights = (m, [GridSight(m, c) for c in (ROOMY_CLEARANCE, *SIGHT_CLEARANCES)])
         return self._sights[1]
 
     def pick_carrot(self, pose: Odom, goal: tuple[float, float]) -> tuple[float, float] | None:
@@ -112,12 +119,15 @@ class PurePursuit:
         m, field_ = self.way()
         if m is None or field_ is None:
             return None
-        sights = self.sights(m)
+        roomy, *sights = self.sights(m)
         if distance(pose.x, pose.y, *goal) <= LOOKAHEAD and not sights[-1].blocked((pose.x, pose.y), goal):
             return goal
         for sight in sights:
             carrot = map_subgoal(m, field_, pose, LOOKAHEAD, sight)
             if carrot is not None:
+                middle = map_subgoal(m, field_, pose, LOOKAHEAD, roomy)
+                if middle is not None and along(m, field_, middle) <= along(m, field_, carrot) + ROOMY_SLACK:
+                    return middle
                 return carrot
         return None
 
@@ -128,6 +138,13 @@ class PurePursuit:
         if self.carrot is None:
             return 0.0, 0.0
         return pursue(pose, self.carrot)
+
+
+def along(m: MapDigest, field_: np.ndarray, point: tuple[float, float]) -> float:
+    """The way's distance (m) from a point of the map (a carrot: a cell with a field value) to the goal."""
+    cell = m.cell(*point)
+    assert cell is not None, f"{point} lies off the map"
+    return float(field_[cell])
 
 
 def pursue(pose: Odom, carrot: tuple[float, float]) -> tuple[float, float]:
