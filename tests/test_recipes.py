@@ -16,7 +16,7 @@ from trainer.config import TrainConfig
 from trainer.recipe import load_recipe, names, recipe_path
 
 ROOT = Path(__file__).parent.parent
-BUNDLES = {"s1": "hddpg_s1", "s2": "hddpg_s2", "s3": "hddpg_s3", "maze": "hddpg_maze"}
+BUNDLES = {"s1": "hddpg_s1", "s2": "hddpg_s2", "s3": "hddpg_s3", "maze": "hddpg_maze", "anymap": "hddpg_anymap"}
 NOT_LEARNING = {"run.episodes", "run.eval_every", "run.eval_episodes", "run.checkpoint_every", "run.torch_threads",
                 "run.device", "run.tensorboard_every", "run.init_from"}
 """Keys that do not change what a trial learns up to where it stops (its length, what it measures

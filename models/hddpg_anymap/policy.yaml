@@ -1,0 +1,807 @@
+format: 1
+kind: hierarchical
+algo: hddpg
+created: '2026-12-24T15:49:13+00:00'
+models:
+  low:
+    file: low.onnx
+    inputs:
+      state:
+      - null
+      - 16
+      goal:
+      - null
+      - 2
+    outputs:
+      action:
+      - null
+      - 2
+    sha256: 564d7a1f26c47c9faf8ffdb8cbae9b806ab288825b6d6bd919aada2a0f6de945
+  high:
+    file: high.onnx
+    inputs:
+      state:
+      - null
+      - 457
+    outputs:
+      subgoal:
+      - null
+      - 2
+    sha256: 239b90629d9d0821dd2a16dd122ecfe8d904ca53d70725cbb673ee5aa03b6b95
+observation:
+  low:
+    layout:
+    - beam_0
+    - beam_1
+    - beam_2
+    - beam_3
+    - beam_4
+    - beam_5
+    - beam_6
+    - beam_7
+    - beam_8
+    - beam_9
+    - prev_v
+    - prev_w
+    - subgoal_heading
+    - subgoal_distance
+    - goal_x
+    - goal_y
+    n_beams: 10
+    fov_min_deg: -90.0
+    fov_max_deg: 90.0
+    range_max: 3.5
+    beam_tolerance: 1.5
+    beam_mode: nearest
+  high:
+    layout:
+    - x
+    - y
+    - goal_x
+    - goal_y
+    - goal_dx
+    - goal_dy
+    - geodesic_left
+    - clear_00_00
+    - clear_00_01
+    - clear_00_02
+    - clear_00_03
+    - clear_00_04
+    - clear_00_05
+    - clear_00_06
+    - clear_00_07
+    - clear_00_08
+    - clear_00_09
+    - clear_00_10
+    - clear_00_11
+    - clear_00_12
+    - clear_00_13
+    - clear_00_14
+    - clear_01_00
+    - clear_01_01
+    - clear_01_02
+    - clear_01_03
+    - clear_01_04
+    - clear_01_05
+    - clear_01_06
+    - clear_01_07
+    - clear_01_08
+    - clear_01_09
+    - clear_01_10
+    - clear_01_11
+    - clear_01_12
+    - clear_01_13
+    - clear_01_14
+    - clear_02_00
+    - clear_02_01
+    - clear_02_02
+    - clear_02_03
+    - clear_02_04
+    - clear_02_05
+    - clear_02_06
+    - clear_02_07
+    - clear_02_08
+    - clear_02_09
+    - clear_02_10
+    - clear_02_11
+    - clear_02_12
+    - clear_02_13
+    - clear_02_14
+    - clear_03_00
+    - clear_03_01
+    - clear_03_02
+    - clear_03_03
+    - clear_03_04
+    - clear_03_05
+    - clear_03_06
+    - clear_03_07
+    - clear_03_08
+    - clear_03_09
+    - clear_03_10
+    - clear_03_11
+    - clear_03_12
+    - clear_03_13
+    - clear_03_14
+    - clear_04_00
+    - clear_04_01
+    - clear_04_02
+    - clear_04_03
+    - clear_04_04
+    - clear_04_05
+    - clear_04_06
+    - clear_04_07
+    - clear_04_08
+    - clear_04_09
+    - clear_04_10
+    - clear_04_11
+    - clear_04_12
+    - clear_04_13
+    - clear_04_14
+    - clear_05_00
+    - clear_05_01
+    - clear_05_02
+    - clear_05_03
+    - clear_05_04
+    - clear_05_05
+    - clear_05_06
+    - clear_05_07
+    - clear_05_08
+    - clear_05_09
+    - clear_05_10
+    - clear_05_11
+    - clear_05_12
+    - clear_05_13
+    - clear_05_14
+    - clear_06_00
+    - clear_06_01
+    - clear_06_02
+    - clear_06_03
+    - clear_06_04
+    - clear_06_05
+    - clear_06_06
+    - clear_06_07
+    - clear_06_08
+    - clear_06_09
+    - clear_06_10
+    - clear_06_11
+    - clear_06_12
+    - clear_06_13
+    - clear_06_14
+    - clear_07_00
+    - clear_07_01
+    - clear_07_02
+    - clear_07_03
+    - clear_07_04
+    - clear_07_05
+    - clear_07_06
+    - clear_07_07
+    - clear_07_08
+    - clear_07_09
+    - clear_07_10
+    - clear_07_11
+    - clear_07_12
+    - clear_07_13
+    - clear_07_14
+    - clear_08_00
+    - clear_08_01
+    - clear_08_02
+    - clear_08_03
+    - clear_08_04
+    - clear_08_05
+    - clear_08_06
+    - clear_08_07
+    - clear_08_08
+    - clear_08_09
+    - clear_08_10
+    - clear_08_11
+    - clear_08_12
+    - clear_08_13
+    - clear_08_14
+    - clear_09_00
+    - clear_09_01
+    - clear_09_02
+    - clear_09_03
+    - clear_09_04
+    - clear_09_05
+    - clear_09_06
+    - clear_09_07
+    - clear_09_08
+    - clear_09_09
+    - clear_09_10
+    - clear_09_11
+    - clear_09_12
+    - clear_09_13
+    - clear_09_14
+    - clear_10_00
+    - clear_10_01
+    - clear_10_02
+    - clear_10_03
+    - clear_10_04
+    - clear_10_05
+    - clear_10_06
+    - clear_10_07
+    - clear_10_08
+    - clear_10_09
+    - clear_10_10
+    - clear_10_11
+    - clear_10_12
+    - clear_10_13
+    - clear_10_14
+    - clear_11_00
+    - clear_11_01
+    - clear_11_02
+    - clear_11_03
+    - clear_11_04
+    - clear_11_05
+    - clear_11_06
+    - clear_11_07
+    - clear_11_08
+    - clear_11_09
+    - clear_11_10
+    - clear_11_11
+    - clear_11_12
+    - clear_11_13
+    - clear_11_14
+    - clear_12_00
+    - clear_12_01
+    - clear_12_02
+    - clear_12_03
+    - clear_12_04
+    - clear_12_05
+    - clear_12_06
+    - clear_12_07
+    - clear_12_08
+    - clear_12_09
+    - clear_12_10
+    - clear_12_11
+    - clear_12_12
+    - clear_12_13
+    - clear_12_14
+    - clear_13_00
+    - clear_13_01
+    - clear_13_02
+    - clear_13_03
+    - clear_13_04
+    - clear_13_05
+    - clear_13_06
+    - clear_13_07
+    - clear_13_08
+    - clear_13_09
+    - clear_13_10
+    - clear_13_11
+    - clear_13_12
+    - clear_13_13
+    - clear_13_14
+    - clear_14_00
+    - clear_14_01
+    - clear_14_02
+    - clear_14_03
+    - clear_14_04
+    - clear_14_05
+    - clear_14_06
+    - clear_14_07
+    - clear_14_08
+    - clear_14_09
+    - clear_14_10
+    - clear_14_11
+    - clear_14_12
+    - clear_14_13
+    - clear_14_14
+    - geo_00_00
+    - geo_00_01
+    - geo_00_02
+    - geo_00_03
+    - geo_00_04
+    - geo_00_05
+    - geo_00_06
+    - geo_00_07
+    - geo_00_08
+    - geo_00_09
+    - geo_00_10
+    - geo_00_11
+    - geo_00_12
+    - geo_00_13
+    - geo_00_14
+    - geo_01_00
+    - geo_01_01
+    - geo_01_02
+    - geo_01_03
+    - geo_01_04
+    - geo_01_05
+    - geo_01_06
+    - geo_01_07
+    - geo_01_08
+    - geo_01_09
+    - geo_01_10
+    - geo_01_11
+    - geo_01_12
+    - geo_01_13
+    - geo_01_14
+    - geo_02_00
+    - geo_02_01
+    - geo_02_02
+    - geo_02_03
+    - geo_02_04
+    - geo_02_05
+    - geo_02_06
+    - geo_02_07
+    - geo_02_08
+    - geo_02_09
+    - geo_02_10
+    - geo_02_11
+    - geo_02_12
+    - geo_02_13
+    - geo_02_14
+    - geo_03_00
+    - geo_03_01
+    - geo_03_02
+    - geo_03_03
+    - geo_03_04
+    - geo_03_05
+    - geo_03_06
+    - geo_03_07
+    - geo_03_08
+    - geo_03_09
+    - geo_03_10
+    - geo_03_11
+    - geo_03_12
+    - geo_03_13
+    - geo_03_14
+    - geo_04_00
+    - geo_04_01
+    - geo_04_02
+    - geo_04_03
+    - geo_04_04
+    - geo_04_05
+    - geo_04_06
+    - geo_04_07
+    - geo_04_08
+    - geo_04_09
+    - geo_04_10
+    - geo_04_11
+    - geo_04_12
+    - geo_04_13
+    - geo_04_14
+    - geo_05_00
+    - geo_05_01
+    - geo_05_02
+    - geo_05_03
+    - geo_05_04
+    - geo_05_05
+    - geo_05_06
+    - geo_05_07
+    - geo_05_08
+    - geo_05_09
+    - geo_05_10
+    - geo_05_11
+    - geo_05_12
+    - geo_05_13
+    - geo_05_14
+    - geo_06_00
+    - geo_06_01
+    - geo_06_02
+    - geo_06_03
+    - geo_06_04
+    - geo_06_05
+    - geo_06_06
+    - geo_06_07
+    - geo_06_08
+    - geo_06_09
+    - geo_06_10
+    - geo_06_11
+    - geo_06_12
+    - geo_06_13
+    - geo_06_14
+    - geo_07_00
+    - geo_07_01
+    - geo_07_02
+    - geo_07_03
+    - geo_07_04
+    - geo_07_05
+    - geo_07_06
+    - geo_07_07
+    - geo_07_08
+    - geo_07_09
+    - geo_07_10
+    - geo_07_11
+    - geo_07_12
+    - geo_07_13
+    - geo_07_14
+    - geo_08_00
+    - geo_08_01
+    - geo_08_02
+    - geo_08_03
+    - geo_08_04
+    - geo_08_05
+    - geo_08_06
+    - geo_08_07
+    - geo_08_08
+    - geo_08_09
+    - geo_08_10
+    - geo_08_11
+    - geo_08_12
+    - geo_08_13
+    - geo_08_14
+    - geo_09_00
+    - geo_09_01
+    - geo_09_02
+    - geo_09_03
+    - geo_09_04
+    - geo_09_05
+    - geo_09_06
+    - geo_09_07
+    - geo_09_08
+    - geo_09_09
+    - geo_09_10
+    - geo_09_11
+    - geo_09_12
+    - geo_09_13
+    - geo_09_14
+    - geo_10_00
+    - geo_10_01
+    - geo_10_02
+    - geo_10_03
+    - geo_10_04
+    - geo_10_05
+    - geo_10_06
+    - geo_10_07
+    - geo_10_08
+    - geo_10_09
+    - geo_10_10
+    - geo_10_11
+    - geo_10_12
+    - geo_10_13
+    - geo_10_14
+    - geo_11_00
+    - geo_11_01
+    - geo_11_02
+    - geo_11_03
+    - geo_11_04
+    - geo_11_05
+    - geo_11_06
+    - geo_11_07
+    - geo_11_08
+    - geo_11_09
+    - geo_11_10
+    - geo_11_11
+    - geo_11_12
+    - geo_11_13
+    - geo_11_14
+    - geo_12_00
+    - geo_12_01
+    - geo_12_02
+    - geo_12_03
+    - geo_12_04
+    - geo_12_05
+    - geo_12_06
+    - geo_12_07
+    - geo_12_08
+    - geo_12_09
+    - geo_12_10
+    - geo_12_11
+    - geo_12_12
+    - geo_12_13
+    - geo_12_14
+    - geo_13_00
+    - geo_13_01
+    - geo_13_02
+    - geo_13_03
+    - geo_13_04
+    - geo_13_05
+    - geo_13_06
+    - geo_13_07
+    - geo_13_08
+    - geo_13_09
+    - geo_13_10
+    - geo_13_11
+    - geo_13_12
+    - geo_13_13
+    - geo_13_14
+    - geo_14_00
+    - geo_14_01
+    - geo_14_02
+    - geo_14_03
+    - geo_14_04
+    - geo_14_05
+    - geo_14_06
+    - geo_14_07
+    - geo_14_08
+    - geo_14_09
+    - geo_14_10
+    - geo_14_11
+    - geo_14_12
+    - geo_14_13
+    - geo_14_14
+    map_view:
+      size: 15
+      cell: 0.2
+      clearance_cap: 0.5
+      geodesic_scale: 2.0
+      goal_scale: 10.0
+      left_scale: 20.0
+action:
+  v:
+  - 0.0
+  - 0.22
+  w:
+  - -1.0
+  - 1.0
+subgoal:
+  radius: 1.0
+  steps: 100
+  rule: a new subgoal when the current one is reached or after `steps` low-level steps
+thresholds:
+  reach_radius: 0.2
+  collision_range: 0.13
+workspace:
+- -10000.0
+- 10000.0
+- -10000.0
+- 10000.0
+goal:
+- -2.5
+- 2.5
+maze: paper
+training:
+  checkpoint: runs/anymap_s1/trial_0/best.pt
+  episodes: 150
+  steps: 22798
+  train_sr: 0.9067
+  as: -101.12
+  wall_s: 2560.5
+  config:
+    run:
+      algo: hddpg
+      scenario: 1
+      episodes: 3000
+      max_steps: 600
+      seed: 1
+      trials: 1
+      envs: 1
+      checkpoint_every: 10
+      eval_every: 50
+      eval_episodes: 60
+      step_budget: 0
+      start_jitter_xy: 0.0
+      start_jitter_yaw: 0.0
+      goal: []
+      init_from: ''
+      init_levels: all
+      anywhere: true
+      anywhere_to_target: false
+      anywhere_max_cells: 0
+      anywhere_grow: 0.5
+      anywhere_window: 30
+      anywhere_frontier: 0.0
+      anywhere_targets: 0.0
+      anywhere_steps_per_move: 0
+      anywhere_max_distance: 4.0
+      anywhere_grow_distance: 1.0
+      anywhere_steps_per_metre: 60.0
+      worlds:
+      - maze
+      - rooms
+      - hall
+      world_every: 10
+      world_seed: 1000
+      eval_worlds:
+      - random:1:maze
+      - random:2:rooms
+      - random:3:hall
+      init_low_bundle: models/hddpg_maze
+      torch_threads: 1
+      device: auto
+      tensorboard_every: 100
+    learn:
+      gamma: 0.99
+      tau: 0.005
+      lr_actor: 0.001
+      lr_critic: 0.001
+      batch_size: 256
+      buffer_size: 200000
+      max_grad_norm: 1.0
+      updates_per_step: 1.0
+      high_updates_per_step: 0.25
+      high_gamma: 0.0
+      high_action_search: 8
+      high_search_weight: 100.0
+      low_critic: twin
+      freeze_low: true
+      warmup: 0
+      layer_norm: false
+      preact_penalty: 0.01
+      reward_scale: 1.0
+      her_high_ratio: 0.0
+      her_ratio: 0.8
+      policy_delay: 2
+      goal_distance: geodesic
+      update_path: plain
+      fused_from_steps: 20000
+      matmul_dtype: fp32
+    noise:
+      ou_theta: 0.15
+      ou_sigma: 0.1
+      param_sigma: 0.05
+      param_target: 0.2
+      param_alpha: 1.01
+      high_param_target: 0.0
+      adapt_batch: 256
+      adapt_interval: 50
+      adapt_against: probe
+      smoothing_noise: 0.2
+      smoothing_clip: 0.5
+      gaussian_sigma: 0.1
+      low_action_noise: ou
+    hierarchy:
+      subgoal_radius: 1.0
+      subgoal_steps: 100
+      subgoal_frame: goal
+      min_subgoal_distance: 0.5
+      kappa: 0.4
+      high_reward: extrinsic
+      high_buffer_size: 200000
+      goal_shaping: 0.0
+      random_subgoal_steps: 0
+      hindsight_window: 0
+      hindsight_stride: 5
+      random_subgoal_prob: 0.0
+      position_features: 0
+      high_warmup: 64
+      subgoal_test: line_of_sight
+      subgoal_clearance: 0.3
+      subgoal_snap: 0.3
+      blocked_subgoal_reward: -60.0
+      blocked_subgoal_penalty: share
+      imagined_subgoals: 8
+      imagined_anywhere: 8
+      imagined_goals: 8
+      blocked_subgoal_bootstrap: true
+      map_pretrain: 4000
+      map_pretrain_transitions: 60000
+      map_view: true
+      map_view_size: 15
+      map_view_cell: 0.2
+      imagined_goal_pool: 32
+      map_pretrain_worlds: 30
+      high_hidden: 250
+      high_depth: 2
+    correction:
+      enabled: true
+      candidates: 10
+      max_age: 10000
+    task:
+      v_max: 0.22
+      w_max: 1.0
+      reach_radius: 0.2
+      guard_stop: 0.3
+      guard_slow: 0.6
+      guard_half_width: 0.2
+    obs:
+      n_beams: 10
+      range_max: 3.5
+      beam_mode: nearest
+    bridge:
+      embedded: true
+      discover: false
+      namespace: sim
+      step_timeout: 10.0
+      fault_timeout: 60.0
+      maze: paper
+      world: ''
+    eval:
+      episodes: 100
+      jitter_xy: 0.1
+      jitter_yaw: 0.785
+      seed: 10000
+    realism:
+      randomize: false
+      ranges:
+        lidar.noise_per_m:
+        - 0.0
+        - 0.008
+        lidar.per_revolution_std:
+        - 0.0
+        - 2.0
+        lidar.dropout_prob:
+        - 0.0
+        - 0.25
+        lidar.dropout_run:
+        - 1.0
+        - 2.5
+        lidar.blind_range:
+        - 0.0
+        - 0.2
+        lidar.period_jitter:
+        - 0.0
+        - 0.06
+        odom.scale_error_std:
+        - 0.0
+        - 0.02
+        odom.scale_walk:
+        - 0.0
+        - 0.004
+        odom.heading_walk:
+        - 0.0
+        - 0.0015
+        odom.twist_noise_w:
+        - 0.0
+        - 0.015
+        odom.spike_prob:
+        - 0.0
+        - 0.002
+        base.latency:
+        - 0.0
+        - 0.1
+        base.time_constant_v:
+        - 0.0
+        - 0.3
+        base.time_constant_w:
+        - 0.0
+        - 0.16
+        base.gain_v:
+        - 0.85
+        - 1.0
+        base.gain_w:
+        - 0.7
+        - 1.05
+        base.slip_std:
+        - 0.0
+        - 0.04
+      fixed:
+        lidar.beams: 202
+        lidar.random_phase: true
+        lidar.missing_beams:
+        - 0.3682
+        - 0.485
+        - 0.0444
+        - 0.0172
+        lidar.short_scan_missing:
+        - 4
+        - 49
+        lidar.dropout_value: nan
+metrics:
+  served_pairs_100_seed_1:
+    random:1:maze:
+      success: 0.97
+      spl: 0.778
+      collisions: 0
+      timeouts: 3
+      time_to_goal_s: 76.1
+    random:2:rooms:
+      success: 0.94
+      spl: 0.773
+      collisions: 0
+      timeouts: 6
+      time_to_goal_s: 73.4
+    random:3:hall:
+      success: 0.96
+      spl: 0.882
+      collisions: 0
+      timeouts: 4
+      time_to_goal_s: 43.4
+    tests/data/worlds/tb3_world.yaml:
+      success: 1.0
+      spl: 0.861
+      collisions: 0
+      timeouts: 0
+      time_to_goal_s: 22.9
+    tests/data/worlds/nav2_depot.yaml:
+      success: 0.2
+      spl: 0.178
+      collisions: 0
+      timeouts: 80
+      time_to_goal_s: 97.6
+    paper:
+      success: 0.96
+      spl: 0.828
+      collisions: 0
+      timeouts: 4
+      time_to_goal_s: 57.3
+  held_out_eval_ep150: 0.917
+versions:
+  hddpg: 0.1.0
+  torch: 2.13.0+cpu
+  onnx: 1.24.0
+  onnxruntime: 1.32.0
+  opset: 17
+  python: 3.11.7
