@@ -5,11 +5,11 @@ imports another's heavy side for a benchmark:
   inference against torch actors rebuilt from the same bundle (:mod:`export.torch_from_onnx`);
 - :mod:`benches.replay`: replay and offline evaluation of an hour of lidar recorded from the
   simulator (:mod:`sim_bridge`);
-- :mod:`benches.safety`: the policy server's safety figures (:mod:`policy_server.safety_bench`)
+- :mod:`benches.safety`: the policy server's safety figures (:mod:`benches.server_safety`)
   and the sim bridge's under a command flood (:mod:`benches.sim_flood`).
 
-A bench of one package lives beside it: :mod:`sim_bridge.bench`, :mod:`trainer.bench`,
-:mod:`trainer.update_bench`, :mod:`trainer.paper_bench`, :mod:`policy_server.safety_bench`.
+A bench of one package lives beside it: :mod:`benches.sim`, :mod:`benches.train`,
+:mod:`benches.update`, :mod:`benches.paper`, :mod:`benches.server_safety`.
 :data:`hddpg.cli.BENCHES` registers them all.
 """
 

@@ -22,7 +22,9 @@ import time
 from pathlib import Path
 from typing import Any
 
+from hddpg import config as cfgmod
 from hddpg.jsonout import emit
+from trainer.config import TrainConfig, config_file
 
 log = logging.getLogger("trainer")
 
@@ -58,10 +60,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _trial(args: argparse.Namespace, scenario: int, algo: str, trial: int) -> dict[str, Any]:
     import yaml
 
-    from hddpg import config as cfgmod
-    from trainer.config import TrainConfig, config_file
-    from trainer.evaluate import evaluate
-    from trainer.runner import train_trial
+    from trainer.evaluation.evaluate import evaluate
+    from trainer.runtime.runner import train_trial
 
     folder = args.out / f"s{scenario}" / algo / f"trial_{trial}"
     kept = _kept(args, scenario, algo, trial) if args.keep else None
@@ -164,8 +164,8 @@ def results_markdown(results: list[dict[str, Any]], args: argparse.Namespace) ->
 
 def run(args: argparse.Namespace) -> int:
     """Run (or resume) the protocol and write the results page."""
-    from trainer.checkpoint import EPISODES, read_episodes
-    from trainer.plot import plot
+    from trainer.evaluation.plot import plot
+    from trainer.runtime.checkpoint import EPISODES, read_episodes
 
     results, missing, in_progress = [], [], {}
     for s in args.scenarios:

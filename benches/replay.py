@@ -17,6 +17,9 @@ import time
 from pathlib import Path
 
 from hddpg.jsonout import emit
+from hddpg.messages import encode_odom, encode_scan, encode_twist
+from hddpg.zenoh_link import free_port, loopback, make_config, open_session
+from sim_bridge.maze import load_maze
 
 DEFAULT_BUNDLE = Path(__file__).resolve().parent.parent / "models" / "hddpg_s1"
 
@@ -30,9 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def simulated_recording(path: Path, scans: int) -> int:
     """Write ``scans`` lidar periods of a wandering robot in the paper maze to ``path``."""
-    from hddpg.messages import encode_odom, encode_scan, encode_twist
     from policy_server.recording import McapRecorder
-    from sim_bridge.maze import load_maze
     from sim_bridge.simulator import MazeSim
 
     maze = load_maze("paper")
@@ -59,7 +60,6 @@ def simulated_recording(path: Path, scans: int) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Measure and print the figures."""
-    from hddpg.zenoh_link import free_port, loopback, make_config, open_session
     from policy_server.offline import evaluate_recording
     from policy_server.recording import open_recording
     from policy_server.replay import replay

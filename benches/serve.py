@@ -26,6 +26,10 @@ from pathlib import Path
 import numpy as np
 
 from hddpg.jsonout import emit
+from hddpg.messages import encode_odom, encode_scan
+from hddpg.zenoh_link import declare_latched_publisher, free_port, loopback, make_config, open_session
+from sim_bridge.config import SimConfig
+from sim_bridge.maze import load_maze
 
 DEFAULT_BUNDLE = Path(__file__).resolve().parent.parent / "models" / "hddpg_s1"
 
@@ -94,8 +98,6 @@ def _inference_ratio(bundle_path: Path, repeats: int = 3000) -> dict[str, float 
 
 def _sim_scan_and_map() -> tuple[np.ndarray, dict[str, float], bytes]:
     """The ideal lidar's ranges at the paper maze's start, its scan fields, and the maze's map."""
-    from sim_bridge.config import SimConfig
-    from sim_bridge.maze import load_maze
     from sim_bridge.simulator import MazeSim
     from sim_bridge.visuals import map_message
 
@@ -108,9 +110,6 @@ def _sim_scan_and_map() -> tuple[np.ndarray, dict[str, float], bytes]:
 
 def _measure(bundle: Path, scans: int, *, localize: bool) -> dict[str, object]:
     """One server process: start-up, latency over ``scans`` scans, memory."""
-    from hddpg.messages import encode_odom, encode_scan
-    from hddpg.zenoh_link import declare_latched_publisher, free_port, loopback, make_config, open_session
-
     port = free_port()
     t0 = time.perf_counter()
     proc = subprocess.Popen([sys.executable, "-m", "hddpg", "serve", "--bundle", str(bundle),

@@ -25,7 +25,12 @@ from typing import Any, Iterator
 
 import numpy as np
 
+from hddpg import keys
+from hddpg.messages import decode_velocity, encode_bool, encode_grid, encode_odom, encode_scan
 from hddpg.polling import wait_for as _wait
+from hddpg.zenoh_link import free_port, loopback, make_config, open_session
+from policy_server.config import ServeConfig
+from policy_server.process import ServerProcess
 
 DEFAULT_BUNDLE = Path(__file__).resolve().parent.parent / "models" / "hddpg_s1"
 ODOM_PERIOD, SCAN_EVERY = 0.05, 4  # 20 Hz odometry, a scan with every fourth
@@ -46,9 +51,6 @@ class _Feed:
 
         import zenoh
 
-        from hddpg import keys
-        from hddpg.messages import decode_velocity
-
         block = zenoh.CongestionControl.BLOCK
         self._session, self._namespace = session, namespace
         self.odom = session.declare_publisher(keys.join(namespace, "odom"), congestion_control=block)
@@ -68,16 +70,12 @@ class _Feed:
     @staticmethod
     def scan_payload(stamp: int) -> bytes:
         """A 360-beam LaserScan, every range 2 m, stamped ``stamp``."""
-        from hddpg.messages import encode_scan
-
         return encode_scan(stamp, np.full(360, 2.0, np.float32), angle_min=0.0, angle_increment=2 * math.pi / 360,
                            range_min=0.12, range_max=3.5, scan_time=0.2)
 
     def stream(self, seconds: float, *, x: float, y: float, t0_ns: int) -> float:
         """Odometry at (x, y) and scans for ``seconds`` at the robot's rates, ending with a scan;
         the time of the last publication."""
-        from hddpg.messages import encode_odom
-
         n = int(seconds / ODOM_PERIOD) // SCAN_EVERY * SCAN_EVERY + 1
         start = time.perf_counter()
         for k in range(n):
@@ -98,8 +96,6 @@ class _Feed:
 
     def put(self, topic: str, payload: bytes) -> None:
         """One sample on ``topic`` under the feed's namespace."""
-        from hddpg import keys
-
         self._session.put(keys.join(self._namespace, topic), payload)
 
     def close(self) -> None:
@@ -126,9 +122,6 @@ def _jump(feed: _Feed, *, x: float, y: float, t0_ns: int, label: str) -> dict[st
 @contextmanager
 def _served(bundle: Path, *settings: str) -> Iterator[_Feed]:
     """A server of its own (goal S1) and a feed into it."""
-    from hddpg.zenoh_link import free_port, loopback, make_config, open_session
-    from policy_server.process import ServerProcess
-
     port = free_port()
     extra = ("--goal", "-2.5,2.5", "--set", "quiet_warning=600", *(a for kv in settings for a in ("--set", kv)))
     with ServerProcess(bundle, namespace="bench", listen=[loopback(port)], extra_args=extra):
@@ -144,8 +137,6 @@ def _served(bundle: Path, *settings: str) -> Iterator[_Feed]:
 def _flood(feed: _Feed, n: int) -> dict[str, Any]:
     """Odometry once, then ``n`` scans as fast as Zenoh takes them; the watchdog is off (a long
     ``stale_after``), so every command answers a scan."""
-    from hddpg.messages import encode_odom
-
     feed.odom.put(encode_odom(10**9, 0.5, 0.5, 0.0, 0.0, 0.0))
     scans = [feed.scan_payload(10**9 + k) for k in range(n)]  # distinct stamps: a repeated scan is not answered
     t0 = time.perf_counter()
@@ -170,9 +161,6 @@ def _map_change(feed: _Feed) -> dict[str, Any]:
     """Drive, publish the largest accepted map, send an e-stop while it is digested (a
     ``std_msgs/msg/Bool`` true); the gaps between commands, the digest's time, the e-stop's delay."""
     import threading
-
-    from hddpg.messages import encode_bool, encode_grid
-    from policy_server.config import ServeConfig
 
     side = int(math.isqrt(ServeConfig().map.max_cells))
     cells = np.zeros((side, side), dtype=np.int8)
@@ -202,8 +190,6 @@ def _map_change(feed: _Feed) -> dict[str, Any]:
 
 def measure(args: argparse.Namespace) -> dict[str, Any]:
     """The figures, as ``hddpg bench safety --json`` prints them with the sim's (:mod:`benches.safety`)."""
-    from policy_server.config import ServeConfig
-
     result: dict[str, Any] = {"bundle": str(args.bundle), "stale_after_s": ServeConfig().stale_after}
     with _served(args.bundle) as feed:
         last = feed.stream(2.0, x=0.5, y=0.5, t0_ns=10**9)

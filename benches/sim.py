@@ -24,7 +24,14 @@ import statistics
 import time
 from typing import Any
 
+from hddpg import config as cfgmod
+from hddpg import keys
 from hddpg.jsonout import emit
+from hddpg.sim_link import SimLink
+from hddpg.zenoh_link import make_config, open_session
+from sim_bridge.config import SimConfig
+from sim_bridge.maze import load_maze
+from sim_bridge.process import BridgeProcess
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -84,18 +91,10 @@ def run(args: argparse.Namespace) -> int:
     """Measure and print the figures."""
     import mujoco
 
-    from hddpg import keys
-    from hddpg.sim_link import SimLink
-    from hddpg.zenoh_link import make_config, open_session
-    from sim_bridge.maze import load_maze
-    from sim_bridge.process import BridgeProcess
     from sim_bridge.simulator import MazeSim
 
-    from hddpg import config as cfg
-    from sim_bridge.config import SimConfig
-
     maze = load_maze(args.maze)
-    sim = MazeSim(maze, cfg.load(SimConfig, args.config, args.set))
+    sim = MazeSim(maze, cfgmod.load(SimConfig, args.config, args.set))
     goal = maze.scenario_goal(1)
     if args.map or args.world:
         emit(_compare_world(args, sim, goal), args.json)

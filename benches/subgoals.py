@@ -2,14 +2,14 @@
 
 For seeded (position, goal) pairs over the maze's free space, each subgoal is followed as the
 trainer and the policy server follow it (the wall rule of :func:`hddpg.sight.clear_subgoal`),
-and scored by the geodesic progress it buys toward the goal (:mod:`trainer.geodesic`): the high
+and scored by the geodesic progress it buys toward the goal (:mod:`trainer.worlds.geodesic`): the high
 actor's own proposal; the best of ``--draws`` points drawn on the subgoal ring by the high
 critic's value (what a search over the critic at acting time would choose); and the best of the
 same draws by the true progress (what the ring offers). No rollouts: 200 pairs take about a
 minute on one core, so a maze-wide run's high level can be followed between its periodic
 evaluations. ``--world random:SEED:KIND`` measures a map-aware high level (``hierarchy.map_view``)
 in a generated world, over its reachable free space, by the grid geodesic
-(:func:`world_subgoal_scores`; the training measures its held-out worlds so after map pretraining).
+(:func:`trainer.hierarchy.subgoal_scores.world_subgoal_scores`; the training measures its held-out worlds so after map pretraining).
 """
 
 from __future__ import annotations
@@ -20,10 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from hddpg.errors import ConfigError
 from hddpg.jsonout import emit
-
-FORWARD = 0.1
-"""Progress (m) above which a subgoal counts as pointing the way."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -37,19 +35,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object")
 
 
-def _scores(progress: list[float]) -> dict[str, float]:
-    p = np.asarray(progress)
-    return {"mean_progress_m": round(float(p.mean()), 4), "forward": round(float(np.mean(p > FORWARD)), 4),
-            "backward": round(float(np.mean(p < 0.0)), 4)}
-
-
 def measure(checkpoint: Path, *, pairs: int, draws: int, seed: int, world: str = "") -> dict[str, Any]:
     """The three choosers' scores over ``pairs`` seeded pairs (see the module's docstring)."""
-    from hddpg.errors import ConfigError
-    from trainer.evaluate import load_agent
-    from trainer.geodesic import MazeGeodesic
-    from trainer.imagined import FreePoints
-    from trainer.line_of_sight import LineOfSight
+    from trainer.evaluation.evaluate import load_agent
+    from trainer.hierarchy.imagined import FreePoints
+    from trainer.hierarchy.line_of_sight import LineOfSight
+    from trainer.hierarchy.subgoal_scores import score_pairs, world_subgoal_scores
+    from trainer.worlds.geodesic import MazeGeodesic
 
     agent, cfg = load_agent(checkpoint, 1)
     if agent.name != "hddpg":
@@ -67,64 +59,13 @@ def measure(checkpoint: Path, *, pairs: int, draws: int, seed: int, world: str =
     free = FreePoints(agent.world, sight)
     cells = [maze.cell_center(i, j) for i in range(maze.cols) for j in range(maze.rows)]
     pairs_drawn = [(free.point(rng), cells[int(rng.integers(len(cells)))]) for _ in range(pairs)]
-    return {"checkpoint": str(checkpoint), **_score_pairs(agent, pairs_drawn, geodesic, sight, draws=draws, seed=seed)}
-
-
-def world_subgoal_scores(agent: Any, spec: str, *, pairs: int, draws: int, seed: int) -> dict[str, Any]:
-    """The three choosers' scores for ``pairs`` seeded (position, goal) pairs over the reachable free
-    space of the world ``spec``, by its grid geodesic; the agent's world and random draws are left
-    as they were."""
-    from trainer.imagined import FreePoints
-
-    kept_spec, kept_rng = agent.world_spec, agent.rng
-    try:
-        agent.use_world(spec)
-        rng = np.random.default_rng(seed)
-        free = FreePoints(agent.world, agent.sight)
-        drawn = [(free.point(rng), free.point(rng)) for _ in range(pairs)]
-        return {"world": spec, **_score_pairs(agent, drawn, agent.goal_distance, agent.sight, draws=draws, seed=seed)}
-    finally:
-        agent.use_world(kept_spec)
-        agent.rng = kept_rng
-
-
-def _score_pairs(agent: Any, drawn: list[tuple[tuple[float, float], tuple[float, float]]], geodesic: Any,
-                 sight: Any, *, draws: int, seed: int) -> dict[str, Any]:
-    """The actor's, the critic's and the ring's subgoals for each (position, goal) pair, scored by
-    the geodesic progress each buys when followed as the trainer follows it."""
-    import torch
-
-    from hddpg.sight import clear_subgoal, shortest_subgoal, unblocked
-    from hddpg.task import clip_subgoal
-
-    task, reach, snap = agent.task, agent.task.reach_radius, agent.cfg.hierarchy.subgoal_snap
-    shortest = shortest_subgoal(reach)
-    agent.rng = np.random.default_rng(seed + 1)  # the ring draws
-    chosen: dict[str, list[float]] = {"actor": [], "critic": [], "ring": []}
-    blocked = 0
-    for here, goal in drawn:
-        left = float(geodesic(np.array([here]), np.array([goal]))[0])
-
-        def progress(subgoal: tuple[float, float]) -> float:
-            followed = clear_subgoal(sight, here, subgoal, shortest, goal, reach, snap)
-            return left - float(geodesic(np.array([followed]), np.array([goal]))[0])
-
-        state = torch.from_numpy(agent.high_state(here, goal))[None]
-        ring = [clip_subgoal(*here, p, task, agent.workspace) for p in agent.ring_draws(np.array([here]), draws)[0]]
-        with torch.no_grad():
-            own = clip_subgoal(*here, agent.high.actor(state)[0].numpy(), task, agent.workspace)
-            q = agent.high.critic.values(state, torch.tensor([ring], dtype=torch.float32))
-        blocked += unblocked(sight, here, own, goal, reach, snap, shortest) is None
-        on_ring = [progress(p) for p in ring]
-        chosen["actor"].append(progress(own))
-        chosen["critic"].append(on_ring[int(q.reshape(-1).argmax())])
-        chosen["ring"].append(max(on_ring))
-    return {"pairs": len(drawn), "draws": draws, "seed": seed, "actor_blocked": round(blocked / len(drawn), 4),
-            **{k: _scores(v) for k, v in chosen.items()}}
+    return {"checkpoint": str(checkpoint), **score_pairs(agent, pairs_drawn, geodesic, sight, draws=draws, seed=seed)}
 
 
 def run(args: argparse.Namespace) -> int:
     """Measure and print the table (or the JSON object)."""
+    from trainer.hierarchy.subgoal_scores import FORWARD
+
     for flag in ("pairs", "draws"):
         if getattr(args, flag) < 1:
             raise SystemExit(f"hddpg bench subgoals: --{flag} must be at least 1, got {getattr(args, flag)}")

@@ -1,5 +1,5 @@
 """Goal after goal, the way a robot is used: ``--tours`` tours of ``--goals`` seeded goals each on
-one running server against one lockstep sim, never reset between goals (:mod:`trainer.tour`).
+one running server against one lockstep sim, never reset between goals (:mod:`trainer.evaluation.tour`).
 
 Each tour starts at the maze's start; each goal ends in the server's outcome (reached, stopped
 short, aborted with its reason) or a collision, and a goal the server says nothing about within
@@ -50,8 +50,8 @@ def run(args: argparse.Namespace) -> int:
     """Run ``hddpg bench tour``."""
     from tqdm import tqdm
 
-    from trainer.evaluate import embedded_sim_args
-    from trainer.tour import OUTCOMES, REACHED, TourRunner
+    from trainer.evaluation.evaluate import embedded_sim_args
+    from trainer.evaluation.tour import OUTCOMES, REACHED, TourRunner
 
     if args.tours < 1 or args.goals < 1:
         raise ConfigError(f"--tours and --goals must be positive, got {args.tours} and {args.goals}")

@@ -23,7 +23,9 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from hddpg import config as cfgmod
 from hddpg.jsonout import emit
+from trainer.config import TrainConfig, config_file
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -41,9 +43,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def measure(algo: str, envs: int, steps: int, overrides: list[str]) -> dict[str, Any]:
     """Train ``algo`` for ``steps`` steps on ``envs`` environments; its rates and time shares."""
     import torch
-    from hddpg import config as cfgmod
-    from trainer.config import TrainConfig, config_file
-    from trainer.runner import train_trial
+
+    from trainer.runtime.runner import train_trial
 
     cfg = cfgmod.load(TrainConfig, [config_file(algo, 1)],
                       [f"run.envs={envs}", f"run.step_budget={steps}", "run.episodes=100000",
@@ -81,7 +82,7 @@ def side_by_side(algo: str, n: int, steps: int, overrides: list[str]) -> dict[st
     """``n`` trainings at once (spawned processes, each with its share of the cores) against one."""
     import multiprocessing
 
-    from trainer.compute import thread_count
+    from trainer.learning.compute import thread_count
 
     share = [*overrides, *FAST, f"run.torch_threads={thread_count(0, parallel=n)}"]
     alone = measure(algo, 1, steps, [*overrides, *FAST])

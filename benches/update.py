@@ -23,10 +23,11 @@ def run(args: argparse.Namespace) -> int:
     """Measure and print the figures."""
     import torch
 
-    from trainer.actor_critic import ActorCritic
-    from trainer.fused_update import FusedUpdate
-    from trainer.networks import Actor, Critic
-    from trainer.update import Batch, Hyper, td_update
+    from trainer.learning.actor_critic import ActorCritic
+    from trainer.learning.fused_update import FusedUpdate
+    from trainer.learning.networks import Actor, Critic
+    from trainer.learning.td_terms import Batch, Hyper
+    from trainer.learning.update import td_update
 
     torch.set_num_threads(args.threads)
     g = torch.Generator().manual_seed(0)

@@ -18,8 +18,11 @@ import math
 from typing import Any
 
 import numpy as np
+from trainer.geodesic import MazeGeodesic
+from trainer.networks import PositionFeatures, mlp
 
 from hddpg.jsonout import emit
+from sim_bridge.maze import load_maze
 
 MOVE = 0.75
 """Length of a greedy move (m): the middle of the subgoal ring 0.5-1 m."""
@@ -40,9 +43,6 @@ class _Problem:
     """Samples of the maze's free space and the geodesic distances between them."""
 
     def __init__(self, maze_name: str, seed: int) -> None:
-        from sim_bridge.maze import load_maze
-        from trainer.geodesic import MazeGeodesic
-
         self.maze = load_maze(maze_name)
         self.geodesic = MazeGeodesic(self.maze)
         reach = self.maze.bfs(self.maze.cell_of(*self.maze.start[:2]))
@@ -73,8 +73,6 @@ class _Problem:
 def _fit(problem: _Problem, frequencies: int, steps: int, target: np.ndarray | None, seed: int) -> Any:
     """A 2 x 250 ReLU network fitted to the geodesic distance; returns ``value(points, goals)``."""
     import torch
-
-    from trainer.networks import PositionFeatures, mlp
 
     torch.manual_seed(seed)
     features = PositionFeatures(4, problem.workspace, frequencies)

@@ -17,6 +17,7 @@ import argparse
 from pathlib import Path
 
 from hddpg.jsonout import emit
+from policy_server import signing
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -40,7 +41,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``hddpg bundle``."""
-    from policy_server import bundle, signing
+    from policy_server import bundle
 
     if args.action == "keygen":
         private, public = args.out.with_name(args.out.name + ".key"), args.out.with_name(args.out.name + ".pub")

@@ -35,8 +35,9 @@ from hddpg.observation import ObservationSpec
 from hddpg.task import TaskSpec, Workspace
 from policy_server import signing
 from policy_server.bundle import seal, sha256_of, sign
-from trainer.checkpoint import load_checkpoint
-from trainer.periodic_eval import BEST
+from trainer.evaluation.evaluate import load_agent
+from trainer.evaluation.periodic_eval import BEST
+from trainer.runtime.checkpoint import load_checkpoint
 
 OPSET = 17
 SAMPLE_SCALE = 5.0
@@ -98,7 +99,7 @@ def _compare(path: Path, model: torch.nn.Module, feeds: dict[str, np.ndarray]) -
     Two float32 implementations of one network sum in different orders; how far apart that puts
     them grows with the magnitudes inside the network, so an export is judged against torch's own
     rounding as well as against a fixed tolerance (:func:`export_bundle`). A policy that chooses
-    between proposals (D4PG's, :class:`trainer.d4pg.ChosenAction`) may choose the other one where
+    between proposals (D4PG's, :class:`trainer.algos.d4pg.ChosenAction`) may choose the other one where
     their values tie to float rounding (within ``TIE`` of their size); there either proposal is
     the policy's action, and the nearer one is compared.
     """
@@ -161,8 +162,6 @@ def export_bundle(checkpoint: Path, out: Path, *, samples: int = 10_000, seed: i
     """Write the bundle of ``checkpoint`` into ``out``; returns the export report."""
     import onnx
     import onnxruntime
-
-    from trainer.evaluate import load_agent
 
     state = load_checkpoint(checkpoint)
     agent, cfg = load_agent(checkpoint, 1)

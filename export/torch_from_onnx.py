@@ -1,7 +1,7 @@
 """Torch policies rebuilt from a bundle's ONNX weights (for comparisons such as ``hddpg bench
 serve``): the exported initializers keep the torch parameter names of the agent's
 ``policies()``, so any registered algorithm rebuilds (a D4PG bundle's low model is its whole
-deterministic policy, :class:`trainer.d4pg.ChosenAction`)."""
+deterministic policy, :class:`trainer.algos.d4pg.ChosenAction`)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from onnx import numpy_helper
 
 from hddpg.config import from_dict
 from hddpg.manifest import Manifest
-from trainer.agent import make_agent
+from trainer.algos.agent import make_agent
 from trainer.config import TrainConfig
 
 

@@ -20,9 +20,9 @@ from hddpg.errors import HddpgError
 
 SUBCOMMANDS: list[tuple[str, str, str]] = [
     ("sim", "sim_bridge.cli", "serve the MuJoCo maze simulator over Zenoh (or draw/check a maze)"),
-    ("train", "trainer.train_cli", "train HDDPG, DDPG or D4PG against the sim over Zenoh"),
-    ("evaluate", "trainer.evaluate_cli", "evaluate a policy deterministically"),
-    ("plot", "trainer.plot_cli", "plot AS and SR learning curves of runs"),
+    ("train", "trainer.cli.train", "train HDDPG, DDPG or D4PG against the sim over Zenoh"),
+    ("evaluate", "trainer.cli.evaluate", "evaluate a policy deterministically"),
+    ("plot", "trainer.cli.plot", "plot AS and SR learning curves of runs"),
     ("export", "export.cli", "export trained actors to an ONNX policy bundle"),
     ("bundle", "export.bundle_cli", "seal, sign or verify a policy bundle; create a signing key pair"),
     ("serve", "policy_server.cli", "serve an ONNX policy bundle on a TurtleBot over Zenoh"),
@@ -31,22 +31,22 @@ SUBCOMMANDS: list[tuple[str, str, str]] = [
     ("replay", "policy_server.replay_cli", "publish a recording onto Zenoh with its timing"),
     ("view", "viewer.cli", "forward a sim's or a robot's Zenoh keys to the Foxglove app (live view)"),
     ("router", "hddpg.router_cli", "run a Zenoh router (to join bridges and trainers on several machines)"),
-    ("bench", "hddpg.bench", "measure speed: sim, train, update, serve, safety, replay; paper, value-fit"),
+    ("bench", "benches.cli", "measure speed: sim, train, update, serve, safety, replay; paper, value-fit"),
 ]
 
 BENCHES: list[tuple[str, str, str]] = [
-    ("sim", "sim_bridge.bench", "simulator speed in process and over Zenoh lockstep"),
-    ("train", "trainer.bench", "training steps per second with learning on, and where time goes"),
-    ("update", "trainer.update_bench", "one update on each path: plain fp32, autocast, fused fp32 and bf16"),
+    ("sim", "benches.sim", "simulator speed in process and over Zenoh lockstep"),
+    ("train", "benches.train", "training steps per second with learning on, and where time goes"),
+    ("update", "benches.update", "one update on each path: plain fp32, autocast, fused fp32 and bf16"),
     ("serve", "benches.serve", "policy server latency, memory, start-up; ONNX against torch"),
     ("tour", "benches.tour", "goal after goal on one running server: reached, collisions, aborts, recoveries"),
     ("safety", "benches.safety",
      "policy server stops (feed loss, odometry jumps, a scan flood); the sim under a command flood"),
     ("replay", "benches.replay", "replay throughput and offline evaluation speed"),
-    ("paper", "trainer.paper_bench", "the paper's protocol: trials, evaluation, results.md and curves"),
-    ("value-fit", "trainer.value_fit_bench",
+    ("paper", "benches.paper", "the paper's protocol: trials, evaluation, results.md and curves"),
+    ("value-fit", "benches.value_fit",
      "whether the high networks can hold the maze's value: raw or Fourier inputs"),
-    ("subgoals", "trainer.subgoal_bench", "how well a trained high level points the way over the maze"),
+    ("subgoals", "benches.subgoals", "how well a trained high level points the way over the maze"),
 ]
 
 

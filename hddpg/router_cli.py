@@ -17,7 +17,7 @@ import logging
 import signal
 import threading
 
-from hddpg.zenoh_link import add_zenoh_arguments
+from hddpg.zenoh_link import add_zenoh_arguments, config_from_args, open_session
 
 log = logging.getLogger("router")
 
@@ -30,8 +30,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``hddpg router`` until Ctrl-C or SIGTERM."""
-    from hddpg.zenoh_link import config_from_args, open_session
-
     args.zenoh_mode = "router"
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())

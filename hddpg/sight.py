@@ -1,5 +1,5 @@
 """Which subgoal to follow when the way to a proposed one is blocked (shared by the trainer's
-subgoal test, :mod:`trainer.line_of_sight`, and the policy server's subgoal filter on a map).
+subgoal test, :mod:`trainer.hierarchy.line_of_sight`, and the policy server's subgoal filter on a map).
 
 A *sight* knows whether the straight way from the robot to a point is blocked and how far along
 it the way is clear. The rule is the same wherever it runs: follow the proposal when its way is

@@ -32,9 +32,12 @@ import logging
 import signal
 import threading
 
+from hddpg import config as cfgmod
 from hddpg.cli import parse_point
 from hddpg.errors import ConfigError
-from hddpg.zenoh_link import add_zenoh_arguments
+from hddpg.zenoh_link import add_zenoh_arguments, config_from_args, open_session
+from policy_server.config import ServeConfig
+from policy_server.feeds import make_feed
 
 log = logging.getLogger("policy_server")
 
@@ -70,12 +73,8 @@ def run(args: argparse.Namespace) -> int:
     """Run ``hddpg serve``."""
     import json
 
-    from hddpg import config as cfgmod
-    from hddpg.zenoh_link import config_from_args, open_session
     from policy_server.bundle import Bundle
-    from policy_server.config import ServeConfig
     from policy_server.controller import NavigationController
-    from policy_server.feeds import make_feed
     from policy_server.server import PolicyServer
 
     serve_cfg = cfgmod.load(ServeConfig, args.config, args.set)

@@ -33,8 +33,17 @@ import threading
 import time
 from pathlib import Path
 
+from hddpg import keys as keymod
+from hddpg.errors import ConfigError
 from hddpg.jsonout import emit
-from hddpg.zenoh_link import add_zenoh_arguments
+from hddpg.messages import TYPESTORE, decode, stamp_ns
+from hddpg.zenoh_link import (
+    DEFAULT_ENDPOINT,
+    add_zenoh_arguments,
+    config_from_args,
+    declare_latched_subscriber,
+    open_session,
+)
 
 log = logging.getLogger("recording")
 
@@ -58,10 +67,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``hddpg record``."""
-    from hddpg.errors import ConfigError
-    from hddpg.zenoh_link import config_from_args, declare_latched_subscriber, open_session
-    from policy_server.recording import (McapRecorder, Rosbag2Recorder, parse_key_types, recover,
-                                         summary, topic_of, type_of)
+    from policy_server.recording import (
+        McapRecorder,
+        Rosbag2Recorder,
+        parse_key_types,
+        recover,
+        summary,
+        topic_of,
+        type_of,
+    )
 
     if args.recover:
         emit(recover(args.recover, args.out, force=args.force), args.json)
@@ -69,7 +83,6 @@ def run(args: argparse.Namespace) -> int:
     if not args.keys or args.out is None:
         raise ConfigError("--keys KEY... and --out FILE are required (or --recover FILE)")
     key_list, explicit = parse_key_types(args.keys)
-    from hddpg import keys as keymod
 
     key_list = [keymod.join(args.namespace, k) for k in key_list]
     explicit = {keymod.join(args.namespace, k): t for k, t in explicit.items()}
@@ -128,8 +141,6 @@ def run(args: argparse.Namespace) -> int:
 
 def _endpoints(args: argparse.Namespace) -> str:
     """The endpoints the recorder's session uses, as the user would name them."""
-    from hddpg.zenoh_link import DEFAULT_ENDPOINT
-
     named = [f"connect {e}" for e in args.connect] + [f"listen {e}" for e in args.listen]
     if args.zenoh_config:
         named.append(f"config {args.zenoh_config}")
@@ -138,7 +149,6 @@ def _endpoints(args: argparse.Namespace) -> str:
 
 def _publish_time(data: bytes, typename: str, log_time: int) -> int:
     """The header stamp of stamped messages, else the log time."""
-    from hddpg.messages import TYPESTORE, decode, stamp_ns
     from policy_server.recording import JSON
 
     if typename == JSON or TYPESTORE.get_msgdef(typename).fields[0][0] != "header":

@@ -19,7 +19,7 @@ import threading
 from pathlib import Path
 
 from hddpg.jsonout import emit
-from hddpg.zenoh_link import add_zenoh_arguments
+from hddpg.zenoh_link import add_zenoh_arguments, config_from_args, open_session
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -37,7 +37,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``hddpg replay``."""
-    from hddpg.zenoh_link import config_from_args, open_session
     from policy_server.recording import open_recording
     from policy_server.replay import parse_remaps, replay
 

@@ -25,9 +25,14 @@ import sys
 import threading
 from pathlib import Path
 
+from hddpg import config as cfgmod
+from hddpg import keys
 from hddpg.jsonout import emit
 from hddpg.world import World
-from hddpg.zenoh_link import add_zenoh_arguments
+from hddpg.zenoh_link import add_zenoh_arguments, config_from_args, open_session
+from sim_bridge.config import SimConfig
+from sim_bridge.maze_checks import paper_constraints
+from sim_bridge.render import draw_maze
 
 log = logging.getLogger("sim_bridge")
 
@@ -81,8 +86,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``hddpg sim``."""
-    from hddpg import config as cfg
-    from sim_bridge.config import SimConfig
     from sim_bridge.worlds import parse_pose, sim_world
 
     if args.fit_realism:
@@ -90,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
 
         emit(fit_and_plot(args.fit_realism, args.plots, force=args.force), args.json)
         return 0
-    sim_config = cfg.load(SimConfig, args.config, args.set)
+    sim_config = cfgmod.load(SimConfig, args.config, args.set)
     try:
         start = parse_pose(args.start) if args.start else None
     except ValueError as err:
@@ -115,7 +118,6 @@ def run(args: argparse.Namespace) -> int:
 
 def _check(world: World, as_json: bool, last: bool) -> int:
     """Print the world's checks (``last``: JSON as the only output); 0 when all hold."""
-    from sim_bridge.maze_checks import paper_constraints
     from sim_bridge.world_checks import world_checks
 
     checks, passages = world_checks(world)
@@ -135,7 +137,6 @@ def _check(world: World, as_json: bool, last: bool) -> int:
 
 
 def _show(world: World, sim_config: object, args: argparse.Namespace) -> int:
-    from sim_bridge.render import draw_maze
     from sim_bridge.simulator import DRAW_GOAL, MazeSim
 
     sim = MazeSim(world, sim_config)  # type: ignore[arg-type]
@@ -165,8 +166,6 @@ def _watch_parent(stop: threading.Event) -> None:
 
 
 def _serve(world: World, sim_config: object, args: argparse.Namespace) -> int:
-    from hddpg import keys
-    from hddpg.zenoh_link import config_from_args, open_session
     from sim_bridge.bridge import SimBridge
 
     if args.envs < 1:

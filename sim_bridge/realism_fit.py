@@ -36,9 +36,13 @@ from typing import Any
 
 import numpy as np
 
-from hddpg.messages import LASER_SCAN, ODOMETRY, TWIST, TWIST_STAMPED, decode, decode_odom, decode_velocity
+from hddpg import config as cfgmod
 from hddpg.errors import HddpgError
+from hddpg.messages import LASER_SCAN, ODOMETRY, TWIST, TWIST_STAMPED, decode, decode_odom, decode_velocity
+from hddpg.overwrite import atomic_output, refuse_existing
 from policy_server.recording import open_recording
+from sim_bridge.config import SimConfig
+from sim_bridge.maze import load_maze
 
 SPIKE_RATE = 10.0
 """A yaw rate above this (rad/s) is a spike, not a motion."""
@@ -331,8 +335,6 @@ def plot_beam_counts(bags: list[BagData], simulated: np.ndarray | None, out: Pat
 
 
 def _save(fig: Any, out: Path) -> Path:
-    from hddpg.overwrite import atomic_output
-
     fig.tight_layout()
     with atomic_output(out) as tmp:
         fig.savefig(tmp, format="png")
@@ -342,13 +344,10 @@ def _save(fig: Any, out: Path) -> Path:
 
 def simulated_beam_counts(config_file: Path, scans: int, seed: int = 1) -> np.ndarray:
     """Beams per scan of ``scans`` seeded scans of the sim under ``config_file``."""
-    from hddpg import config as cfg
-    from sim_bridge.config import SimConfig
-    from sim_bridge.maze import load_maze
     from sim_bridge.simulator import MazeSim
 
     maze = load_maze("paper")
-    sim = MazeSim(maze, cfg.load(SimConfig, [config_file]))
+    sim = MazeSim(maze, cfgmod.load(SimConfig, [config_file]))
     sim.reset(goal=maze.scenario_goal(1), seed=seed)
     return np.array([len(sim.observe().ranges) for _ in range(scans)])
 
@@ -361,8 +360,6 @@ def fit_and_plot(paths: list[str | Path], plots: Path | None, *, force: bool = F
     """:func:`fit`, and with ``plots`` the two figures in that folder (refused over existing
     files unless ``force``): command against response of the first recording, and the beam-count
     histogram of the recordings against a seeded run of the preset."""
-    from hddpg.overwrite import refuse_existing
-
     if plots is not None:
         for name in PLOTS:
             refuse_existing(plots / name, force, "plot")

@@ -8,12 +8,13 @@ import torch
 
 from hddpg.observation import HIGH_POSITION
 from sim_bridge.maze import load_maze
-from trainer.actor_critic import ActorCritic
+from trainer.learning.actor_critic import ActorCritic
 from trainer.config import TrainConfig
-from trainer.fused_update import FusedUpdate
-from trainer.hddpg import HDDPGAgent
-from trainer.networks import HighActor, HighCritic
-from trainer.update import Batch, Hyper, td_update
+from trainer.learning.fused_update import FusedUpdate
+from trainer.algos.hddpg import HDDPGAgent
+from trainer.learning.networks import HighActor, HighCritic
+from trainer.learning.td_terms import Batch, Hyper
+from trainer.learning.update import td_update
 
 MAZE = load_maze("paper")
 GUIDED = Hyper(gamma=0.99, tau=0.005, max_grad_norm=1.0, preact_penalty=0.01, guide_weight=100.0)

@@ -11,9 +11,9 @@ from hddpg.config import load
 from hddpg.errors import ConfigError
 from hddpg.messages import Odom
 from hddpg.observation import Beams
-from trainer.agent import Agent, make_agent
+from trainer.algos.agent import Agent, make_agent
 from trainer.config import ALGORITHMS, ALGOS, TrainConfig, config_file
-from trainer.env import Frame
+from trainer.runtime.env import Frame
 
 WORKSPACE = [-4.7, 4.7, -4.7, 4.7]
 
@@ -88,7 +88,7 @@ def test_a_checkpoint_of_the_trainer_before_the_contract_still_loads(algo: str):
 
 
 def test_a_foreign_agent_state_is_refused_naming_the_checkpoint(tmp_path):
-    from trainer.checkpoint import CheckpointError, restore
+    from trainer.runtime.checkpoint import CheckpointError, restore
 
     with pytest.raises(CheckpointError, match=r"ckpt.pt: its agent state has no 'buffer'; it holds high, low"):
         restore(_agent("ddpg"), {"low": {}, "high": {}}, tmp_path / "ckpt.pt")

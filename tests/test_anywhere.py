@@ -14,8 +14,8 @@ import pytest
 from serving import BUNDLE
 from sim_bridge.maze import load_maze, maze_world, parse_maze
 from test_maze import SMALL  # a maze of one's own: two by two cells
-from trainer.checkpoint import read_episodes
-from trainer.episode_draw import MazeDraw
+from trainer.runtime.checkpoint import read_episodes
+from trainer.worlds.episode_draw import MazeDraw
 
 
 def test_draws_are_seeded_reachable_and_within_the_cell_limit():

@@ -17,9 +17,9 @@ from policy_server.config import GuardConfig, MonitorConfig, ServeConfig
 from policy_server.controller import NavigationController
 from serving import BUNDLE, trained_as
 from sim_bridge.maze import load_maze
-from trainer.collect import Collector, Episode
+from trainer.runtime.collect import Collector, Episode
 from trainer.config import TrainConfig
-from trainer.env import COLLISION, MazeNavEnv
+from trainer.runtime.env import COLLISION, MazeNavEnv
 
 GUARD = Guard(stop=0.3, slow=0.6, half_width=0.2)
 

@@ -26,7 +26,7 @@ def test_an_episode_animates_one_frame_per_step(tmp_path: Path):
 
 
 def test_evaluate_draws_paths_with_subgoals_and_a_gif_of_a_served_episode(tmp_path: Path, monkeypatch):
-    import trainer.evaluate as evaluation
+    import trainer.evaluation.evaluate as evaluation
 
     episodes: list = []
     run_episodes = evaluation.run_episodes

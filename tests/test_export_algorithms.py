@@ -10,10 +10,10 @@ import pytest
 import torch
 
 from hddpg.config import load, to_dict
-from trainer.checkpoint import save_atomic
+from trainer.runtime.checkpoint import save_atomic
 from trainer.config import TrainConfig, config_file
-from trainer.agent import make_agent
-from trainer.runner import Progress
+from trainer.algos.agent import make_agent
+from trainer.runtime.runner import Progress
 
 WORKSPACE = [-4.7, 4.7, -4.7, 4.7]
 
@@ -100,8 +100,8 @@ class _Valued(torch.nn.Module):
 def test_the_export_check_lets_a_near_tie_choose_either_actor_and_nothing_else(
         torch_second: float, accepted: bool, tmp_path: Path):
     from export.bundle_writer import _compare, _export
-    from trainer.d4pg import ChosenAction
-    from trainer.networks import low_actor
+    from trainer.algos.d4pg import ChosenAction
+    from trainer.learning.networks import low_actor
 
     torch.manual_seed(4)
     cfg = TrainConfig()

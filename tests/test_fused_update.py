@@ -11,12 +11,13 @@ import pytest
 import torch
 
 from hddpg import config as cfgmod
-from trainer.actor_critic import ActorCritic
-from trainer.compute import bf16_products, device_of, thread_count, usable_cores
+from trainer.learning.actor_critic import ActorCritic
+from trainer.learning.compute import bf16_products, device_of, thread_count, usable_cores
 from trainer.config import TrainConfig, config_file
-from trainer.fused_update import FusedUpdate
-from trainer.networks import Actor, Critic, HighActor, HighCritic, TwinCritic
-from trainer.update import Batch, Hyper, smoothed, smoothing_noise, td_update
+from trainer.learning.fused_update import FusedUpdate
+from trainer.learning.networks import Actor, Critic, HighActor, HighCritic, TwinCritic
+from trainer.learning.td_terms import Batch, Hyper, smoothed, smoothing_noise
+from trainer.learning.update import td_update
 
 B = 32
 HYPER = Hyper(gamma=0.99, tau=0.005, max_grad_norm=1.0, preact_penalty=0.01)
@@ -91,9 +92,9 @@ def test_the_fused_update_is_the_plain_update(float64, make):
 
 
 def _plain_d4pg(pairs, batches, noises):
-    """The D4PG loop as trainer/d4pg.py wrote it before the update was generalised, for given
+    """The D4PG loop as trainer/algos/d4pg.py wrote it before the update was generalised, for given
     batches and noise draws: the reference of both update paths."""
-    from trainer.actor_critic import frozen, optimise
+    from trainer.learning.actor_critic import frozen, optimise
     import torch.nn.functional as F
 
     for pair, b, eps in zip(pairs, batches, noises):
@@ -182,7 +183,7 @@ def test_compiled_and_bf16_updates_stay_with_the_plain_one():
 
 
 def test_the_device_option_reaches_every_tensor_of_every_agent(tmp_path):
-    from trainer.agent import make_agent
+    from trainer.algos.agent import make_agent
 
     for algo in ("hddpg", "ddpg", "d4pg", "td3"):
         cfg = cfgmod.load(TrainConfig, [config_file(algo, 1)], ["run.device=cpu", "learn.update_path=plain"])
@@ -207,7 +208,7 @@ def _tensors_of(value):
 
 
 def test_auto_compiles_only_trials_long_enough_to_pay_back():
-    from trainer.compute import uses_fused_update
+    from trainer.learning.compute import uses_fused_update
 
     def cfg(*sets):
         return cfgmod.load(TrainConfig, [config_file("hddpg", 1)], list(sets))
@@ -230,22 +231,22 @@ def test_threads_take_this_processs_share_of_the_cores():
 def test_bf16_products_follow_the_setting_and_the_hardware():
     cpu = torch.device("cpu")
     assert bf16_products("bf16", cpu) and not bf16_products("fp32", cpu)
-    from trainer.compute import cpu_has_amx_bf16
+    from trainer.learning.compute import cpu_has_amx_bf16
 
     assert bf16_products("auto", cpu) == cpu_has_amx_bf16()
 
 
 def test_bf16_on_a_cpu_that_emulates_it_is_warned_of(monkeypatch, caplog):
-    import trainer.compute
+    import trainer.learning.compute
 
     cpu = torch.device("cpu")
-    monkeypatch.setattr(trainer.compute, "cpu_has_amx_bf16", lambda: False)
+    monkeypatch.setattr(trainer.learning.compute, "cpu_has_amx_bf16", lambda: False)
     with caplog.at_level("WARNING", logger="trainer"):
         assert bf16_products("bf16", cpu) and not bf16_products("auto", cpu)
     assert [r.getMessage() for r in caplog.records if "emulated" in r.getMessage()][0].startswith(
         "learn.matmul_dtype: bf16 on a CPU without AMX-BF16")
     caplog.clear()
-    monkeypatch.setattr(trainer.compute, "cpu_has_amx_bf16", lambda: True)
+    monkeypatch.setattr(trainer.learning.compute, "cpu_has_amx_bf16", lambda: True)
     with caplog.at_level("WARNING", logger="trainer"):
         assert bf16_products("bf16", cpu)
     assert not caplog.records

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import trainer.gym_envs  # noqa: F401  (registers the ids)
+import trainer.runtime.gym_envs  # noqa: F401  (registers the ids)
 
 
 def test_the_flat_env_runs_scenario_2_and_its_bridge_exits_on_close():
@@ -26,7 +26,7 @@ def test_the_flat_env_runs_scenario_2_and_its_bridge_exits_on_close():
 
 
 def test_the_hierarchical_env_takes_a_subgoal_and_a_velocity():
-    env = gym.make("trainer.gym_envs:hddpg/MazeNavHierarchical-v0", scenario=2, max_steps=30)
+    env = gym.make("trainer.runtime.gym_envs:hddpg/MazeNavHierarchical-v0", scenario=2, max_steps=30)
     bridge = env.unwrapped._bridge
     try:
         check_env(env.unwrapped, skip_render_check=True)

@@ -10,8 +10,8 @@ import torch
 
 from hddpg.observation import ObservationSpec
 from hddpg.task import TaskSpec, progress_reward
-from trainer.buffers import LOW_FIELDS, HighBuffer, ReplayBuffer, low_spec
-from trainer.hindsight import EpisodeLinks, hindsight_windows, relabel, relabel_high
+from trainer.learning.buffers import LOW_FIELDS, HighBuffer, ReplayBuffer, low_spec
+from trainer.hierarchy.hindsight import EpisodeLinks, hindsight_windows, relabel, relabel_high
 
 SPEC = ObservationSpec()
 TASK = TaskSpec()

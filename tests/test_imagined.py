@@ -11,12 +11,12 @@ from hddpg.observation import HIGH_GOAL, HIGH_POSITION, Beams, ObservationSpec
 from hddpg.task import TaskSpec
 from sim_bridge.maze import load_maze
 from trainer.config import TrainConfig
-from trainer.env import Frame
-from trainer.geodesic import goal_distance
-from trainer.hddpg import HDDPGAgent
-from trainer.imagined import CONTROL_PERIOD, FreePoints, imagine, straight_way
-from trainer.line_of_sight import LineOfSight
-from trainer.world_source import training_world
+from trainer.runtime.env import Frame
+from trainer.worlds.geodesic import goal_distance
+from trainer.algos.hddpg import HDDPGAgent
+from trainer.hierarchy.imagined import CONTROL_PERIOD, FreePoints, imagine, straight_way
+from trainer.hierarchy.line_of_sight import LineOfSight
+from trainer.worlds.world_source import training_world
 
 MAZE = load_maze("paper")
 SPEC = TaskSpec()

@@ -13,8 +13,8 @@ from hddpg.errors import ConfigError
 from hddpg.messages import Odom
 from hddpg.observation import Beams
 from trainer.config import TrainConfig, config_file
-from trainer.env import Frame
-from trainer.hddpg import HDDPGAgent
+from trainer.runtime.env import Frame
+from trainer.algos.hddpg import HDDPGAgent
 
 WORKSPACE = [-4.7, 4.7, -4.7, 4.7]
 

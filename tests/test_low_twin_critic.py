@@ -14,9 +14,9 @@ from hddpg.errors import ConfigError
 from hddpg.messages import Odom
 from hddpg.observation import Beams
 from trainer.config import TrainConfig, config_file
-from trainer.env import Frame
-from trainer.hddpg import HDDPGAgent
-from trainer.networks import Critic, TwinCritic
+from trainer.runtime.env import Frame
+from trainer.algos.hddpg import HDDPGAgent
+from trainer.learning.networks import Critic, TwinCritic
 
 WORKSPACE = [-4.7, 4.7, -4.7, 4.7]
 

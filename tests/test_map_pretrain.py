@@ -15,11 +15,11 @@ import torch
 from torch import nn
 
 from sim_bridge.maze import load_maze
-from trainer.checkpoint import load_checkpoint, read_episodes
+from trainer.runtime.checkpoint import load_checkpoint, read_episodes
 from trainer.config import TrainConfig
-from trainer.hddpg import HDDPGAgent
-from trainer.map_pretrain import pretrain_on_map
-from trainer.update import first_head
+from trainer.algos.hddpg import HDDPGAgent
+from trainer.hierarchy.map_pretrain import pretrain_on_map
+from trainer.learning.td_terms import first_head
 from waiting import wait_until
 
 MAZE = load_maze("paper")

@@ -15,10 +15,10 @@ import pytest
 from hddpg.task import euclidean, goal_shapings
 from sim_bridge.maze import load_maze
 from test_maze import SMALL
-from trainer.checkpoint import read_episodes
-from trainer.curriculum import Curriculum
-from trainer.episode_draw import MazeDraw
-from trainer.geodesic import MazeGeodesic
+from trainer.runtime.checkpoint import read_episodes
+from trainer.worlds.curriculum import Curriculum
+from trainer.worlds.episode_draw import MazeDraw
+from trainer.worlds.geodesic import MazeGeodesic
 
 
 def test_the_geodesic_distance_follows_the_maze_not_the_straight_line():
@@ -177,7 +177,7 @@ def test_the_frontier_share_draws_the_bounds_farthest_cells(to_target):
 
 def test_a_periodic_evaluation_draws_uniformly_whatever_the_training_draws():
     from trainer.config import TrainConfig
-    from trainer.periodic_eval import evaluation_config
+    from trainer.evaluation.periodic_eval import evaluation_config
 
     cfg = TrainConfig()
     cfg.run.anywhere, cfg.run.anywhere_max_cells, cfg.run.anywhere_frontier = True, 3, 0.5
@@ -188,7 +188,7 @@ def test_a_periodic_evaluation_draws_uniformly_whatever_the_training_draws():
 
 def test_a_share_of_the_pairs_drives_to_the_mazes_named_targets():
     from trainer.config import TrainConfig
-    from trainer.periodic_eval import evaluation_config
+    from trainer.evaluation.periodic_eval import evaluation_config
 
     maze = load_maze("paper")
     targets = {tuple(v) for v in maze.targets.values()}

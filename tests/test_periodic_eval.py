@@ -9,7 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from trainer.checkpoint import load_checkpoint
+from trainer.runtime.checkpoint import load_checkpoint
 
 
 def _train(out: Path, *extra: str) -> subprocess.CompletedProcess:
@@ -41,7 +41,7 @@ def test_the_best_periodic_evaluation_is_kept_beside_the_last_checkpoint(tmp_pat
 
 
 def test_a_collision_ranks_an_evaluation_below_an_equally_successful_one():
-    from trainer.periodic_eval import rank
+    from trainer.evaluation.periodic_eval import rank
 
     clean = {"eval_sr": 0.8, "collisions": 0, "as": -900.0}
     touched = {"eval_sr": 0.8, "collisions": 1, "as": -100.0}

@@ -151,7 +151,7 @@ def test_server_and_trainer_build_bit_identical_observations(bundle):
     """The same scan and odometry bytes give the same low-level state in both."""
     from hddpg.messages import decode_odom, decode_scan
     from hddpg.observation import pick_beams
-    from trainer.env import Frame
+    from trainer.runtime.env import Frame
 
     scan_bytes = encode_scan(5, np.linspace(0.2, 6.0, 360).astype(np.float32), angle_min=0.0,
                              angle_increment=2 * math.pi / 360, range_min=0.12, range_max=3.5, scan_time=0.2)

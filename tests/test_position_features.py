@@ -11,12 +11,12 @@ import pytest
 import torch
 
 from hddpg.config import load, to_dict
-from trainer.agent import make_agent
-from trainer.checkpoint import save_atomic
+from trainer.algos.agent import make_agent
+from trainer.runtime.checkpoint import save_atomic
 from trainer.config import TrainConfig, config_file
-from trainer.networks import HighActor, HighCritic, PositionFeatures
-from trainer.noise import perturbable
-from trainer.runner import Progress
+from trainer.learning.networks import HighActor, HighCritic, PositionFeatures
+from trainer.learning.noise import perturbable
+from trainer.runtime.runner import Progress
 
 WS = [-5.0, 5.0, -4.0, 6.0]
 

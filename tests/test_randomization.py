@@ -10,9 +10,9 @@ import pytest
 
 from cli_run import hddpg
 from hddpg.errors import ConfigError
-from trainer.checkpoint import read_episodes
+from trainer.runtime.checkpoint import read_episodes
 from trainer.config import RealismConfig
-from trainer.randomization import RealismDraw
+from trainer.runtime.randomization import RealismDraw
 
 
 def test_a_training_run_draws_new_realism_values_each_episode_and_logs_them(tmp_path: Path):

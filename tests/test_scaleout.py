@@ -13,7 +13,7 @@ import pytest
 
 from hddpg.zenoh_link import free_port, loopback
 from sim_bridge.process import BridgeProcess
-from trainer.checkpoint import read_episodes
+from trainer.runtime.checkpoint import read_episodes
 from waiting import wait_for_subscriber, wait_until
 
 

@@ -11,8 +11,8 @@ import pytest
 
 from hddpg.config import to_dict
 from sim_bridge.maze import load_maze
-from trainer.agent import make_agent
-from trainer.checkpoint import save_atomic
+from trainer.algos.agent import make_agent
+from trainer.runtime.checkpoint import save_atomic
 from trainer.config import TrainConfig
 
 WORKSPACE = load_maze("paper").workspace.as_list()

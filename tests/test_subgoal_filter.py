@@ -21,7 +21,7 @@ from policy_server.subgoal_sight import GridSight
 from sim_bridge.config import SimConfig
 from sim_bridge.maze import load_maze
 from sim_bridge.visuals import map_message
-from trainer.line_of_sight import LineOfSight
+from trainer.hierarchy.line_of_sight import LineOfSight
 
 BUNDLE = REPO / "models" / "hddpg_s1"
 MAZE = load_maze("paper")

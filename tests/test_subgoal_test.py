@@ -13,9 +13,9 @@ from hddpg.sight import clear_subgoal
 from hddpg.task import distance
 from sim_bridge.maze import load_maze
 from trainer.config import TrainConfig
-from trainer.env import Frame
-from trainer.hddpg import HDDPGAgent
-from trainer.line_of_sight import LineOfSight
+from trainer.runtime.env import Frame
+from trainer.algos.hddpg import HDDPGAgent
+from trainer.hierarchy.line_of_sight import LineOfSight
 
 MAZE = load_maze("paper")
 SIGHT = LineOfSight(MAZE, clearance=0.25)

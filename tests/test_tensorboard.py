@@ -10,7 +10,7 @@ import pytest
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from cli_run import hddpg
-from trainer.board import update_tag
+from trainer.runtime.board import update_tag
 
 
 def test_update_tags_name_the_level():
@@ -50,7 +50,7 @@ def test_a_short_hddpg_training_writes_losses_q_norms_sigma_sr_as_and_speed(tmp_
 
 
 def test_tensorboard_every_0_writes_no_event_file(tmp_path: Path):
-    from trainer.board import TrainingBoard
+    from trainer.runtime.board import TrainingBoard
 
     board = TrainingBoard(tmp_path, every=0, hierarchical=False)
     board.learned({"critic_loss": 1.0}, updates=5, steps=5)

@@ -11,16 +11,17 @@ import torch
 
 from hddpg.messages import Odom
 from hddpg.observation import Beams, ObservationSpec, low_observation
-from trainer.actor_critic import ActorCritic, UpdateSchedule, optimise
-from trainer.buffers import HighBuffer, ReplayBuffer, Segment, low_spec
+from trainer.learning.actor_critic import ActorCritic, UpdateSchedule, optimise
+from trainer.learning.buffers import HighBuffer, ReplayBuffer, Segment, low_spec
 from trainer.config import TrainConfig
-from trainer.correction import candidate_subgoals, off_policy_correction, rebuild_low_obs
-from trainer.networks import TwinCritic, low_actor, low_networks
-from trainer.update import Batch, Hyper, td_update
-from trainer.env import Frame
-from trainer.hddpg import HDDPGAgent
-from trainer.networks import Actor, Critic, HighActor
-from trainer.noise import OUNoise, ParameterNoise, perturbable
+from trainer.hierarchy.correction import candidate_subgoals, off_policy_correction, rebuild_low_obs
+from trainer.learning.networks import TwinCritic, low_actor, low_networks
+from trainer.learning.td_terms import Batch, Hyper
+from trainer.learning.update import td_update
+from trainer.runtime.env import Frame
+from trainer.algos.hddpg import HDDPGAgent
+from trainer.learning.networks import Actor, Critic, HighActor
+from trainer.learning.noise import OUNoise, ParameterNoise, perturbable
 
 SPEC = ObservationSpec()
 WS = [-4.7, 4.7, -4.7, 4.7]
@@ -314,7 +315,7 @@ def test_correction_normalises_each_action_dimension():
     """A v error of 0.22 m/s weighs as much as a w error of 1 rad/s."""
     actor = Actor(16, 2, 0.22, 1.0)
     obs, pose, acts = _segment_under(actor, (0.5, 0.5), [(0.0, 0.0, 0.0)])
-    from trainer.correction import segment_log_likelihood
+    from trainer.hierarchy.correction import segment_log_likelihood
     for delta in ([0.22, 0.0], [0.0, 1.0]):
         seg = Segment(obs=torch.from_numpy(obs)[None], pose=torch.from_numpy(pose)[None],
                       action=torch.from_numpy((acts + delta).astype(np.float32))[None], mask=torch.ones(1, 1))

@@ -16,7 +16,7 @@ import yaml
 
 from conftest import connect
 from hddpg.sim_link import SimLink
-from trainer.checkpoint import read_episodes
+from trainer.runtime.checkpoint import read_episodes
 from waiting import wait_until
 
 
@@ -28,7 +28,7 @@ def _hddpg(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
 def test_gymnasium_env_passes_check_env(bridge):
     from gymnasium.utils.env_checker import check_env
 
-    from trainer.env import MazeNavEnv
+    from trainer.runtime.env import MazeNavEnv
 
     s = connect(bridge.endpoint)
     link = SimLink(s, "sim")
@@ -46,7 +46,7 @@ def test_gymnasium_env_passes_check_env(bridge):
 
 
 def test_flat_reward_is_the_progress_score(bridge):
-    from trainer.env import MazeNavEnv
+    from trainer.runtime.env import MazeNavEnv
 
     s = connect(bridge.endpoint)
     link = SimLink(s, "sim")
@@ -94,7 +94,7 @@ def test_a_killed_run_resumes_from_its_last_checkpoint(tmp_path: Path):
     wait_until(lambda: log.exists() and len(read_episodes(log)) >= 7, "7 episodes logged", timeout=240)
     os.killpg(proc.pid, signal.SIGKILL)  # the trainer and its bridge, mid-episode
     proc.wait()
-    from trainer.checkpoint import load_checkpoint
+    from trainer.runtime.checkpoint import load_checkpoint
     saved = load_checkpoint(out / "trial_0" / "checkpoint.pt")["progress"]["episodes"]
     # How far past episode 7 the kill lands depends on the machine's load; whatever it is, the
     # checkpoint is the last multiple of 3 written (an episode is logged, then checkpointed).
@@ -127,7 +127,7 @@ def test_an_existing_run_is_never_overwritten(tmp_path: Path):
 
 
 def test_bridge_fault_is_reported_and_the_embedded_bridge_restarted(tmp_path: Path):
-    from trainer.bridges import Bridges
+    from trainer.runtime.bridges import Bridges
     from trainer.config import TrainConfig
 
     cfg = TrainConfig()
@@ -293,10 +293,10 @@ def test_a_run_may_start_from_another_runs_networks(tmp_path):
     import torch
 
     from hddpg.config import load, to_dict
-    from trainer.agent import make_agent
-    from trainer.checkpoint import CheckpointError, save_atomic, warm_start
+    from trainer.algos.agent import make_agent
+    from trainer.runtime.checkpoint import CheckpointError, save_atomic, warm_start
     from trainer.config import TrainConfig, config_file
-    from trainer.runner import Progress
+    from trainer.runtime.runner import Progress
 
     ws = [-4.7, 4.7, -4.7, 4.7]
 

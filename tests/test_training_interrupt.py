@@ -13,7 +13,7 @@ from pathlib import Path
 
 import torch
 
-from trainer.checkpoint import read_episodes
+from trainer.runtime.checkpoint import read_episodes
 
 EPISODES = 30
 

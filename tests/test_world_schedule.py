@@ -10,7 +10,7 @@ import pytest
 from hddpg import config as cfgmod
 from hddpg.errors import ConfigError
 from trainer.config import CONFIG_DIR, TrainConfig
-from trainer.world_schedule import evaluation_draw, training_draw
+from trainer.worlds.world_schedule import evaluation_draw, training_draw
 
 
 def _cfg(*overrides: str) -> TrainConfig:
@@ -58,8 +58,9 @@ def test_an_evaluation_world_the_schedule_trains_on_is_refused():
 
 
 def test_evaluate_pairs_draw_over_the_sims_own_world_not_the_training_schedule():
-    from trainer.episode_draw import MazeDraw, anywhere_draw
-    from trainer.evaluate import as_pairs
+    from trainer.worlds.anywhere_draw import anywhere_draw
+    from trainer.worlds.episode_draw import MazeDraw
+    from trainer.evaluation.evaluate import as_pairs
 
     cfg = _cfg()
     as_pairs(cfg, None)

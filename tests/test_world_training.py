@@ -16,14 +16,15 @@ from hddpg.errors import ConfigError
 from hddpg.world import World
 from policy_server.subgoal_sight import GridSight
 from trainer.config import TrainConfig
-from trainer.curriculum import Curriculum
-from trainer.episode_draw import MazeDraw, anywhere_draw
-from trainer.geodesic import MazeGeodesic
-from trainer.grid_geodesic import GridGeodesic
-from trainer.imagined import FreePoints
-from trainer.line_of_sight import LineOfSight, world_sight
-from trainer.world_draw import WorldDraw
-from trainer.world_source import free_space_of, load_training_world
+from trainer.worlds.curriculum import Curriculum
+from trainer.worlds.anywhere_draw import anywhere_draw
+from trainer.worlds.episode_draw import MazeDraw
+from trainer.worlds.geodesic import MazeGeodesic
+from trainer.worlds.grid_geodesic import GridGeodesic
+from trainer.hierarchy.imagined import FreePoints
+from trainer.hierarchy.line_of_sight import LineOfSight, world_sight
+from trainer.worlds.world_draw import WorldDraw
+from trainer.worlds.world_source import free_space_of, load_training_world
 
 PAPER = load_training_world("paper", "")
 GRID_PAPER = replace(PAPER, maze=None)

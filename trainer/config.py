@@ -18,12 +18,12 @@ from hddpg.task import HIGH_REWARD_MODES, TaskSpec
 
 CONFIG_DIR = Path(__file__).parent / "configs"
 ALGORITHMS = {
-    "hddpg": "trainer.hddpg:HDDPGAgent",
-    "ddpg": "trainer.ddpg:DDPGAgent",
-    "d4pg": "trainer.d4pg:D4PGAgent",
-    "td3": "trainer.td3:TD3Agent",
+    "hddpg": "trainer.algos.hddpg:HDDPGAgent",
+    "ddpg": "trainer.algos.ddpg:DDPGAgent",
+    "d4pg": "trainer.algos.d4pg:D4PGAgent",
+    "td3": "trainer.algos.td3:TD3Agent",
 }
-"""``run.algo`` -> ``module:class`` of its agent (:mod:`trainer.agent`), imported when chosen."""
+"""``run.algo`` -> ``module:class`` of its agent (:mod:`trainer.algos.agent`), imported when chosen."""
 ALGOS = tuple(ALGORITHMS)
 EMBEDDED_SIM = "starts its own 'hddpg sim' child process on a free loopback port and connects to it"
 """What ``train`` and ``evaluate`` do with neither ``--connect`` nor ``--listen``."""
@@ -40,7 +40,7 @@ class RunConfig:
     envs: int = option(1, "environments collected from in parallel (batched actions)", min=1)
     checkpoint_every: int = option(10, "episodes between checkpoints", min=1)
     eval_every: int = option(0, "episodes between periodic deterministic evaluations; the best is kept as "
-                                "best.pt beside checkpoint.pt (trainer/periodic_eval.py; 0: none)", min=0)
+                                "best.pt beside checkpoint.pt (trainer/evaluation/periodic_eval.py; 0: none)", min=0)
     eval_episodes: int = option(10, "run.eval_every: seeded deterministic episodes per evaluation (the "
                                     "scenario's, or with run.anywhere start/goal pairs over the maze)", min=1)
     step_budget: int = option(0, "stop a trial after this many environment steps (0: no limit)", min=0)
@@ -56,7 +56,7 @@ class RunConfig:
                                      "(the high level starts new, e.g. of another size)", choices=("all", "low"))
     anywhere: bool = option(False, "each episode starts in a random free cell of the maze with a random yaw and "
                                    "drives to another random free cell, in place of the scenario's start and "
-                                   "target (HIRO's AntMaze protocol; trainer/episode_draw.py)")
+                                   "target (HIRO's AntMaze protocol; trainer/worlds/episode_draw.py)")
     anywhere_to_target: bool = option(False, "run.anywhere: every episode drives to the scenario's target (run.goal "
                                              "when set) and only the start is drawn, within anywhere_max_cells "
                                              "of it (a reverse curriculum, Florensa et al. 2017); the periodic "
@@ -65,7 +65,7 @@ class RunConfig:
                                         "shortest path from the start (0: anywhere)", min=0)
     anywhere_grow: float = option(0.0, "run.anywhere with anywhere_max_cells: the bound grows by one cell move "
                                        "whenever the success rate of the last anywhere_window episodes reaches "
-                                       "this, until it spans the maze (trainer/curriculum.py; 0: a fixed bound)",
+                                       "this, until it spans the maze (trainer/worlds/curriculum.py; 0: a fixed bound)",
                                   min=0.0, max=1.0)
     anywhere_window: int = option(50, "run.anywhere_grow: episodes whose success rate decides a growth", min=1)
     anywhere_frontier: float = option(0.0, "run.anywhere: the share of training episodes drawn at the bound's "
@@ -85,7 +85,7 @@ class RunConfig:
                                              "max_steps (0: max_steps for every pair)", min=0)
     anywhere_max_distance: float = option(0.0, "run.anywhere on any world: goals at most this far (m) along the "
                                                "geodesic from the start, drawn over the free space with the "
-                                               "robot's clearance in place of cells (trainer/episode_draw.py; 0: "
+                                               "robot's clearance in place of cells (trainer/worlds/episode_draw.py; 0: "
                                                "the cell keys on a maze, anywhere elsewhere)", min=0.0)
     anywhere_grow_distance: float = option(1.0, "run.anywhere_max_distance with anywhere_grow: metres the bound "
                                                 "grows by at each growth (a cell move of the paper maze is 1 m)",
@@ -97,7 +97,7 @@ class RunConfig:
     worlds: list[str] = option([], "train over generated worlds of these kinds (maze, rooms, hall, warehouse): "
                                    "every run.world_every episodes a new one, random:SEED:KIND with SEED = "
                                    "world_seed + the stint's number and the kinds in turn; the sim switches at the "
-                                   "reset that names it (trainer/world_schedule.py; []: the one world of bridge.*)")
+                                   "reset that names it (trainer/worlds/world_schedule.py; []: the one world of bridge.*)")
     world_every: int = option(10, "run.worlds: training episodes in each world", min=1)
     world_seed: int = option(1000, "run.worlds: the seed of the first training world", min=0)
     eval_worlds: list[str] = option([], "run.worlds: the periodic evaluation's worlds (random:SEED:KIND, never "
@@ -158,10 +158,10 @@ class LearnConfig:
                                              "agents' reward, HDDPG's extrinsic high reward and goal shaping): "
                                              "euclidean (the paper), or geodesic, the world's shortest path "
                                              "(Habitat PointNav's reward; on a cell maze its portals, "
-                                             "trainer/geodesic.py, elsewhere the grid, trainer/grid_geodesic.py). "
+                                             "trainer/worlds/geodesic.py, elsewhere the grid, trainer/worlds/grid_geodesic.py). "
                                              "The metrics "
                                              "stay Euclidean", choices=("euclidean", "geodesic"))
-    update_path: str = option("plain", "fused: each update as one torch.compile'd graph (trainer/fused_update.py; "
+    update_path: str = option("plain", "fused: each update as one torch.compile'd graph (trainer/learning/fused_update.py; "
                                        "1.35x faster, compiling takes 10-60 s; it learned scenario 1 as the "
                                        "plain path did over three seeds each, docs/training.md); plain: the eager "
                                        "path, op by op; auto: fused when a trial may run fused_from_steps steps",
@@ -236,7 +236,7 @@ class HierarchyConfig:
     position_features: int = option(0, "the high actor and critic see each coordinate (robot, final goal, "
                                        "subgoal) scaled to [-1, 1] and through sin and cos at this many "
                                        "frequencies, periods from the workspace's span down (Fourier "
-                                       "features; trainer/networks.py PositionFeatures); 0: the raw "
+                                       "features; trainer/learning/networks.py PositionFeatures); 0: the raw "
                                        "coordinates, as in the paper", min=0)
     high_warmup: int = option(0, "high-level transitions before the high level learns (0: one batch, as in "
                                  "the paper; smaller values sample with repetition)", min=0)
@@ -244,7 +244,7 @@ class HierarchyConfig:
                                        "a blocked proposal's clear part instead (hddpg/sight.py; evaluation too, "
                                        "and the policy server on a map) and, while training, stores the proposal "
                                        "as a terminal high transition with blocked_subgoal_reward "
-                                       "(trainer/line_of_sight.py); 'none': follow every proposal, as in the paper",
+                                       "(trainer/hierarchy/line_of_sight.py); 'none': follow every proposal, as in the paper",
                                choices=("none", "line_of_sight"))
     subgoal_clearance: float = option(0.40, "subgoal_test: a subgoal must lie this far from the walls' centre lines, "
                                             "and its way stay as far, or as far as the robot already is (m; the "
@@ -265,7 +265,7 @@ class HierarchyConfig:
     imagined_subgoals: int = option(0, "subgoal_test: after each segment, this many subgoals drawn on the ring "
                                        "from its start are stored as if driven straight to, valued on the "
                                        "maze's map with the extrinsic high reward, or as blocked proposals "
-                                       "(Dyna with the map as the model, trainer/imagined.py; 0: none)", min=0)
+                                       "(Dyna with the map as the model, trainer/hierarchy/imagined.py; 0: none)", min=0)
     imagined_anywhere: int = option(0, "subgoal_test: after each segment, this many imagined subgoals as "
                                        "imagined_subgoals stores, each from a point drawn over the whole maze's "
                                        "free space with the segment's final goal: the critic learns rooms the "
@@ -282,14 +282,14 @@ class HierarchyConfig:
     map_pretrain: int = option(0, "subgoal_test: before a trial's first episode, this many high-level updates on "
                                   "map_pretrain_transitions transitions imagined as imagined_goals imagines them "
                                   "(from points over the maze toward goals over it): the high level learns the way "
-                                  "along the maze before the robot drives (trainer/map_pretrain.py; 0: none)", min=0)
+                                  "along the maze before the robot drives (trainer/hierarchy/map_pretrain.py; 0: none)", min=0)
     map_pretrain_transitions: int = option(150_000, "map_pretrain: imagined transitions stored for it (they stay in "
                                                     "the high buffer for the trial)", min=1)
     map_view: bool = option(False, "the high level sees the map around the robot and toward the goal instead of "
                                    "absolute coordinates: a world-aligned crop of the walls' clearance and of the "
                                    "geodesic distance to the goal relative to the robot's, the goal's offset and "
                                    "the geodesic left (hddpg/map_view.py), through a small CNN; its subgoal an "
-                                   "offset from the robot (trainer/networks.py MapFeatures); the policy server "
+                                   "offset from the robot (trainer/learning/networks.py MapFeatures); the policy server "
                                    "builds the same from the map it receives")
     map_view_size: int = option(15, "map_view: points per side of the crop (odd)", min=3)
     map_view_cell: float = option(0.2, "map_view: spacing of the crop's points (m)", min=0.01)
@@ -354,7 +354,7 @@ class BridgeConfig:
     maze: str = option("paper", "maze of the embedded bridge")
     world: str = option("", "world of the embedded bridge and of what training draws and measures on, in place "
                             "of bridge.maze: a map_server YAML, a world file, or random:SEED[:KIND] "
-                            "(trainer/world_source.py; '': bridge.maze)")
+                            "(trainer/worlds/world_source.py; '': bridge.maze)")
 
 
 @dataclass
@@ -369,7 +369,7 @@ class EvalConfig:
 class RealismConfig:
     randomize: bool = option(False, "domain randomisation: each training episode draws the sim's realism values "
                                     "(ranges, plus fixed) and sends them with its reset; episodes.jsonl "
-                                    "records them (trainer/randomization.py)")
+                                    "records them (trainer/runtime/randomization.py)")
     ranges: dict[str, list[float]] = option(
         {"lidar.noise_per_m": [0.0, 0.008], "lidar.per_revolution_std": [0.0, 2.0],
          "lidar.dropout_prob": [0.0, 0.25], "lidar.dropout_run": [1.0, 2.5], "lidar.blind_range": [0.0, 0.2],

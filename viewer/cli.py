@@ -25,8 +25,9 @@ import signal
 import threading
 from pathlib import Path
 
+from hddpg.errors import ConfigError
 from hddpg.jsonout import emit
-from hddpg.zenoh_link import add_zenoh_arguments
+from hddpg.zenoh_link import add_zenoh_arguments, config_from_args, open_session
 
 log = logging.getLogger("viewer")
 
@@ -53,8 +54,6 @@ def run(args: argparse.Namespace) -> int:
     """Run ``hddpg view``."""
     import json
 
-    from hddpg.errors import ConfigError
-
     if args.layout:
         from viewer.layout import write_layout
 
@@ -70,7 +69,6 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if not 0 < args.port < 65536:
         raise ConfigError(f"--port {args.port}: expected a TCP port between 1 and 65535")
-    from hddpg.zenoh_link import config_from_args, open_session
     from viewer.forward import Forwarder
 
     stop = threading.Event()

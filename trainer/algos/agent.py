@@ -1,7 +1,7 @@
 """The agent contract and the registry of algorithms.
 
 An agent acts in, and learns from, N environments at once; the collection loop
-(:mod:`trainer.collect`) drives it the same way in training and in evaluation:
+(:mod:`trainer.runtime.collect`) drives it the same way in training and in evaluation:
 
     start_episode(env, frame)          a reset frame: new noise, new segment
     act(env, frame, explore=...)       the (v, w) command to send
@@ -11,7 +11,7 @@ An agent acts in, and learns from, N environments at once; the collection loop
     learn(new_steps)                   the updates these collected steps pay for
 
 Adding an algorithm is one module with a class that satisfies :class:`Agent` (most build on
-:class:`trainer.flat_agent.FlatAgent`) and one line in :data:`trainer.config.ALGORITHMS`.
+:class:`trainer.algos.flat_agent.FlatAgent`) and one line in :data:`trainer.config.ALGORITHMS`.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import torch
 
 from hddpg.errors import ConfigError
 from trainer.config import ALGORITHMS, TrainConfig
-from trainer.env import Frame
+from trainer.runtime.env import Frame
 
 
 @runtime_checkable

@@ -6,7 +6,7 @@
   ``y = r + gamma * (1 - done) * min(Q1'(s', a'_i), Q2'(s', a'_i))`` where
   ``a'_i = pi'_i(s') + clip(N(0, 0.2), -0.5, 0.5)`` in normalised action space, clipped to the
   action limits (target-policy smoothing); actor i maximises Q_i(s, pi_i(s))
-  (:func:`trainer.update.td_update` with ``min_over_pairs``).
+  (:func:`trainer.learning.update.td_update` with ``min_over_pairs``).
 """
 
 from __future__ import annotations
@@ -16,12 +16,13 @@ from typing import Sequence
 import numpy as np
 import torch
 
-from trainer.acting import act
-from trainer.actor_critic import ActorCritic
+from trainer.learning.acting import act
+from trainer.learning.actor_critic import ActorCritic
 from trainer.config import TrainConfig
-from trainer.flat_agent import FlatAgent
-from trainer.networks import low_networks
-from trainer.update import Update, configured_smoothing
+from trainer.algos.flat_agent import FlatAgent
+from trainer.learning.networks import low_networks
+from trainer.learning.td_terms import configured_smoothing
+from trainer.learning.update import Update
 
 
 class ChosenAction(torch.nn.Module):

@@ -2,7 +2,7 @@
 
 The actor sees the low-level state with the final goal in place of a subgoal; exploration is
 Ornstein-Uhlenbeck noise on the normalised action (theta 0.15, sigma 0.1), as in the authors'
-baseline; one critic, no target smoothing (:func:`trainer.update.td_update`).
+baseline; one critic, no target smoothing (:func:`trainer.learning.update.td_update`).
 """
 
 from __future__ import annotations
@@ -10,12 +10,12 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from trainer.acting import act
-from trainer.actor_critic import ActorCritic
+from trainer.learning.acting import act
+from trainer.learning.actor_critic import ActorCritic
 from trainer.config import TrainConfig
-from trainer.flat_agent import FlatAgent
-from trainer.networks import low_networks
-from trainer.update import Update
+from trainer.algos.flat_agent import FlatAgent
+from trainer.learning.networks import low_networks
+from trainer.learning.update import Update
 
 
 class DDPGAgent(FlatAgent):

@@ -1,6 +1,6 @@
 """What the flat baselines share (DDPG, D4PG, TD3): one replay buffer of flat transitions (the
 low-level state with the final goal in place of a subgoal), per-environment action noise, and
-the update schedule. A subclass builds its networks and :class:`trainer.update.Update`, and
+the update schedule. A subclass builds its networks and :class:`trainer.learning.update.Update`, and
 defines :meth:`FlatAgent.choose` (its deterministic action) and :meth:`FlatAgent.update_step`
 (one update on freshly sampled batches).
 """
@@ -13,17 +13,18 @@ import numpy as np
 import torch
 
 from hddpg.task import progress_reward
-from trainer.acting import action_scale, clip_action
-from trainer.actor_critic import UpdateSchedule
-from trainer.buffers import LOW_FIELDS, ReplayBuffer, low_spec
-from trainer.compute import device_of
+from trainer.learning.acting import action_scale, clip_action
+from trainer.learning.actor_critic import UpdateSchedule
+from trainer.learning.buffers import LOW_FIELDS, ReplayBuffer, low_spec
+from trainer.learning.compute import device_of
 from trainer.config import TrainConfig
-from trainer.env import COLLISION, GOAL, Frame
-from trainer.geodesic import goal_distance
-from trainer.world_source import training_world
-from trainer.noise import OUNoise
-from trainer.state import load_state, save_state
-from trainer.update import Batch, Update
+from trainer.runtime.env import COLLISION, GOAL, Frame
+from trainer.worlds.geodesic import goal_distance
+from trainer.worlds.world_source import training_world
+from trainer.learning.noise import OUNoise
+from trainer.learning.state import load_state, save_state
+from trainer.learning.td_terms import Batch
+from trainer.learning.update import Update
 
 
 class FlatAgent:
@@ -32,7 +33,7 @@ class FlatAgent:
     name = "flat"
     STATE = ("buffer", "updates", "schedule", "rng", "noise")
     NETWORKS: tuple[str, ...] = ()
-    """Attributes a checkpoint saves (:mod:`trainer.state`); subclasses add their own."""
+    """Attributes a checkpoint saves (:mod:`trainer.learning.state`); subclasses add their own."""
 
     def __init__(self, cfg: TrainConfig, n_envs: int, seed: int, workspace: list[float]) -> None:
         self.cfg = cfg

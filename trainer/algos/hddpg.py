@@ -4,7 +4,7 @@ paper's Algorithm 1), as this agent runs it in each environment, top to bottom b
 1. an episode starts: perturb both actors with the current sigmas        :meth:`start_episode`
 2. a subgoal is due (start, reached, or 100 steps on it): the high actor
    proposes one within 1 m of the robot (:func:`hddpg.task.subgoal_due`); optionally
-   tested against the maze's walls (:mod:`trainer.line_of_sight`)          :meth:`act`
+   tested against the maze's walls (:mod:`trainer.hierarchy.line_of_sight`)          :meth:`act`
 3. the low actor commands (v, w) toward the subgoal                       :meth:`act`
 4. store the low transition with R^l toward the subgoal; when the segment
    ends, the high transition with R^h = r^h + kappa * sum (:mod:`hddpg.task`) :meth:`observe`
@@ -12,13 +12,13 @@ paper's Algorithm 1), as this agent runs it in each environment, top to bottom b
 6. every step: DDPG updates of the low level (optionally with hindsight
    relabelling and a twin critic, ``learn.low_critic``), and of the high
    level on subgoals relabelled by the off-policy correction
-   (:mod:`trainer.correction`)                                            :meth:`learn`
+   (:mod:`trainer.hierarchy.correction`)                                            :meth:`learn`
 
 The high level sees (x, y, goal x, goal y), or under ``hierarchy.map_view`` the map around the
 robot and toward the goal (:mod:`hddpg.map_view`, in the world the episode's frame names:
 ``run.worlds``); the low level the 16-value state (beams, previous action, heading and distance to
 the subgoal, final goal) plus the subgoal. Both levels learn by
-:class:`trainer.update.Update` from their own buffers once these hold a batch.
+:class:`trainer.learning.update.Update` from their own buffers once these hold a batch.
 """
 
 from __future__ import annotations
@@ -35,22 +35,23 @@ from hddpg.observation import HIGH_DIM, HIGH_GOAL, HIGH_POSITION
 from hddpg.sight import cut_subgoal, shortest_subgoal, unblocked
 from hddpg.task import (Workspace, clip_subgoal, distance, goal_shaping, high_reward, progress_reward, reached,
                         segment_step_reward, subgoal_due, weighted_low)
-from trainer.acting import act, action_scale, clip_action
-from trainer.actor_critic import ActorCritic, UpdateSchedule
-from trainer.board import HIGH_PREFIX
-from trainer.buffers import LOW_FIELDS, HighBuffer, ReplayBuffer, low_spec
-from trainer.compute import device_of
+from trainer.learning.acting import act, action_scale, clip_action
+from trainer.learning.actor_critic import ActorCritic, UpdateSchedule
+from trainer.runtime.board import HIGH_PREFIX
+from trainer.learning.buffers import LOW_FIELDS, HighBuffer, ReplayBuffer, low_spec
+from trainer.learning.compute import device_of
 from trainer.config import TrainConfig
-from trainer.correction import off_policy_correction
-from trainer.env import COLLISION, GOAL, Frame
-from trainer.episode_draw import named_target
-from trainer.hindsight import EpisodeLinks, hindsight_windows, relabel, relabel_high
-from trainer.imagined import imagine
-from trainer.networks import HighActor, HighCritic, MapFeatures, low_networks
-from trainer.noise import OUNoise, ParameterNoise, actor_copies
-from trainer.state import load_state, save_state
-from trainer.update import Batch, Update, configured_smoothing, to_device
-from trainer.world_tools import WorldToolbox
+from trainer.hierarchy.correction import off_policy_correction
+from trainer.runtime.env import COLLISION, GOAL, Frame
+from trainer.worlds.episode_draw import named_target
+from trainer.hierarchy.hindsight import EpisodeLinks, hindsight_windows, relabel, relabel_high
+from trainer.hierarchy.imagined import imagine
+from trainer.learning.networks import HighActor, HighCritic, MapFeatures, low_networks
+from trainer.learning.noise import OUNoise, ParameterNoise, actor_copies
+from trainer.learning.state import load_state, save_state
+from trainer.learning.td_terms import Batch, configured_smoothing, to_device
+from trainer.learning.update import Update
+from trainer.worlds.world_tools import WorldToolbox
 
 ANYWHERE = [-1e4, 1e4, -1e4, 1e4]
 """The workspace of a map-aware high level: its subgoals follow the map, not a world's bounds."""
@@ -80,7 +81,7 @@ class HDDPGAgent:
     STATE = ("low", "high", "low_buffer", "high_buffer", "low_noise", "high_noise", "rng", "generator",
              "updates", "high_updates", "relabelled", "low_schedule", "high_schedule", "steps_since_adapt",
              "low_action_noise")
-    """Attributes a checkpoint saves (:mod:`trainer.state`)."""
+    """Attributes a checkpoint saves (:mod:`trainer.learning.state`)."""
     NETWORKS = ("low", "high")
     """The learned networks (with their targets and optimisers) a warm start takes over."""
 
@@ -337,7 +338,7 @@ class HDDPGAgent:
 
     def _store_imagined(self, state: np.ndarray) -> None:
         """One imagined high transition from ``state`` (``hierarchy.imagined_subgoals``,
-        :mod:`trainer.imagined`): a subgoal drawn on the ring, valued as if driven straight to,
+        :mod:`trainer.hierarchy.imagined`): a subgoal drawn on the ring, valued as if driven straight to,
         or stored as a blocked proposal."""
         here, goal = _point(state, HIGH_POSITION), _point(state, HIGH_GOAL)
         subgoal = self.random_subgoal(*here)

@@ -9,13 +9,14 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from trainer.acting import act
-from trainer.actor_critic import ActorCritic
+from trainer.learning.acting import act
+from trainer.learning.actor_critic import ActorCritic
 from trainer.config import TrainConfig
-from trainer.flat_agent import FlatAgent
-from trainer.networks import low_networks
-from trainer.noise import OUNoise
-from trainer.update import Update, configured_smoothing
+from trainer.algos.flat_agent import FlatAgent
+from trainer.learning.networks import low_networks
+from trainer.learning.noise import OUNoise
+from trainer.learning.td_terms import configured_smoothing
+from trainer.learning.update import Update
 
 
 class GaussianNoise(OUNoise):

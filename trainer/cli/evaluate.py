@@ -46,7 +46,9 @@ import argparse
 from pathlib import Path
 
 from hddpg.cli import parse_point
+from hddpg.errors import ConfigError
 from hddpg.jsonout import emit
+from hddpg.overwrite import refuse_existing
 from hddpg.zenoh_link import add_zenoh_arguments
 from trainer.config import EMBEDDED_SIM
 
@@ -92,8 +94,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``hddpg evaluate``."""
-    from hddpg.errors import ConfigError
-
     if args.recording is not None:
         from policy_server.offline import evaluate_recording
 
@@ -103,15 +103,14 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError("--gif animates an episode in the sim; with --recording use --plot PNG")
         emit(evaluate_recording(args.recording, args.bundle, goal=args.goal, plot=args.plot), args.json)
         return 0
-    from hddpg.overwrite import refuse_existing
-    from trainer.evaluate import evaluate
+    from trainer.evaluation.evaluate import evaluate
 
     if args.gif is not None:
         refuse_existing(args.gif, args.force, "GIF")
 
     if args.tour is not None:
-        from trainer.evaluate import embedded_sim_args
-        from trainer.tour import evaluate_tour
+        from trainer.evaluation.evaluate import embedded_sim_args
+        from trainer.evaluation.tour import evaluate_tour
 
         if args.bundle is None or args.checkpoint is not None or args.pairs is not None:
             raise ConfigError("--tour runs a served bundle goal after goal: give --bundle DIR (no --checkpoint, "

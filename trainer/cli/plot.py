@@ -12,6 +12,7 @@ import argparse
 from pathlib import Path
 
 from hddpg.jsonout import emit
+from hddpg.overwrite import atomic_output, refuse_existing
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -25,8 +26,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``hddpg plot``."""
-    from hddpg.overwrite import atomic_output, refuse_existing
-    from trainer.plot import plot
+    from trainer.evaluation.plot import plot
 
     refuse_existing(args.out, args.force, "plot")
     args.out.parent.mkdir(parents=True, exist_ok=True)

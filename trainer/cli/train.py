@@ -22,8 +22,10 @@ from pathlib import Path
 
 import yaml
 
+from hddpg import config as cfgmod
+from hddpg.errors import ConfigError
 from hddpg.zenoh_link import DEFAULT_ENDPOINT, add_zenoh_arguments
-from trainer.config import ALGOS, EMBEDDED_SIM
+from trainer.config import ALGOS, EMBEDDED_SIM, TrainConfig, config_file
 
 log = logging.getLogger("trainer")
 
@@ -54,10 +56,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def build_config(args: argparse.Namespace):  # -> TrainConfig
     """The run's config: the shipped file, then --config files, then flags and --set."""
-    from hddpg import config as cfgmod
-    from hddpg.errors import ConfigError
-    from trainer.config import TrainConfig, config_file
-
     overrides = list(args.set)
     for flag, key in (("trials", "run.trials"), ("seed", "run.seed"), ("episodes", "run.episodes"),
                       ("max_steps", "run.max_steps"), ("envs", "run.envs")):
@@ -78,10 +76,7 @@ def build_config(args: argparse.Namespace):  # -> TrainConfig
 
 def run(args: argparse.Namespace) -> int:
     """Run ``hddpg train``."""
-    from hddpg import config as cfgmod
-    from hddpg.errors import ConfigError
-    from trainer.config import TrainConfig
-    from trainer.runner import train_trial
+    from trainer.runtime.runner import train_trial
 
     if args.resume:
         out = args.resume

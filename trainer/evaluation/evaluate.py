@@ -4,7 +4,7 @@
 No exploration noise; each episode starts at the maze start jittered by up to 0.1 m with a yaw
 drawn in [-pi/4, pi/4] (seeded, so two evaluations with the same seed see the same starts) and
 lasts at most the scenario's ``max_steps`` unless told otherwise. A checkpoint's policy acts from
-this process; a bundle is run by ``hddpg serve`` processes (:mod:`trainer.served_policy`) while
+this process; a bundle is run by ``hddpg serve`` processes (:mod:`trainer.evaluation.served_policy`) while
 the same episode loop watches. Reports ``eval_sr``, ``as`` (the flat score), episode and path
 lengths, collisions, time-outs. ``sim_config`` files and ``sim_set`` overrides configure the
 embedded sim (the realism model, noise); the result names them.
@@ -13,58 +13,29 @@ embedded sim (the realism model, noise); the result names them.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
-import numpy as np
-import torch
 from tqdm import tqdm
 
+from hddpg import config as cfgmod
 from hddpg.config import from_dict
 from hddpg.errors import ConfigError
 from hddpg.manifest import MANIFEST
-from trainer.bridges import Bridges
-from trainer.checkpoint import load_checkpoint, restore
+from policy_server.bundle import Bundle, BundleError
+from policy_server.config import ServeConfig
+from sim_bridge.animation import animate_episode
+from sim_bridge.config import SimConfig
+from sim_bridge.maze import load_maze
+from trainer.algos.agent import Agent, make_agent
 from trainer.config import TrainConfig
-from trainer.env import COLLISION, GOAL, TIMEOUT, Frame, MazeNavEnv
-from trainer.agent import Agent, make_agent
-from trainer.collect import Collector, Episode
-from trainer.episode_draw import PAIR_STEPS
-from trainer.runner import make_envs
-
-
-class Policy(Protocol):
-    """What the episode loop drives: who acts in each environment."""
-
-    def start(self, slot: int, frame: Frame) -> None: ...
-    def act(self, slot: int, frame: Frame) -> Any: ...
-    def observe(self, slot: int, frame: Frame, action: Any, reward: float, nxt: Frame, terminated: bool) -> None: ...
-    def subgoal(self, slot: int) -> tuple[float, float] | None: ...
-    def close(self) -> None: ...
-
-
-class CheckpointPolicy:
-    """A checkpoint's agent acting deterministically from this process."""
-
-    def __init__(self, agent: Agent) -> None:
-        self.agent = agent
-
-    def start(self, slot: int, frame: Frame) -> None:
-        self.agent.start_episode(slot, frame)
-
-    @torch.no_grad()
-    def act(self, slot: int, frame: Frame) -> Any:
-        return self.agent.act(slot, frame, explore=False)
-
-    @torch.no_grad()
-    def observe(self, slot: int, frame: Frame, action: Any, reward: float, nxt: Frame, terminated: bool) -> None:
-        self.agent.observe(slot, frame, action, reward, nxt, terminated, store=False)
-
-    def subgoal(self, slot: int) -> tuple[float, float] | None:
-        """The hierarchical agent's current subgoal (None for a flat agent)."""
-        return self.agent.subgoal(slot)
-
-    def close(self) -> None:
-        """Nothing to release."""
+from trainer.evaluation.episodes import CheckpointPolicy, Policy, run_episodes, summarise
+from trainer.evaluation.plot import plot_paths
+from trainer.evaluation.served_policy import ServedPolicy
+from trainer.runtime.bridges import Bridges
+from trainer.runtime.checkpoint import load_checkpoint, restore
+from trainer.runtime.environments import make_envs
+from trainer.worlds.episode_draw import PAIR_STEPS
+from trainer.worlds.world_source import training_world
 
 
 def load_agent(checkpoint: Path, n_envs: int) -> tuple[Agent, TrainConfig]:
@@ -80,8 +51,6 @@ def bundle_config(bundle: Path) -> TrainConfig:
     """The training config a bundle's manifest records (else the defaults toward its goal). The
     bundle is loaded as its servers will load it, so a bundle they would refuse (checksums,
     links, models unlike their manifest) is refused here in one line, before any sim starts."""
-    from policy_server.bundle import Bundle, BundleError
-
     if not (bundle / MANIFEST).is_file():
         raise ConfigError(f"--bundle {bundle}: not a policy bundle (no {MANIFEST})")
     try:
@@ -116,7 +85,7 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
     (served by ``hddpg serve`` processes) for ``episodes`` episodes; the metrics (a progress bar
     on stderr unless ``quiet``), with ``plot`` a PNG of every episode's path and the subgoals on
     the maze, with ``gif`` an animated GIF of the first episode. ``pairs`` N evaluates N seeded
-    random start/goal pairs over the maze instead (:mod:`trainer.episode_draw`), each at most
+    random start/goal pairs over the maze instead (:mod:`trainer.worlds.episode_draw`), each at most
     ``max_steps`` (default :data:`PAIR_STEPS`) long, with ``pair_cells`` K goals at most K cell moves
     from their start. ``serve_set`` overrides the servers' config
     (``KEY=VALUE``, a bundle only)."""
@@ -152,8 +121,6 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
         if checkpoint is not None:
             policy: Policy = CheckpointPolicy(agent)
         else:
-            from trainer.served_policy import ServedPolicy
-
             endpoints = [bridges.proc.endpoint] if bridges.proc else (bridges.connect or bridges.listen)
             policy = ServedPolicy(bundle, bridges.session, run_envs, endpoints,  # type: ignore[arg-type]
                                   serve_set=serve_set)
@@ -173,16 +140,10 @@ def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, epis
     if serve_set:
         result["serve_set"] = list(serve_set)
     if plot is not None:
-        from trainer.plot import plot_paths
-        from trainer.world_source import training_world
-
         what = f"{source.get('checkpoint') or source['bundle']}: eval_sr {result['eval_sr']:.2f} over {len(records)}"
         world = training_world(cfg)
         result["plot"] = str(plot_paths(world.maze or world, records, plot, title=what))
     if gif is not None:
-        from sim_bridge.animation import animate_episode
-        from sim_bridge.maze import load_maze
-
         first = records[0]
         what = f"{source.get('checkpoint') or source['bundle']}: episode seed {first['seed']}, {first['event']}"
         result["gif"] = str(animate_episode(load_maze(cfg.bridge.maze), first["points"], first["yaws"], gif,
@@ -198,10 +159,7 @@ def embedded_sim_args(files: list[Path], overrides: list[str], elsewhere: list[s
     if elsewhere:
         raise ConfigError("--sim-config and --set configure the embedded sim; with --connect or --listen give "
                           "them to the 'hddpg sim' you started (--config, --set)")
-    from hddpg import config as cfg
-    from sim_bridge.config import SimConfig
-
-    cfg.load(SimConfig, list(files), list(overrides))
+    cfgmod.load(SimConfig, list(files), list(overrides))
     return (*(a for f in files for a in ("--config", str(f))), *(a for o in overrides for a in ("--set", o)))
 
 
@@ -211,58 +169,5 @@ def served_overrides(overrides: list[str] | None, bundle: Path | None) -> tuple[
         return ()
     if bundle is None:
         raise ConfigError("--serve-set configures the servers of a served bundle: give --bundle DIR")
-    from hddpg import config as cfg
-    from policy_server.config import ServeConfig
-
-    cfg.load(ServeConfig, [], list(overrides))
+    cfgmod.load(ServeConfig, [], list(overrides))
     return tuple(overrides)
-
-
-def run_episodes(policy: Policy, envs: list[MazeNavEnv], episodes: int, seed: int,
-                 bar: tqdm) -> list[dict[str, Any]]:
-    """``episodes`` episodes over ``envs`` (episode k seeded ``seed + k``), by the collection tick
-    training uses (:mod:`trainer.collect`); one record each: steps, flat score, path length,
-    points and yaws, the subgoal held at each step (None without one), how it drove
-    (:class:`trainer.collect.Drive`), seed, and the event that ended it."""
-    collector = Collector(list(envs))
-    records: list[dict[str, Any]] = []
-    launched = 0
-
-    def finished(i: int, episode: Episode) -> None:
-        records.append({"steps": episode.steps, "score": episode.score, "path": episode.path,
-                        "seed": episode.seed, "points": episode.points, "yaws": episode.yaws,
-                        "subgoals": episode.subgoals, "event": episode.event, "drive": episode.drive,
-                        "goal": list(episode.frame.goal), "anywhere": envs[i].anywhere is not None,
-                        "world": episode.frame.world})
-        bar.update(1)
-        bar.set_postfix(SR=f"{sum(r['event'] == GOAL for r in records) / len(records):.0%}", refresh=False)
-
-    while len(records) < episodes:
-        launched = collector.fill(launched, episodes, lambda k: seed + k, policy.start)
-        collector.book(collector.tick(policy.act, subgoal=policy.subgoal), policy.observe, finished)
-    return records[:episodes]
-
-
-def summarise(records: list[dict[str, Any]], **extra: Any) -> dict[str, Any]:
-    """Metrics of evaluation episodes. Over all their steps: the mean measured forward speed and,
-    where this process commanded the robot (a checkpoint; a served bundle's commands are the
-    server's), the mean forward speed asked for and the share of commands the collision guard
-    capped."""
-    n = len(records)
-    success = [r for r in records if r["event"] == GOAL]
-    drives = [r["drive"] for r in records]
-    commands = sum(d.commands for d in drives)
-    return {
-        **extra,
-        "episodes": n,
-        "eval_sr": len(success) / n,
-        "as": float(np.mean([r["score"] for r in records])),
-        "mean_episode_length": float(np.mean([r["steps"] for r in records])),
-        "mean_success_length": float(np.mean([r["steps"] for r in success])) if success else None,
-        "mean_path_length": float(np.mean([r["path"] for r in success])) if success else None,
-        "collisions": sum(r["event"] == COLLISION for r in records),
-        "timeouts": sum(r["event"] == TIMEOUT for r in records),
-        "mean_speed": sum(d.speed for d in drives) / max(sum(d.steps for d in drives), 1),
-        "mean_asked_speed": sum(d.asked for d in drives) / commands if commands else None,
-        "guard_capped": sum(d.capped for d in drives) / commands if commands else None,
-    }

@@ -23,11 +23,12 @@ from typing import Any, Callable
 from tqdm import tqdm
 
 from hddpg.overwrite import atomic_output
-from trainer.agent import Agent
+from trainer.algos.agent import Agent
 from trainer.config import TrainConfig
-from trainer.env import MazeNavEnv
-from trainer.episode_draw import PAIR_STEPS
-from trainer.world_schedule import evaluation_draw
+from trainer.evaluation.episodes import CheckpointPolicy, run_episodes, summarise
+from trainer.runtime.environments import make_env
+from trainer.worlds.episode_draw import PAIR_STEPS
+from trainer.worlds.world_schedule import evaluation_draw
 
 BEST, BEST_JSON, EVALUATIONS = "best.pt", "best.json", "evaluations.jsonl"
 
@@ -60,10 +61,8 @@ class PeriodicEvaluation:
         return episodes // self.every > last_at // self.every
 
     def run(self, agent: Agent, links: list[Any], episodes: int, steps: int,
-            make_env: Callable[..., MazeNavEnv], save_best: Callable[[Path], None]) -> dict[str, Any]:
+            save_best: Callable[[Path], None]) -> dict[str, Any]:
         """Evaluate ``agent`` on every live link; log it, and keep it as the best when it is."""
-        from trainer.evaluate import CheckpointPolicy, run_episodes, summarise
-
         ec = self.cfg.eval
         draw = evaluation_draw(self.cfg)
         envs = [make_env(self.cfg, link, jitter=(ec.jitter_xy, ec.jitter_yaw),

@@ -12,7 +12,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from hddpg.errors import HddpgError
-from trainer.checkpoint import EPISODES, read_episodes
+from sim_bridge.animation import distinct
+from sim_bridge.render import draw_maze
+from trainer.runtime.checkpoint import EPISODES, read_episodes
 
 if TYPE_CHECKING:
     from hddpg.world import World
@@ -108,9 +110,6 @@ def plot_paths(maze: Maze | World, episodes: list[dict[str, Any]], out: Path, ti
     ``maze`` (or any world) to the PNG ``out``, coloured by outcome, with the subgoals the high level chose
     (records' ``subgoals``) and, for episodes drawn anywhere in the maze, each one's start and
     goal in its outcome's colour; atomically."""
-    from sim_bridge.animation import distinct
-    from sim_bridge.render import draw_maze
-
     counts = Counter(e["event"] for e in episodes)
     paths = [(e["points"], OUTCOME_COLOURS.get(e["event"], "0.5"), f"{e['event']} ({counts[e['event']]})")
              for e in episodes]

@@ -25,7 +25,7 @@ from hddpg.messages import GoalState, decode_goal, decode_goal_status, encode_go
 from hddpg.zenoh_link import declare_latched_subscriber
 from hddpg.sim_link import LinkTimeout
 from policy_server.process import ServerProcess
-from trainer.env import Frame, MazeNavEnv
+from trainer.runtime.env import Frame, MazeNavEnv
 
 
 class ServerError(HddpgError):

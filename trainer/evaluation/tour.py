@@ -28,14 +28,14 @@ from hddpg.messages import GOAL_ABORTED, GOAL_SUCCEEDED
 from hddpg.task import TaskSpec, distance
 from sim_bridge.maze import Maze, load_maze
 from sim_bridge.render import draw_maze
-from trainer.bridges import Bridges
-from trainer.env import COLLISION, MazeNavEnv
-from trainer.episode_draw import MazeDraw
-from trainer.evaluate import bundle_config, served_overrides
-from trainer.geodesic import MazeGeodesic
-from trainer.plot import OUTCOME_COLOURS
-from trainer.runner import make_envs
-from trainer.served_policy import ServedPolicy
+from trainer.runtime.bridges import Bridges
+from trainer.runtime.env import COLLISION, MazeNavEnv
+from trainer.worlds.episode_draw import MazeDraw
+from trainer.evaluation.evaluate import bundle_config, served_overrides
+from trainer.worlds.geodesic import MazeGeodesic
+from trainer.evaluation.plot import OUTCOME_COLOURS
+from trainer.runtime.environments import make_envs
+from trainer.evaluation.served_policy import ServedPolicy
 
 REACHED, SHORT, ABORTED, COLLIDED, NO_OUTCOME, NOT_TRIED = (
     "reached", "stopped_short", "aborted", "collision", "no_outcome", "not_tried")
@@ -159,7 +159,7 @@ class TourRunner:
 
     def tour(self, seed: int, n: int, *, quiet: bool = True, plot: Path | None = None,
              max_steps: int | None = None) -> dict[str, Any]:
-        """A tour of ``n`` seeded goals (:meth:`trainer.episode_draw.MazeDraw.tour`) from the maze's
+        """A tour of ``n`` seeded goals (:meth:`trainer.worlds.episode_draw.MazeDraw.tour`) from the maze's
         start, each given at most ``max_steps`` when set (else its geodesic limit)."""
         goals = MazeDraw(self.maze).tour(seed, n, self.maze.start[:2])
         with tqdm(total=n, disable=quiet, unit="goal", desc=f"tour {seed}", dynamic_ncols=True, leave=False) as bar:

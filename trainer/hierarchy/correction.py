@@ -21,7 +21,7 @@ import torch
 from torch import nn
 
 from hddpg.observation import ObservationSpec
-from trainer.buffers import Segment
+from trainer.learning.buffers import Segment
 
 
 def rebuild_low_obs(obs: torch.Tensor, pose: torch.Tensor, subgoals: torch.Tensor,

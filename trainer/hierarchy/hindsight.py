@@ -24,7 +24,7 @@ import torch
 from hddpg.observation import HIGH_GOAL, HIGH_POSITION, ObservationSpec, high_state
 from hddpg.task import (Measure, TaskSpec, euclidean, goal_shaping, goal_shapings, high_bonuses, high_rewards,
                         progress_rewards, segment_step_rewards, weighted_low, within_reach)
-from trainer.buffers import HighBuffer, ReplayBuffer
+from trainer.learning.buffers import HighBuffer, ReplayBuffer
 
 
 class EpisodeLinks:
@@ -160,7 +160,7 @@ def _progress_toward(buffer: HighBuffer, positions: np.ndarray, goal: np.ndarray
 
 @dataclass(frozen=True)
 class HighTransition:
-    """A high-level transition ready for :meth:`trainer.buffers.HighBuffer.add_transition`."""
+    """A high-level transition ready for :meth:`trainer.learning.buffers.HighBuffer.add_transition`."""
 
     low_indices: list[int]
     fields: dict[str, Any]

@@ -9,7 +9,7 @@ as the model). Their R^h is the one :mod:`hddpg.task` pays along that straight w
 at the top speed: kappa times the progress rewards toward the final goal under the training
 measure (``learn.goal_distance``), and the goal bonus, terminal, where the way passes within
 reach of the final goal. A proposal the line-of-sight rule blocks is stored as a blocked one is
-(:meth:`trainer.hddpg.HDDPGAgent.test_subgoal`). The policies never see the map; the deployed
+(:meth:`trainer.algos.hddpg.HDDPGAgent.test_subgoal`). The policies never see the map; the deployed
 high actor is trained on real and imagined transitions alike.
 
 Starts of real segments lie where the robot has been. ``hierarchy.imagined_anywhere`` also
@@ -28,7 +28,7 @@ import numpy as np
 from hddpg.task import Measure, TaskSpec, high_bonuses, progress_rewards, weighted_low
 from hddpg.sight import Sight
 from hddpg.world import World
-from trainer.world_source import free_space_of
+from trainer.worlds.world_source import free_space_of
 
 CONTROL_PERIOD = 0.2
 """Simulated seconds per environment step (SPEC section 2): the imagined robot moves
@@ -76,7 +76,7 @@ class FreePoints:
     clearance from the walls); off a cell maze, only in the region the robot can reach from the
     world's start (a grid world may hold closed pockets: the inside of a shelf).
 
-    On a grid world each goal's geodesic is a field solved on first use (:mod:`trainer.grid_geodesic`),
+    On a grid world each goal's geodesic is a field solved on first use (:mod:`trainer.worlds.grid_geodesic`),
     so imagined goals come from a seeded pool of ``goal_pool`` such points, each solved once; on a
     cell maze, whose geodesic measures any pair at once, from the free space itself."""
 

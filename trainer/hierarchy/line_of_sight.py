@@ -26,7 +26,8 @@ import numpy as np
 from hddpg.sight import Sight, surface_clearance
 from hddpg.world import World
 from sim_bridge.maze import Maze
-from trainer.world_source import free_space_of
+from trainer.hierarchy.grid_sight import BatchedGridSight
+from trainer.worlds.world_source import free_space_of
 
 BISECTIONS = 12
 """Bisection steps of :meth:`LineOfSight.clip` (the cut is within 1 m / 4096 of the clear end)."""
@@ -128,6 +129,5 @@ def world_sight(world: World, clearance: float) -> Sight:
     what serves on a map."""
     if world.maze is not None:
         return LineOfSight(world.maze, clearance)
-    from trainer.grid_sight import BatchedGridSight
 
     return BatchedGridSight(free_space_of(world), surface_clearance(clearance))  # type: ignore[arg-type]

@@ -7,7 +7,7 @@ simulator knows the maze, so before a trial's first episode the high level takes
 ``map_pretrain`` of its ordinary updates (the same losses, the same sampled subgoal search) on
 ``map_pretrain_transitions`` transitions imagined as ``hierarchy.imagined_goals`` imagines them:
 from points drawn over the maze, toward goals drawn over it, valued as if driven straight to
-(:mod:`trainer.imagined`). The transitions stay in the high buffer for the trial. The policies
+(:mod:`trainer.hierarchy.imagined`). The transitions stay in the high buffer for the trial. The policies
 never see the map, unless the high level reads it (``hierarchy.map_view``); over many worlds
 (``run.worlds``) the transitions are spread over the schedule's first ``map_pretrain_worlds``.
 """
@@ -22,9 +22,10 @@ from typing import Any
 
 from tqdm import tqdm
 
-from trainer.hddpg import HDDPGAgent
-from trainer.interrupt import StopRequest
-from trainer.world_schedule import stint_world
+from trainer.algos.hddpg import HDDPGAgent
+from trainer.hierarchy.subgoal_scores import world_subgoal_scores
+from trainer.runtime.interrupt import StopRequest
+from trainer.worlds.world_schedule import stint_world
 
 log = logging.getLogger("trainer")
 
@@ -59,8 +60,6 @@ HELD_OUT_PAIRS = 100
 def measure_pretraining(agent: HDDPGAgent, out: Path) -> dict[str, Any]:
     """How far the map pretraining alone got, before any driving: ``bench subgoals``' scores on
     each of the run's held-out worlds (``run.eval_worlds``), written to ``out``/pretrain_subgoals.json."""
-    from trainer.subgoal_bench import world_subgoal_scores
-
     scores = {spec: world_subgoal_scores(agent, spec, pairs=HELD_OUT_PAIRS, draws=16, seed=0)
               for spec in agent.cfg.run.eval_worlds}
     (out / PRETRAIN_SUBGOALS).write_text(json.dumps(scores, indent=2))

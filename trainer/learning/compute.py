@@ -1,5 +1,5 @@
 """Where and how a training computes: its device, its torch threads, the dtype of its matrix
-products, and whether updates take the fused, compiled path (:class:`trainer.update.Update`).
+products, and whether updates take the fused, compiled path (:class:`trainer.learning.update.Update`).
 
 Threads: two processes that each use two torch threads on two cores were ten times slower per
 update than one thread each (oversubscription), so a training takes its share of the cores this
@@ -14,8 +14,10 @@ import functools
 import logging
 import os
 from pathlib import Path
+
 import torch
 
+from hddpg.errors import ConfigError
 from trainer.config import TrainConfig
 
 log = logging.getLogger("trainer")
@@ -39,8 +41,6 @@ def device_of(name: str) -> torch.device:
     if name == "auto":
         name = "cuda" if torch.cuda.is_available() else "cpu"
     if name == "cuda" and not torch.cuda.is_available():
-        from hddpg.errors import ConfigError
-
         raise ConfigError("run.device: cuda, but torch sees no GPU (torch.cuda.is_available() is False)")
     return torch.device(name)
 

@@ -2,7 +2,7 @@
 step, the actor's step and the targets' moves for one or more actor-critic pairs in one graph,
 with matrix products optionally in bfloat16 (the CPU's AMX units, or a GPU's tensor cores).
 
-It computes what the eager path computes (:func:`trainer.update.td_update`: ``torch.optim.Adam``,
+It computes what the eager path computes (:func:`trainer.learning.update.td_update`: ``torch.optim.Adam``,
 ``clip_grad_norm_``, soft target updates, in that order), written
 functionally so that the compiler sees the whole update: one call instead of some 200 small
 operations, elementwise work fused, no per-operation Python. Weights, Adam's moments, losses
@@ -26,8 +26,8 @@ import torch
 from torch import nn
 from torch.func import functional_call, grad_and_value
 
-from trainer.actor_critic import ActorCritic
-from trainer.update import Batch, Hyper, first_head, guide_loss, head_loss, lowest, smoothed
+from trainer.learning.actor_critic import ActorCritic
+from trainer.learning.td_terms import Batch, Hyper, first_head, guide_loss, head_loss, lowest, smoothed
 
 Tensors = list[torch.Tensor]
 

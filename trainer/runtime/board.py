@@ -78,7 +78,7 @@ class TrainingBoard:
         self._last = (steps, now)
 
     def evaluation(self, result: Mapping[str, Any]) -> None:
-        """After a periodic evaluation (:mod:`trainer.periodic_eval`)."""
+        """After a periodic evaluation (:mod:`trainer.evaluation.periodic_eval`)."""
         if self._writer is None:
             return
         steps = int(result["total_steps"])

@@ -22,6 +22,7 @@ from hddpg.sim_link import LinkError, SimLink
 from hddpg.zenoh_link import make_config, open_session
 from sim_bridge.process import BridgeProcess, BridgeStartError
 from trainer.config import TrainConfig
+from trainer.runtime.discovery import BridgeDirectory
 
 log = logging.getLogger("trainer")
 
@@ -78,8 +79,6 @@ class Bridges:
         return self.slots
 
     def _open_discovered(self) -> list[SimLink | None]:
-        from trainer.discovery import BridgeDirectory
-
         self.session = open_session(make_config(connect=self.connect, listen=self.listen))
         self.directory = BridgeDirectory(self.session, self.cfg.bridge.namespace)
         self.slots = [None] * self.n_envs

@@ -16,7 +16,8 @@ from typing import Any
 import torch
 
 from hddpg.errors import HddpgError
-from trainer.state import StateError, load_state
+from hddpg.manifest import Manifest
+from trainer.learning.state import StateError, load_state
 
 CHECKPOINT = "checkpoint.pt"
 EPISODES = "episodes.jsonl"
@@ -69,7 +70,6 @@ def low_from_bundle(agent: Any, bundle: Path) -> None:
     """Start a hierarchy's low actor and its target from a bundle's low model
     (``run.init_low_bundle``): same observation and action layout, the critic new."""
     from export.torch_from_onnx import onnx_weights
-    from hddpg.manifest import Manifest
 
     where = f"run.init_low_bundle {bundle}"
     try:

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable
 
 from hddpg.sim_link import LinkError, LinkTimeout
-from trainer.env import Frame, MazeNavEnv, Step
+from trainer.runtime.env import Frame, MazeNavEnv, Step
 
 Observe = Callable[[int, Frame, Any, float, Frame, bool], "float | None"]
 """``observe(env, frame, action, reward, next_frame, terminal)``: an agent's or a policy's."""

@@ -8,7 +8,7 @@ sim`` through :class:`hddpg.sim_link.SimLink`; observations come from the shared
 (:mod:`hddpg.observation`). The trainer's agents take :class:`Frame` s instead
 (:meth:`MazeNavEnv.reset_frame`, :meth:`MazeNavEnv.receive_step`), from which each builds the
 state it needs; :meth:`MazeNavEnv.send` and :meth:`MazeNavEnv.receive_step` split a step so that
-several environments step at once while the learner works (:mod:`trainer.collect`).
+several environments step at once while the learner works (:mod:`trainer.runtime.collect`).
 """
 
 from __future__ import annotations
@@ -25,10 +25,10 @@ from hddpg.messages import Odom
 from hddpg.observation import Beams, ObservationSpec, high_observation, low_observation, pick_beams
 from hddpg.sim_link import SimLink, StepMessages
 from hddpg.task import TaskSpec, distance, progress_reward
-from trainer.randomization import RealismDraw
+from trainer.runtime.randomization import RealismDraw
 
 if TYPE_CHECKING:
-    from trainer.episode_draw import MazeDraw
+    from trainer.worlds.episode_draw import MazeDraw
 
 COLLISION = "collision"
 GOAL = "goal"

@@ -4,10 +4,10 @@
 Each environment made this way starts its own ``hddpg sim`` child process (lockstep, on a free
 loopback port, multicast off) and links to it over Zenoh; ``env.close()`` closes the link and the
 session and stops the child. The ids are registered on importing this module: Gymnasium 1.x
-no longer loads ``gymnasium.envs`` entry points, so either ``import trainer.gym_envs`` first or
-name the module in the id, ``gymnasium.make("trainer.gym_envs:hddpg/MazeNav-v0", scenario=2)``.
+no longer loads ``gymnasium.envs`` entry points, so either ``import trainer.runtime.gym_envs`` first or
+name the module in the id, ``gymnasium.make("trainer.runtime.gym_envs:hddpg/MazeNav-v0", scenario=2)``.
 
-- ``hddpg/MazeNav-v0``: the flat task of :class:`trainer.env.MazeNavEnv` (DDPG, D4PG, TD3).
+- ``hddpg/MazeNav-v0``: the flat task of :class:`trainer.runtime.env.MazeNavEnv` (DDPG, D4PG, TD3).
 - ``hddpg/MazeNavHierarchical-v0``: the two-level task of HDDPG. The action is a dict of the high
   level's ``subgoal`` (x, y: clipped to the subgoal radius around the robot and to the workspace)
   and the low level's ``velocity`` (v, w); the observation a dict of the ``high`` state (robot
@@ -28,7 +28,7 @@ from hddpg.sim_link import SimLink
 from hddpg.task import Workspace, clip_subgoal, distance, progress_reward, reached
 from hddpg.zenoh_link import make_config, open_session
 from sim_bridge.process import BridgeProcess
-from trainer.env import COLLISION, MazeNavEnv
+from trainer.runtime.env import COLLISION, MazeNavEnv
 
 FLAT_ID = "hddpg/MazeNav-v0"
 HIERARCHICAL_ID = "hddpg/MazeNavHierarchical-v0"

@@ -1,6 +1,6 @@
 """The training loop: collect from N environments in lockstep, learn while they step, log every
 episode, checkpoint atomically, resume after a kill. SIGINT or SIGTERM stops the loop between two
-steps and writes the checkpoint (:mod:`trainer.interrupt`).
+steps and writes the checkpoint (:mod:`trainer.runtime.interrupt`).
 
 One tick: every environment's action is computed and sent; the agent learns (the updates the
 new steps pay for) while the bridges simulate; then every environment's step is received and
@@ -23,24 +23,33 @@ from tqdm import tqdm
 
 from hddpg.config import to_dict
 from hddpg.sim_link import LinkError, LinkTimeout
-from trainer.agent import Agent, make_agent
-from trainer.board import TrainingBoard
-from trainer.bridges import Bridges
-from trainer.collect import Collector, Episode
-from trainer.checkpoint import (CHECKPOINT, EPISODES, EpisodeLog, load_checkpoint, low_from_bundle, restore,
-                                save_atomic, warm_start)
-from trainer.compute import thread_count
+from trainer.algos.agent import Agent, make_agent
+from trainer.algos.hddpg import HDDPGAgent
 from trainer.config import TrainConfig
-from trainer.env import COLLISION, GOAL, TIMEOUT, Frame, MazeNavEnv
-from trainer.curriculum import Curriculum
-from trainer.episode_draw import MazeDraw, anywhere_draw
-from trainer.world_draw import WorldDraw
-from trainer.world_schedule import WorldsDraw
-from trainer.hddpg import HDDPGAgent
-from trainer.interrupt import StopRequest
-from trainer.map_pretrain import measure_pretraining, pretrain_on_map
-from trainer.periodic_eval import PeriodicEvaluation
-from trainer.randomization import from_config as realism_draw
+from trainer.evaluation.periodic_eval import PeriodicEvaluation
+from trainer.hierarchy.map_pretrain import measure_pretraining, pretrain_on_map
+from trainer.learning.compute import thread_count
+from trainer.runtime.board import TrainingBoard
+from trainer.runtime.bridges import BridgeLost, Bridges
+from trainer.runtime.checkpoint import (
+    CHECKPOINT,
+    EPISODES,
+    EpisodeLog,
+    load_checkpoint,
+    low_from_bundle,
+    restore,
+    save_atomic,
+    warm_start,
+)
+from trainer.runtime.collect import Collector, Episode
+from trainer.runtime.env import COLLISION, GOAL, TIMEOUT, Frame, MazeNavEnv
+from trainer.runtime.environments import make_env, make_envs
+from trainer.runtime.interrupt import StopRequest
+from trainer.worlds.anywhere_draw import anywhere_draw
+from trainer.worlds.curriculum import Curriculum
+from trainer.worlds.episode_draw import MazeDraw
+from trainer.worlds.world_draw import WorldDraw
+from trainer.worlds.world_schedule import WorldsDraw
 
 log = logging.getLogger("trainer")
 
@@ -79,25 +88,6 @@ class Progress:
     """Training episodes at the last periodic evaluation (``run.eval_every``)."""
     best_eval: dict[str, Any] | None = None
     """The best periodic evaluation so far (kept as ``best.pt``)."""
-
-
-def make_env(cfg: TrainConfig, link: Any, *, jitter: tuple[float, float], max_steps: int | None,
-             draw: MazeDraw | WorldDraw | None = None) -> MazeNavEnv:
-    """The flat-task environment of a link, with the run's scenario (or goal) and limits;
-    ``max_steps`` None leaves the episode length to the scenario; ``draw`` a start and goal
-    draw shared with other environments (default: the config's own, ``run.anywhere``)."""
-    goal = {"goal": list(cfg.run.goal)} if cfg.run.goal else None
-    return MazeNavEnv(link, scenario=cfg.run.scenario, max_steps=max_steps, spec=cfg.obs.spec(),
-                      task=cfg.task_spec(), start_jitter_xy=jitter[0], start_jitter_yaw=jitter[1], options=goal,
-                      realism=realism_draw(cfg.realism), anywhere=draw or anywhere_draw(cfg),
-                      guard=cfg.task.guard())
-
-
-def make_envs(cfg: TrainConfig, links: list, *, jitter: tuple[float, float],
-              max_steps: int | None, draw: MazeDraw | WorldDraw | None = None) -> list[MazeNavEnv | None]:
-    """Environments over the links (``None`` stays ``None``: an empty discovery slot)."""
-    return [None if link is None else make_env(cfg, link, jitter=jitter, max_steps=max_steps, draw=draw)
-            for link in links]
 
 
 def make_curriculum(cfg: TrainConfig) -> Curriculum | None:
@@ -217,7 +207,7 @@ def _loop(cfg: TrainConfig, agent: Agent, envs: list[MazeNavEnv | None], bridges
           quiet: bool, stop: StopRequest, board: TrainingBoard, curriculum: Curriculum | None = None,
           evaluation: PeriodicEvaluation | None = None, draw: MazeDraw | WorldDraw | WorldsDraw | None = None) -> None:
     """Collect and learn until the trial's episodes are done, its step budget is spent or a stop
-    is requested; then write the checkpoint. The collection tick is :mod:`trainer.collect`'s;
+    is requested; then write the checkpoint. The collection tick is :mod:`trainer.runtime.collect`'s;
     this loop supervises the bridges around it (discovery, faults) and books the episodes."""
     jitter = (cfg.run.start_jitter_xy, cfg.run.start_jitter_yaw)
     collector = Collector(envs)
@@ -274,7 +264,7 @@ def _loop(cfg: TrainConfig, agent: Agent, envs: list[MazeNavEnv | None], bridges
         """The periodic evaluation, once the running episodes have finished."""
         assert evaluation is not None
         progress.wall = time.monotonic() - started
-        result = evaluation.run(agent, bridges.slots, progress.episodes, progress.steps, make_env,
+        result = evaluation.run(agent, bridges.slots, progress.episodes, progress.steps,
                                 lambda path: _save(agent, progress, cfg, path, trial, bridges.maze))
         progress.evaluated_at, progress.best_eval = progress.episodes, evaluation.best
         board.evaluation(result)
@@ -339,7 +329,6 @@ def _wait_for_bridges(bridges: Bridges) -> None:
         if filled:
             return
         time.sleep(0.2)
-    from trainer.bridges import BridgeLost
 
     raise BridgeLost(f"no sim bridge came back within {bridges.cfg.bridge.fault_timeout:.0f} s; "
                      "the run can be continued with --resume")

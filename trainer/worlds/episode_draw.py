@@ -11,17 +11,11 @@ pairs again. The sim's reset takes the pair as ``start`` and ``goal``. A tour
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from hddpg.errors import ConfigError
 from sim_bridge.maze import Maze
-from trainer.config import TrainConfig
-from trainer.world_source import training_world
-
-if TYPE_CHECKING:
-    from trainer.world_draw import WorldDraw
 
 PAIR_STEPS = 1000
 """Steps a start/goal pair is given in evaluation (``evaluate --pairs``, periodic evaluation)."""
@@ -135,33 +129,3 @@ def named_target(targets: dict[str, tuple[float, float]], rng: np.random.Generat
     names = sorted(targets)
     x, y = targets[names[int(rng.integers(len(names)))]]
     return float(x), float(y)
-
-
-def anywhere_draw(cfg: TrainConfig) -> "MazeDraw | WorldDraw | None":
-    """The draw ``run.anywhere`` asks for (None when off), over the training's world: a cell maze's
-    cells as every maze-wide run drew them, unless ``run.anywhere_max_distance`` is set; any other
-    world's free space (:class:`trainer.world_draw.WorldDraw`), bounded in metres; with ``run.worlds``
-    the schedule of generated worlds (:class:`trainer.world_schedule.WorldsDraw`)."""
-    if not cfg.run.anywhere:
-        return None
-    from trainer.world_draw import WorldDraw
-    from trainer.world_schedule import training_draw
-
-    if cfg.run.worlds:
-        return training_draw(cfg)  # type: ignore[return-value]
-
-    run, world = cfg.run, training_world(cfg)
-    target = None
-    if run.anywhere_to_target:
-        target = tuple(run.goal) if run.goal else world.scenario_goal(run.scenario)
-    if world.maze is not None and not run.anywhere_max_distance:
-        return MazeDraw(world.maze, max_cells=run.anywhere_max_cells, steps_per_move=run.anywhere_steps_per_move,
-                        max_steps=run.max_steps, target=target, frontier=run.anywhere_frontier,
-                        named=run.anywhere_targets)
-    cells = [k for k in ("anywhere_max_cells", "anywhere_steps_per_move") if getattr(run, k)]
-    if cells:
-        raise ConfigError(f"run.{cells[0]} counts cell moves of a maze; world '{world.name}' is drawn in metres: "
-                          "set run.anywhere_max_distance and run.anywhere_steps_per_metre instead")
-    return WorldDraw(world, max_distance=run.anywhere_max_distance, step=run.anywhere_grow_distance,
-                     steps_per_metre=run.anywhere_steps_per_metre, max_steps=run.max_steps, target=target,
-                     frontier=run.anywhere_frontier, named=run.anywhere_targets)

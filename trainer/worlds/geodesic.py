@@ -22,7 +22,7 @@ import numpy as np
 from hddpg.task import Measure, euclidean
 from hddpg.world import World
 from sim_bridge.maze import Maze
-from trainer.world_source import grid_geodesic_of
+from trainer.worlds.world_source import grid_geodesic_of
 
 
 PORTALS_PER_SIDE = 5
@@ -91,7 +91,7 @@ class MazeGeodesic:
 def goal_distance(kind: str, world: World) -> Measure:
     """The distance ``learn.goal_distance`` names in the training's world: geodesic through a
     cell maze's portals (as every maze-wide run trained), on the grid of any other world
-    (:mod:`trainer.grid_geodesic`)."""
+    (:mod:`trainer.worlds.grid_geodesic`)."""
     if kind == "euclidean":
         return euclidean
     if kind == "geodesic":

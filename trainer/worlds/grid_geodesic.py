@@ -8,7 +8,7 @@ off by a few millimetres per metre) and cached, so a per-step reward reads two c
 Traversable: free cells at least :data:`GEODESIC_CLEARANCE` from the walls' surface that a robot
 which fits at any heading (:class:`sim_bridge.free_space.FreeSpace`'s passable cells) comes within
 ``radius - clearance`` of. So the way hugs a wall's end as closely as the paper maze's portals do
-(:mod:`trainer.geodesic`, 0.1 m from 0.1 m walls' centre lines), but never enters a slot, a dead
+(:mod:`trainer.worlds.geodesic`, 0.1 m from 0.1 m walls' centre lines), but never enters a slot, a dead
 end or a gap narrower than the robot's swept width. A point between cells measures through the
 nearest of its cell's 3 x 3 neighbourhood (field plus the straight leg), so the distance changes
 continuously step by step; a point with no traversable neighbour (against a wall, off the grid)

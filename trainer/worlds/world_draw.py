@@ -2,7 +2,7 @@
 world that is not a cell maze): starts and goals drawn over the free space where the robot fits
 with its margin (:class:`sim_bridge.free_space.FreeSpace`'s roomy cells, a point in the middle of
 one) in the region reachable from the world's start, bounded in metres of geodesic distance
-(:mod:`trainer.grid_geodesic`) instead of cell moves. The same protocol as :class:`MazeDraw`:
+(:mod:`trainer.worlds.grid_geodesic`) instead of cell moves. The same protocol as :class:`MazeDraw`:
 seeded by the episode's seed, a fixed target or a share of named targets, a frontier share, steps
 for the pair's length, tours."""
 
@@ -15,8 +15,8 @@ import numpy as np
 
 from hddpg.world import World
 from sim_bridge.free_space import FreeSpaceError
-from trainer.episode_draw import named_target
-from trainer.world_source import free_space_of, grid_geodesic_of
+from trainer.worlds.episode_draw import named_target
+from trainer.worlds.world_source import free_space_of, grid_geodesic_of
 
 MIN_DISTANCE = 1.0
 """A drawn goal lies at least this far (m of geodesic) from its start, where the bound allows it
@@ -36,7 +36,7 @@ class WorldDraw:
         a curriculum grows the bound by, and the width of the frontier (the farthest ``step`` metres);
         ``steps_per_metre``: each episode may take this many steps per metre of its pair, plus one
         metre's worth, at most ``max_steps`` (0: the run's episode length); ``target``, ``frontier``
-        and ``named`` as :class:`trainer.episode_draw.MazeDraw` takes them."""
+        and ``named`` as :class:`trainer.worlds.episode_draw.MazeDraw` takes them."""
         if world.start is None:
             raise FreeSpaceError(f"world '{world.name}' has no start to draw the reachable free space from")
         self.world = world

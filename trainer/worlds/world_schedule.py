@@ -4,7 +4,7 @@
 Stint k of the training runs in ``random:(world_seed + k):KIND``, the kinds in turn; every reset
 names its world (the reset's ``world`` field), and the sim rebuilds its model when the world
 changes (:mod:`sim_bridge.bridge`; 0.04-0.07 s for a generated world). Within a world, pairs are
-drawn as :class:`trainer.world_draw.WorldDraw` draws them; the curriculum's bound (metres of
+drawn as :class:`trainer.worlds.world_draw.WorldDraw` draws them; the curriculum's bound (metres of
 geodesic) is one for all worlds. An evaluation world must not be a training world: the schedule
 refuses one whose seed a stint of the run would use.
 """
@@ -17,8 +17,8 @@ from typing import Any, Callable
 
 from hddpg.errors import ConfigError
 from trainer.config import TrainConfig
-from trainer.world_draw import WorldDraw
-from trainer.world_source import load_training_world
+from trainer.worlds.world_draw import WorldDraw
+from trainer.worlds.world_source import load_training_world
 
 RANDOM = "random:"
 DRAWS_KEPT = 4

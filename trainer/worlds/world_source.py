@@ -10,7 +10,7 @@ from hddpg.world import World
 from sim_bridge.free_space import FreeSpace
 from sim_bridge.worlds import sim_world
 from trainer.config import TrainConfig
-from trainer.grid_geodesic import GridGeodesic
+from trainer.worlds.grid_geodesic import GridGeodesic
 
 
 @lru_cache(maxsize=8)

@@ -16,10 +16,10 @@ from hddpg.sight import Sight
 from hddpg.task import Measure
 from hddpg.world import World
 from trainer.config import TrainConfig
-from trainer.geodesic import goal_distance
-from trainer.imagined import FreePoints
-from trainer.line_of_sight import world_sight
-from trainer.world_source import load_training_world
+from trainer.worlds.geodesic import goal_distance
+from trainer.hierarchy.imagined import FreePoints
+from trainer.hierarchy.line_of_sight import world_sight
+from trainer.worlds.world_source import load_training_world
 
 MAP_FIELDS = 64
 """Goal fields of the map view kept per world (least recently used dropped first)."""
