@@ -61,7 +61,7 @@ def _trial(args: argparse.Namespace, scenario: int, algo: str, trial: int) -> di
     import yaml
 
     from trainer.evaluation.evaluate import evaluate
-    from trainer.runtime.runner import train_trial
+    from trainer.training.runner import train_trial
 
     folder = args.out / f"s{scenario}" / algo / f"trial_{trial}"
     kept = _kept(args, scenario, algo, trial) if args.keep else None

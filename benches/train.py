@@ -44,7 +44,7 @@ def measure(algo: str, envs: int, steps: int, overrides: list[str]) -> dict[str,
     """Train ``algo`` for ``steps`` steps on ``envs`` environments; its rates and time shares."""
     import torch
 
-    from trainer.runtime.runner import train_trial
+    from trainer.training.runner import train_trial
 
     cfg = cfgmod.load(TrainConfig, [config_file(algo, 1)],
                       [f"run.envs={envs}", f"run.step_budget={steps}", "run.episodes=100000",

@@ -37,13 +37,8 @@ from hddpg import keys as keymod
 from hddpg.errors import ConfigError
 from hddpg.jsonout import emit
 from hddpg.messages import TYPESTORE, decode, stamp_ns
-from hddpg.zenoh_link import (
-    DEFAULT_ENDPOINT,
-    add_zenoh_arguments,
-    config_from_args,
-    declare_latched_subscriber,
-    open_session,
-)
+from hddpg.zenoh_link import (DEFAULT_ENDPOINT, add_zenoh_arguments, config_from_args, declare_latched_subscriber,
+                              open_session)
 
 log = logging.getLogger("recording")
 

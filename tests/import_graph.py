@@ -194,14 +194,20 @@ def package_graph(modules: dict[str, Module]) -> dict[str, set[str]]:
     return graph
 
 
+EVERYONE = {"hddpg": "hddpg/", "trainer": "trainer.config"}
+"""Packages the diagram leaves the edges into out: nearly every package imports them."""
+
+
 def mermaid(graph: dict[str, set[str]]) -> str:
-    """The package graph as a mermaid flowchart, one line per edge, sorted."""
+    """The package graph as a mermaid flowchart, one line per edge, sorted; edges into
+    :data:`EVERYONE` left out."""
     def node(name: str) -> str:
         return name.replace(".", "_")
 
-    lines = ["flowchart LR"]
-    lines += [f"    {node(p)}[\"{p}\"]" for p in sorted(graph)]
-    lines += [f"    {node(a)} --> {node(b)}" for a in sorted(graph) for b in sorted(graph[a])]
+    lines = ["flowchart TB"]
+    lines += [f"    {node(p)}[\"{EVERYONE.get(p, p)}\"]" for p in sorted(graph) if p not in EVERYONE]
+    lines += [f"    {node(a)} --> {node(b)}" for a in sorted(graph) for b in sorted(graph[a] - set(EVERYONE))
+              if a not in EVERYONE]
     return "\n".join(lines)
 
 

@@ -13,7 +13,7 @@ from hddpg.config import load, to_dict
 from trainer.runtime.checkpoint import save_atomic
 from trainer.config import TrainConfig, config_file
 from trainer.algos.agent import make_agent
-from trainer.runtime.runner import Progress
+from trainer.training.runner import Progress
 
 WORKSPACE = [-4.7, 4.7, -4.7, 4.7]
 

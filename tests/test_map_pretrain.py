@@ -18,7 +18,7 @@ from sim_bridge.maze import load_maze
 from trainer.runtime.checkpoint import load_checkpoint, read_episodes
 from trainer.config import TrainConfig
 from trainer.algos.hddpg import HDDPGAgent
-from trainer.hierarchy.map_pretrain import pretrain_on_map
+from trainer.training.map_pretrain import pretrain_on_map
 from trainer.learning.td_terms import first_head
 from waiting import wait_until
 

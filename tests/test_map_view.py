@@ -26,7 +26,7 @@ from sim_bridge.simulator import MazeSim
 from sim_bridge.visuals import world_map_message
 from sim_bridge.worlds import sim_world
 from trainer.config import CONFIG_DIR, TrainConfig
-from trainer.worlds.world_tools import world_tools
+from trainer.hierarchy.world_tools import world_tools
 
 WORLD = "random:3:hall"
 SPEC = MapViewSpec()

@@ -16,7 +16,7 @@ from trainer.runtime.checkpoint import save_atomic
 from trainer.config import TrainConfig, config_file
 from trainer.learning.networks import HighActor, HighCritic, PositionFeatures
 from trainer.learning.noise import perturbable
-from trainer.runtime.runner import Progress
+from trainer.training.runner import Progress
 
 WS = [-5.0, 5.0, -4.0, 6.0]
 

@@ -294,9 +294,10 @@ def test_a_run_may_start_from_another_runs_networks(tmp_path):
 
     from hddpg.config import load, to_dict
     from trainer.algos.agent import make_agent
-    from trainer.runtime.checkpoint import CheckpointError, save_atomic, warm_start
+    from trainer.runtime.checkpoint import CheckpointError, save_atomic
+    from trainer.training.warm_start import warm_start
     from trainer.config import TrainConfig, config_file
-    from trainer.runtime.runner import Progress
+    from trainer.training.runner import Progress
 
     ws = [-4.7, 4.7, -4.7, 4.7]
 

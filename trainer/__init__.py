@@ -14,7 +14,7 @@
   :mod:`trainer.runtime.discovery` (which sim bridges a run uses), :mod:`trainer.runtime.randomization`
   (domain randomisation).
 - Running: :mod:`trainer.runtime.collect` (the collection tick training and evaluation share),
-  :mod:`trainer.runtime.runner` (the training loop), :mod:`trainer.runtime.checkpoint`, :mod:`trainer.evaluation.evaluate`,
+  :mod:`trainer.training.runner` (the training loop), :mod:`trainer.runtime.checkpoint`, :mod:`trainer.evaluation.evaluate`,
   :mod:`trainer.evaluation.served_policy` (a bundle evaluated as it ships), :mod:`trainer.runtime.board`
   (TensorBoard) and :mod:`trainer.evaluation.plot`; ``*_cli`` modules are the ``hddpg`` subcommands,
   ``*bench`` modules the ``hddpg bench`` entries.

@@ -282,7 +282,7 @@ class HierarchyConfig:
     map_pretrain: int = option(0, "subgoal_test: before a trial's first episode, this many high-level updates on "
                                   "map_pretrain_transitions transitions imagined as imagined_goals imagines them "
                                   "(from points over the maze toward goals over it): the high level learns the way "
-                                  "along the maze before the robot drives (trainer/hierarchy/map_pretrain.py; 0: none)", min=0)
+                                  "along the maze before the robot drives (trainer/training/map_pretrain.py; 0: none)", min=0)
     map_pretrain_transitions: int = option(150_000, "map_pretrain: imagined transitions stored for it (they stay in "
                                                     "the high buffer for the trial)", min=1)
     map_view: bool = option(False, "the high level sees the map around the robot and toward the goal instead of "

@@ -51,7 +51,7 @@ from trainer.learning.noise import OUNoise, ParameterNoise, actor_copies
 from trainer.learning.state import load_state, save_state
 from trainer.learning.td_terms import Batch, configured_smoothing, to_device
 from trainer.learning.update import Update
-from trainer.worlds.world_tools import WorldToolbox
+from trainer.hierarchy.world_tools import WorldToolbox
 
 ANYWHERE = [-1e4, 1e4, -1e4, 1e4]
 """The workspace of a map-aware high level: its subgoals follow the map, not a world's bounds."""

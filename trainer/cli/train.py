@@ -76,7 +76,7 @@ def build_config(args: argparse.Namespace):  # -> TrainConfig
 
 def run(args: argparse.Namespace) -> int:
     """Run ``hddpg train``."""
-    from trainer.runtime.runner import train_trial
+    from trainer.training.runner import train_trial
 
     if args.resume:
         out = args.resume

@@ -1,5 +1,5 @@
-"""Running a training: the sim bridges (embedded, given or discovered), the environment over Zenoh,
-the collection tick, the training loop, checkpoints, interruption, domain randomisation and
-TensorBoard."""
+"""What a run talks through, below the agents: the sim bridges (embedded, given or discovered), the
+environment over Zenoh and its frames, the environments of a run, the collection tick training and
+evaluation share, checkpoints, interruption, domain randomisation and TensorBoard."""
 
 __all__: list[str] = []

@@ -16,8 +16,7 @@ from typing import Any
 import torch
 
 from hddpg.errors import HddpgError
-from hddpg.manifest import Manifest
-from trainer.learning.state import StateError, load_state
+from trainer.learning.state import StateError
 
 CHECKPOINT = "checkpoint.pt"
 EPISODES = "episodes.jsonl"
@@ -45,45 +44,6 @@ def load_checkpoint(path: Path) -> dict[str, Any]:
         return torch.load(path, map_location="cpu", weights_only=False)
     except Exception as err:  # torch raises pickle, zip and runtime errors
         raise CheckpointError(f"{path}: not a readable checkpoint ({err})") from err
-
-
-def warm_start(agent: Any, path: Path, levels: str = "all") -> None:
-    """Start ``agent``'s networks, their targets and optimisers from the checkpoint at ``path``
-    (``run.init_from``): same algorithm, same network shapes; buffers, noise and counters stay new.
-    ``levels="low"`` (``run.init_levels``) takes a hierarchy's low level only."""
-    state = load_checkpoint(path)
-    algo = state.get("config", {}).get("run", {}).get("algo")
-    if algo != agent.name:
-        raise CheckpointError(f"run.init_from {path}: a {algo} checkpoint cannot start a {agent.name} run")
-    networks = agent.NETWORKS
-    if levels == "low":
-        if "low" not in networks:
-            raise CheckpointError(f"run.init_levels: low takes a hierarchy's low level; a {agent.name} run has none")
-        networks = ("low",)
-    try:
-        load_state(agent, networks, state["agent"])
-    except (StateError, RuntimeError) as err:  # torch names the mismatched tensors
-        raise CheckpointError(f"run.init_from {path}: its networks do not fit this run's config ({err})") from None
-
-
-def low_from_bundle(agent: Any, bundle: Path) -> None:
-    """Start a hierarchy's low actor and its target from a bundle's low model
-    (``run.init_low_bundle``): same observation and action layout, the critic new."""
-    from export.torch_from_onnx import onnx_weights
-
-    where = f"run.init_low_bundle {bundle}"
-    try:
-        manifest = Manifest.read(bundle)
-        weights = onnx_weights(bundle / manifest.models["low"].file)
-    except (OSError, KeyError, ValueError, HddpgError) as err:
-        raise CheckpointError(f"{where}: not a hierarchical bundle with a low model ({err})") from None
-    if "low" not in getattr(agent, "NETWORKS", ()):
-        raise CheckpointError(f"{where}: a {agent.name} run has no low level to start")
-    try:
-        agent.low.actor.load_state_dict(weights)
-        agent.low.actor_target.load_state_dict(weights)
-    except RuntimeError as err:
-        raise CheckpointError(f"{where}: its low model does not fit this run's low actor ({err})") from None
 
 
 def restore(agent: Any, state: dict[str, Any], path: Path) -> None:

@@ -27,24 +27,16 @@ from trainer.algos.agent import Agent, make_agent
 from trainer.algos.hddpg import HDDPGAgent
 from trainer.config import TrainConfig
 from trainer.evaluation.periodic_eval import PeriodicEvaluation
-from trainer.hierarchy.map_pretrain import measure_pretraining, pretrain_on_map
 from trainer.learning.compute import thread_count
 from trainer.runtime.board import TrainingBoard
 from trainer.runtime.bridges import BridgeLost, Bridges
-from trainer.runtime.checkpoint import (
-    CHECKPOINT,
-    EPISODES,
-    EpisodeLog,
-    load_checkpoint,
-    low_from_bundle,
-    restore,
-    save_atomic,
-    warm_start,
-)
+from trainer.runtime.checkpoint import CHECKPOINT, EPISODES, EpisodeLog, load_checkpoint, restore, save_atomic
 from trainer.runtime.collect import Collector, Episode
 from trainer.runtime.env import COLLISION, GOAL, TIMEOUT, Frame, MazeNavEnv
 from trainer.runtime.environments import make_env, make_envs
 from trainer.runtime.interrupt import StopRequest
+from trainer.training.map_pretrain import measure_pretraining, pretrain_on_map
+from trainer.training.warm_start import low_from_bundle, warm_start
 from trainer.worlds.anywhere_draw import anywhere_draw
 from trainer.worlds.curriculum import Curriculum
 from trainer.worlds.episode_draw import MazeDraw
