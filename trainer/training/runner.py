@@ -31,7 +31,7 @@ from trainer.learning.compute import thread_count
 from trainer.runtime.board import TrainingBoard
 from trainer.runtime.bridges import BridgeLost, Bridges
 from trainer.runtime.checkpoint import CHECKPOINT, EPISODES, EpisodeLog, load_checkpoint, restore, save_atomic
-from trainer.runtime.collect import Collector, Episode
+from trainer.runtime.collect import Collector, Episode, Tick
 from trainer.runtime.env import COLLISION, GOAL, TIMEOUT, Frame, MazeNavEnv
 from trainer.runtime.environments import make_env, make_envs
 from trainer.runtime.interrupt import StopRequest
@@ -129,8 +129,8 @@ def train_trial(cfg: TrainConfig, out: Path, trial: int, *, resume: bool, connec
             board = TrainingBoard(out, every=cfg.run.tensorboard_every, hierarchical="high" in agent.policies())
             try:
                 evaluation = PeriodicEvaluation(cfg, out, progress.best_eval) if cfg.run.eval_every else None
-                _loop(cfg, agent, envs, bridges, progress, episode_log, ckpt_path, seed, trial, quiet, stop, board,
-                      curriculum, evaluation, draw)
+                TrainingLoop(Trial(cfg, agent, bridges, progress, ckpt_path, seed, trial), envs, stop, episode_log,
+                             board, quiet=quiet, curriculum=curriculum, evaluation=evaluation, draw=draw).run()
             finally:
                 episode_log.close()
                 board.close()
@@ -185,130 +185,204 @@ def _learning_rate(p: Progress, compile_s: float = 0.0) -> float | None:
     return round((p.steps - p.learn_from_step) / (p.wall - compile_s - p.learn_from_wall), 1)
 
 
-def _save(agent: Agent, progress: Progress, cfg: TrainConfig, path: Path, trial: int,
-          maze: dict[str, Any]) -> None:
-    save_atomic({"agent": agent.state_dict(), "progress": progress.__dict__, "config": to_dict(cfg),
-                 "trial": trial, "random": random.getstate(), "numpy": np.random.get_state(),
-                 "torch": torch.get_rng_state(), "algo": cfg.run.algo,
-                 "workspace": getattr(agent, "workspace_bounds", maze["workspace"]), "maze": maze["name"],
-                 "goal": list(cfg.run.goal) or maze["scenarios"][str(cfg.run.scenario)]["goal"]}, path)
+@dataclass
+class Trial:
+    """One trial as its loop sees it: the config, the agent, the bridges, the counters a
+    checkpoint carries, and where the checkpoint goes."""
+
+    cfg: TrainConfig
+    agent: Agent
+    bridges: Bridges
+    progress: Progress
+    ckpt_path: Path
+    seed: int
+    index: int
+
+    def save(self, path: Path) -> None:
+        """Checkpoint the trial at ``path`` (atomically): the agent, the counters, the config and
+        the random generators' states, all plain data."""
+        cfg, agent, maze = self.cfg, self.agent, self.bridges.maze
+        save_atomic({"agent": agent.state_dict(), "progress": self.progress.__dict__, "config": to_dict(cfg),
+                     "trial": self.index, "random": random.getstate(), "numpy": np.random.get_state(),
+                     "torch": torch.get_rng_state(), "algo": cfg.run.algo,
+                     "workspace": getattr(agent, "workspace_bounds", maze["workspace"]), "maze": maze["name"],
+                     "goal": list(cfg.run.goal) or maze["scenarios"][str(cfg.run.scenario)]["goal"]}, path)
 
 
-def _loop(cfg: TrainConfig, agent: Agent, envs: list[MazeNavEnv | None], bridges: Bridges,
-          progress: Progress, episode_log: EpisodeLog, ckpt_path: Path, seed: int, trial: int,
-          quiet: bool, stop: StopRequest, board: TrainingBoard, curriculum: Curriculum | None = None,
-          evaluation: PeriodicEvaluation | None = None, draw: MazeDraw | WorldDraw | WorldsDraw | None = None) -> None:
+class TrainingLoop:
     """Collect and learn until the trial's episodes are done, its step budget is spent or a stop
     is requested; then write the checkpoint. The collection tick is :mod:`trainer.runtime.collect`'s;
-    this loop supervises the bridges around it (discovery, faults) and books the episodes."""
-    jitter = (cfg.run.start_jitter_xy, cfg.run.start_jitter_yaw)
-    collector = Collector(envs)
-    started = time.monotonic() - progress.wall
-    t_started = time.perf_counter() - progress.wall
-    bar = tqdm(total=cfg.run.episodes, initial=progress.episodes, disable=quiet, unit="ep",
-               desc=f"{cfg.run.algo} s{cfg.run.scenario} trial {trial}", dynamic_ncols=True)
-    launched = progress.episodes
+    the loop supervises the bridges around it (discovery, faults), books the episodes and runs the
+    periodic evaluation."""
 
-    def learn(n_active: int) -> dict[str, float]:
-        asked = time.perf_counter() - t_started  # before the first update (and its compiling)
-        learned = agent.learn(n_active)
-        if learned and progress.learn_from_step < 0:
-            progress.learn_from_step, progress.learn_from_wall = progress.steps, asked
-        board.learned(learned, agent.updates, progress.steps)
+    def __init__(self, trial: Trial, envs: list[MazeNavEnv | None], stop: StopRequest, episode_log: EpisodeLog,
+                 board: TrainingBoard, *, quiet: bool, curriculum: Curriculum | None = None,
+                 evaluation: PeriodicEvaluation | None = None,
+                 draw: MazeDraw | WorldDraw | WorldsDraw | None = None) -> None:
+        self.trial, self.cfg, self.agent, self.progress = trial, trial.cfg, trial.agent, trial.progress
+        self.stop, self.episode_log, self.board = stop, episode_log, board
+        self.curriculum, self.evaluation, self.draw = curriculum, evaluation, draw
+        self.jitter = (self.cfg.run.start_jitter_xy, self.cfg.run.start_jitter_yaw)
+        self.collector = Collector(envs)
+        self.started = time.monotonic() - self.progress.wall
+        self.t_started = time.perf_counter() - self.progress.wall
+        self.bar = tqdm(total=self.cfg.run.episodes, initial=self.progress.episodes, disable=quiet, unit="ep",
+                        desc=f"{self.cfg.run.algo} s{self.cfg.run.scenario} trial {trial.index}", dynamic_ncols=True)
+        self.launched = self.progress.episodes
+
+    def run(self) -> None:
+        """Rounds until the trial ends, the evaluation due at its last episode, the checkpoint."""
+        p = self.progress
+        try:
+            while p.episodes < self.cfg.run.episodes and not self.stop.signal:
+                if not self.round():
+                    break
+            if (self.evaluation is not None and not self.stop.signal and not self.collector.active()
+                    and self.evaluation.due(p.episodes, p.evaluated_at)):
+                self.evaluate()  # the one due at the trial's last episode
+            if self.stop.signal:
+                p.aborted += len(self.collector.active())  # running episodes are not resumed
+            p.wall = time.monotonic() - self.started
+            self.trial.save(self.trial.ckpt_path)
+        finally:
+            self.bar.close()
+
+    def round(self) -> bool:
+        """The bridges' slots brought up to date, then one tick and its booking; False once the
+        step budget is spent."""
+        self.sync_slots()
+        try:
+            tick = self.tick()
+        except LinkTimeout as err:
+            self.recover(err)
+            return True
+        if tick is None:
+            return True
+        booked = time.perf_counter()
+        self.collector.book(tick, self.observe, self.finished)
+        self.progress.time_agent += time.perf_counter() - booked
+        return not (self.cfg.run.step_budget and self.progress.steps >= self.cfg.run.step_budget)
+
+    def sync_slots(self) -> None:
+        """Forget the slots whose bridge went away, give the new ones an environment."""
+        filled, emptied = self.trial.bridges.sync()
+        for i in emptied:
+            self.launched -= self.abandon(i)
+        for i in filled:
+            self.collector.envs[i] = make_env(self.cfg, self.trial.bridges.slots[i], jitter=self.jitter,
+                                              max_steps=self.cfg.run.max_steps, draw=self.draw)
+
+    def tick(self) -> Tick | None:
+        """Start the episodes due (none while an evaluation waits for the running ones to finish),
+        then one collection tick, learning while the bridges step; None when no episode runs (the
+        evaluation ran, or the bridges were waited for)."""
+        p, bridges = self.progress, self.trial.bridges
+        pausing = self.evaluation is not None and self.evaluation.due(p.episodes, p.evaluated_at)
+        self.launched = self.collector.fill(self.launched, self.launched if pausing else self.cfg.run.episodes,
+                                            lambda k: self.trial.seed * 100_003 + k, self.agent.start_episode,
+                                            self.reset_failed)
+        if not self.collector.active():
+            if pausing:
+                self.evaluate()
+            else:
+                _wait_for_bridges(bridges)
+            return None
+        tick = self.collector.tick(self.agent.act, between=self.learn, tolerate_faults=bridges.discover)
+        for i, err in tick.failed:
+            bridges.drop(i, str(err))
+            self.launched -= self.abandon(i)
+        p.time_agent += tick.seconds_acting
+        p.time_learn += tick.seconds_between
+        p.time_wait += tick.seconds_waiting
+        return tick
+
+    def recover(self, err: LinkTimeout) -> None:
+        """A bridge stopped answering: bring the bridges back; the running episodes are lost."""
+        self.trial.bridges.recover(str(err))
+        dropped = self.collector.abandon_all()
+        self.progress.aborted += dropped
+        self.launched -= dropped
+
+    def learn(self, n_active: int) -> dict[str, float]:
+        """The agent's updates in a tick's ``between`` slot, while the bridges step."""
+        p = self.progress
+        asked = time.perf_counter() - self.t_started  # before the first update (and its compiling)
+        learned = self.agent.learn(n_active)
+        if learned and p.learn_from_step < 0:
+            p.learn_from_step, p.learn_from_wall = p.steps, asked
+        self.board.learned(learned, self.agent.updates, p.steps)
         return learned
 
-    def abandon(slot: int) -> int:
+    def abandon(self, slot: int) -> int:
         """Forget a slot whose bridge went away; 1 if an episode was running there (not counted)."""
-        collector.envs[slot] = None
-        running = collector.abandon(slot)
-        progress.aborted += running
+        self.collector.envs[slot] = None
+        running = self.collector.abandon(slot)
+        self.progress.aborted += running
         return int(running)
 
-    def reset_failed(slot: int, err: LinkError) -> None:
+    def reset_failed(self, slot: int, err: LinkError) -> None:
         """A reset the bridge did not answer: a fault, or in discovery mode a bridge to drop."""
-        if not bridges.discover:
+        if not self.trial.bridges.discover:
             raise LinkTimeout(str(err)) from err
-        bridges.drop(slot, str(err))
-        collector.envs[slot] = None
+        self.trial.bridges.drop(slot, str(err))
+        self.collector.envs[slot] = None
 
-    def observe(i: int, frame: Frame, action: Any, reward: float, nxt: Frame, terminal: bool) -> float:
-        progress.steps += 1
-        return agent.observe(i, frame, action, reward, nxt, terminal)
+    def observe(self, i: int, frame: Frame, action: Any, reward: float, nxt: Frame, terminal: bool) -> float:
+        """One step counted and stored by the agent."""
+        self.progress.steps += 1
+        return self.agent.observe(i, frame, action, reward, nxt, terminal)
 
-    def finished(i: int, episode: Episode) -> None:
-        env = collector.envs[i]
+    def finished(self, i: int, episode: Episode) -> None:
+        """A finished episode: the curriculum, the episode log, the board, the bar, the checkpoint."""
+        env, curriculum, p = self.collector.envs[i], self.curriculum, self.progress
         extra = env.episode_record
         if curriculum is not None:
             extra[f"max_{curriculum.draw.unit}"] = curriculum.bound
             if curriculum.book(episode.event == GOAL):
                 log.info("curriculum: goals now up to %s %s away", curriculum.bound or "any number of",
                          "cell moves" if curriculum.draw.unit == "cells" else "metres")
-            progress.curriculum = curriculum.state()
-        record = _finish(agent, i, episode, progress, episode_log, started, env.link.namespace, extra)
-        board.episode(record, agent.sigma(), average_score=progress.score_sum / progress.episodes)
-        bar.update(1)
-        bar.set_postfix(_postfix(agent, progress), refresh=False)
-        if progress.episodes % cfg.run.checkpoint_every == 0:
-            progress.wall = time.monotonic() - started
-            _save(agent, progress, cfg, ckpt_path, trial, bridges.maze)
+            p.curriculum = curriculum.state()
+        record = self.log_episode(i, episode, env.link.namespace, extra)
+        self.board.episode(record, self.agent.sigma(), average_score=p.score_sum / p.episodes)
+        self.bar.update(1)
+        self.bar.set_postfix(_postfix(self.agent, p), refresh=False)
+        if p.episodes % self.cfg.run.checkpoint_every == 0:
+            p.wall = time.monotonic() - self.started
+            self.trial.save(self.trial.ckpt_path)
 
-    def evaluate() -> None:
+    def log_episode(self, env: int, episode: Episode, namespace: str, extra: dict[str, Any]) -> dict[str, Any]:
+        """Count a finished episode and log it; its line of the episode log."""
+        p, agent = self.progress, self.agent
+        success, collision, timeout = episode.event == GOAL, episode.event == COLLISION, episode.event == TIMEOUT
+        p.episodes += 1
+        p.successes += success
+        p.collisions += collision
+        p.timeouts += timeout
+        p.score_sum += episode.score
+        agent.end_episode(env)
+        sigma = agent.sigma()
+        record = {
+            "episode": p.episodes, "env": env, "namespace": namespace, "steps": episode.steps,
+            "return": round(episode.ret, 3),
+            "score": round(episode.score, 3),
+            "success": success, "collision": collision, "timeout": timeout,
+            "train_sr": round(p.successes / p.episodes, 5),
+            "path_length": round(episode.path, 3), "total_steps": p.steps, "updates": agent.updates,
+            "wall_time": round(time.monotonic() - self.started, 2), **{k: round(v, 6) for k, v in sigma.items()},
+            **agent.episode_stats(env), **extra}
+        self.episode_log.write(record)
+        return record
+
+    def evaluate(self) -> None:
         """The periodic evaluation, once the running episodes have finished."""
-        assert evaluation is not None
-        progress.wall = time.monotonic() - started
-        result = evaluation.run(agent, bridges.slots, progress.episodes, progress.steps,
-                                lambda path: _save(agent, progress, cfg, path, trial, bridges.maze))
-        progress.evaluated_at, progress.best_eval = progress.episodes, evaluation.best
-        board.evaluation(result)
-        bar.write(f"evaluation at episode {progress.episodes}: eval_sr {result['eval_sr']:.2f} over "
-                  f"{result['episodes']} ({result['task']}); best at episode {result['best']}")
-
-    try:
-        while progress.episodes < cfg.run.episodes and not stop.signal:
-            filled, emptied = bridges.sync()
-            for i in emptied:
-                launched -= abandon(i)
-            for i in filled:
-                collector.envs[i] = make_env(cfg, bridges.slots[i], jitter=jitter, max_steps=cfg.run.max_steps,
-                                             draw=draw)
-            pausing = evaluation is not None and evaluation.due(progress.episodes, progress.evaluated_at)
-            try:
-                launched = collector.fill(launched, launched if pausing else cfg.run.episodes,
-                                          lambda k: seed * 100_003 + k, agent.start_episode, reset_failed)
-                if not collector.active():
-                    if pausing:
-                        evaluate()
-                    else:
-                        _wait_for_bridges(bridges)
-                    continue
-                tick = collector.tick(agent.act, between=learn, tolerate_faults=bridges.discover)
-                for i, err in tick.failed:
-                    bridges.drop(i, str(err))
-                    launched -= abandon(i)
-                progress.time_agent += tick.seconds_acting
-                progress.time_learn += tick.seconds_between
-                progress.time_wait += tick.seconds_waiting
-            except LinkTimeout as err:
-                bridges.recover(str(err))
-                dropped = collector.abandon_all()
-                progress.aborted += dropped
-                launched -= dropped
-                continue
-            t4 = time.perf_counter()
-
-            collector.book(tick, observe, finished)
-            progress.time_agent += time.perf_counter() - t4
-            if cfg.run.step_budget and progress.steps >= cfg.run.step_budget:
-                break
-        if (evaluation is not None and not stop.signal and not collector.active()
-                and evaluation.due(progress.episodes, progress.evaluated_at)):
-            evaluate()  # the one due at the trial's last episode
-        if stop.signal:
-            progress.aborted += len(collector.active())  # running episodes are not resumed
-        progress.wall = time.monotonic() - started
-        _save(agent, progress, cfg, ckpt_path, trial, bridges.maze)
-    finally:
-        bar.close()
+        assert self.evaluation is not None
+        p = self.progress
+        p.wall = time.monotonic() - self.started
+        result = self.evaluation.run(self.agent, self.trial.bridges.slots, p.episodes, p.steps, self.trial.save)
+        p.evaluated_at, p.best_eval = p.episodes, self.evaluation.best
+        self.board.evaluation(result)
+        self.bar.write(f"evaluation at episode {p.episodes}: eval_sr {result['eval_sr']:.2f} over "
+                       f"{result['episodes']} ({result['task']}); best at episode {result['best']}")
 
 
 def _wait_for_bridges(bridges: Bridges) -> None:
@@ -324,30 +398,6 @@ def _wait_for_bridges(bridges: Bridges) -> None:
 
     raise BridgeLost(f"no sim bridge came back within {bridges.cfg.bridge.fault_timeout:.0f} s; "
                      "the run can be continued with --resume")
-
-
-def _finish(agent: Agent, env: int, episode: Episode, progress: Progress, episode_log: EpisodeLog,
-            started: float, namespace: str, extra: dict[str, Any]) -> dict[str, Any]:
-    """Count a finished episode and log it; its line of the episode log."""
-    success, collision, timeout = episode.event == GOAL, episode.event == COLLISION, episode.event == TIMEOUT
-    progress.episodes += 1
-    progress.successes += success
-    progress.collisions += collision
-    progress.timeouts += timeout
-    progress.score_sum += episode.score
-    agent.end_episode(env)
-    sigma = agent.sigma()
-    record = {
-        "episode": progress.episodes, "env": env, "namespace": namespace, "steps": episode.steps,
-        "return": round(episode.ret, 3),
-        "score": round(episode.score, 3),
-        "success": success, "collision": collision, "timeout": timeout,
-        "train_sr": round(progress.successes / progress.episodes, 5),
-        "path_length": round(episode.path, 3), "total_steps": progress.steps, "updates": agent.updates,
-        "wall_time": round(time.monotonic() - started, 2), **{k: round(v, 6) for k, v in sigma.items()},
-        **agent.episode_stats(env), **extra}
-    episode_log.write(record)
-    return record
 
 
 def _postfix(agent: Agent, progress: Progress) -> dict[str, str]:
