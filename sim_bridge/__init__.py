@@ -3,7 +3,7 @@
 - :mod:`sim_bridge.maze`: the maze file format; :mod:`sim_bridge.maze_checks`: SPEC constraints.
 - :mod:`sim_bridge.model`: MJCF of the scene; :mod:`sim_bridge.simulator`: physics, lidar, events.
 - :mod:`sim_bridge.bridge`: the Zenoh server; :mod:`sim_bridge.process`: run it as a child process.
-- :mod:`sim_bridge.render`: top-down pictures; :mod:`benches.sim`: ``hddpg bench sim``.
+- :mod:`sim_bridge.render`: top-down pictures (``hddpg bench sim`` is :mod:`benches.sim`).
 
 Importing this package imports neither mujoco nor zenoh; its modules do what they need.
 """
