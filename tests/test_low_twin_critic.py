@@ -5,18 +5,16 @@ from __future__ import annotations
 
 import copy
 
-import numpy as np
 import pytest
 import torch
 
 from hddpg.config import load
 from hddpg.errors import ConfigError
-from hddpg.messages import Odom
-from hddpg.observation import Beams
 from trainer.config import TrainConfig, config_file
-from trainer.runtime.env import Frame
 from trainer.algos.hddpg import HDDPGAgent
 from trainer.learning.networks import Critic, TwinCritic
+
+from agent_episode import collision_episode
 
 WORKSPACE = [-4.7, 4.7, -4.7, 4.7]
 
@@ -25,11 +23,6 @@ def _agent(low_critic: str, seed: int = 0) -> HDDPGAgent:
     cfg = load(TrainConfig, [config_file("hddpg", 1)],
                ["learn.batch_size=8", "learn.update_path=plain", f"learn.low_critic={low_critic}"])
     return HDDPGAgent(cfg, 1, seed, WORKSPACE)
-
-
-def _frame(x: float, event: str | None = None) -> Frame:
-    return Frame(beams=Beams(np.full(10, 1.5), 0, 0), odom=Odom(0, x, 0.0, 0.0, 0.0, 0.0), prev_action=(0.0, 0.0),
-                 goal=(2.0, 0.0), spec=TrainConfig().obs.spec(), event=event)
 
 
 def _drive(agent: HDDPGAgent, monkeypatch) -> list[torch.Tensor | None]:
@@ -43,12 +36,7 @@ def _drive(agent: HDDPGAgent, monkeypatch) -> list[torch.Tensor | None]:
         return update(batches, target_noise, **kw)
 
     monkeypatch.setattr(agent, "low_update", recording)
-    agent.start_episode(0, _frame(0.0))
-    for k in range(12):
-        frame, nxt = _frame(0.05 * k), _frame(0.05 * (k + 1), event="collision" if k == 11 else None)
-        agent.observe(0, frame, agent.act(0, frame), -8.0, nxt, k == 11)
-        agent.learn(1)
-    agent.end_episode(0)
+    collision_episode(agent)
     return noises
 
 
