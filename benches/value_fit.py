@@ -3,7 +3,7 @@
 The high level's value of a position is, near enough, minus its distance to the goal along the
 maze (the geodesic reward pays exactly that). Two points 1 m apart across a wall may be 13 cells
 apart by the maze, so the value is sharp where the walls are. This fits the high networks' shape
-(2 x 250 ReLU) by regression to the geodesic distance (:mod:`trainer.geodesic`), on the raw
+(2 x 250 ReLU) by regression to the geodesic distance (:mod:`trainer.worlds.geodesic`), on the raw
 coordinates (the paper) and on their Fourier features (``hierarchy.position_features``), with the
 same samples and steps, and reports the fit's error and whether greedy 0.75 m moves downhill on
 the fitted value, never through a wall, route the robot to the goal: from the maze's start to each
@@ -18,8 +18,6 @@ import math
 from typing import Any
 
 import numpy as np
-from trainer.geodesic import MazeGeodesic
-from trainer.networks import PositionFeatures, mlp
 
 from hddpg.jsonout import emit
 from sim_bridge.maze import load_maze
@@ -43,6 +41,8 @@ class _Problem:
     """Samples of the maze's free space and the geodesic distances between them."""
 
     def __init__(self, maze_name: str, seed: int) -> None:
+        from trainer.worlds.geodesic import MazeGeodesic
+
         self.maze = load_maze(maze_name)
         self.geodesic = MazeGeodesic(self.maze)
         reach = self.maze.bfs(self.maze.cell_of(*self.maze.start[:2]))
@@ -73,6 +73,8 @@ class _Problem:
 def _fit(problem: _Problem, frequencies: int, steps: int, target: np.ndarray | None, seed: int) -> Any:
     """A 2 x 250 ReLU network fitted to the geodesic distance; returns ``value(points, goals)``."""
     import torch
+
+    from trainer.learning.networks import PositionFeatures, mlp
 
     torch.manual_seed(seed)
     features = PositionFeatures(4, problem.workspace, frequencies)

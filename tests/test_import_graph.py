@@ -7,8 +7,17 @@ from __future__ import annotations
 import re
 
 import pytest
-
-from import_graph import HEAVY, ROOT, cycles, deferring_imports, edges, mermaid, package_graph, project_modules
+from import_graph import (
+    HEAVY,
+    ROOT,
+    cycles,
+    deferring_imports,
+    edges,
+    heavy_libraries,
+    mermaid,
+    package_graph,
+    project_modules,
+)
 
 
 @pytest.fixture(scope="module")
@@ -50,6 +59,14 @@ def test_the_graph_reader_sees_function_local_and_type_checking_imports(tmp_path
     assert deferring_imports(found) == []  # trainer.b pulls torch, which trainer.a does not load at module level
     (package / "b.py").write_text("from . import a\n")
     assert deferring_imports(project_modules()) == ["trainer/a.py:5 imports trainer.b inside a function"]
+
+
+def test_the_command_line_loads_no_heavy_library_to_build_its_parser(modules):
+    """``hddpg --help`` imports every subcommand's and every bench's module: they stay light."""
+    from hddpg.cli import BENCHES, SUBCOMMANDS
+
+    heavy = {module: sorted(heavy_libraries(modules, module)) for _, module, _ in SUBCOMMANDS + BENCHES}
+    assert not {m: h for m, h in heavy.items() if h}, f"loaded to build the parser: {heavy}"
 
 
 LAYERS = ["trainer.cli", "trainer.training", "trainer.evaluation", "trainer.algos", "trainer.hierarchy",
