@@ -12,6 +12,7 @@ embedded sim (the realism model, noise); the result names them.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -75,80 +76,122 @@ def as_pairs(cfg: TrainConfig, pair_cells: int | None) -> None:
     cfg.run.worlds = []  # over the sim's own world, never a training's schedule of worlds (run.worlds)
 
 
-def evaluate(checkpoint: Path | None = None, *, bundle: Path | None = None, episodes: int | None = None,
-             seed: int | None = None, envs: int = 1, connect: list[str] | None = None,
-             listen: list[str] | None = None, scenario: int | None = None, max_steps: int | None = None,
-             plot: Path | None = None, gif: Path | None = None, quiet: bool = False,
-             sim_config: list[Path] | None = None, sim_set: list[str] | None = None, pairs: int | None = None,
-             pair_cells: int | None = None, serve_set: list[str] | None = None) -> dict[str, Any]:
-    """Run the deterministic policy of a ``checkpoint`` (from this process) or of a ``bundle``
-    (served by ``hddpg serve`` processes) for ``episodes`` episodes; the metrics (a progress bar
-    on stderr unless ``quiet``), with ``plot`` a PNG of every episode's path and the subgoals on
-    the maze, with ``gif`` an animated GIF of the first episode. ``pairs`` N evaluates N seeded
-    random start/goal pairs over the maze instead (:mod:`trainer.worlds.episode_draw`), each at most
-    ``max_steps`` (default :data:`PAIR_STEPS`) long, with ``pair_cells`` K goals at most K cell moves
-    from their start. ``serve_set`` overrides the servers' config
-    (``KEY=VALUE``, a bundle only)."""
-    if (checkpoint is None) == (bundle is None):
-        raise ConfigError("evaluate takes exactly one of a checkpoint and a bundle")
-    serve_set = served_overrides(serve_set, bundle)
-    sim_args = embedded_sim_args(sim_config or [], sim_set or [], connect or listen)
-    if checkpoint is not None:
-        agent, cfg = load_agent(checkpoint, envs)
-        source = {"checkpoint": str(checkpoint)}
-    else:
-        cfg = bundle_config(bundle)  # type: ignore[arg-type]
-        source = {"bundle": str(bundle)}
-    if scenario is not None:
-        cfg.run.scenario = scenario
-    if pair_cells is not None and (pairs is None or pair_cells < 1):
-        raise ConfigError(f"--pair-cells bounds the pairs of --pairs N: give --pairs, and a bound of at least "
-                          f"1 cell move (got {pair_cells})")
-    if pairs is not None:
-        if pairs < 1:
-            raise ConfigError(f"--pairs must be a positive number of start/goal pairs, got {pairs}")
-        as_pairs(cfg, pair_cells)
-        episodes, max_steps = pairs, max_steps or PAIR_STEPS
-    else:
-        cfg.run.anywhere = False  # the scenario's start and goal, whatever the training drew
-    cfg.realism.randomize = False  # the sim as configured (--sim-config, --set), never a training draw
-    ec = cfg.eval
-    episodes = episodes or ec.episodes
-    seed = ec.seed if seed is None else seed
-    bridges = Bridges(cfg, n_envs=envs, connect=connect or [], listen=listen or [], sim_args=sim_args)
-    try:
-        run_envs = make_envs(cfg, bridges.open(), jitter=(ec.jitter_xy, ec.jitter_yaw), max_steps=max_steps)
-        if checkpoint is not None:
-            policy: Policy = CheckpointPolicy(agent)
+@dataclass
+class Evaluation:
+    """One deterministic evaluation: the policy of a ``checkpoint`` (acting from this process) or of
+    a ``bundle`` (served by ``hddpg serve`` processes, ``serve_set`` overriding their config),
+    ``episodes`` episodes from the scenario's start, or ``pairs`` N seeded random start/goal pairs
+    over the maze (:mod:`trainer.worlds.episode_draw`), each at most ``max_steps`` (default
+    :data:`PAIR_STEPS`) long, with ``pair_cells`` K goals at most K cell moves from their start; in
+    ``envs`` environments of the embedded sim (configured by ``sim_config`` files and ``sim_set``
+    overrides) or of the bridges at ``connect``/``listen``; ``plot`` a PNG of every episode's path
+    and the subgoals on the maze, ``gif`` an animated GIF of the first episode; a progress bar on
+    stderr unless ``quiet``."""
+
+    checkpoint: Path | None = None
+    bundle: Path | None = None
+    episodes: int | None = None
+    seed: int | None = None
+    envs: int = 1
+    connect: list[str] | None = None
+    listen: list[str] | None = None
+    scenario: int | None = None
+    max_steps: int | None = None
+    plot: Path | None = None
+    gif: Path | None = None
+    quiet: bool = False
+    sim_config: list[Path] | None = None
+    sim_set: list[str] | None = None
+    pairs: int | None = None
+    pair_cells: int | None = None
+    serve_set: list[str] | None = None
+
+    def run(self) -> dict[str, Any]:
+        """Check the request, run its episodes, summarise them and draw what was asked."""
+        if (self.checkpoint is None) == (self.bundle is None):
+            raise ConfigError("evaluate takes exactly one of a checkpoint and a bundle")
+        serve_set = served_overrides(self.serve_set, self.bundle)
+        sim_args = embedded_sim_args(self.sim_config or [], self.sim_set or [], self.connect or self.listen)
+        agent, cfg, source = self.policy_source()
+        episodes, max_steps = self.fit_task(cfg)
+        seed = cfg.eval.seed if self.seed is None else self.seed
+        records = self.collect(cfg, agent, episodes, seed, max_steps, sim_args, serve_set)
+        where = ({"pairs": len(records), **({"pair_cells": self.pair_cells} if self.pair_cells else {})}
+                 if self.pairs is not None else {"scenario": cfg.run.scenario})
+        result = summarise(records, **source, seed=seed, algo=cfg.run.algo, **where)
+        if sim_args:
+            result["sim_config"] = [str(f) for f in self.sim_config or []]
+            result["sim_set"] = list(self.sim_set or [])
+        if serve_set:
+            result["serve_set"] = list(serve_set)
+        self.draw(result, records, cfg, next(iter(source.values())))
+        return result
+
+    def policy_source(self) -> tuple[Agent | None, TrainConfig, dict[str, str]]:
+        """The checkpoint's agent and config, or the bundle's config (its servers act); what the
+        result names as the source."""
+        if self.checkpoint is not None:
+            agent, cfg = load_agent(self.checkpoint, self.envs)
+            return agent, cfg, {"checkpoint": str(self.checkpoint)}
+        return None, bundle_config(self.bundle), {"bundle": str(self.bundle)}  # type: ignore[arg-type]
+
+    def fit_task(self, cfg: TrainConfig) -> tuple[int, int | None]:
+        """Set ``cfg`` to the evaluated task (the scenario's start and goal, or seeded pairs; the sim
+        as configured, never a training's randomisation); the episodes and their step limit."""
+        if self.scenario is not None:
+            cfg.run.scenario = self.scenario
+        if self.pair_cells is not None and (self.pairs is None or self.pair_cells < 1):
+            raise ConfigError(f"--pair-cells bounds the pairs of --pairs N: give --pairs, and a bound of at least "
+                              f"1 cell move (got {self.pair_cells})")
+        episodes, max_steps = self.episodes, self.max_steps
+        if self.pairs is not None:
+            if self.pairs < 1:
+                raise ConfigError(f"--pairs must be a positive number of start/goal pairs, got {self.pairs}")
+            as_pairs(cfg, self.pair_cells)
+            episodes, max_steps = self.pairs, max_steps or PAIR_STEPS
         else:
-            endpoints = [bridges.proc.endpoint] if bridges.proc else (bridges.connect or bridges.listen)
-            policy = ServedPolicy(bundle, bridges.session, run_envs, endpoints,  # type: ignore[arg-type]
-                                  serve_set=serve_set)
+            cfg.run.anywhere = False  # the scenario's start and goal, whatever the training drew
+        cfg.realism.randomize = False  # the sim as configured (--sim-config, --set), never a training draw
+        return episodes or cfg.eval.episodes, max_steps
+
+    def collect(self, cfg: TrainConfig, agent: Agent | None, episodes: int, seed: int, max_steps: int | None,
+                sim_args: tuple[str, ...], serve_set: tuple[str, ...]) -> list[dict[str, Any]]:
+        """The episodes' records, over the bridges this evaluation starts or joins."""
+        ec = cfg.eval
+        bridges = Bridges(cfg, n_envs=self.envs, connect=self.connect or [], listen=self.listen or [],
+                          sim_args=sim_args)
         try:
-            with tqdm(total=episodes, disable=quiet, unit="ep", desc="evaluate", dynamic_ncols=True) as bar:
-                records = run_episodes(policy, run_envs, episodes, seed, bar)  # type: ignore[arg-type]
+            envs = make_envs(cfg, bridges.open(), jitter=(ec.jitter_xy, ec.jitter_yaw), max_steps=max_steps)
+            if agent is not None:
+                policy: Policy = CheckpointPolicy(agent)
+            else:
+                endpoints = [bridges.proc.endpoint] if bridges.proc else (bridges.connect or bridges.listen)
+                policy = ServedPolicy(self.bundle, bridges.session, envs, endpoints,  # type: ignore[arg-type]
+                                      serve_set=serve_set)
+            try:
+                with tqdm(total=episodes, disable=self.quiet, unit="ep", desc="evaluate", dynamic_ncols=True) as bar:
+                    return run_episodes(policy, envs, episodes, seed, bar)  # type: ignore[arg-type]
+            finally:
+                policy.close()
         finally:
-            policy.close()
-    finally:
-        bridges.close()
-    where = ({"pairs": len(records), **({"pair_cells": pair_cells} if pair_cells else {})} if pairs is not None
-             else {"scenario": cfg.run.scenario})
-    result = summarise(records, **source, seed=seed, algo=cfg.run.algo, **where)
-    if sim_args:
-        result["sim_config"] = [str(f) for f in sim_config or []]
-        result["sim_set"] = list(sim_set or [])
-    if serve_set:
-        result["serve_set"] = list(serve_set)
-    if plot is not None:
-        what = f"{source.get('checkpoint') or source['bundle']}: eval_sr {result['eval_sr']:.2f} over {len(records)}"
-        world = training_world(cfg)
-        result["plot"] = str(plot_paths(world.maze or world, records, plot, title=what))
-    if gif is not None:
-        first = records[0]
-        what = f"{source.get('checkpoint') or source['bundle']}: episode seed {first['seed']}, {first['event']}"
-        result["gif"] = str(animate_episode(load_maze(cfg.bridge.maze), first["points"], first["yaws"], gif,
-                                            subgoals=first["subgoals"], title=what))
-    return result
+            bridges.close()
+
+    def draw(self, result: dict[str, Any], records: list[dict[str, Any]], cfg: TrainConfig, name: str) -> None:
+        """The pictures asked for (``plot``, ``gif``), named in ``result``."""
+        if self.plot is not None:
+            world = training_world(cfg)
+            title = f"{name}: eval_sr {result['eval_sr']:.2f} over {len(records)}"
+            result["plot"] = str(plot_paths(world.maze or world, records, self.plot, title=title))
+        if self.gif is not None:
+            first = records[0]
+            title = f"{name}: episode seed {first['seed']}, {first['event']}"
+            result["gif"] = str(animate_episode(load_maze(cfg.bridge.maze), first["points"], first["yaws"], self.gif,
+                                                subgoals=first["subgoals"], title=title))
+
+
+def evaluate(checkpoint: Path | None = None, **options: Any) -> dict[str, Any]:
+    """The metrics of the :class:`Evaluation` of ``checkpoint`` (or of ``bundle=``) with ``options``."""
+    return Evaluation(checkpoint, **options).run()
 
 
 def embedded_sim_args(files: list[Path], overrides: list[str], elsewhere: list[str] | None) -> tuple[str, ...]:
