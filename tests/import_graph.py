@@ -1,7 +1,8 @@
 """The project's import graph, read from the code (``ast``): which module imports which, at module
 level or inside a function, and the package-level diagram docs/architecture.md shows.
 
-``python tests/import_graph.py`` prints that diagram (mermaid); ``tests/test_import_graph.py``
+``python tests/import_graph.py`` prints that diagram (mermaid), ``--write`` puts it into
+docs/architecture.md in place of the one there; ``tests/test_import_graph.py``
 checks that the graph has no cycle, that a function imports a project module only to defer a heavy
 optional library, and that the diagram in the docs is the one the code draws.
 """
@@ -211,5 +212,30 @@ def mermaid(graph: dict[str, set[str]]) -> str:
     return "\n".join(lines)
 
 
+DOC = ROOT / "docs" / "architecture.md"
+MARK = "<!-- import-graph: python tests/import_graph.py -->\n```mermaid\n"
+
+
+def drawn_in_doc() -> str | None:
+    """The diagram docs/architecture.md shows under its mark (None without one)."""
+    text = DOC.read_text()
+    start = text.find(MARK)
+    if start < 0:
+        return None
+    body = start + len(MARK)
+    return text[body:text.index("\n```", body)]
+
+
+def write_doc() -> None:
+    """Replace the diagram under the mark in docs/architecture.md with the code's."""
+    text, old = DOC.read_text(), drawn_in_doc()
+    if old is None:
+        raise SystemExit(f"{DOC}: no '{MARK.splitlines()[0]}' mark to write the diagram under")
+    DOC.write_text(text.replace(MARK + old, MARK + mermaid(package_graph(project_modules())), 1))
+
+
 if __name__ == "__main__":
-    print(mermaid(package_graph(project_modules())))
+    if sys.argv[1:] == ["--write"]:
+        write_doc()
+    else:
+        print(mermaid(package_graph(project_modules())))

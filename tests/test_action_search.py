@@ -40,7 +40,7 @@ def test_the_search_keeps_the_critics_best_candidate_on_the_ring():
     target = torch.tensor([0.3, -0.2])
     agent.high.critic.values = lambda s, a: -(a - target).pow(2).sum(-1)   # prefers one point
     states = torch.tensor([[0.0, 0.0, 4.5, 4.5]] * 64)
-    best = agent.searched_subgoals(states, 16)
+    best = agent.search.best(states, 16)
     reach = (best - states[:, HIGH_POSITION]).norm(dim=-1)
     with torch.no_grad():
         own = agent.high.actor(states)

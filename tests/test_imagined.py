@@ -86,7 +86,7 @@ def test_each_segment_brings_its_imagined_subgoals_from_its_start(monkeypatch):
         else:
             assert np.allclose(h["next_state"][i, HIGH_POSITION], subgoal, atol=1e-6)
             assert h["reward"][i] == pytest.approx(imagine(here, subgoal, goal, GEODESIC, SPEC).reward, rel=1e-5)
-    assert agent.corrected_subgoals(np.arange(1, n)).numpy() == pytest.approx(h["subgoal"][1:n])
+    assert agent.correction.subgoals(np.arange(1, n)).numpy() == pytest.approx(h["subgoal"][1:n])
 
 
 def test_free_points_cover_the_maze_clear_of_its_walls():

@@ -4,20 +4,10 @@ docs/architecture.md draws them, and that drawing the one the code gives."""
 
 from __future__ import annotations
 
-import re
-
 import pytest
-from import_graph import (
-    HEAVY,
-    ROOT,
-    cycles,
-    deferring_imports,
-    edges,
-    heavy_libraries,
-    mermaid,
-    package_graph,
-    project_modules,
-)
+
+from import_graph import (HEAVY, cycles, deferring_imports, drawn_in_doc, edges, heavy_libraries, mermaid,
+                          package_graph, project_modules)
 
 
 @pytest.fixture(scope="module")
@@ -82,8 +72,7 @@ def test_the_trainer_is_layered(modules):
 
 
 def test_the_architecture_doc_draws_the_graph_the_code_has(modules):
-    doc = (ROOT / "docs" / "architecture.md").read_text()
-    drawn = re.search(r"<!-- import-graph: python tests/import_graph.py -->\n```mermaid\n(.*?)\n```", doc, re.S)
-    assert drawn, "docs/architecture.md lost its generated import graph"
-    assert drawn.group(1) == mermaid(package_graph(modules)), (
-        "the import graph changed: paste the output of 'python tests/import_graph.py' into docs/architecture.md")
+    drawn = drawn_in_doc()
+    assert drawn is not None, "docs/architecture.md lost its generated import graph"
+    assert drawn == mermaid(package_graph(modules)), (
+        "the import graph changed: run 'python tests/import_graph.py --write' to redraw it in docs/architecture.md")

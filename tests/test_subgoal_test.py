@@ -122,7 +122,7 @@ def test_blocked_proposals_keep_their_subgoal_through_the_correction_and_are_sam
     assert seg_len.tolist() == [0, 100, 0]
     positions = agent.high_buffer.sample_resident(64, agent.low_buffer, np.random.default_rng(0))
     assert set(positions.tolist()) == {0, 1, 2}
-    corrected = agent.corrected_subgoals(np.array([0, 1, 2])).numpy()
+    corrected = agent.correction.subgoals(np.array([0, 1, 2])).numpy()
     assert agent.relabelled == 1                                 # only the followed segment
     assert np.allclose(corrected[[0, 2]], [2.2, 0.5])
 

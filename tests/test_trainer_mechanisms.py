@@ -350,12 +350,12 @@ def test_relabels_are_cached_and_refreshed_after_max_age():
         agent.observe(0, f, np.array([0.1, 0.0]), 0.0, _frame(0.0, 0.0, 0.0, event="timeout"), False)
         agent.segments[0].needs_subgoal = True
     pos = np.array([0, 1, 2])
-    agent.corrected_subgoals(pos)
+    agent.correction.subgoals(pos)
     assert agent.relabelled == 3
-    agent.corrected_subgoals(pos)
+    agent.correction.subgoals(pos)
     assert agent.relabelled == 3           # cached
     agent.high_updates += 6
-    agent.corrected_subgoals(pos)
+    agent.correction.subgoals(pos)
     assert agent.relabelled == 6           # older than max_age: recomputed
 
 

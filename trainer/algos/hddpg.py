@@ -3,16 +3,20 @@ paper's Algorithm 1), as this agent runs it in each environment, top to bottom b
 
 1. an episode starts: perturb both actors with the current sigmas        :meth:`start_episode`
 2. a subgoal is due (start, reached, or 100 steps on it): the high actor
-   proposes one within 1 m of the robot (:func:`hddpg.task.subgoal_due`); optionally
-   tested against the maze's walls (:mod:`trainer.hierarchy.line_of_sight`)          :meth:`act`
+   proposes one within 1 m of the robot (:func:`hddpg.task.subgoal_due`)  :meth:`act`
 3. the low actor commands (v, w) toward the subgoal                       :meth:`act`
 4. store the low transition with R^l toward the subgoal; when the segment
    ends, the high transition with R^h = r^h + kappa * sum (:mod:`hddpg.task`) :meth:`observe`
-5. the episode ends: adapt both sigmas (and, optionally, hindsight windows) :meth:`end_episode`
-6. every step: DDPG updates of the low level (optionally with hindsight
-   relabelling and a twin critic, ``learn.low_critic``), and of the high
-   level on subgoals relabelled by the off-policy correction
-   (:mod:`trainer.hierarchy.correction`)                                            :meth:`learn`
+5. the episode ends: adapt both sigmas                                    :meth:`end_episode`
+6. every step: DDPG updates of the low level, and of the high level on
+   subgoals relabelled by the off-policy correction                       :meth:`learn`
+
+What this project adds is given to the agent as parts (:mod:`trainer.hierarchy.agent_parts`),
+each called where the algorithm reaches it and idle when its option is off: the subgoal test
+against the maze's walls (2, ``self.subgoal_test``), imagined transitions after a segment (4,
+``self.imagination``), hindsight windows and relabelling (5, 6, ``self.hindsight``), the cached
+correction (6, ``self.correction``) and the critic's search over drawn subgoals (6,
+``self.search``).
 
 The high level sees (x, y, goal x, goal y), or under ``hierarchy.map_view`` the map around the
 robot and toward the goal (:mod:`hddpg.map_view`, in the world the episode's frame names:
@@ -20,7 +24,6 @@ robot and toward the goal (:mod:`hddpg.map_view`, in the world the episode's fra
 the subgoal, final goal) plus the subgoal. Both levels learn by
 :class:`trainer.learning.update.Update` from their own buffers once these hold a batch.
 """
-
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -32,7 +35,6 @@ import torch
 from hddpg.errors import ConfigError
 from hddpg.map_view import MapViewSpec
 from hddpg.observation import HIGH_DIM, HIGH_GOAL, HIGH_POSITION
-from hddpg.sight import cut_subgoal, shortest_subgoal, unblocked
 from hddpg.task import (Workspace, clip_subgoal, distance, goal_shaping, high_reward, progress_reward, reached,
                         segment_step_reward, subgoal_due, weighted_low)
 from trainer.learning.acting import act, action_scale, clip_action
@@ -41,11 +43,10 @@ from trainer.runtime.board import HIGH_PREFIX
 from trainer.learning.buffers import LOW_FIELDS, HighBuffer, ReplayBuffer, low_spec
 from trainer.learning.compute import device_of
 from trainer.config import TrainConfig
-from trainer.hierarchy.correction import off_policy_correction
 from trainer.runtime.env import COLLISION, GOAL, Frame
-from trainer.worlds.episode_draw import named_target
-from trainer.hierarchy.hindsight import EpisodeLinks, hindsight_windows, relabel, relabel_high
-from trainer.hierarchy.imagined import imagine
+from trainer.hierarchy.agent_parts import (Hindsight, Imagination, SubgoalCorrection, SubgoalSearch, SubgoalTest,
+                                           state_point)
+from trainer.hierarchy.hindsight import EpisodeLinks
 from trainer.learning.networks import HighActor, HighCritic, MapFeatures, low_networks
 from trainer.learning.noise import OUNoise, ParameterNoise, actor_copies
 from trainer.learning.state import load_state, save_state
@@ -66,12 +67,6 @@ class SegmentState:
     low_indices: list[int] = field(default_factory=list)
     reward: float = 0.0
     needs_subgoal: bool = True
-
-
-def _point(state: np.ndarray, part: slice) -> tuple[float, float]:
-    """A point of a high-level state as Python floats."""
-    x, y = state[part]
-    return float(x), float(y)
 
 
 class HDDPGAgent:
@@ -151,8 +146,13 @@ class HDDPGAgent:
         self.updates = 0
         self.high_updates = 0
         self.relabelled = 0
-        self._ws_low = torch.tensor(workspace[0::2], dtype=torch.float32, device=device)
-        self._ws_high = torch.tensor(workspace[1::2], dtype=torch.float32, device=device)
+        self.workspace_low = torch.tensor(workspace[0::2], dtype=torch.float32, device=device)
+        self.workspace_high = torch.tensor(workspace[1::2], dtype=torch.float32, device=device)
+        self.subgoal_test = SubgoalTest(self)
+        self.imagination = Imagination(self)
+        self.correction = SubgoalCorrection(self)
+        self.hindsight = Hindsight(self)
+        self.search = SubgoalSearch(self)
 
     # ------------------------------------------------------------------ the world
     def use_world(self, spec: str) -> None:
@@ -202,8 +202,7 @@ class HDDPGAgent:
             else:
                 actor = self.high_copies[env] if explore else self.high.actor
                 seg.subgoal = self.propose_subgoal(self.high_obs(frame), frame.odom.x, frame.odom.y, actor=actor)
-            if self.sight is not None:
-                seg.subgoal = self.test_subgoal(env, frame, seg.subgoal, explore=explore)
+            seg.subgoal = self.subgoal_test.follow(env, frame, seg.subgoal, explore=explore)
             seg.start_state = self.high_obs(frame)
             seg.low_indices, seg.reward, seg.needs_subgoal = [], 0.0, False
             self.counts[env]["subgoals"] += 1
@@ -232,37 +231,6 @@ class HDDPGAgent:
         radius = np.sqrt(self.rng.uniform(hc.min_subgoal_distance ** 2, hc.subgoal_radius ** 2, size=(len(centres), n)))
         angle = self.rng.uniform(-np.pi, np.pi, size=(len(centres), n))
         return centres[:, None] + np.stack([radius * np.cos(angle), radius * np.sin(angle)], -1)
-
-    def test_subgoal(self, env: int, frame: Frame, subgoal: tuple[float, float], *, explore: bool
-                     ) -> tuple[float, float]:
-        """The subgoal to follow in place of a proposal under ``hierarchy.subgoal_test``
-        (:func:`hddpg.sight.clear_subgoal`, the rule the policy server follows on a map). While
-        training, a blocked proposal is also stored as a terminal high transition with
-        ``blocked_subgoal_reward`` (times the way's blocked share, under
-        ``blocked_subgoal_penalty: share``; bootstrapped from the same state under
-        ``blocked_subgoal_bootstrap``); one whose way passes the final goal is not blocked:
-        the robot follows it to the goal, and neither is one that ``hierarchy.subgoal_snap``
-        moves to a clear point."""
-        here, shortest = (frame.odom.x, frame.odom.y), shortest_subgoal(self.task.reach_radius)
-        followed = unblocked(self.sight, here, subgoal, frame.goal, self.task.reach_radius,
-                             self.cfg.hierarchy.subgoal_snap, shortest)
-        if followed is not None:
-            point, why = followed
-            if why == "snapped":
-                self.counts[env]["subgoals_snapped"] += 1
-            return point
-        if explore:
-            self._store_blocked(self.high_obs(frame), here, subgoal)
-        self.counts[env]["subgoals_blocked"] += 1
-        return cut_subgoal(self.sight, here, subgoal, shortest)
-
-    def _store_blocked(self, state: np.ndarray, here: tuple[float, float], subgoal: tuple[float, float]) -> None:
-        """A blocked proposal as an untried high transition with its penalty (see :meth:`test_subgoal`)."""
-        hc = self.cfg.hierarchy
-        clear = self.sight.clip(here, subgoal)
-        share = 1.0 - distance(*here, *clear) / max(distance(*here, *subgoal), 1e-9)
-        self.high_buffer.add_untried(state=state, subgoal=subgoal, reward=hc.blocked_subgoal_reward * (
-            share if hc.blocked_subgoal_penalty == "share" else 1.0), terminal=not hc.blocked_subgoal_bootstrap)
 
     def subgoal(self, env: int) -> tuple[float, float]:
         """The subgoal environment ``env`` is following."""
@@ -304,67 +272,21 @@ class HDDPGAgent:
         """The finished segment as a high-level transition."""
         start, end = seg.start_state, self.high_obs(nxt)
         r_high = (high_reward(seg.reward, collided=collided, goal_reached=goal_reached, spec=self.task)
-                  + goal_shaping(self.cfg.hierarchy.goal_shaping, _point(start, HIGH_POSITION),
-                                 _point(end, HIGH_POSITION), _point(start, HIGH_GOAL), self.goal_distance))
+                  + goal_shaping(self.cfg.hierarchy.goal_shaping, state_point(start, HIGH_POSITION),
+                                 state_point(end, HIGH_POSITION), state_point(start, HIGH_GOAL), self.goal_distance))
         h = self.high_buffer.add_transition(
             self.low_buffer, seg.low_indices, state=start, subgoal=seg.subgoal, reward=r_high, next_state=end,
             done=float(collided or goal_reached), low_part=weighted_low(seg.reward, self.task),
             collided=float(collided))
         self.high_links.append(env, h)
-        for _ in range(self.cfg.hierarchy.imagined_subgoals):
-            self._store_imagined(start)
-        for _ in range(self.cfg.hierarchy.imagined_anywhere):
-            self._store_imagined(self._elsewhere(start))
-        for _ in range(self.cfg.hierarchy.imagined_goals):
-            self.imagine_over_maze()
-
-    def imagine_over_maze(self) -> None:
-        """One imagined transition from a point drawn over the maze toward a goal drawn over it
-        (``hierarchy.imagined_goals`` after each segment, ``hierarchy.map_pretrain`` before the
-        first episode)."""
-        self._store_imagined(self._elsewhere(None))
-
-    def _elsewhere(self, state: np.ndarray | None) -> np.ndarray:
-        """The high state at a point drawn over the maze's free space, toward ``state``'s goal
-        (None: toward a goal drawn the same way)."""
-        point = self.free_points.point(self.rng)
-        return self.high_state(point, self._imagined_goal() if state is None else _point(state, HIGH_GOAL))
-
-    def _imagined_goal(self) -> tuple[float, float]:
-        """A goal imagined over the maze: one of its named targets in the share of draws
-        ``run.anywhere_targets`` gives the episodes, else a point drawn over its free space."""
-        target = named_target(self.world.targets, self.rng, self.cfg.run.anywhere_targets)
-        return target if target is not None else self.free_points.goal(self.rng)
-
-    def _store_imagined(self, state: np.ndarray) -> None:
-        """One imagined high transition from ``state`` (``hierarchy.imagined_subgoals``,
-        :mod:`trainer.hierarchy.imagined`): a subgoal drawn on the ring, valued as if driven straight to,
-        or stored as a blocked proposal."""
-        here, goal = _point(state, HIGH_POSITION), _point(state, HIGH_GOAL)
-        subgoal = self.random_subgoal(*here)
-        followed = unblocked(self.sight, here, subgoal, goal, self.task.reach_radius, self.cfg.hierarchy.subgoal_snap,
-                             shortest_subgoal(self.task.reach_radius))
-        if followed is None:
-            self._store_blocked(state, here, subgoal)
-            return
-        dream = imagine(here, followed[0], goal, self.goal_distance, self.task)
-        end = self.high_state(dream.end, goal)
-        reward = dream.reward + goal_shaping(self.cfg.hierarchy.goal_shaping, here, dream.end, goal, self.goal_distance)
-        self.high_buffer.add_untried(state=state, subgoal=subgoal, reward=reward, next_state=end,
-                                     terminal=dream.goal_reached)
+        self.imagination.after_segment(start)
 
     # ------------------------------------------------------------------ 5. an episode ends
     def end_episode(self, env: int) -> None:
         """Hindsight windows (``hierarchy.hindsight_window``), the episode links hindsight follows,
         and both sigmas adapted from this environment's perturbed actors (unless
         ``noise.adapt_interval`` adapts them every so many steps instead)."""
-        hc = self.cfg.hierarchy
-        if hc.hindsight_window:
-            for t in hindsight_windows(self.low_buffer, self.links.running[env], window=hc.hindsight_window,
-                                       stride=hc.hindsight_stride, task=self.task, spec=self.obs_spec,
-                                       mode=hc.high_reward, shaping=hc.goal_shaping,
-                                       measure=self.goal_distance):
-                self.high_buffer.add_transition(self.low_buffer, t.low_indices, **t.fields)
+        self.hindsight.windows(env)
         self.links.close(env, self.low_buffer)
         self.high_links.close(env, self.high_buffer)
         if self.cfg.noise.adapt_interval == 0:
@@ -418,10 +340,7 @@ class HDDPGAgent:
         """A sampled low-level batch, a share relabelled in hindsight (``learn.her_ratio``)."""
         lc = self.cfg.learn
         pos = self.low_buffer.sample_indices(lc.batch_size, self.rng)
-        b = self.low_buffer.tensors(pos, LOW_FIELDS)
-        if lc.her_ratio > 0:
-            b = relabel(self.low_buffer, pos, b, self.rng, ratio=lc.her_ratio, horizon=self.task.subgoal_steps,
-                        task=self.task, spec=self.obs_spec)
+        b = self.hindsight.relabel_low(pos, self.low_buffer.tensors(pos, LOW_FIELDS))
         return Batch.low(b, lc.reward_scale, self.device)
 
     def low_smoothing(self) -> torch.Tensor | None:
@@ -435,53 +354,10 @@ class HDDPGAgent:
         toward a goal reached later (``learn.her_high_ratio``)."""
         lc = self.cfg.learn
         pos = self.high_buffer.sample_resident(lc.batch_size, self.low_buffer, self.rng)
-        subgoal = self.corrected_subgoals(pos)
-        b = self.high_buffer.tensors(pos, ("state", "reward", "next_state", "done"))
-        if lc.her_high_ratio > 0:
-            b = relabel_high(self.high_buffer, pos, b, self.rng, ratio=lc.her_high_ratio, task=self.task,
-                             mode=self.cfg.hierarchy.high_reward, low=self.low_buffer,
-                             shaping=self.cfg.hierarchy.goal_shaping, measure=self.goal_distance)
-        if lc.high_action_search:
-            b["guide"] = self.searched_subgoals(b["state"], lc.high_action_search)
+        subgoal = self.correction.subgoals(pos)
+        b = self.hindsight.relabel_high(pos, self.high_buffer.tensors(pos, ("state", "reward", "next_state", "done")))
+        b = self.search.add_guide(b)
         return Batch.high({**b, "subgoal": subgoal}, lc.reward_scale, self.device)
-
-    @torch.no_grad()
-    def searched_subgoals(self, states: torch.Tensor, n: int) -> torch.Tensor:
-        """For each high state, the subgoal the critic values most among the actor's own and ``n``
-        drawn uniformly on the subgoal ring (``learn.high_action_search``)."""
-        s = states.to(self.device)
-        drawn = torch.from_numpy(self.ring_draws(states[:, HIGH_POSITION].double().numpy(), n)).float()
-        drawn = torch.maximum(torch.minimum(drawn.to(self.device), self._ws_high), self._ws_low)
-        candidates = torch.cat([self.high.actor(s)[:, None], drawn], 1)               # (B, n + 1, 2)
-        q = self.high.critic.values(s, candidates)
-        return candidates[torch.arange(len(s)), q.argmax(1)].cpu()
-
-    def corrected_subgoals(self, positions: np.ndarray) -> torch.Tensor:
-        """The subgoals of sampled high transitions, relabelled under the current low actor.
-
-        Relabels are cached per transition and recomputed once older than
-        ``correction.max_age`` high-level updates (0: recomputed at every sample, the paper's
-        literal algorithm).
-        """
-        cc = self.cfg.correction
-        data = self.high_buffer.data
-        if not cc.enabled:
-            return torch.from_numpy(data["subgoal"][positions])
-        stamp = data["relabel_update"][positions]
-        stale = (stamp < 0) | (self.high_updates - stamp > cc.max_age) | (cc.max_age == 0)
-        todo = np.unique(positions[stale & (data["seg_len"][positions] > 0)])  # untried ones keep theirs
-        if todo.size:
-            seg = self.high_buffer.segments(todo, self.low_buffer).to(self.device)
-            t = to_device(self.high_buffer.tensors(todo, ("subgoal", "state", "next_state")), self.device)
-            best, _ = off_policy_correction(
-                self.low.actor, seg, t["subgoal"], t["state"][:, HIGH_POSITION], t["next_state"][:, HIGH_POSITION],
-                radius=self.task.subgoal_radius, low=self._ws_low, high=self._ws_high,
-                scale=self.scale, spec=self.obs_spec, n_random=cc.candidates - 2,
-                generator=self.generator)
-            data["relabeled"][todo] = best.cpu().numpy()
-            data["relabel_update"][todo] = self.high_updates
-            self.relabelled += int(todo.size)
-        return torch.from_numpy(data["relabeled"][positions])
 
     # ------------------------------------------------------------------ bookkeeping
     def sigma(self) -> dict[str, float]:

@@ -9,7 +9,7 @@ as the model). Their R^h is the one :mod:`hddpg.task` pays along that straight w
 at the top speed: kappa times the progress rewards toward the final goal under the training
 measure (``learn.goal_distance``), and the goal bonus, terminal, where the way passes within
 reach of the final goal. A proposal the line-of-sight rule blocks is stored as a blocked one is
-(:meth:`trainer.algos.hddpg.HDDPGAgent.test_subgoal`). The policies never see the map; the deployed
+(:class:`trainer.hierarchy.agent_parts.SubgoalTest`). The policies never see the map; the deployed
 high actor is trained on real and imagined transitions alike.
 
 Starts of real segments lie where the robot has been. ``hierarchy.imagined_anywhere`` also

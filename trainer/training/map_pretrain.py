@@ -42,7 +42,7 @@ def pretrain_on_map(agent: HDDPGAgent, stop: StopRequest, *, quiet: bool = False
         if stop.signal:
             return time.monotonic() - began, False
         agent.use_world(worlds[i * len(worlds) // n])
-        agent.imagine_over_maze()
+        agent.imagination.over_maze()
     for _ in tqdm(range(hc.map_pretrain), desc="map: high-level updates", unit="upd", disable=quiet, leave=False):
         if stop.signal:
             return time.monotonic() - began, False
