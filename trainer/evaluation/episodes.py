@@ -12,6 +12,7 @@ import torch
 from tqdm import tqdm
 
 from trainer.algos.agent import Agent
+from trainer.evaluation.nav_metrics import navigation, per_world
 from trainer.runtime.collect import Collector, Episode
 from trainer.runtime.env import COLLISION, GOAL, TIMEOUT, Frame, MazeNavEnv
 
@@ -77,19 +78,24 @@ def run_episodes(policy: Policy, envs: list[MazeNavEnv], episodes: int, seed: in
 
 
 def summarise(records: list[dict[str, Any]], **extra: Any) -> dict[str, Any]:
-    """Metrics of evaluation episodes. Over all their steps: the mean measured forward speed and,
-    where this process commanded the robot (a checkpoint; a served bundle's commands are the
-    server's), the mean forward speed asked for and the share of commands the collision guard
-    capped."""
+    """Metrics of evaluation episodes: success, AS, SPL, collisions, time-outs, lengths and the
+    time to the goal over all of them and per world (:mod:`trainer.evaluation.nav_metrics`; SPL where
+    the records carry their shortest paths, :func:`trainer.evaluation.nav_metrics.add_shortest_paths`).
+    Over all their steps: the mean measured forward speed and, where this process commanded the
+    robot (a checkpoint; a served bundle's commands are the server's), the mean forward speed asked
+    for and the share of commands the collision guard capped."""
     n = len(records)
     success = [r for r in records if r["event"] == GOAL]
     drives = [r["drive"] for r in records]
     commands = sum(d.commands for d in drives)
+    overall = navigation(records)
     return {
         **extra,
         "episodes": n,
         "eval_sr": len(success) / n,
         "as": float(np.mean([r["score"] for r in records])),
+        "spl": overall["spl"],
+        "time_to_goal_s": overall["time_to_goal_s"],
         "mean_episode_length": float(np.mean([r["steps"] for r in records])),
         "mean_success_length": float(np.mean([r["steps"] for r in success])) if success else None,
         "mean_path_length": float(np.mean([r["path"] for r in success])) if success else None,
@@ -98,4 +104,5 @@ def summarise(records: list[dict[str, Any]], **extra: Any) -> dict[str, Any]:
         "mean_speed": sum(d.speed for d in drives) / max(sum(d.steps for d in drives), 1),
         "mean_asked_speed": sum(d.asked for d in drives) / commands if commands else None,
         "guard_capped": sum(d.capped for d in drives) / commands if commands else None,
+        "worlds": per_world(records),
     }

@@ -12,6 +12,8 @@ embedded sim (the realism model, noise); the result names them.
 
 from __future__ import annotations
 
+import copy
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -31,12 +33,13 @@ from trainer.algos.agent import Agent, make_agent
 from trainer.config import TrainConfig
 from trainer.evaluation.episodes import CheckpointPolicy, Policy, run_episodes, summarise
 from trainer.evaluation.plot import plot_paths
-from trainer.evaluation.served_policy import ServedPolicy
+from trainer.evaluation.nav_metrics import add_shortest_paths
+from trainer.evaluation.served_policy import Served, ServedPolicy, bundle_server
 from trainer.runtime.bridges import Bridges
 from trainer.runtime.checkpoint import load_checkpoint, restore
 from trainer.runtime.environments import make_envs
 from trainer.worlds.episode_draw import PAIR_STEPS
-from trainer.worlds.world_source import training_world
+from trainer.worlds.world_source import bridge_spec, training_world
 
 
 def load_agent(checkpoint: Path, n_envs: int) -> tuple[Agent, TrainConfig]:
@@ -78,18 +81,22 @@ def as_pairs(cfg: TrainConfig, pair_cells: int | None) -> None:
 
 @dataclass
 class Evaluation:
-    """One deterministic evaluation: the policy of a ``checkpoint`` (acting from this process) or of
-    a ``bundle`` (served by ``hddpg serve`` processes, ``serve_set`` overriding their config),
-    ``episodes`` episodes from the scenario's start, or ``pairs`` N seeded random start/goal pairs
-    over the maze (:mod:`trainer.worlds.episode_draw`), each at most ``max_steps`` (default
-    :data:`PAIR_STEPS`) long, with ``pair_cells`` K goals at most K cell moves from their start; in
-    ``envs`` environments of the embedded sim (configured by ``sim_config`` files and ``sim_set``
-    overrides) or of the bridges at ``connect``/``listen``; ``plot`` a PNG of every episode's path
-    and the subgoals on the maze, ``gif`` an animated GIF of the first episode; a progress bar on
-    stderr unless ``quiet``."""
+    """One deterministic evaluation: the policy of a ``checkpoint`` (acting from this process), of
+    a ``bundle`` (served by ``hddpg serve`` processes) or of another ``served`` policy (its own
+    server processes; ``serve_set`` overrides the servers' config), ``episodes`` episodes from the
+    scenario's start, or ``pairs`` N seeded random start/goal pairs over the world
+    (:mod:`trainer.worlds.episode_draw`), each at most ``max_steps`` (default :data:`PAIR_STEPS`)
+    long, with ``pair_cells`` K goals at most K cell moves from their start; in ``envs``
+    environments of the embedded sim (in ``world``, :func:`trainer.worlds.world_source.bridge_spec`,
+    default the policy's own; configured by ``sim_config`` files and ``sim_set`` overrides) or of the
+    bridges at ``connect``/``listen``, under ``namespace`` (default ``bridge.namespace``); ``plot`` a
+    PNG of every episode's path and the subgoals on the maze, ``gif`` an animated GIF of the first
+    episode; a progress bar on stderr unless ``quiet``, or ``progress``, a bar to advance per
+    episode in place of the evaluation's own."""
 
     checkpoint: Path | None = None
     bundle: Path | None = None
+    served: Served | None = None
     episodes: int | None = None
     seed: int | None = None
     envs: int = 1
@@ -105,19 +112,29 @@ class Evaluation:
     pairs: int | None = None
     pair_cells: int | None = None
     serve_set: list[str] | None = None
+    world: str | None = None
+    namespace: str | None = None
+    progress: tqdm | None = None
 
     def run(self) -> dict[str, Any]:
         """Check the request, run its episodes, summarise them and draw what was asked."""
-        if (self.checkpoint is None) == (self.bundle is None):
-            raise ConfigError("evaluate takes exactly one of a checkpoint and a bundle")
-        serve_set = served_overrides(self.serve_set, self.bundle)
+        if sum(x is not None for x in (self.checkpoint, self.bundle, self.served)) != 1:
+            raise ConfigError("evaluate takes exactly one of a checkpoint, a bundle and a served policy")
+        if self.bundle is not None:
+            self.served = Served(str(self.bundle), bundle_config(self.bundle), bundle_server(self.bundle), bundle=True)
+        serve_set = served_overrides(self.serve_set, self.served)
         sim_args = embedded_sim_args(self.sim_config or [], self.sim_set or [], self.connect or self.listen)
         agent, cfg, source = self.policy_source()
+        if self.world is not None:
+            cfg.bridge.maze, cfg.bridge.world = bridge_spec(self.world)
+        if self.namespace is not None:
+            cfg.bridge.namespace = self.namespace
         episodes, max_steps = self.fit_task(cfg)
         seed = cfg.eval.seed if self.seed is None else self.seed
         records = self.collect(cfg, agent, episodes, seed, max_steps, sim_args, serve_set)
         where = ({"pairs": len(records), **({"pair_cells": self.pair_cells} if self.pair_cells else {})}
                  if self.pairs is not None else {"scenario": cfg.run.scenario})
+        add_shortest_paths(records, cfg)
         result = summarise(records, **source, seed=seed, algo=cfg.run.algo, **where)
         if sim_args:
             result["sim_config"] = [str(f) for f in self.sim_config or []]
@@ -128,12 +145,14 @@ class Evaluation:
         return result
 
     def policy_source(self) -> tuple[Agent | None, TrainConfig, dict[str, str]]:
-        """The checkpoint's agent and config, or the bundle's config (its servers act); what the
-        result names as the source."""
+        """The checkpoint's agent and config, or the served policy's config (its servers act); what
+        the result names as the source."""
         if self.checkpoint is not None:
             agent, cfg = load_agent(self.checkpoint, self.envs)
             return agent, cfg, {"checkpoint": str(self.checkpoint)}
-        return None, bundle_config(self.bundle), {"bundle": str(self.bundle)}  # type: ignore[arg-type]
+        served = self.served
+        assert served is not None
+        return None, copy.deepcopy(served.cfg), {"bundle" if served.bundle else "policy": served.name}
 
     def fit_task(self, cfg: TrainConfig) -> tuple[int, int | None]:
         """Set ``cfg`` to the evaluated task (the scenario's start and goal, or seeded pairs; the sim
@@ -166,10 +185,12 @@ class Evaluation:
                 policy: Policy = CheckpointPolicy(agent)
             else:
                 endpoints = [bridges.proc.endpoint] if bridges.proc else (bridges.connect or bridges.listen)
-                policy = ServedPolicy(self.bundle, bridges.session, envs, endpoints,  # type: ignore[arg-type]
+                policy = ServedPolicy(self.served.launch, bridges.session, envs, endpoints,  # type: ignore[union-attr]
                                       serve_set=serve_set)
             try:
-                with tqdm(total=episodes, disable=self.quiet, unit="ep", desc="evaluate", dynamic_ncols=True) as bar:
+                own = (tqdm(total=episodes, disable=self.quiet, unit="ep", desc="evaluate", dynamic_ncols=True)
+                       if self.progress is None else nullcontext(self.progress))
+                with own as bar:
                     return run_episodes(policy, envs, episodes, seed, bar)  # type: ignore[arg-type]
             finally:
                 policy.close()
@@ -190,7 +211,8 @@ class Evaluation:
 
 
 def evaluate(checkpoint: Path | None = None, **options: Any) -> dict[str, Any]:
-    """The metrics of the :class:`Evaluation` of ``checkpoint`` (or of ``bundle=``) with ``options``."""
+    """The metrics of the :class:`Evaluation` of ``checkpoint`` (or of ``bundle=``, ``served=``) with
+    ``options``."""
     return Evaluation(checkpoint, **options).run()
 
 
@@ -206,11 +228,12 @@ def embedded_sim_args(files: list[Path], overrides: list[str], elsewhere: list[s
     return (*(a for f in files for a in ("--config", str(f))), *(a for o in overrides for a in ("--set", o)))
 
 
-def served_overrides(overrides: list[str] | None, bundle: Path | None) -> tuple[str, ...]:
-    """The servers' ``--set`` overrides, checked here first (a ConfigError naming the key)."""
+def served_overrides(overrides: list[str] | None, served: object | None) -> tuple[str, ...]:
+    """The servers' ``--set`` overrides, checked here first (a ConfigError naming the key);
+    ``served`` is the bundle or served policy they are for (None: none is served)."""
     if not overrides:
         return ()
-    if bundle is None:
+    if served is None:
         raise ConfigError("--serve-set configures the servers of a served bundle: give --bundle DIR")
     cfgmod.load(ServeConfig, [], list(overrides))
     return tuple(overrides)
