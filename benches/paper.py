@@ -24,7 +24,8 @@ from typing import Any
 
 from hddpg import config as cfgmod
 from hddpg.jsonout import emit
-from trainer.config import TrainConfig, config_file
+from trainer.config import TrainConfig, config_file, warn_unread_keys
+from trainer.run_files import EPISODES
 
 log = logging.getLogger("trainer")
 
@@ -75,6 +76,7 @@ def _trial(args: argparse.Namespace, scenario: int, algo: str, trial: int) -> di
     if args.episodes:
         overrides.append(f"run.episodes={args.episodes}")
     cfg = cfgmod.load(TrainConfig, [config_file(algo, scenario), *args.config], overrides)
+    warn_unread_keys(cfg)
     (folder.parent / "config.yaml").parent.mkdir(parents=True, exist_ok=True)
     (folder.parent / "config.yaml").write_text(yaml.safe_dump(cfgmod.to_dict(cfg), sort_keys=False))
     started = time.monotonic()
@@ -165,7 +167,7 @@ def results_markdown(results: list[dict[str, Any]], args: argparse.Namespace) ->
 def run(args: argparse.Namespace) -> int:
     """Run (or resume) the protocol and write the results page."""
     from trainer.evaluation.plot import plot
-    from trainer.runtime.checkpoint import EPISODES, read_episodes
+    from trainer.runtime.checkpoint import read_episodes
 
     results, missing, in_progress = [], [], {}
     for s in args.scenarios:

@@ -14,7 +14,7 @@ paper's Algorithm 1), as this agent runs it in each environment, top to bottom b
 What this project adds is given to the agent as parts (:mod:`trainer.hierarchy.agent_parts`),
 each called where the algorithm reaches it and idle when its option is off: the subgoal test
 against the maze's walls (2, ``self.subgoal_test``), imagined transitions after a segment (4,
-``self.imagination``), hindsight windows and relabelling (5, 6, ``self.hindsight``), the cached
+``self.imagination``), hindsight relabelling of low transitions (6, ``self.hindsight``), the cached
 correction (6, ``self.correction``) and the critic's search over drawn subgoals (6,
 ``self.search``).
 
@@ -34,25 +34,24 @@ import torch
 
 from hddpg.errors import ConfigError
 from hddpg.map_view import MapViewSpec
-from hddpg.observation import HIGH_DIM, HIGH_GOAL, HIGH_POSITION
-from hddpg.task import (Workspace, clip_subgoal, distance, goal_shaping, high_reward, progress_reward, reached,
-                        segment_step_reward, subgoal_due, weighted_low)
+from hddpg.observation import HIGH_DIM
+from hddpg.task import (Workspace, clip_subgoal, distance, high_reward, progress_reward, reached,
+                        segment_step_reward, subgoal_due)
+from trainer.config import TrainConfig
+from trainer.hierarchy.agent_parts import Hindsight, Imagination, SubgoalCorrection, SubgoalSearch, SubgoalTest
+from trainer.hierarchy.hindsight import EpisodeLinks
+from trainer.hierarchy.world_tools import WorldToolbox
 from trainer.learning.acting import act, action_scale, clip_action
 from trainer.learning.actor_critic import ActorCritic, UpdateSchedule
-from trainer.runtime.board import HIGH_PREFIX
 from trainer.learning.buffers import LOW_FIELDS, HighBuffer, ReplayBuffer, low_spec
 from trainer.learning.compute import device_of
-from trainer.config import TrainConfig
-from trainer.runtime.env import COLLISION, GOAL, Frame
-from trainer.hierarchy.agent_parts import (Hindsight, Imagination, SubgoalCorrection, SubgoalSearch, SubgoalTest,
-                                           state_point)
-from trainer.hierarchy.hindsight import EpisodeLinks
 from trainer.learning.networks import HighActor, HighCritic, MapFeatures, low_networks
 from trainer.learning.noise import OUNoise, ParameterNoise, actor_copies
 from trainer.learning.state import load_state, save_state
 from trainer.learning.td_terms import Batch, configured_smoothing, to_device
 from trainer.learning.update import Update
-from trainer.hierarchy.world_tools import WorldToolbox
+from trainer.runtime.board import HIGH_PREFIX
+from trainer.runtime.env import COLLISION, GOAL, Frame
 
 ANYWHERE = [-1e4, 1e4, -1e4, 1e4]
 """The workspace of a map-aware high level: its subgoals follow the map, not a world's bounds."""
@@ -88,15 +87,11 @@ class HDDPGAgent:
         self.map_spec = MapViewSpec(hc.map_view_size, hc.map_view_cell) if hc.map_view else None
         if self.map_spec is not None:
             workspace = list(ANYWHERE)
-            if lc.her_high_ratio or hc.hindsight_window:
-                raise ConfigError("hierarchy.map_view builds each high state from its goal's map field: "
-                                  "learn.her_high_ratio and hierarchy.hindsight_window, which change a stored "
-                                  f"state's goal, must be 0 (got {lc.her_high_ratio}, {hc.hindsight_window})")
         self.workspace_bounds = list(workspace)
         self.workspace = Workspace(*workspace)
-        if cfg.run.worlds and not (cfg.run.anywhere and n_envs == 1):
+        if cfg.run.worlds and not (cfg.anywhere.enabled and n_envs == 1):
             raise ConfigError(f"run.worlds draws its pairs over a schedule of worlds followed one at a time: it needs "
-                              f"run.anywhere: true and one environment (got {cfg.run.anywhere}, {n_envs})")
+                              f"anywhere.enabled: true and one environment (got {cfg.anywhere.enabled}, {n_envs})")
         self.toolbox = WorldToolbox(cfg, seed)
         self.world_spec: str | None = None
         self.use_world("")
@@ -107,11 +102,11 @@ class HDDPGAgent:
                               "high reward: it needs hierarchy.subgoal_test: line_of_sight and "
                               f"hierarchy.high_reward: extrinsic (got {hc.subgoal_test!r}, {hc.high_reward!r})")
         self.device = device = device_of(cfg.run.device)
-        self.low = ActorCritic(*low_networks(self.obs_spec.low_dim, cfg.task, layer_norm=lc.layer_norm,
+        self.low = ActorCritic(*low_networks(self.obs_spec.low_dim, cfg.task,
                                              twin=lc.low_critic == "twin", device=device), lc.lr_actor, lc.lr_critic)
         high_dim = HIGH_DIM if self.map_spec is None else self.map_spec.dim
         ms = self.map_spec
-        high_actor = HighActor(high_dim, hc.subgoal_radius, workspace, layer_norm=lc.layer_norm,
+        high_actor = HighActor(high_dim, hc.subgoal_radius, workspace,
                                min_distance=hc.min_subgoal_distance, goal_frame=hc.subgoal_frame == "goal",
                                position_features=hc.position_features, hidden=hc.high_hidden, depth=hc.high_depth,
                                features=None if ms is None else MapFeatures(ms))
@@ -126,8 +121,7 @@ class HDDPGAgent:
         self.low_buffer = ReplayBuffer(lc.buffer_size, low_spec(self.obs_spec.low_dim))
         self.high_buffer = HighBuffer(hc.high_buffer_size, high_dim, hc.subgoal_steps)
         self.low_noise = ParameterNoise(nc.param_sigma, nc.param_target, nc.param_alpha, seed=seed)
-        self.high_noise = ParameterNoise(nc.param_sigma, nc.high_param_target or nc.param_target,
-                                         nc.param_alpha, seed=seed + 1)
+        self.high_noise = ParameterNoise(nc.param_sigma, nc.param_target, nc.param_alpha, seed=seed + 1)
         self.low_action_noise = ([OUNoise(2, nc.ou_theta, nc.ou_sigma, seed=seed + 3 + i) for i in range(n_envs)]
                                  if nc.low_action_noise == "ou" else [])
         self.low_copies = actor_copies(self.low.actor, n_envs)
@@ -136,7 +130,6 @@ class HDDPGAgent:
         self.segments = [SegmentState() for _ in range(n_envs)]
         self.counts = [self._no_counts() for _ in range(n_envs)]
         self.links = EpisodeLinks(n_envs)
-        self.high_links = EpisodeLinks(n_envs)
         self.steps_since_adapt = 0
         self.rng = np.random.default_rng(seed)
         self.generator = torch.Generator().manual_seed(seed + 2)
@@ -188,20 +181,16 @@ class HDDPGAgent:
         self.segments[env] = SegmentState()
         self.counts[env] = self._no_counts()
         self.links.drop(env)
-        self.high_links.drop(env)
 
     # ------------------------------------------------------------------ 2-3. acting
     def act(self, env: int, frame: Frame, *, explore: bool = True) -> np.ndarray:
         """(v, w) for this environment; chooses a new subgoal first when one is due."""
         seg = self.segments[env]
         if seg.needs_subgoal:
-            hc = self.cfg.hierarchy
-            if explore and (self.low_buffer.total < hc.random_subgoal_steps
-                            or self.rng.random() < hc.random_subgoal_prob):
-                seg.subgoal = self.random_subgoal(frame.odom.x, frame.odom.y)
-            else:
-                actor = self.high_copies[env] if explore else self.high.actor
-                seg.subgoal = self.propose_subgoal(self.high_obs(frame), frame.odom.x, frame.odom.y, actor=actor)
+            if explore:
+                self.rng.random()  # a retired option's draw, kept: a seed explores as the shipped bundles' runs did
+            actor = self.high_copies[env] if explore else self.high.actor
+            seg.subgoal = self.propose_subgoal(self.high_obs(frame), frame.odom.x, frame.odom.y, actor=actor)
             seg.subgoal = self.subgoal_test.follow(env, frame, seg.subgoal, explore=explore)
             seg.start_state = self.high_obs(frame)
             seg.low_indices, seg.reward, seg.needs_subgoal = [], 0.0, False
@@ -271,42 +260,35 @@ class HDDPGAgent:
     def _store_segment(self, env: int, seg: SegmentState, nxt: Frame, *, collided: bool, goal_reached: bool) -> None:
         """The finished segment as a high-level transition."""
         start, end = seg.start_state, self.high_obs(nxt)
-        r_high = (high_reward(seg.reward, collided=collided, goal_reached=goal_reached, spec=self.task)
-                  + goal_shaping(self.cfg.hierarchy.goal_shaping, state_point(start, HIGH_POSITION),
-                                 state_point(end, HIGH_POSITION), state_point(start, HIGH_GOAL), self.goal_distance))
-        h = self.high_buffer.add_transition(
+        r_high = high_reward(seg.reward, collided=collided, goal_reached=goal_reached, spec=self.task)
+        self.high_buffer.add_transition(
             self.low_buffer, seg.low_indices, state=start, subgoal=seg.subgoal, reward=r_high, next_state=end,
-            done=float(collided or goal_reached), low_part=weighted_low(seg.reward, self.task),
-            collided=float(collided))
-        self.high_links.append(env, h)
+            done=float(collided or goal_reached))
         self.imagination.after_segment(start)
 
     # ------------------------------------------------------------------ 5. an episode ends
     def end_episode(self, env: int) -> None:
-        """Hindsight windows (``hierarchy.hindsight_window``), the episode links hindsight follows,
-        and both sigmas adapted from this environment's perturbed actors (unless
+        """The episode links hindsight follows closed, and both sigmas adapted (unless
         ``noise.adapt_interval`` adapts them every so many steps instead)."""
-        self.hindsight.windows(env)
         self.links.close(env, self.low_buffer)
-        self.high_links.close(env, self.high_buffer)
         if self.cfg.noise.adapt_interval == 0:
-            self._adapt(env)
+            self._adapt()
 
     @torch.no_grad()
-    def _adapt(self, env: int) -> None:
-        """Each sigma moves by the distance between the actor and its perturbed copy, measured
-        on buffer states (``noise.adapt_against``: a fresh probe of the actor, or the copy acted with)."""
-        batch, probe = self.cfg.noise.adapt_batch, self.cfg.noise.adapt_against == "probe"
+    def _adapt(self) -> None:
+        """Each sigma moves by the distance between the actor and a fresh perturbation of it at the
+        current sigma, measured on buffer states (Plappert et al. 2017)."""
+        batch = self.cfg.noise.adapt_batch
         if len(self.low_buffer) and not self.cfg.learn.freeze_low:
             b = to_device(self.low_buffer.tensors(self.low_buffer.sample_indices(batch, self.rng), ("obs", "goal")),
                           self.device)
-            noisy = self.low_noise.probe(self.low.actor, self.low_probe) if probe else self.low_copies[env]
+            noisy = self.low_noise.probe(self.low.actor, self.low_probe)
             self.low_noise.adapt(ParameterNoise.distance(self.low.actor(b["obs"], b["goal"]),
                                                          noisy(b["obs"], b["goal"]), self.scale))
         if len(self.high_buffer):
             s = self.high_buffer.tensors(self.high_buffer.sample_indices(batch, self.rng), ("state",))["state"]
             s = s.to(self.device)
-            noisy = self.high_noise.probe(self.high.actor, self.high_probe) if probe else self.high_copies[env]
+            noisy = self.high_noise.probe(self.high.actor, self.high_probe)
             self.high_noise.adapt(ParameterNoise.distance(self.high.actor(s), noisy(s), self.task.subgoal_radius))
 
     # ------------------------------------------------------------------ 6. learning
@@ -318,10 +300,10 @@ class HDDPGAgent:
             self.steps_since_adapt += new_steps
             if self.steps_since_adapt >= interval:
                 self.steps_since_adapt = 0
-                self._adapt(0)
+                self._adapt()
         n_low, n_high = self.low_schedule.due(new_steps), self.high_schedule.due(new_steps)
         out: dict[str, float] = {}
-        if len(self.low_buffer) >= max(lc.batch_size, lc.warmup) and not lc.freeze_low:
+        if len(self.low_buffer) >= lc.batch_size and not lc.freeze_low:
             for _ in range(n_low):
                 out = self.low_update([self.low_batch()], [self.low_smoothing()])[0]
                 self.updates += 1
@@ -350,13 +332,11 @@ class HDDPGAgent:
         return configured_smoothing(self.cfg, self.low.actor.scale, self.generator)
 
     def high_batch(self) -> Batch:
-        """A sampled high-level batch with corrected subgoals, a share relabelled in hindsight
-        toward a goal reached later (``learn.her_high_ratio``)."""
+        """A sampled high-level batch with corrected subgoals."""
         lc = self.cfg.learn
         pos = self.high_buffer.sample_resident(lc.batch_size, self.low_buffer, self.rng)
         subgoal = self.correction.subgoals(pos)
-        b = self.hindsight.relabel_high(pos, self.high_buffer.tensors(pos, ("state", "reward", "next_state", "done")))
-        b = self.search.add_guide(b)
+        b = self.search.add_guide(self.high_buffer.tensors(pos, ("state", "reward", "next_state", "done")))
         return Batch.high({**b, "subgoal": subgoal}, lc.reward_scale, self.device)
 
     # ------------------------------------------------------------------ bookkeeping

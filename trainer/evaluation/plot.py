@@ -14,7 +14,8 @@ import numpy as np
 from hddpg.errors import HddpgError
 from sim_bridge.animation import distinct
 from sim_bridge.render import draw_maze
-from trainer.runtime.checkpoint import EPISODES, read_episodes
+from trainer.run_files import EPISODES
+from trainer.runtime.checkpoint import read_episodes
 
 if TYPE_CHECKING:
     from hddpg.world import World

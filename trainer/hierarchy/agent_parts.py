@@ -8,8 +8,7 @@ does nothing when its option is off.
   and for the map pretraining;
 - :class:`SubgoalCorrection`: HIRO's off-policy correction of sampled high transitions, cached
   (``correction.*``);
-- :class:`Hindsight`: hindsight relabelling at both levels and hindsight windows
-  (``learn.her_ratio``, ``learn.her_high_ratio``, ``hierarchy.hindsight_window``);
+- :class:`Hindsight`: hindsight relabelling of low transitions (``learn.her_ratio``);
 - :class:`SubgoalSearch`: the critic's best of drawn subgoals as a guide for the high actor
   (``learn.high_action_search``).
 
@@ -26,9 +25,9 @@ import torch
 
 from hddpg.observation import HIGH_GOAL, HIGH_POSITION
 from hddpg.sight import cut_subgoal, shortest_subgoal, unblocked
-from hddpg.task import distance, goal_shaping
+from hddpg.task import distance
 from trainer.hierarchy.correction import off_policy_correction
-from trainer.hierarchy.hindsight import hindsight_windows, relabel, relabel_high
+from trainer.hierarchy.hindsight import relabel
 from trainer.hierarchy.imagined import imagine
 from trainer.learning.td_terms import to_device
 from trainer.runtime.env import Frame
@@ -116,9 +115,9 @@ class Imagination:
 
     def goal(self) -> Point:
         """A goal imagined over the maze: one of its named targets in the share of draws
-        ``run.anywhere_targets`` gives the episodes, else a point drawn over its free space."""
+        ``anywhere.targets`` gives the episodes, else a point drawn over its free space."""
         agent = self.agent
-        target = named_target(agent.world.targets, agent.rng, agent.cfg.run.anywhere_targets)
+        target = named_target(agent.world.targets, agent.rng, agent.cfg.anywhere.targets)
         return target if target is not None else agent.free_points.goal(agent.rng)
 
     def store(self, state: np.ndarray) -> None:
@@ -134,9 +133,7 @@ class Imagination:
             return
         dream = imagine(here, followed[0], goal, agent.goal_distance, agent.task)
         end = agent.high_state(dream.end, goal)
-        reward = dream.reward + goal_shaping(agent.cfg.hierarchy.goal_shaping, here, dream.end, goal,
-                                             agent.goal_distance)
-        agent.high_buffer.add_untried(state=state, subgoal=subgoal, reward=reward, next_state=end,
+        agent.high_buffer.add_untried(state=state, subgoal=subgoal, reward=dream.reward, next_state=end,
                                       terminal=dream.goal_reached)
 
 
@@ -174,8 +171,7 @@ class SubgoalCorrection:
 
 class Hindsight:
     """Hindsight relabelling of sampled low transitions toward subgoals reached later
-    (``learn.her_ratio``) and of high ones toward goals reached later (``learn.her_high_ratio``),
-    and hindsight windows stored at an episode's end (``hierarchy.hindsight_window``)."""
+    (``learn.her_ratio``)."""
 
     def __init__(self, agent: Any) -> None:
         self.agent = agent
@@ -187,26 +183,6 @@ class Hindsight:
             return batch
         return relabel(agent.low_buffer, positions, batch, agent.rng, ratio=ratio, horizon=agent.task.subgoal_steps,
                        task=agent.task, spec=agent.obs_spec)
-
-    def relabel_high(self, positions: np.ndarray, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        """A high batch sampled at ``positions``, a share relabelled."""
-        agent, ratio = self.agent, self.agent.cfg.learn.her_high_ratio
-        if ratio <= 0:
-            return batch
-        hc = agent.cfg.hierarchy
-        return relabel_high(agent.high_buffer, positions, batch, agent.rng, ratio=ratio, task=agent.task,
-                            mode=hc.high_reward, low=agent.low_buffer, shaping=hc.goal_shaping,
-                            measure=agent.goal_distance)
-
-    def windows(self, env: int) -> None:
-        """The hindsight windows of environment ``env``'s finished episode, as high transitions."""
-        agent, hc = self.agent, self.agent.cfg.hierarchy
-        if not hc.hindsight_window:
-            return
-        for t in hindsight_windows(agent.low_buffer, agent.links.running[env], window=hc.hindsight_window,
-                                   stride=hc.hindsight_stride, task=agent.task, spec=agent.obs_spec,
-                                   mode=hc.high_reward, shaping=hc.goal_shaping, measure=agent.goal_distance):
-            agent.high_buffer.add_transition(agent.low_buffer, t.low_indices, **t.fields)
 
 
 class SubgoalSearch:

@@ -18,8 +18,7 @@ import torch
 from hddpg.errors import HddpgError
 from trainer.learning.state import StateError
 
-CHECKPOINT = "checkpoint.pt"
-EPISODES = "episodes.jsonl"
+"""A bundle's networks for fine-tuning (``hddpg export --warm-start``; the server never reads it)."""
 
 
 class CheckpointError(HddpgError):
@@ -44,6 +43,14 @@ def load_checkpoint(path: Path) -> dict[str, Any]:
         return torch.load(path, map_location="cpu", weights_only=False)
     except Exception as err:  # torch raises pickle, zip and runtime errors
         raise CheckpointError(f"{path}: not a readable checkpoint ({err})") from err
+
+
+def networks_only(state: dict[str, Any], networks: tuple[str, ...]) -> dict[str, Any]:
+    """A checkpoint cut to what a fine-tuning run starts from: the config and the agent's networks
+    with their targets; optimisers, buffers, noise and counters start new."""
+    kept = ("actor", "critic", "actor_target", "critic_target")
+    return {"config": state["config"],
+            "agent": {name: {k: state["agent"][name][k] for k in kept} for name in networks}}
 
 
 def restore(agent: Any, state: dict[str, Any], path: Path) -> None:

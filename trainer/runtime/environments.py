@@ -18,7 +18,7 @@ def make_env(cfg: TrainConfig, link: Any, *, jitter: tuple[float, float], max_st
              draw: MazeDraw | WorldDraw | None = None) -> MazeNavEnv:
     """The flat-task environment of a link, with the run's scenario (or goal) and limits;
     ``max_steps`` None leaves the episode length to the scenario; ``draw`` a start and goal
-    draw shared with other environments (default: the config's own, ``run.anywhere``)."""
+    draw shared with other environments (default: the config's own, ``anywhere:``)."""
     goal = {"goal": list(cfg.run.goal)} if cfg.run.goal else None
     return MazeNavEnv(link, scenario=cfg.run.scenario, max_steps=max_steps, spec=cfg.obs.spec(),
                       task=cfg.task_spec(), start_jitter_xy=jitter[0], start_jitter_yaw=jitter[1], options=goal,

@@ -30,7 +30,8 @@ from trainer.evaluation.periodic_eval import PeriodicEvaluation
 from trainer.learning.compute import thread_count
 from trainer.runtime.board import TrainingBoard
 from trainer.runtime.bridges import BridgeLost, Bridges
-from trainer.runtime.checkpoint import CHECKPOINT, EPISODES, EpisodeLog, load_checkpoint, restore, save_atomic
+from trainer.run_files import CHECKPOINT, EPISODES
+from trainer.runtime.checkpoint import EpisodeLog, load_checkpoint, restore, save_atomic
 from trainer.runtime.collect import Collector, Episode, Tick
 from trainer.runtime.env import COLLISION, GOAL, TIMEOUT, Frame, MazeNavEnv
 from trainer.runtime.environments import make_env, make_envs
@@ -73,7 +74,7 @@ class Progress:
     learn_from_step: int = -1
     learn_from_wall: float = 0.0
     curriculum: dict[str, Any] | None = None
-    """The curriculum's state (``run.anywhere_grow``)."""
+    """The curriculum's state (``anywhere.grow``)."""
     map_pretrained: bool = False
     """Whether ``hierarchy.map_pretrain`` has run to its end."""
     evaluated_at: int = 0
@@ -83,11 +84,11 @@ class Progress:
 
 
 def make_curriculum(cfg: TrainConfig) -> Curriculum | None:
-    """The curriculum ``run.anywhere_grow`` asks for (None: no growing bound)."""
+    """The curriculum ``anywhere.grow`` asks for (None: no growing bound)."""
     draw = anywhere_draw(cfg)
-    if draw is None or not cfg.run.anywhere_grow or not draw.bound:
+    if draw is None or not cfg.anywhere.grow or not draw.bound:
         return None
-    return Curriculum(draw, threshold=cfg.run.anywhere_grow, window=cfg.run.anywhere_window)
+    return Curriculum(draw, threshold=cfg.anywhere.grow, window=cfg.anywhere.window)
 
 
 def train_trial(cfg: TrainConfig, out: Path, trial: int, *, resume: bool, connect: list[str],

@@ -1,6 +1,6 @@
-"""Starting a run's networks from earlier work instead of from scratch: a checkpoint's networks
-(``run.init_from``, optionally the low level only, ``run.init_levels``) or a bundle's low actor
-(``run.init_low_bundle``)."""
+"""Starting a run's networks from earlier work instead of from scratch: a checkpoint's networks, or
+those a bundle exported with ``--warm-start`` carries (``run.init_from``, optionally the low level
+only, ``run.init_levels``), or a bundle's low actor (``run.init_low_bundle``)."""
 
 from __future__ import annotations
 
@@ -11,13 +11,20 @@ from export.torch_from_onnx import onnx_weights
 from hddpg.errors import HddpgError
 from hddpg.manifest import Manifest
 from trainer.learning.state import StateError, load_state
+from trainer.run_files import WARM_START
 from trainer.runtime.checkpoint import CheckpointError, load_checkpoint
 
 
 def warm_start(agent: Any, path: Path, levels: str = "all") -> None:
     """Start ``agent``'s networks, their targets and optimisers from the checkpoint at ``path``
     (``run.init_from``): same algorithm, same network shapes; buffers, noise and counters stay new.
-    ``levels="low"`` (``run.init_levels``) takes a hierarchy's low level only."""
+    ``levels="low"`` (``run.init_levels``) takes a hierarchy's low level only. ``path`` may be a
+    bundle folder exported with ``--warm-start``."""
+    if path.is_dir():
+        if not (path / WARM_START).is_file():
+            raise CheckpointError(f"run.init_from {path}: a folder without {WARM_START} (a bundle carries its "
+                                  f"networks only when exported with 'hddpg export --warm-start')")
+        path = path / WARM_START
     state = load_checkpoint(path)
     algo = state.get("config", {}).get("run", {}).get("algo")
     if algo != agent.name:

@@ -1,7 +1,7 @@
-"""Episodes anywhere in the maze (``run.anywhere``, HIRO's AntMaze protocol): each episode
+"""Episodes anywhere in the maze (``anywhere.enabled``, HIRO's AntMaze protocol): each episode
 starts at the centre of a random free cell with a random yaw and drives to the centre of another
 random free cell, optionally within a number of cells along the maze's shortest path (a
-curriculum's stage). With a fixed ``target`` (``run.anywhere_to_target``) only the start is
+curriculum's stage). With a fixed ``target`` (``anywhere.to_target``) only the start is
 drawn, within the bound of the target: a reverse curriculum (Florensa et al. 2017) whose last
 stage holds the maze's start. Drawn from the episode's seed, so a seeded run or evaluation sees the same
 pairs again. The sim's reset takes the pair as ``start`` and ``goal``. A tour
@@ -30,19 +30,16 @@ class MazeDraw:
     """What a curriculum grows the bound by: one cell move."""
 
     def __init__(self, maze: Maze, *, max_cells: int = 0, steps_per_move: int = 0, max_steps: int = 0,
-                 target: tuple[float, float] | None = None, frontier: float = 0.0,
-                 named: float = 0.0) -> None:
+                 target: tuple[float, float] | None = None, named: float = 0.0) -> None:
         """``max_cells``: goals at most this many cell moves from the start cell (0: anywhere);
         ``steps_per_move``: each episode may take this many steps per cell move of its pair, plus
         one move's worth, at most ``max_steps`` (0: the run's episode length); ``target``: every
         episode's goal, the start drawn within ``max_cells`` moves of it (None: goals drawn too);
-        ``frontier``: the share of draws among the farthest of those cells (:meth:`frontier_of`);
         ``named``: with goals drawn, the share of episodes whose goal is one of the maze's named
         targets, the start drawn within ``max_cells`` moves of it."""
         self.maze = maze
         self.target = target
         self.max_cells = max_cells
-        self.frontier = frontier
         self.named = named
         self.steps_per_move = steps_per_move
         self.max_steps = max_steps
@@ -70,17 +67,9 @@ class MazeDraw:
         d = self.moves(cell)
         return [c for c in self.cells if d[c] > 0 and (self.max_cells == 0 or d[c] <= self.max_cells)]
 
-    def frontier_of(self, cell: tuple[int, int], cells: list[tuple[int, int]]) -> list[tuple[int, int]]:
-        """Those of ``cells`` (drawn from ``cell``) at most one move short of the farthest."""
-        d = self.moves(cell)
-        top = max(int(d[c]) for c in cells)
-        return [c for c in cells if d[c] >= top - 1]
-
     def _pick(self, rng: np.random.Generator, cell: tuple[int, int]) -> tuple[int, int]:
-        """A cell within the bound of ``cell``: at the frontier with probability ``frontier``."""
+        """A cell within the bound of ``cell``."""
         cells = self.goals_from(cell)
-        if self.frontier and rng.random() < self.frontier:
-            cells = self.frontier_of(cell, cells)
         return cells[int(rng.integers(len(cells)))]
 
     def span(self) -> int:
@@ -123,7 +112,7 @@ class MazeDraw:
 def named_target(targets: dict[str, tuple[float, float]], rng: np.random.Generator,
                  share: float) -> tuple[float, float] | None:
     """With probability ``share``, one of a world's named ``targets`` drawn uniformly
-    (``run.anywhere_targets``); else None. Draws nothing from ``rng`` when ``share`` is 0."""
+    (``anywhere.targets``); else None. Draws nothing from ``rng`` when ``share`` is 0."""
     if not share or not targets or rng.random() >= share:
         return None
     names = sorted(targets)
