@@ -13,6 +13,10 @@ part does (each subpackage imports only those after it, and :mod:`trainer.config
 - :mod:`trainer.worlds`: the training's worlds, start/goal draws, curriculum, geodesic;
 - :mod:`trainer.learning`: the one off-policy update, networks, buffers, noise, agent state.
 
+Beside them, light modules every part may read: :mod:`trainer.config` (the training config),
+:mod:`trainer.config_upgrade` (configs and checkpoints of earlier versions), :mod:`trainer.recipe`
+(``hddpg train --recipe``) and :mod:`trainer.run_files` (the names of a trial's files).
+
 The trainer never steps the simulator itself: it talks to ``hddpg sim`` over Zenoh (of
 :mod:`sim_bridge` it uses only the process launcher, the mazes and their drawings, and the
 realism configuration).
