@@ -34,7 +34,6 @@ import numpy as np
 from hddpg.errors import ConfigError, HddpgError
 from hddpg.zenoh_link import add_zenoh_arguments
 from trainer.config import TrainConfig
-from trainer.evaluation.served_policy import Served, bundle_server
 
 CLASSICAL = "classical"
 
@@ -58,6 +57,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def served(name: str) -> Any:
     """The served policy ``--bundle`` names: the classical reference or a bundle (checked here)."""
     from trainer.evaluation.evaluate import bundle_config
+    from trainer.evaluation.served_policy import Served, bundle_server
 
     if name == CLASSICAL:
         from benches.classical import launch

@@ -19,6 +19,9 @@ PACKAGES = ("hddpg", "sim_bridge", "trainer", "export", "policy_server", "deploy
 HEAVY = {
     "torch": "training only: the robot computer has no torch",
     "mujoco": "the simulator's engine: the trainer and the server run without it",
+    "gymnasium": "the training environment's base: a serving install has none",
+    "skfmm": "the training's geodesic fields only (the train extra)",
+    "PIL": "pictures and PNG maps only (the sim and train extras)",
     "onnx": "export and bundle-to-torch only",
     "onnxruntime": "serving and evaluation of bundles only",
     "matplotlib": "pictures only",
