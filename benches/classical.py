@@ -38,10 +38,13 @@ from typing import Callable
 
 import numpy as np
 
+from hddpg import config as cfgmod
 from hddpg.child import ChildCommand, ChildStartError
+from hddpg.errors import ConfigError, HddpgError
 from hddpg.messages import Odom
 from hddpg.observation import Beams, ObservationSpec
 from hddpg.task import TaskSpec, Workspace, distance, wrap_angle
+from policy_server.cli import add_serving_arguments, serve
 from policy_server.config import ServeConfig
 from policy_server.controller import NavigationController
 from policy_server.map_digest import MapDigest
@@ -191,8 +194,6 @@ class ClassicalController(NavigationController):
 def reference_config(overrides: list[str] | None = None, files: list[str] | None = None) -> ServeConfig:
     """The serve config of the reference: the server's defaults with the free space inflated by
     :data:`INFLATION` (``map.clearance``), then ``files`` and ``overrides``."""
-    from hddpg import config as cfgmod
-
     return cfgmod.load(ServeConfig, list(files or []), [f"map.clearance={INFLATION:.4f}", *(overrides or [])])
 
 
@@ -211,16 +212,13 @@ class ClassicalProcess(ChildCommand):
 
 
 def launch(namespace: str, endpoints: list[str], extra: tuple[str, ...], log: Path) -> ClassicalProcess:
-    """The reference's server for a served evaluation (:data:`trainer.served_policy.Launcher`)."""
+    """The reference's server for a served evaluation (:data:`trainer.evaluation.served_policy.Launcher`)."""
     return ClassicalProcess(namespace=namespace, connect=endpoints, extra_args=extra, log_path=log)
 
 
 def main(argv: list[str] | None = None) -> int:
     """Serve the reference on a feed, with the flags of ``hddpg serve`` but the bundle's."""
     import logging
-
-    from hddpg.errors import ConfigError, HddpgError
-    from policy_server.cli import add_serving_arguments, serve
 
     parser = argparse.ArgumentParser(prog="python -m benches.classical", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -31,8 +31,9 @@ from typing import Any
 
 import numpy as np
 
-from hddpg.errors import ConfigError
+from hddpg.errors import ConfigError, HddpgError
 from hddpg.zenoh_link import add_zenoh_arguments
+from trainer.config import TrainConfig
 
 CLASSICAL = "classical"
 
@@ -55,9 +56,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def served(name: str) -> Any:
     """The served policy ``--bundle`` names: the classical reference or a bundle (checked here)."""
-    from trainer.config import TrainConfig
-    from trainer.evaluate import bundle_config
-    from trainer.served_policy import Served, bundle_server
+    from trainer.evaluation.evaluate import bundle_config
+    from trainer.evaluation.served_policy import Served, bundle_server
 
     if name == CLASSICAL:
         from benches.classical import launch
@@ -69,7 +69,7 @@ def served(name: str) -> Any:
 def free_box(world: Any, roomy: bool) -> list[float]:
     """``[x_min, x_max, y_min, y_max]`` of the cells where the robot fits in ``world`` (with its
     margin, where pairs are drawn, when ``roomy``)."""
-    from trainer.world_source import free_space_of
+    from trainer.worlds.world_source import free_space_of
 
     space = free_space_of(world)
     rows, cols = np.nonzero(space.roomy if roomy else space.passable)
@@ -93,8 +93,7 @@ def workspace_override(bundle: Path, world: Any) -> list[str]:
 
 def check_worlds(worlds: list[str]) -> None:
     """Every world loads (a ConfigError naming the one that does not)."""
-    from hddpg.errors import HddpgError
-    from trainer.world_source import named_world
+    from trainer.worlds.world_source import named_world
 
     for w in worlds:
         try:
@@ -107,9 +106,9 @@ def run(args: argparse.Namespace) -> int:
     """Run ``hddpg bench worlds``."""
     from tqdm import tqdm
 
-    from trainer.evaluate import evaluate
-    from trainer.nav_metrics import emit_with_table
-    from trainer.world_source import named_world
+    from trainer.evaluation.evaluate import evaluate
+    from trainer.evaluation.nav_metrics import emit_with_table
+    from trainer.worlds.world_source import named_world
 
     if args.pairs < 1:
         raise ConfigError(f"--pairs must be a positive number of start/goal pairs, got {args.pairs}")

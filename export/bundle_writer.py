@@ -37,9 +37,10 @@ from hddpg.observation import ObservationSpec
 from hddpg.task import TaskSpec, Workspace
 from policy_server import signing
 from policy_server.bundle import seal, sha256_of, sign
-from trainer.checkpoint import WARM_START, load_checkpoint, networks_only, save_atomic
 from trainer.config_upgrade import upgrade
-from trainer.periodic_eval import BEST
+from trainer.evaluation.evaluate import load_agent
+from trainer.run_files import BEST, WARM_START
+from trainer.runtime.checkpoint import load_checkpoint, networks_only, save_atomic
 
 OPSET = 17
 SAMPLE_SCALE = 5.0
@@ -101,7 +102,7 @@ def _compare(path: Path, model: torch.nn.Module, feeds: dict[str, np.ndarray]) -
     Two float32 implementations of one network sum in different orders; how far apart that puts
     them grows with the magnitudes inside the network, so an export is judged against torch's own
     rounding as well as against a fixed tolerance (:func:`export_bundle`). A policy that chooses
-    between proposals (D4PG's, :class:`trainer.d4pg.ChosenAction`) may choose the other one where
+    between proposals (D4PG's, :class:`trainer.algos.d4pg.ChosenAction`) may choose the other one where
     their values tie to float rounding (within ``TIE`` of their size); there either proposal is
     the policy's action, and the nearer one is compared.
     """
@@ -166,8 +167,6 @@ def export_bundle(checkpoint: Path, out: Path, *, samples: int = 10_000, seed: i
     ``warm_start`` the bundle also carries its networks for ``hddpg train --init-from``."""
     import onnx
     import onnxruntime
-
-    from trainer.evaluate import load_agent
 
     state = load_checkpoint(checkpoint)
     agent, cfg = load_agent(checkpoint, 1)

@@ -33,9 +33,12 @@ import signal
 import threading
 from typing import Any
 
+from hddpg import config as cfgmod
 from hddpg.cli import parse_point
 from hddpg.errors import ConfigError
-from hddpg.zenoh_link import add_zenoh_arguments
+from hddpg.zenoh_link import add_zenoh_arguments, config_from_args, open_session
+from policy_server.config import ServeConfig
+from policy_server.feeds import make_feed
 
 log = logging.getLogger("policy_server")
 
@@ -88,9 +91,6 @@ def run(args: argparse.Namespace) -> int:
 
 def serve_config(args: argparse.Namespace) -> Any:
     """The :class:`policy_server.config.ServeConfig` of ``--config``, ``--set`` and ``--localize``."""
-    from hddpg import config as cfgmod
-    from policy_server.config import ServeConfig
-
     serve_cfg = cfgmod.load(ServeConfig, args.config, args.set)
     if args.localize:
         serve_cfg.localize.mode = args.localize
@@ -103,8 +103,6 @@ def serve(controller: Any, args: argparse.Namespace, ready: dict[str, Any]) -> i
     SIGTERM; with ``args.json`` a JSON ready line (``ready`` added to it) and the final status."""
     import json
 
-    from hddpg.zenoh_link import config_from_args, open_session
-    from policy_server.feeds import make_feed
     from policy_server.server import PolicyServer
 
     serve_cfg = controller.config

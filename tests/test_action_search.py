@@ -8,12 +8,13 @@ import torch
 
 from hddpg.observation import HIGH_POSITION
 from sim_bridge.maze import load_maze
-from trainer.actor_critic import ActorCritic
+from trainer.learning.actor_critic import ActorCritic
 from trainer.config import TrainConfig
-from trainer.fused_update import FusedUpdate
-from trainer.hddpg import HDDPGAgent
-from trainer.networks import HighActor, HighCritic
-from trainer.update import Batch, Hyper, td_update
+from trainer.learning.fused_update import FusedUpdate
+from trainer.algos.hddpg import HDDPGAgent
+from trainer.learning.networks import HighActor, HighCritic
+from trainer.learning.td_terms import Batch, Hyper
+from trainer.learning.update import td_update
 
 MAZE = load_maze("paper")
 GUIDED = Hyper(gamma=0.99, tau=0.005, max_grad_norm=1.0, preact_penalty=0.01, guide_weight=100.0)
@@ -39,7 +40,7 @@ def test_the_search_keeps_the_critics_best_candidate_on_the_ring():
     target = torch.tensor([0.3, -0.2])
     agent.high.critic.values = lambda s, a: -(a - target).pow(2).sum(-1)   # prefers one point
     states = torch.tensor([[0.0, 0.0, 4.5, 4.5]] * 64)
-    best = agent.searched_subgoals(states, 16)
+    best = agent.search.best(states, 16)
     reach = (best - states[:, HIGH_POSITION]).norm(dim=-1)
     with torch.no_grad():
         own = agent.high.actor(states)

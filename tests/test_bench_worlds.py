@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from hddpg.messages import Odom
-from trainer.nav_metrics import navigation, per_world, spl, table
+from trainer.evaluation.nav_metrics import navigation, per_world, spl, table
 
 REPO = Path(__file__).resolve().parent.parent
 MAZE_BUNDLE = REPO / "models" / "hddpg_maze"
@@ -79,7 +79,7 @@ def test_the_classical_reference_reaches_its_goals_through_the_real_sim():
     """Served like a bundle: 'hddpg sim' on a generated hall and the reference's server, each in a
     process of its own over Zenoh on loopback, the goal sent on goal_pose."""
     from benches.worlds import served
-    from trainer.evaluate import evaluate
+    from trainer.evaluation.evaluate import evaluate
 
     result = evaluate(served=served("classical"), pairs=3, seed=1, world=SMALL_WORLD, max_steps=600, quiet=True)
     assert result["policy"] == "classical" and result["pairs"] == 3

@@ -151,8 +151,10 @@ def test_a_warm_start_bundle_starts_a_fine_tuning_run_and_a_plain_one_is_refused
     import torch
 
     from hddpg.config import load
-    from trainer.agent import make_agent
-    from trainer.checkpoint import WARM_START, CheckpointError, load_checkpoint, warm_start
+    from trainer.algos.agent import make_agent
+    from trainer.run_files import WARM_START
+    from trainer.runtime.checkpoint import CheckpointError, load_checkpoint
+    from trainer.training.warm_start import warm_start
     from trainer.config import TrainConfig, config_file
     from policy_server.bundle import Bundle
 

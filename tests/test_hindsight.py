@@ -9,8 +9,8 @@ import torch
 
 from hddpg.observation import ObservationSpec
 from hddpg.task import TaskSpec, progress_reward
-from trainer.buffers import LOW_FIELDS, ReplayBuffer, low_spec
-from trainer.hindsight import EpisodeLinks, relabel
+from trainer.learning.buffers import LOW_FIELDS, ReplayBuffer, low_spec
+from trainer.hierarchy.hindsight import EpisodeLinks, relabel
 
 SPEC = ObservationSpec()
 TASK = TaskSpec()

@@ -11,12 +11,12 @@ from hddpg.observation import HIGH_GOAL, HIGH_POSITION, Beams, ObservationSpec
 from hddpg.task import TaskSpec
 from sim_bridge.maze import load_maze
 from trainer.config import TrainConfig
-from trainer.env import Frame
-from trainer.geodesic import goal_distance
-from trainer.hddpg import HDDPGAgent
-from trainer.imagined import CONTROL_PERIOD, FreePoints, imagine, straight_way
-from trainer.line_of_sight import LineOfSight
-from trainer.world_source import training_world
+from trainer.runtime.env import Frame
+from trainer.worlds.geodesic import goal_distance
+from trainer.algos.hddpg import HDDPGAgent
+from trainer.hierarchy.imagined import CONTROL_PERIOD, FreePoints, imagine, straight_way
+from trainer.hierarchy.line_of_sight import LineOfSight
+from trainer.worlds.world_source import training_world
 
 MAZE = load_maze("paper")
 SPEC = TaskSpec()
@@ -86,7 +86,7 @@ def test_each_segment_brings_its_imagined_subgoals_from_its_start(monkeypatch):
         else:
             assert np.allclose(h["next_state"][i, HIGH_POSITION], subgoal, atol=1e-6)
             assert h["reward"][i] == pytest.approx(imagine(here, subgoal, goal, GEODESIC, SPEC).reward, rel=1e-5)
-    assert agent.corrected_subgoals(np.arange(1, n)).numpy() == pytest.approx(h["subgoal"][1:n])
+    assert agent.correction.subgoals(np.arange(1, n)).numpy() == pytest.approx(h["subgoal"][1:n])
 
 
 def test_free_points_cover_the_maze_clear_of_its_walls():

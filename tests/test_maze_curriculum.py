@@ -14,10 +14,10 @@ import numpy as np
 from hddpg.task import euclidean
 from sim_bridge.maze import load_maze
 from test_maze import SMALL
-from trainer.checkpoint import read_episodes
-from trainer.curriculum import Curriculum
-from trainer.episode_draw import MazeDraw
-from trainer.geodesic import MazeGeodesic
+from trainer.runtime.checkpoint import read_episodes
+from trainer.worlds.curriculum import Curriculum
+from trainer.worlds.episode_draw import MazeDraw
+from trainer.worlds.geodesic import MazeGeodesic
 
 
 def test_the_geodesic_distance_follows_the_maze_not_the_straight_line():
@@ -149,7 +149,7 @@ def test_a_reverse_curriculum_without_draws_over_the_maze_is_refused(tmp_path: P
 
 def test_a_periodic_evaluation_draws_uniformly_whatever_the_training_draws():
     from trainer.config import TrainConfig
-    from trainer.periodic_eval import evaluation_config
+    from trainer.evaluation.periodic_eval import evaluation_config
 
     cfg = TrainConfig()
     cfg.anywhere.enabled, cfg.anywhere.max_cells, cfg.anywhere.targets = True, 3, 0.5
@@ -160,7 +160,7 @@ def test_a_periodic_evaluation_draws_uniformly_whatever_the_training_draws():
 
 def test_a_share_of_the_pairs_drives_to_the_mazes_named_targets():
     from trainer.config import TrainConfig
-    from trainer.periodic_eval import evaluation_config
+    from trainer.evaluation.periodic_eval import evaluation_config
 
     maze = load_maze("paper")
     targets = {tuple(v) for v in maze.targets.values()}

@@ -9,7 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from trainer.checkpoint import load_checkpoint
+from trainer.runtime.checkpoint import load_checkpoint
 
 
 def _train(out: Path, *extra: str) -> subprocess.CompletedProcess:
@@ -27,7 +27,7 @@ def test_the_best_periodic_evaluation_is_kept_beside_the_last_checkpoint(tmp_pat
     evaluations = [json.loads(line) for line in (trial / "evaluations.jsonl").read_text().splitlines()]
     assert [e["episode"] for e in evaluations] == [2, 4]
     assert all(e["episodes"] == 2 and e["task"] == "scenario 1" for e in evaluations)
-    # Every row carries the navigation metrics, overall and per world (trainer/nav_metrics.py).
+    # Every row carries the navigation metrics, overall and per world (trainer/evaluation/nav_metrics.py).
     assert all(0.0 <= e["spl"] <= 1.0 and list(e["worlds"]) == ["paper"] for e in evaluations)
     assert all(e["worlds"]["paper"]["episodes"] == 2 and "time_to_goal_s" in e for e in evaluations)
     best = json.loads((trial / "best.json").read_text())
@@ -44,7 +44,7 @@ def test_the_best_periodic_evaluation_is_kept_beside_the_last_checkpoint(tmp_pat
 
 
 def test_a_collision_ranks_an_evaluation_below_an_equally_successful_one():
-    from trainer.periodic_eval import rank
+    from trainer.evaluation.periodic_eval import rank
 
     clean = {"eval_sr": 0.8, "collisions": 0, "as": -900.0}
     touched = {"eval_sr": 0.8, "collisions": 1, "as": -100.0}

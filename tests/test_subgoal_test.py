@@ -13,9 +13,9 @@ from hddpg.sight import clear_subgoal
 from hddpg.task import distance
 from sim_bridge.maze import load_maze
 from trainer.config import TrainConfig
-from trainer.env import Frame
-from trainer.hddpg import HDDPGAgent
-from trainer.line_of_sight import LineOfSight
+from trainer.runtime.env import Frame
+from trainer.algos.hddpg import HDDPGAgent
+from trainer.hierarchy.line_of_sight import LineOfSight
 
 MAZE = load_maze("paper")
 SIGHT = LineOfSight(MAZE, clearance=0.25)
@@ -122,7 +122,7 @@ def test_blocked_proposals_keep_their_subgoal_through_the_correction_and_are_sam
     assert seg_len.tolist() == [0, 100, 0]
     positions = agent.high_buffer.sample_resident(64, agent.low_buffer, np.random.default_rng(0))
     assert set(positions.tolist()) == {0, 1, 2}
-    corrected = agent.corrected_subgoals(np.array([0, 1, 2])).numpy()
+    corrected = agent.correction.subgoals(np.array([0, 1, 2])).numpy()
     assert agent.relabelled == 1                                 # only the followed segment
     assert np.allclose(corrected[[0, 2]], [2.2, 0.5])
 

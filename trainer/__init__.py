@@ -1,23 +1,21 @@
-"""HDDPG, DDPG, D4PG and TD3 learning from the Zenoh-published simulator.
+"""HDDPG, DDPG, D4PG and TD3 learning from the Zenoh-published simulator, laid out by what each
+part does (each subpackage imports only those after it, and :mod:`trainer.config`):
 
-- :mod:`trainer.agent`: the agent contract (a Protocol) and :func:`trainer.agent.make_agent`.
-- :mod:`trainer.ddpg`, :mod:`trainer.d4pg`, :mod:`trainer.td3`, :mod:`trainer.hddpg`: one
-  algorithm per module; :mod:`trainer.flat_agent` is what the flat ones share.
-- Shared machinery: :mod:`trainer.update` (the one off-policy update) and
-  :mod:`trainer.fused_update` (it compiled), :mod:`trainer.actor_critic`, :mod:`trainer.networks`,
-  :mod:`trainer.buffers`, :mod:`trainer.noise`, :mod:`trainer.acting`, :mod:`trainer.state`
-  (saving an agent's state), :mod:`trainer.compute` (device, threads, update path).
-- HDDPG's mechanisms: :mod:`trainer.correction` (HIRO's off-policy correction) and
-  :mod:`trainer.hindsight` (hindsight relabelling and windows).
-- The task and its bridges: :mod:`trainer.env` (the maze as a Gymnasium environment over
-  Zenoh), :mod:`trainer.gym_envs` (its Gymnasium registration), :mod:`trainer.bridges` and
-  :mod:`trainer.discovery` (which sim bridges a run uses), :mod:`trainer.randomization`
-  (domain randomisation).
-- Running: :mod:`trainer.collect` (the collection tick training and evaluation share),
-  :mod:`trainer.runner` (the training loop), :mod:`trainer.checkpoint`, :mod:`trainer.evaluate`,
-  :mod:`trainer.served_policy` (a bundle evaluated as it ships), :mod:`trainer.board`
-  (TensorBoard) and :mod:`trainer.plot`; ``*_cli`` modules are the ``hddpg`` subcommands,
-  ``*bench`` modules the ``hddpg bench`` entries.
+- :mod:`trainer.cli`: the ``hddpg train``, ``evaluate`` and ``plot`` subcommands;
+- :mod:`trainer.training`: the training loop, the high level's map pretraining, warm starts;
+- :mod:`trainer.evaluation`: the episode loop and metrics, checkpoint and bundle evaluation,
+  periodic evaluation, tours, learning curves;
+- :mod:`trainer.algos`: the agent contract and the algorithms (DDPG, TD3, D4PG, HDDPG);
+- :mod:`trainer.hierarchy`: HDDPG's mechanisms (correction, hindsight, imagined subgoals, the
+  subgoal test, what a world gives the high level);
+- :mod:`trainer.runtime`: the sim bridges, the environment over Zenoh, the collection tick,
+  checkpoints, interruption, domain randomisation, TensorBoard;
+- :mod:`trainer.worlds`: the training's worlds, start/goal draws, curriculum, geodesic;
+- :mod:`trainer.learning`: the one off-policy update, networks, buffers, noise, agent state.
+
+Beside them, light modules every part may read: :mod:`trainer.config` (the training config),
+:mod:`trainer.config_upgrade` (configs and checkpoints of earlier versions), :mod:`trainer.recipe`
+(``hddpg train --recipe``) and :mod:`trainer.run_files` (the names of a trial's files).
 
 The trainer never steps the simulator itself: it talks to ``hddpg sim`` over Zenoh (of
 :mod:`sim_bridge` it uses only the process launcher, the mazes and their drawings, and the

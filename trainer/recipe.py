@@ -19,9 +19,8 @@ import yaml
 
 from hddpg import config as cfgmod
 from hddpg.errors import ConfigError
-from trainer.checkpoint import CHECKPOINT
 from trainer.config import TrainConfig
-from trainer.periodic_eval import BEST
+from trainer.run_files import BEST, CHECKPOINT
 
 RECIPE_DIR = Path(__file__).parent / "recipes"
 RULES = {"best": BEST, "last": CHECKPOINT}
