@@ -47,6 +47,7 @@ from policy_server.flat_score import FlatScore
 from policy_server.goal_check import check_goal
 from policy_server.local_controller import LocalController
 from policy_server.localizer import MapLocalizer
+from policy_server.low_frame import LowFrame
 from policy_server.map_digest import MapDigest, MapRefused, digest
 from policy_server.map_fit import MapAgreement
 from policy_server.map_guide import geodesic_left, map_subgoal
@@ -96,7 +97,7 @@ class NavigationController:
                                                     max_gap=c.odom_max_gap, confirm=c.odom_confirm))
         self.safety = SafetyLayer(c, self.task, served_guard(bundle, c.guard))
         self.planner = SubgoalPlanner(bundle, self.workspace, trained_snap(bundle))
-        self.local = LocalController(bundle)
+        self.local = LocalController(bundle, LowFrame(c.low_frame_span))
         self.clock = ControlClock(c.control_period)
         self.recovery = RecoverySupervisor(c, self.task, self.planner, self.safety.monitor, self.arrival_radius,
                                            self._map_subgoal)

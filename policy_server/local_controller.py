@@ -2,7 +2,9 @@
 
 It builds the low-level observation with the trainer's own builder
 (:func:`hddpg.observation.low_observation`) and remembers the last command as the next
-observation's previous action. Its output is the policy's wish; the safety layer decides what is
+observation's previous action. The subgoal and the goal are given in the low level's frame
+(:mod:`policy_server.low_frame`: the map's, or one placed on the robot on a map far from its
+origin). Its output is the policy's wish; the safety layer decides what is
 sent.
 """
 
@@ -13,6 +15,7 @@ import numpy as np
 from hddpg.messages import Odom
 from hddpg.observation import Beams, low_observation
 from policy_server.bundle import Bundle
+from policy_server.low_frame import LowFrame
 
 Point = tuple[float, float]
 
@@ -20,8 +23,9 @@ Point = tuple[float, float]
 class LocalController:
     """The low level of one bundle."""
 
-    def __init__(self, bundle: Bundle) -> None:
+    def __init__(self, bundle: Bundle, frame: LowFrame) -> None:
         self.bundle = bundle
+        self.frame = frame
         self.spec = bundle.obs_spec
         self.prev_action = (0.0, 0.0)
         self.nan_actions = 0
@@ -32,6 +36,7 @@ class LocalController:
 
     def command(self, beams: Beams, pose: Odom, target: Point, goal: Point) -> tuple[float, float]:
         """The low level's (v, w) toward ``target`` (0, 0 when the model gives NaN, counted)."""
+        pose, target, goal = self.frame.view(pose, target, goal)
         obs = low_observation(beams, self.prev_action, pose, target, goal, self.spec)
         action = self.bundle.low(obs[None], np.array([target], dtype=np.float32))[0]
         if not np.all(np.isfinite(action)):

@@ -126,6 +126,7 @@ def controller_status(ctl: Any) -> dict[str, Any]:
         "localization": _localization(ctl),
         "map": None if ctl.map is None else {"cells": list(ctl.map.shape[::-1]), "resolution": ctl.map.resolution,
                                               **(ctl.agreement.status() if ctl.agreement else {})},
+        "low_frame": {"offset": [round(v, 3) for v in ctl.local.frame.offset], "shifted": ctl.local.frame.shifted},
         "subgoal_filter": ({"map": ctl.sight is not None, "cut": ctl.planner.cut} if ctl.sight_on else None),
         "guard": ({"stop": ctl.safety.guard.stop, "slow": ctl.safety.guard.slow, "capped": ctl.safety.guard_caps}
                   if ctl.safety.guard.on else None),

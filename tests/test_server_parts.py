@@ -19,6 +19,7 @@ from policy_server.config import RecoveryConfig, ServeConfig
 from policy_server.control_clock import ControlClock
 from policy_server.frames import MapOdomSources, inverse, point_to_map, to_map
 from policy_server.local_controller import LocalController
+from policy_server.low_frame import LowFrame
 from policy_server.planner import SubgoalPlanner
 from policy_server.recovery import ProgressChecker, open_side
 from policy_server.safety import SafetyLayer
@@ -101,7 +102,7 @@ def test_the_planner_proposes_at_start_and_keeps_an_imposed_subgoal(bundle):
 
 
 def test_the_local_controller_remembers_what_was_sent(bundle):
-    local = LocalController(bundle)
+    local = LocalController(bundle, LowFrame(ServeConfig().low_frame_span))
     beams = Beams(np.full(10, 2.0, np.float32), 0, 0)
     v, w = local.command(beams, Odom(0, 0.5, 0.5, 0.0, 0.0, 0.0), (1.0, 0.5), (-2.5, 2.5))
     assert 0.0 <= v <= 0.22 and -1.0 <= w <= 1.0

@@ -11,6 +11,7 @@ arrival_margin: 0.05    # m: stop at the goal only this far inside l_b by odomet
 max_v: 0.26             # m/s: the robot's hardware limit, clamps every command whatever the bundle says
 max_w: 1.82             # rad/s: the robot's hardware limit
 workspace: []           # [x_min, x_max, y_min, y_max] for goals; empty: the bundle's
+low_frame_span: 7.0     # m: the low level reads map coordinates within this of the origin; beyond, a frame on the robot
 latency_window: 10000   # scans over which latency percentiles are reported
 control_period: 0.2     # s of robot time per policy step, whatever the scan rate (the bundles' trained period)
 goal_frames: [map, odom]  # goal_pose frames taken (RViz and Foxglove send 'map'); others are refused
