@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from sim_bridge.bench import _busiest_thread, _thread_cpu
+from benches.sim import _busiest_thread, _thread_cpu
 
 needs_proc = pytest.mark.skipif(not Path("/proc/self/task").is_dir(), reason="reads /proc/<pid>/task")
 
