@@ -47,6 +47,16 @@ def test_every_shipped_bundles_training_config_loads(bundle: str):
     cfgmod.from_dict(TrainConfig, manifest["training"]["config"])
 
 
+def test_a_bundles_recorded_config_is_read_without_the_notice(caplog, monkeypatch):
+    from trainer import config_upgrade
+    from trainer.evaluation.evaluate import bundle_config
+
+    monkeypatch.setattr(config_upgrade, "_told", set())          # as in a fresh process
+    with caplog.at_level(logging.WARNING, logger="trainer.config"):
+        cfg = bundle_config(ROOT / "models" / "hddpg_s1")        # recorded before the keys retired
+    assert cfg.run.algo == "hddpg" and not caplog.records
+
+
 @pytest.mark.parametrize("key, value", [("run.anywhere_frontier", 0.5), ("learn.her_high_ratio", 0.5),
                                         ("noise.adapt_against", "acting"), ("obs.beam_mode", "sector_min")])
 def test_a_retired_key_away_from_its_default_is_an_error_naming_it(key: str, value):

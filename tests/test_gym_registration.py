@@ -44,14 +44,14 @@ def test_the_hierarchical_env_takes_a_subgoal_and_a_velocity():
     assert not bridge.alive
 
 
-def test_the_readme_gymnasium_snippet_runs_as_written():
+def test_the_training_guides_gymnasium_snippet_runs_as_written():
     import re
     import subprocess
     import sys
 
     from conftest import REPO
 
-    readme = (REPO / "README.md").read_text()
-    (snippet,) = [b for b in re.findall(r"```python\n(.*?)```", readme, re.S) if "gym.make" in b]
+    guide = (REPO / "docs" / "training.md").read_text()
+    (snippet,) = [b for b in re.findall(r"```python\n(.*?)```", guide, re.S) if "gym.make" in b]
     r = subprocess.run([sys.executable, "-c", snippet], capture_output=True, text=True, cwd=REPO, timeout=120)
     assert r.returncode == 0, r.stderr

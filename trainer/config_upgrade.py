@@ -3,14 +3,17 @@
 Runs, checkpoints and bundle manifests keep the config they were trained with. Keys retired
 since (options measured not to help, docs/training.md's log) are read at their old default
 with a one-line notice and refused at any other value, naming the key; keys moved into a
-section (the flat ``run.anywhere_*`` into ``anywhere:``) are mapped, with a notice.
+section (the flat ``run.anywhere_*`` into ``anywhere:``) are mapped, with a notice. A sealed
+bundle's recorded config is read without the notice (:func:`without_notices`): nothing its
+reader could change.
 """
 
 from __future__ import annotations
 
 import copy
 import logging
-from typing import Any
+from contextlib import contextmanager
+from typing import Any, Iterator
 
 from hddpg.errors import ConfigError
 
@@ -86,7 +89,23 @@ def _pop(tree: dict[str, Any], dotted: str) -> tuple[bool, Any]:
     return True, node.pop(leaf)
 
 
+_silenced = 0
+
+
+@contextmanager
+def without_notices() -> Iterator[None]:
+    """Upgrade configs read inside the block without the one-line notices (errors still raise)."""
+    global _silenced
+    _silenced += 1
+    try:
+        yield
+    finally:
+        _silenced -= 1
+
+
 def _notice(text: str) -> None:
+    if _silenced:
+        return
     if text not in _told:
         _told.add(text)
         log.warning(text)

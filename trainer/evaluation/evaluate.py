@@ -31,6 +31,7 @@ from sim_bridge.config import SimConfig
 from sim_bridge.maze import load_maze
 from trainer.algos.agent import Agent, make_agent
 from trainer.config import TrainConfig
+from trainer.config_upgrade import without_notices
 from trainer.evaluation.episodes import CheckpointPolicy, Policy, run_episodes, summarise
 from trainer.evaluation.plot import plot_paths
 from trainer.evaluation.nav_metrics import add_shortest_paths
@@ -62,7 +63,8 @@ def bundle_config(bundle: Path) -> TrainConfig:
     except BundleError as err:
         raise ConfigError(f"--bundle {bundle}: {err}") from None
     if manifest.training.config:
-        return from_dict(TrainConfig, manifest.training.config)
+        with without_notices():
+            return from_dict(TrainConfig, manifest.training.config)
     cfg = TrainConfig()
     cfg.run.algo, cfg.run.goal = manifest.algo, list(manifest.goal)
     return cfg

@@ -1,4 +1,4 @@
-"""The README's snippets run as written: the reset snippet against a real bridge, with a request
+"""The snippets of the docs run as written: the reset snippet against a real bridge, with a request
 the bridge accepts and one it refuses."""
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def reset_snippet() -> str:
-    """The Python of the README's ``python - <<'EOF'`` block that resets the sim."""
-    blocks = re.findall(r"python - <<'EOF'\n(.*?)\nEOF\n", (REPO / "README.md").read_text(), re.S)
+    """The Python of docs/usage.md's ``python - <<'EOF'`` block that resets the sim."""
+    blocks = re.findall(r"python - <<'EOF'\n(.*?)\nEOF\n", (REPO / "docs" / "usage.md").read_text(), re.S)
     (snippet,) = [b for b in blocks if "sim/sim/reset" in b]
     return snippet
 
