@@ -18,7 +18,8 @@ each ``on_*`` method takes a raw CDR payload and the time it arrived. The parts:
 States: ``waiting`` (no scan and odometry yet), ``no_goal`` (still, waiting for a goal),
 ``running``, ``recovering``, ``goal_reached``, ``aborted``, ``estop``, ``stale``,
 ``reacquiring`` (odometry jumped), ``no_map`` (a map is needed and has not come),
-``map_mismatch`` (the scans disagree with the map). Every state but running and recovering
+``planning`` (a map-aware high level waits for the goal's geodesic field), ``map_mismatch`` (the
+scans disagree with the map). Every state but running and recovering
 commands zero.
 """
 
@@ -58,13 +59,14 @@ from policy_server.safety import SafetyLayer
 from policy_server.subgoal_sight import GridSight
 from policy_server.telemetry import GoalBook, controller_status
 
-(WAITING, RUNNING, RECOVERING, STALE, ESTOP, GOAL_REACHED, NO_GOAL, REACQUIRING, NO_MAP, MAP_MISMATCH,
+(WAITING, RUNNING, RECOVERING, STALE, ESTOP, GOAL_REACHED, NO_GOAL, REACQUIRING, NO_MAP, PLANNING, MAP_MISMATCH,
  ABORTED) = ("waiting", "running", "recovering", "stale", "estop", "goal_reached", "no_goal", "reacquiring",
-             "no_map", "map_mismatch", "aborted")
+             "no_map", "planning", "map_mismatch", "aborted")
 REASONS = {NO_GOAL: "waiting for a goal on goal_pose", STALE: "no fresh scan or odometry",
            ESTOP: "emergency stop latched: publish false on policy/estop to clear",
            REACQUIRING: "odometry jumped: stopped until it is consistent again",
-           NO_MAP: "waiting for the map", MAP_MISMATCH: "the scans disagree with the map: stopped"}
+           NO_MAP: "waiting for the map", PLANNING: "waiting for the goal's geodesic field on the map",
+           MAP_MISMATCH: "the scans disagree with the map: stopped"}
 
 
 STILL_V, STILL_W = 0.01, 0.05
@@ -236,14 +238,16 @@ class NavigationController:
     # ------------------------------------------------------------------ the map
     @property
     def needs_map(self) -> bool:
-        """Whether the server waits for a map before it drives: localisation forced on, or the
-        subgoal filter of a bundle trained with it."""
-        return self.config.localize.mode == "always" or self.sight_on
+        """Whether the server waits for a map before it drives: localisation forced on, the
+        subgoal filter of a bundle trained with it, or a map-aware high level."""
+        return self.config.localize.mode == "always" or self.sight_on or self.bundle.map_view is not None
 
     def map_users(self) -> str:
         """What the map is needed for, in words."""
         return " and ".join(name for name, on in (("localisation", self.config.localize.mode == "always"),
-                                                   ("the subgoal filter", self.sight_on)) if on)
+                                                   ("the subgoal filter", self.sight_on),
+                                                   ("the map-aware high level", self.bundle.map_view is not None))
+                            if on)
 
     def on_map_payload(self, payload: bytes) -> tuple[bool, str]:
         """Digest an OccupancyGrid here and now (the server digests in a worker process instead
@@ -409,8 +413,8 @@ class NavigationController:
         return self.pose
 
     # ------------------------------------------------------------------ decisions
-    def decide(self, beams: Beams, pose: Odom, scan: Scan) -> Command:
-        """The command for one scan's beams at the map-frame ``pose``."""
+    def decide(self, beams: Beams, pose: Odom, scan: Scan) -> Command | None:
+        """The command for one scan's beams at the map-frame ``pose`` (None: nothing to publish)."""
         if self.estop:
             return self._stop(ESTOP)
         if self.goal is None:
@@ -424,6 +428,10 @@ class NavigationController:
                 self.goals.finish(GOAL_SUCCEEDED)
             self.arrived = True
             return self._stop(GOAL_REACHED, f"goal ({self.goal[0]:.2f}, {self.goal[1]:.2f}) reached")
+        if self.bundle.map_view is not None and self.goal_field is None:
+            # the goal's field comes from the map worker: one stop, then nothing, so that a
+            # lockstep sim waits too instead of running the pair on stops (the server wakes it)
+            return self._stop(PLANNING) if self.state != PLANNING else None
         if not self.clock.tick(scan.stamp_ns * 1e-9):
             return self._send(*self._held_command(), RUNNING if self.state != RECOVERING else RECOVERING)
         self.steps += 1

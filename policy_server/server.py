@@ -207,7 +207,8 @@ class PolicyServer:
                   "map_mismatch": "the scans disagree with the map: stopped",
                   "reacquiring": "odometry jumped: stopped until it is consistent again",
                   "waiting": "waiting for the first scan and odometry", "stopped": "shut down",
-                  "no_map": f"{c.map_users()} on: stopped until a map comes on '{self.map_key}'"}.get(state, "")
+                  "no_map": f"{c.map_users()} on: stopped until a map comes on '{self.map_key}'",
+                  "planning": "stopped until the map worker's geodesic field of the goal comes"}.get(state, "")
         (log.warning if state in ("stale", "estop", "reacquiring", "no_map", "aborted", "map_mismatch") else log.info)("%s -> %s: %s", before or "start",
                                                                                   state, detail)
 
@@ -237,7 +238,10 @@ class PolicyServer:
             log.warning("%s: %s", self.map_key, reason)
             self.publish_status()
         elif kind == "goal_field":
+            waiting = c.bundle.map_view is not None and c.goal_field is None  # stopped in state planning
             c.install_goal_field(*payload)
+            if waiting and c.goal_field is not None:
+                self.publish(Command(0.0, 0.0, c.state), arrival, c.last_scan_stamp)  # wakes a lockstep sim
         elif kind == "goal":
             ok, reason = c.on_goal_payload(payload)
             (log.info if ok else log.warning)("goal_pose: %s", reason)

@@ -150,6 +150,39 @@ def test_the_server_serves_a_map_aware_bundle_building_its_high_input_from_the_s
     assert np.array_equal(ctl.map_high_state(pose), tools.high_state((pose.x, pose.y), goal, SPEC))
 
 
+def test_a_map_aware_bundle_stops_once_and_waits_silently_until_its_goal_field_comes(bundle):
+    """The goal's field comes from the map worker: until then the server stops once and answers
+    nothing more (a lockstep sim waits instead of running the pair on stops), then drives."""
+    from policy_server.bundle import Bundle
+    from policy_server.controller import NavigationController
+
+    world = _tools().world
+    sim = MazeSim(world, SimConfig())
+    goal = world.scenario_goal(1)
+    ctl = NavigationController(Bundle.load(bundle[0]), ServeConfig(localize=LocalizeConfig(mode="never")))
+    assert ctl.on_map_payload(world_map_message(world))[0]
+    ctl.request_goal_field = lambda *args: None          # the worker's answer is late
+    assert ctl.set_goal(*goal)[0]
+    sim.reset(goal=goal, start=world.start, seed=0, max_steps=100, jitter_xy=0.0, jitter_yaw=0.0, realism={})
+    result = sim.observe()
+
+    def answer():
+        t = result.time_ns * 1e-9
+        ctl.on_odom_payload(encode_odom(result.time_ns, result.pose.x, result.pose.y, result.pose.yaw,
+                                        result.v, result.w), t)
+        return ctl.on_scan_payload(encode_scan(result.time_ns, result.ranges, **result.scan_fields), t)
+
+    answers = []
+    for _ in range(3):
+        answers.append(answer())
+        result = sim.step(0.0, 0.0)
+    assert answers[0] is not None and (answers[0].v, answers[0].w, answers[0].reason) == (0.0, 0.0, "planning")
+    assert answers[1:] == [None, None] and ctl.high_runs == 0 and ctl.state == "planning"
+    ctl.install_goal_field(ctl.goals.current.number, ctl.map.geodesic_to(*goal))
+    cmd = answer()
+    assert cmd is not None and cmd.reason == "running" and ctl.high_runs == 1
+
+
 RESET = keys.join("sim", keys.SIM_RESET)
 
 
