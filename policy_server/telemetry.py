@@ -126,7 +126,7 @@ def controller_status(ctl: Any) -> dict[str, Any]:
         "localization": _localization(ctl),
         "map": None if ctl.map is None else {"cells": list(ctl.map.shape[::-1]), "resolution": ctl.map.resolution,
                                               **(ctl.agreement.status() if ctl.agreement else {})},
-        "low_frame": {"offset": [round(v, 3) for v in ctl.local.frame.offset], "shifted": ctl.local.frame.shifted},
+        "low_frame": _low_frame(ctl),
         "subgoal_filter": ({"map": ctl.sight is not None, "cut": ctl.planner.cut} if ctl.sight_on else None),
         "guard": ({"stop": ctl.safety.guard.stop, "slow": ctl.safety.guard.slow, "capped": ctl.safety.guard_caps}
                   if ctl.safety.guard.on else None),
@@ -134,6 +134,13 @@ def controller_status(ctl: Any) -> dict[str, Any]:
         "recovery": ctl.recoveries.status() if ctl.config.recovery.enabled else None,
         "goals": [g.as_dict() for g in ctl.goals.goals],
     }
+
+
+def _low_frame(ctl: Any) -> dict[str, Any] | None:
+    """Where the low level's frame lies and how often it was placed on the robot (None for a local
+    controller without one, such as the benchmarks' classical reference)."""
+    frame = getattr(ctl.local, "frame", None)
+    return None if frame is None else {"offset": [round(v, 3) for v in frame.offset], "shifted": frame.shifted}
 
 
 def _localization(ctl: Any) -> dict[str, Any] | None:
