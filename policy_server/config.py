@@ -165,7 +165,7 @@ class ServeConfig:
     low_frame_span: float = option(7.0, "the low level reads the subgoal and the goal in map coordinates while both "
                                         "lie within this much (m) of the map's origin on each axis, where the bundles' "
                                         "low levels were trained; beyond, in a frame placed on the robot at each new "
-                                        "subgoal, the goal brought within it (policy_server/low_frame.py)", min=0.01)
+                                        "subgoal, the goal brought within it (hddpg/low_frame.py)", min=0.01)
     latency_window: int = option(10_000, "scans over which latency percentiles are reported", min=1)
     control_period: float = option(0.2, "the policy steps once per this much robot time (s), on the newest scan and "
                                         "odometry, whatever the scan rate; the bundles were trained at 0.2 s",

@@ -48,7 +48,7 @@ from policy_server.flat_score import FlatScore
 from policy_server.goal_check import check_goal
 from policy_server.local_controller import LocalController
 from policy_server.localizer import MapLocalizer
-from policy_server.low_frame import LowFrame
+from hddpg.low_frame import LowFrame
 from policy_server.map_digest import MapDigest, MapRefused, digest
 from policy_server.map_fit import MapAgreement
 from policy_server.map_guide import geodesic_left, map_subgoal

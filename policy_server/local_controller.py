@@ -3,7 +3,7 @@
 It builds the low-level observation with the trainer's own builder
 (:func:`hddpg.observation.low_observation`) and remembers the last command as the next
 observation's previous action. The subgoal and the goal are given in the low level's frame
-(:mod:`policy_server.low_frame`: the map's, or one placed on the robot on a map far from its
+(:mod:`hddpg.low_frame`: the map's, or one placed on the robot on a map far from its
 origin). Its output is the policy's wish; the safety layer decides what is
 sent.
 """
@@ -15,7 +15,7 @@ import numpy as np
 from hddpg.messages import Odom
 from hddpg.observation import Beams, low_observation
 from policy_server.bundle import Bundle
-from policy_server.low_frame import LowFrame
+from hddpg.low_frame import LowFrame
 
 Point = tuple[float, float]
 

@@ -1,4 +1,4 @@
-"""The low level's frame (policy_server/low_frame.py): map coordinates near the origin, a frame on
+"""The low level's frame (hddpg/low_frame.py): map coordinates near the origin, a frame on
 the robot on a map far from it (the Nav2 depot spans 0-30 x 0-15 m), with the shipped low level."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from hddpg.observation import Beams
 from policy_server.bundle import Bundle
 from policy_server.config import ServeConfig
 from policy_server.local_controller import LocalController
-from policy_server.low_frame import LowFrame
+from hddpg.low_frame import LowFrame
 
 BUNDLE = Path(__file__).resolve().parents[1] / "models" / "hddpg_maze"
 """Its low level is also the map-aware bundles' (run.init_low_bundle)."""

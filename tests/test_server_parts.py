@@ -19,7 +19,7 @@ from policy_server.config import RecoveryConfig, ServeConfig
 from policy_server.control_clock import ControlClock
 from policy_server.frames import MapOdomSources, inverse, point_to_map, to_map
 from policy_server.local_controller import LocalController
-from policy_server.low_frame import LowFrame
+from hddpg.low_frame import LowFrame
 from policy_server.planner import SubgoalPlanner
 from policy_server.recovery import ProgressChecker, open_side
 from policy_server.safety import SafetyLayer
