@@ -298,7 +298,8 @@ def test_correction_recovers_the_subgoal_that_generated_the_segment():
     _, pose, acts = _segment_under(actor, true_goal, poses)
     stale_obs, _, _ = _segment_under(actor, stale, poses)  # what the buffer stored, with the old subgoal
     seg = Segment(obs=torch.from_numpy(stale_obs)[None], pose=torch.from_numpy(pose)[None],
-                  action=torch.from_numpy(acts.astype(np.float32))[None], mask=torch.ones(1, 12))
+                  action=torch.from_numpy(acts.astype(np.float32))[None], mask=torch.ones(1, 12),
+                  offset=torch.zeros(1, 2))
     best, scores = off_policy_correction(
         actor, seg, torch.tensor([stale]), torch.tensor([[0.0, 0.0]]), torch.tensor([true_goal]),
         radius=1.0, low=torch.tensor([-4.7, -4.7]), high=torch.tensor([4.7, 4.7]), scale=SCALE,
@@ -315,7 +316,8 @@ def test_correction_normalises_each_action_dimension():
     from trainer.hierarchy.correction import segment_log_likelihood
     for delta in ([0.22, 0.0], [0.0, 1.0]):
         seg = Segment(obs=torch.from_numpy(obs)[None], pose=torch.from_numpy(pose)[None],
-                      action=torch.from_numpy((acts + delta).astype(np.float32))[None], mask=torch.ones(1, 1))
+                      action=torch.from_numpy((acts + delta).astype(np.float32))[None], mask=torch.ones(1, 1),
+                      offset=torch.zeros(1, 2))
         s = segment_log_likelihood(actor, seg, torch.tensor([[[0.5, 0.5]]]), SCALE, SPEC)
         assert s.item() == pytest.approx(-0.5, abs=1e-5)
 

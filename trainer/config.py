@@ -195,6 +195,10 @@ class HierarchyConfig:
                                          "in the paper) or 'goal' (polar, relative to the bearing of the "
                                          "final goal: an untrained actor heads for the goal)",
                                 choices=("world", "goal"))
+    low_frame_span: float = option(7.0, "the low level reads its subgoal and goal in world coordinates while both "
+                                        "lie within this much (m) of the origin on each axis; beyond, in a frame "
+                                        "placed on the robot at each new subgoal, the goal brought within it "
+                                        "(hddpg/low_frame.py, as the server's low_frame_span)", min=0.01)
     min_subgoal_distance: float = option(0.0, "subgoals lie at least this far from the robot (m); "
                                               "0: anywhere in the radius, as in the paper", min=0.0)
     kappa: float = option(0.4, "weight of the low-level rewards in the high-level reward", min=0.0)

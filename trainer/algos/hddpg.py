@@ -21,7 +21,8 @@ correction (6, ``self.correction``) and the critic's search over drawn subgoals 
 The high level sees (x, y, goal x, goal y), or under ``hierarchy.map_view`` the map around the
 robot and toward the goal (:mod:`hddpg.map_view`, in the world the episode's frame names:
 ``run.worlds``); the low level the 16-value state (beams, previous action, heading and distance to
-the subgoal, final goal) plus the subgoal. Both levels learn by
+the subgoal, final goal) plus the subgoal, both points in the low level's frame as the server
+gives them (:mod:`hddpg.low_frame`, ``hierarchy.low_frame_span``). Both levels learn by
 :class:`trainer.learning.update.Update` from their own buffers once these hold a batch.
 """
 from __future__ import annotations
@@ -33,6 +34,7 @@ import numpy as np
 import torch
 
 from hddpg.errors import ConfigError
+from hddpg.low_frame import LowFrame
 from hddpg.map_view import MapViewSpec
 from hddpg.observation import HIGH_DIM
 from hddpg.task import (Workspace, clip_subgoal, distance, high_reward, progress_reward, reached,
@@ -128,6 +130,8 @@ class HDDPGAgent:
         self.high_copies = actor_copies(self.high.actor, n_envs)
         self.low_probe, self.high_probe = actor_copies(self.low.actor, 1)[0], actor_copies(self.high.actor, 1)[0]
         self.segments = [SegmentState() for _ in range(n_envs)]
+        self.low_frames = [LowFrame(hc.low_frame_span) for _ in range(n_envs)]
+        """The frame each environment's low level reads its subgoal and goal in (hddpg/low_frame.py)."""
         self.counts = [self._no_counts() for _ in range(n_envs)]
         self.links = EpisodeLinks(n_envs)
         self.steps_since_adapt = 0
@@ -171,6 +175,7 @@ class HDDPGAgent:
         action noise); a fresh segment, in the world the frame names. A frozen low level
         (``learn.freeze_low``) acts unperturbed."""
         self.use_world(frame.world)
+        self.low_frames[env] = LowFrame(self.cfg.hierarchy.low_frame_span)
         if self.cfg.learn.freeze_low:
             self.low_copies[env].load_state_dict(self.low.actor.state_dict())
         else:
@@ -196,7 +201,7 @@ class HDDPGAgent:
             seg.low_indices, seg.reward, seg.needs_subgoal = [], 0.0, False
             self.counts[env]["subgoals"] += 1
         low_actor = self.low_copies[env] if explore else self.low.actor
-        action = act(low_actor, frame.low_obs(seg.subgoal), seg.subgoal)
+        action = act(low_actor, *frame.low_input(seg.subgoal, self.low_frames[env]))
         if explore and self.low_action_noise:
             action = action + self.low_action_noise[env]() * self.scale.cpu().numpy()
         return clip_action(action, self.cfg.task)
@@ -239,9 +244,13 @@ class HDDPGAgent:
                                 collided=collided, arrived=arrived, spec=task)
         index = -1
         if store:
-            index = self.low_buffer.add(obs=frame.low_obs(sg), goal=sg, action=action, reward=r_low,
-                                        next_obs=nxt.low_obs(sg), done=float(collided or arrived or terminal),
-                                        pose=frame.pose, next_pose=nxt.pose, collided=float(collided),
+            low_frame = self.low_frames[env]
+            obs, target = frame.low_input(sg, low_frame)
+            index = self.low_buffer.add(obs=obs, goal=target, action=action, reward=r_low,
+                                        next_obs=nxt.low_input(sg, low_frame)[0],
+                                        done=float(collided or arrived or terminal),
+                                        pose=frame.pose, next_pose=nxt.pose, offset=low_frame.offset,
+                                        collided=float(collided),
                                         terminal=float(terminal), next=-1, remaining=-1)
             self.links.append(env, index)
         seg.low_indices.append(index)

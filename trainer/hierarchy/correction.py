@@ -71,7 +71,7 @@ def segment_log_likelihood(low_actor: nn.Module, segment: Segment, candidates: t
     b, k = candidates.shape[:2]
     length, dim = segment.obs.shape[1:]
     obs = rebuild_low_obs(segment.obs, segment.pose, candidates, spec)
-    goals = candidates[:, :, None, :].expand(b, k, length, 2)
+    goals = (candidates - segment.offset[:, None])[:, :, None, :].expand(b, k, length, 2)  # in the low frame
     actions = low_actor(obs.reshape(-1, dim), goals.reshape(-1, 2)).reshape(b, k, length, 2)
     err = ((segment.action[:, None] - actions) / scale).pow(2).sum(-1)   # (B, K, L)
     return -0.5 * (err * segment.mask[:, None]).sum(-1)

@@ -61,6 +61,7 @@ def relabel(buffer: ReplayBuffer, positions: np.ndarray, batch: dict[str, torch.
         return batch
     d = buffer.data
     goal = d["next_pose"][cur, :2].astype(np.float64)
+    frame_goal = goal - d["offset"][positions[rows]]  # the actor's goal input, in the transition's low frame
     pose = d["pose"][positions[rows]].astype(np.float64)
     next_pose = d["next_pose"][positions[rows]].astype(np.float64)
     h0, d0 = _subgoal_columns(pose, goal)
@@ -76,7 +77,7 @@ def relabel(buffer: ReplayBuffer, positions: np.ndarray, batch: dict[str, torch.
         batch[name][t_rows, heading] = torch.from_numpy(cols[0].astype(np.float32))
         batch[name][t_rows, dist] = torch.from_numpy(cols[1].astype(np.float32))
     batch["goal"] = batch["goal"].clone()
-    batch["goal"][t_rows] = torch.from_numpy(goal.astype(np.float32))
+    batch["goal"][t_rows] = torch.from_numpy(frame_goal.astype(np.float32))
     batch["reward"] = batch["reward"].clone()
     batch["reward"][t_rows] = torch.from_numpy(reward.astype(np.float32))
     batch["done"] = batch["done"].clone()

@@ -69,14 +69,15 @@ class ReplayBuffer:
 
 
 def low_spec(obs_dim: int) -> Spec:
-    """Fields of a low-level (or flat) transition: the learning tuple, the raw poses the
-    off-policy correction and hindsight relabelling rebuild states from, and the episode links
+    """Fields of a low-level (or flat) transition: the learning tuple (``goal``: the subgoal in the
+    low level's frame), the raw poses the off-policy correction and hindsight relabelling rebuild
+    states from, the ``offset`` of the low level's frame (:mod:`hddpg.low_frame`), and the episode links
     hindsight needs (``next``: global index of the episode's next transition; ``remaining``:
     transitions after this one, -1 while the episode runs)."""
     f32 = np.float32
     return {"obs": ((obs_dim,), f32), "goal": ((2,), f32), "action": ((2,), f32),
             "reward": ((), f32), "next_obs": ((obs_dim,), f32), "done": ((), f32),
-            "pose": ((3,), f32), "next_pose": ((3,), f32), "collided": ((), f32),
+            "pose": ((3,), f32), "next_pose": ((3,), f32), "offset": ((2,), f32), "collided": ((), f32),
             "terminal": ((), f32), "next": ((), np.int64), "remaining": ((), np.int32)}
 
 
@@ -91,10 +92,12 @@ class Segment:
     pose: torch.Tensor      # (B, L, 3)
     action: torch.Tensor    # (B, L, 2)
     mask: torch.Tensor      # (B, L), 1 where a step exists
+    offset: torch.Tensor    # (B, 2), the low level's frame in the segment (hddpg.low_frame)
 
     def to(self, device: torch.device) -> "Segment":
         """The segment on ``device``."""
-        return Segment(*(t.to(device, non_blocking=True) for t in (self.obs, self.pose, self.action, self.mask)))
+        return Segment(*(t.to(device, non_blocking=True)
+                         for t in (self.obs, self.pose, self.action, self.mask, self.offset)))
 
 
 class HighBuffer(ReplayBuffer):
@@ -152,4 +155,5 @@ class HighBuffer(ReplayBuffer):
         return Segment(obs=torch.from_numpy(low.data["obs"][seg]),
                        pose=torch.from_numpy(low.data["pose"][seg]),
                        action=torch.from_numpy(low.data["action"][seg]),
-                       mask=torch.from_numpy(mask.astype(np.float32)))
+                       mask=torch.from_numpy(mask.astype(np.float32)),
+                       offset=torch.from_numpy(low.data["offset"][seg[:, 0]]))

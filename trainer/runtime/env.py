@@ -21,6 +21,7 @@ import gymnasium as gym
 import numpy as np
 
 from hddpg.guard import Guard
+from hddpg.low_frame import LowFrame
 from hddpg.messages import Odom
 from hddpg.observation import Beams, ObservationSpec, high_observation, low_observation, pick_beams
 from hddpg.sim_link import SimLink, StepMessages
@@ -49,7 +50,7 @@ class Frame:
     event: str | None = None
     cause: str | None = None
     world: str = ""
-    _cache: dict[tuple[float, float], np.ndarray] = field(default_factory=dict, compare=False, repr=False)
+    _cache: dict[tuple[tuple[float, float], ...], np.ndarray] = field(default_factory=dict, compare=False, repr=False)
 
     @cached_property
     def flat_obs(self) -> np.ndarray:
@@ -67,11 +68,21 @@ class Frame:
         return np.array((self.odom.x, self.odom.y, self.odom.yaw), dtype=np.float32)
 
     def low_obs(self, subgoal: tuple[float, float]) -> np.ndarray:
-        """The low-level state toward ``subgoal``."""
-        obs = self._cache.get(subgoal)
+        """The low-level state toward ``subgoal``, in world coordinates."""
+        return self._low_state(self.odom, subgoal, self.goal)
+
+    def low_input(self, subgoal: tuple[float, float], frame: LowFrame) -> tuple[np.ndarray, tuple[float, float]]:
+        """The low-level state toward ``subgoal`` and the subgoal, both in the low level's ``frame``
+        (:mod:`hddpg.low_frame`, what the server feeds the low level)."""
+        odom, target, goal = frame.view(self.odom, subgoal, self.goal)
+        return self._low_state(odom, target, goal), target
+
+    def _low_state(self, odom: Odom, subgoal: tuple[float, float], goal: tuple[float, float]) -> np.ndarray:
+        key = ((odom.x, odom.y), subgoal, goal)
+        obs = self._cache.get(key)
         if obs is None:
-            obs = low_observation(self.beams, self.prev_action, self.odom, subgoal, self.goal, self.spec)
-            self._cache[subgoal] = obs
+            obs = low_observation(self.beams, self.prev_action, odom, subgoal, goal, self.spec)
+            self._cache[key] = obs
         return obs
 
 
