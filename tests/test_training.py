@@ -107,6 +107,17 @@ def test_a_killed_run_resumes_from_its_last_checkpoint(tmp_path: Path):
     assert json.loads(r.stdout.splitlines()[-1])["trials"][0]["episodes"] == 12
 
 
+def test_a_wall_time_budget_ends_the_trial_with_its_checkpoint_and_summary(tmp_path: Path):
+    out = tmp_path / "run"
+    r = _hddpg("train", "--episodes", "1000", "--max-steps", "60", "--set", "run.wall_budget_min=0.002",
+               "--out", str(out), "--quiet", "--json")
+    assert r.returncode == 0, r.stderr
+    assert "wall-time budget of 0.002 min spent" in r.stderr
+    trial = json.loads(r.stdout.splitlines()[-1])["trials"][0]
+    assert trial["episodes"] < 1000  # 60 000 steps cannot fit in 0.12 s
+    assert (out / "trial_0" / "checkpoint.pt").is_file() and (out / "trial_0" / "summary.json").is_file()
+
+
 def test_bad_config_fails_at_start_naming_key_value_and_allowed(tmp_path: Path):
     r = _hddpg("train", "--set", "learn.gamma=1.5", "--out", str(tmp_path / "x"), timeout=60)
     assert r.returncode == 2

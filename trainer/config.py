@@ -47,6 +47,9 @@ class RunConfig:
     eval_episodes: int = option(10, "run.eval_every: seeded deterministic episodes per evaluation (the "
                                     "scenario's, or with anywhere.enabled start/goal pairs over the world)", min=1)
     step_budget: int = option(0, "stop a trial after this many environment steps (0: no limit)", min=0)
+    wall_budget_min: float = option(0.0, "stop a trial once its wall time (map pretraining and periodic evaluations "
+                                         "included, across resumes) passes this many minutes; an evaluation under "
+                                         "way finishes first (0: no limit)", min=0.0)
     start_jitter_xy: float = option(0.0, "training start drawn within this radius of the maze start (m)",
                                     min=0.0)
     start_jitter_yaw: float = option(0.0, "training start yaw drawn within +- this (rad)", min=0.0)

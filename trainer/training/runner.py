@@ -211,8 +211,8 @@ class Trial:
 
 
 class TrainingLoop:
-    """Collect and learn until the trial's episodes are done, its step budget is spent or a stop
-    is requested; then write the checkpoint. The collection tick is :mod:`trainer.runtime.collect`'s;
+    """Collect and learn until the trial's episodes are done, its step or wall-time budget is spent
+    or a stop is requested; then write the checkpoint. The collection tick is :mod:`trainer.runtime.collect`'s;
     the loop supervises the bridges around it (discovery, faults), books the episodes and runs the
     periodic evaluation."""
 
@@ -262,7 +262,18 @@ class TrainingLoop:
         booked = time.perf_counter()
         self.collector.book(tick, self.observe, self.finished)
         self.progress.time_agent += time.perf_counter() - booked
-        return not (self.cfg.run.step_budget and self.progress.steps >= self.cfg.run.step_budget)
+        return not self.budget_spent()
+
+    def budget_spent(self) -> bool:
+        """Whether the trial's step budget or wall-time budget is spent."""
+        run = self.cfg.run
+        if run.step_budget and self.progress.steps >= run.step_budget:
+            return True
+        if run.wall_budget_min and time.monotonic() - self.started >= 60.0 * run.wall_budget_min:
+            log.info("trial %d: wall-time budget of %g min spent at episode %d", self.trial.index,
+                     run.wall_budget_min, self.progress.episodes)
+            return True
+        return False
 
     def sync_slots(self) -> None:
         """Forget the slots whose bridge went away, give the new ones an environment."""
