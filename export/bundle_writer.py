@@ -170,6 +170,10 @@ def export_bundle(checkpoint: Path, out: Path, *, samples: int = 10_000, seed: i
 
     state = load_checkpoint(checkpoint)
     agent, cfg = load_agent(checkpoint, 1)
+    if cfg.obs.map_view and cfg.run.algo != "hddpg":
+        raise ExportError(f"{checkpoint}: a flat {cfg.run.algo} agent that reads the map (obs.map_view) has no "
+                          "bundle: the policy server builds the map-aware state for a hierarchical bundle's high "
+                          "level only; evaluate the checkpoint with hddpg evaluate --checkpoint")
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)
     policies = agent.policies()

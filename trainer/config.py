@@ -306,6 +306,10 @@ class TaskConfig:
 class ObsConfig:
     n_beams: int = option(10, "lidar beams in the observation, from -90 to +90 degrees", min=1)
     range_max: float = option(3.5, "ranges are clipped to and divided by this (m)", min=0.1)
+    map_view: bool = option(False, "flat agents: the actor and critic also read the map-aware state of "
+                                   "hierarchy.map_view (its crop of clearance and geodesic toward the goal, sized by "
+                                   "hierarchy.map_view_size and map_view_cell) through the same CNN, and not the "
+                                   "goal's map coordinates")
 
     def spec(self) -> ObservationSpec:
         """The observation builder's spec of these settings."""
@@ -395,7 +399,8 @@ READ_BY: dict[str, tuple[str, ...]] = {
                      "noise.param_sigma", "noise.param_target", "noise.param_alpha", "noise.adapt_batch",
                      "noise.adapt_interval", "noise.low_action_noise", "run.init_levels", "run.init_low_bundle"),
                     _HDDPG),
-    "learn.policy_delay": ("td3",), "noise.gaussian_sigma": ("td3",),
+    "learn.policy_delay": ("td3",), "obs.map_view": ("ddpg", "d4pg", "td3"),
+    "hierarchy.map_view_size": ("hddpg", "ddpg", "d4pg", "td3"), "hierarchy.map_view_cell": ("hddpg", "ddpg", "d4pg", "td3"), "noise.gaussian_sigma": ("td3",),
     "noise.ou_theta": ("ddpg", "d4pg", "hddpg"), "noise.ou_sigma": ("ddpg", "d4pg", "hddpg"),
     "noise.smoothing_noise": ("d4pg", "td3", "hddpg"), "noise.smoothing_clip": ("d4pg", "td3", "hddpg"),
 }

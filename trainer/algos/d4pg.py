@@ -20,7 +20,6 @@ from trainer.learning.acting import act
 from trainer.learning.actor_critic import ActorCritic
 from trainer.config import TrainConfig
 from trainer.algos.flat_agent import FlatAgent
-from trainer.learning.networks import low_networks
 from trainer.learning.td_terms import configured_smoothing
 from trainer.learning.update import Update
 
@@ -56,7 +55,7 @@ class D4PGAgent(FlatAgent):
     def __init__(self, cfg: TrainConfig, n_envs: int, seed: int, workspace: list[float]) -> None:
         super().__init__(cfg, n_envs, seed, workspace)
         lc = cfg.learn
-        self.pairs = tuple(ActorCritic(*low_networks(self.obs_spec.low_dim, cfg.task, device=self.device), lc.lr_actor, lc.lr_critic)
+        self.pairs = tuple(ActorCritic(*self.networks(), lc.lr_actor, lc.lr_critic)
                            for _ in range(2))
         self.generator = torch.Generator().manual_seed(seed)
         self.update = Update(cfg, self.pairs, min_over_pairs=True, device=self.device)

@@ -14,7 +14,6 @@ from trainer.learning.acting import act
 from trainer.learning.actor_critic import ActorCritic
 from trainer.config import TrainConfig
 from trainer.algos.flat_agent import FlatAgent
-from trainer.learning.networks import low_networks
 from trainer.learning.update import Update
 
 
@@ -29,7 +28,7 @@ class DDPGAgent(FlatAgent):
     def __init__(self, cfg: TrainConfig, n_envs: int, seed: int, workspace: list[float]) -> None:
         super().__init__(cfg, n_envs, seed, workspace)
         lc = cfg.learn
-        self.ac = ActorCritic(*low_networks(self.obs_spec.low_dim, cfg.task, device=self.device), lc.lr_actor, lc.lr_critic)
+        self.ac = ActorCritic(*self.networks(), lc.lr_actor, lc.lr_critic)
         self.update = Update(cfg, [self.ac], device=self.device)
 
     def choose(self, obs: np.ndarray, goal: tuple[float, float]) -> np.ndarray:

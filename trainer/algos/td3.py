@@ -13,7 +13,6 @@ from trainer.learning.acting import act
 from trainer.learning.actor_critic import ActorCritic
 from trainer.config import TrainConfig
 from trainer.algos.flat_agent import FlatAgent
-from trainer.learning.networks import low_networks
 from trainer.learning.noise import OUNoise
 from trainer.learning.td_terms import configured_smoothing
 from trainer.learning.update import Update
@@ -40,7 +39,7 @@ class TD3Agent(FlatAgent):
     def __init__(self, cfg: TrainConfig, n_envs: int, seed: int, workspace: list[float]) -> None:
         super().__init__(cfg, n_envs, seed, workspace)
         lc = cfg.learn
-        self.ac = ActorCritic(*low_networks(self.obs_spec.low_dim, cfg.task, twin=True, device=self.device), lc.lr_actor, lc.lr_critic)
+        self.ac = ActorCritic(*self.networks(twin=True), lc.lr_actor, lc.lr_critic)
         self.generator = torch.Generator().manual_seed(seed)
         self.update = Update(cfg, [self.ac], device=self.device)
 

@@ -74,7 +74,7 @@ def world_tools(cfg: TrainConfig, spec: str, seed: int) -> WorldTools:
     pool = hc.imagined_goal_pool if world.maze is None and lc.goal_distance == "geodesic" else 0
     free_points = None if sight is None else FreePoints(world, sight, goal_pool=pool, seed=seed)
     layers = None
-    if hc.map_view:
+    if hc.map_view or cfg.obs.map_view:
         layers = MapLayers.from_cells(world.cells, world.resolution, world.origin[:2], clearance=MAP_CLEARANCE,
                                       unknown_is_wall=world.unknown_is_wall)
     return WorldTools(world, goal_distance(lc.goal_distance, world), sight, free_points, layers)

@@ -11,13 +11,14 @@
   and cosines (``hierarchy.position_features``).
 - :class:`MapFeatures`: under ``hierarchy.map_view``, the high networks see the map around the
   robot (:mod:`hddpg.map_view`) through a small CNN instead, and no absolute coordinate.
+- :class:`FlatMapFeatures`: under ``obs.map_view``, a flat actor and critic see their state beside
+  the same map-aware state through the same CNN, and no absolute coordinate either.
 """
 
 from __future__ import annotations
 
 import math
-
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Callable
 
 import torch
 from torch import nn
@@ -115,12 +116,34 @@ class MapFeatures(nn.Module):
         return torch.cat([self.of_state(state), self.offset(state, x[..., -2:])], dim=-1)
 
 
-class Actor(nn.Module):
-    """Low-level (or flat) actor: velocity command from state and goal."""
+class FlatMapFeatures(nn.Module):
+    """A flat state that carries a map-aware state behind it (``obs.map_view``: the low-level
+    state toward the final goal, ``low_dim`` columns, then :mod:`hddpg.map_view`'s) -> the low-level
+    state without its absolute goal columns, beside the map state's :class:`MapFeatures`. The goal
+    input is not read: the map state's goal offset and geodesic say where the goal is."""
 
-    def __init__(self, state_dim: int, goal_dim: int, v_max: float, w_max: float) -> None:
+    def __init__(self, low_dim: int, goal_columns: slice, spec: MapViewSpec) -> None:
         super().__init__()
-        self.net = mlp(state_dim + goal_dim, 2)
+        self.low_dim = low_dim
+        keep = [i for i in range(low_dim) if not goal_columns.start <= i < goal_columns.stop]
+        self.register_buffer("keep", torch.tensor(keep, dtype=torch.long), persistent=False)
+        self.map = MapFeatures(spec)
+        self.out_dim = len(keep) + self.map.out_dim
+
+    def forward(self, state: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        low = state[..., :self.low_dim].index_select(-1, self.keep)
+        return torch.cat([low, self.map.of_state(state[..., self.low_dim:])], dim=-1)
+
+
+class Actor(nn.Module):
+    """Low-level (or flat) actor: velocity command from state and goal (or from ``features`` of
+    them, e.g. :class:`FlatMapFeatures`)."""
+
+    def __init__(self, state_dim: int, goal_dim: int, v_max: float, w_max: float,
+                 features: nn.Module | None = None) -> None:
+        super().__init__()
+        self.features = features
+        self.net = mlp(state_dim + goal_dim if features is None else features.out_dim, 2)
         self.register_buffer("scale", torch.tensor([v_max, w_max], dtype=torch.float32))
         xavier_init(self)
 
@@ -129,34 +152,42 @@ class Actor(nn.Module):
 
     def act_and_preactivation(self, state: torch.Tensor, goal: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """The action and the heads' inputs (what ``learn.preact_penalty`` keeps small)."""
-        u = self.net(torch.cat([state, goal], dim=-1))
+        x = torch.cat([state, goal], dim=-1) if self.features is None else self.features(state, goal)
+        u = self.net(x)
         return torch.stack([torch.sigmoid(u[..., 0]), torch.tanh(u[..., 1])], dim=-1) * self.scale, u
 
 
 class Critic(nn.Module):
-    """Q(state, goal, action) with a branch per input."""
+    """Q(state, goal, action) with a branch per input; with ``features`` (of state and goal, e.g.
+    :class:`FlatMapFeatures`), one branch for them and one for the action."""
 
-    def __init__(self, state_dim: int, goal_dim: int, action_dim: int = 2) -> None:
+    def __init__(self, state_dim: int, goal_dim: int, action_dim: int = 2,
+                 features: nn.Module | None = None) -> None:
         super().__init__()
-        self.state = nn.Linear(state_dim, BRANCH)
-        self.goal = nn.Linear(goal_dim, BRANCH)
+        self.features = features
+        self.state = nn.Linear(state_dim if features is None else features.out_dim, BRANCH)
+        self.goal = nn.Linear(goal_dim, BRANCH) if features is None else None
         self.action = nn.Linear(action_dim, BRANCH)
-        self.head = nn.Sequential(nn.ReLU(), nn.Linear(3 * BRANCH, 3 * BRANCH), nn.ReLU(),
-                                  nn.Linear(3 * BRANCH, 1))
+        width = (3 if features is None else 2) * BRANCH
+        self.head = nn.Sequential(nn.ReLU(), nn.Linear(width, width), nn.ReLU(), nn.Linear(width, 1))
         xavier_init(self)
 
     def forward(self, state: torch.Tensor, goal: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        h = torch.cat([self.state(state), self.goal(goal), self.action(action)], dim=-1)
+        if self.features is None:
+            h = torch.cat([self.state(state), self.goal(goal), self.action(action)], dim=-1)
+        else:
+            h = torch.cat([self.state(self.features(state, goal)), self.action(action)], dim=-1)
         return self.head(h).squeeze(-1)
 
 
 class TwinCritic(nn.Module):
     """Two independent critics of the same inputs; their values side by side, shape (B, 2)."""
 
-    def __init__(self, state_dim: int, goal_dim: int, action_dim: int = 2) -> None:
+    def __init__(self, state_dim: int, goal_dim: int, action_dim: int = 2,
+                 features: Callable[[], nn.Module] | None = None) -> None:
         super().__init__()
-        self.q1 = Critic(state_dim, goal_dim, action_dim)
-        self.q2 = Critic(state_dim, goal_dim, action_dim)
+        self.q1 = Critic(state_dim, goal_dim, action_dim, None if features is None else features())
+        self.q2 = Critic(state_dim, goal_dim, action_dim, None if features is None else features())
 
     def forward(self, state: torch.Tensor, goal: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         return torch.stack([self.q1(state, goal, action), self.q2(state, goal, action)], dim=-1)
@@ -257,9 +288,11 @@ def low_actor(obs_dim: int, task: "TaskConfig") -> Actor:
     return Actor(obs_dim, 2, task.v_max, task.w_max)
 
 
-def low_networks(obs_dim: int, task: "TaskConfig", *, twin: bool = False,
-                 device: torch.device | None = None) -> tuple[Actor, Critic | TwinCritic]:
-    """The low-level (or flat) actor and critic of the paper (``twin``: a twin critic), on ``device``."""
-    actor = low_actor(obs_dim, task)
-    critic = TwinCritic(obs_dim, 2, 2) if twin else Critic(obs_dim, 2, 2)
+def low_networks(obs_dim: int, task: "TaskConfig", *, twin: bool = False, device: torch.device | None = None,
+                 features: Callable[[], nn.Module] | None = None) -> tuple[Actor, Critic | TwinCritic]:
+    """The low-level (or flat) actor and critic of the paper (``twin``: a twin critic), on ``device``;
+    ``features`` makes each network's own input features (``obs.map_view``'s :class:`FlatMapFeatures`)."""
+    actor = Actor(obs_dim, 2, task.v_max, task.w_max, None if features is None else features())
+    critic = (TwinCritic(obs_dim, 2, 2, features) if twin
+              else Critic(obs_dim, 2, 2, None if features is None else features()))
     return actor.to(device), critic.to(device)
