@@ -1,4 +1,5 @@
-"""ROS 2 messages on the wire: CDR bytes with the 4-byte encapsulation header, via ``rosbags``.
+"""ROS 2 messages on the wire: CDR bytes with the 4-byte encapsulation header, via ``rosbags``
+(the hot ones, scans, odometry, velocities and tf, read first by :mod:`hddpg.cdr_le`).
 
 Decoded messages become small typed views (:class:`Scan`, :class:`Odom`, :class:`Velocity`,
 :class:`Goal`) so that the observation builder never touches a ROS type directly. Every decoder
@@ -13,6 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from rosbags.typesys import Stores, get_typestore
 
+from hddpg import cdr_le
+from hddpg.cdr_le import CDR_LE
 from hddpg.errors import DecodeError
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -25,7 +28,6 @@ TWIST_STAMPED = "geometry_msgs/msg/TwistStamped"
 POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
 CLOCK = "rosgraph_msgs/msg/Clock"
 
-CDR_LE = b"\x00\x01\x00\x00"
 CDR_BE = b"\x00\x00\x00\x00"
 TWIST_CDR_SIZE = 4 + 6 * 8
 """A Twist is six float64 after the encapsulation header: 52 bytes."""
@@ -52,7 +54,11 @@ def _time(ns: int) -> object:
 
 def yaw_of(q: object) -> float:
     """Yaw (rotation about z) of a ``geometry_msgs/msg/Quaternion``."""
-    x, y, z, w = q.x, q.y, q.z, q.w  # type: ignore[attr-defined]
+    return quaternion_yaw(q.x, q.y, q.z, q.w)  # type: ignore[attr-defined]
+
+
+def quaternion_yaw(x: float, y: float, z: float, w: float) -> float:
+    """Yaw (rotation about z) of the quaternion (x, y, z, w)."""
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
@@ -150,7 +156,11 @@ def encode_scan(
 
 
 def decode_scan(payload: bytes) -> Scan:
-    """Decode a LaserScan payload into a :class:`Scan`."""
+    """Decode a LaserScan payload into a :class:`Scan` (:mod:`hddpg.cdr_le` reads what it can)."""
+    fast = cdr_le.laser_scan(payload)
+    if fast is not None:
+        stamp, frame_id, (angle_min, _, angle_increment, _, _, range_min, range_max), ranges = fast
+        return Scan(stamp, angle_min, angle_increment, range_min, range_max, ranges, frame_id)
     msg = decode(payload, LASER_SCAN)
     return Scan(
         stamp_ns=stamp_ns(msg.header.stamp),
@@ -188,7 +198,11 @@ def encode_odom(
 
 
 def decode_odom(payload: bytes) -> Odom:
-    """Decode an Odometry payload into an :class:`Odom`."""
+    """Decode an Odometry payload into an :class:`Odom` (:mod:`hddpg.cdr_le` reads what it can)."""
+    fast = cdr_le.odometry(payload)
+    if fast is not None:
+        stamp, (x, y, _, qx, qy, qz, qw), (v, _, _, _, _, w) = fast
+        return Odom(stamp, x, y, quaternion_yaw(qx, qy, qz, qw), v, w)
     msg = decode(payload, ODOMETRY)
     p = msg.pose.pose
     return Odom(
@@ -215,7 +229,14 @@ def encode_twist_stamped(stamp: int, v: float, w: float, frame_id: str = "base_f
 
 
 def decode_velocity(payload: bytes) -> Velocity:
-    """Decode a velocity command sent as either Twist or TwistStamped (told apart by size)."""
+    """Decode a velocity command sent as either Twist or TwistStamped (told apart by size;
+    :mod:`hddpg.cdr_le` reads what it can)."""
+    fast = cdr_le.twist(payload)
+    if fast is not None:
+        return Velocity(v=fast[0], w=fast[5])
+    stamped = cdr_le.twist_stamped(payload)
+    if stamped is not None:
+        return Velocity(v=stamped[1][0], w=stamped[1][5], stamp_ns=stamped[0])
     if len(payload) == TWIST_CDR_SIZE:
         twist, stamp = decode(payload, TWIST), None
     else:
@@ -321,7 +342,11 @@ def encode_tf(stamp: int, transforms: list[FrameTransform]) -> bytes:
 
 
 def decode_tf(payload: bytes) -> list[FrameTransform]:
-    """Decode a TFMessage payload into its planar transforms."""
+    """Decode a TFMessage payload into its planar transforms (:mod:`hddpg.cdr_le` reads what it can)."""
+    fast = cdr_le.tf_message(payload)
+    if fast is not None:
+        return [FrameTransform(parent, child, x, y, z, quaternion_yaw(qx, qy, qz, qw))
+                for parent, child, (x, y, z, qx, qy, qz, qw) in fast]
     msg = decode(payload, TF_MESSAGE)
     return [FrameTransform(t.header.frame_id, t.child_frame_id, float(t.transform.translation.x),
                            float(t.transform.translation.y), float(t.transform.translation.z),

@@ -5,14 +5,21 @@ other messages than its message indexes list; what it held is then said from wha
 beside it (its index in the summary, the message index records that follow it): where it is
 (byte offset and length), how many messages of which topics, and their log-time range. The
 readers (:mod:`policy_server.recording`) skip lost chunks and say so; none is skipped silently.
+
+A file without chunks (what ``hddpg record`` writes) is read in place, one ``struct`` read a
+record (:func:`unchunked_messages`), in the order the mcap library's linear reader gives;
+chunked files are read by the library.
 """
 
 from __future__ import annotations
 
 import io
+import mmap
+import struct
 from collections import Counter
 from dataclasses import dataclass, field
-from typing import IO, Any, Iterator
+from operator import itemgetter
+from typing import IO, Any, Collection, Iterator
 
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
@@ -23,6 +30,13 @@ RECORDS = {Opcode.SCHEMA: Schema, Opcode.CHANNEL: Channel, Opcode.CHUNK: Chunk, 
 """The records a walk through the data section parses (messages are parsed with their length)."""
 END = (Opcode.DATA_END, Opcode.FOOTER)
 MAGIC_SIZE = 8
+RECORD_HEAD = struct.Struct("<BQ")
+"""A record's opcode and body length."""
+MESSAGE_HEAD = struct.Struct("<H4xQ8x")
+"""A message's channel id, (sequence), log time, (publish time): its data follows."""
+
+Read = tuple[Any, Channel, int, bytes]
+"""One message as the readers give it: (schema or None, channel, log time, data)."""
 
 
 @dataclass
@@ -201,17 +215,71 @@ def _keep(out: Walk, record: Any, messages: list[Message]) -> None:
         messages.append(record)
 
 
-def summary_messages(f: IO[bytes], lost: list[LostChunk]) -> Iterator[tuple[Any, Channel, Message]]:
-    """Every message of a file with a summary in log-time order, the ``lost`` chunks left out; a
-    chunk that fails its CRC anyway raises (the reader checks them all)."""
+def summary_messages(f: IO[bytes], lost: list[LostChunk], topics: Collection[str] | None = None) -> Iterator[Read]:
+    """Every message of a file with a summary in log-time order (of ``topics`` only, when given),
+    the ``lost`` chunks left out; a chunk that fails its CRC anyway raises (the reader checks them
+    all). A file without chunks (what ``hddpg record`` writes) is read by :func:`unchunked_messages`."""
     from mcap.reader import SeekingReader
 
     reader = SeekingReader(f, validate_crcs=True)
     summary = reader.get_summary()
+    if summary is None or not summary.chunk_indexes:
+        found = unchunked_messages(f, topics)
+        if found is not None:
+            yield from found
+            return
     if summary is not None and lost:  # the reader iterates over its (cached) summary's chunk indexes
         skip = {chunk.offset for chunk in lost}
         summary.chunk_indexes[:] = [c for c in summary.chunk_indexes if c.chunk_start_offset not in skip]
-    yield from reader.iter_messages(log_time_order=True)
+    for schema, channel, message in reader.iter_messages(topics, log_time_order=True):
+        yield schema, channel, message.log_time, message.data
+
+
+def unchunked_messages(f: IO[bytes], topics: Collection[str] | None = None) -> list[Read] | None:
+    """The messages of a file's data section in log-time order (file order among equal times), of
+    ``topics`` only when given, as the mcap library's linear reader gives them but read in place
+    (one ``struct`` read a record); None when the data section holds a chunk (the library reads
+    those). A message before its channel, a channel before its schema or a record that runs
+    past the end raises ValueError."""
+    schemas: dict[int, Schema] = {}
+    kept: dict[int, tuple[Any, Channel] | None] = {}  # channel id -> (schema, channel), None: not wanted
+    found: list[tuple[int, int, bytes]] = []
+    with mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as data:
+        offset, size = MAGIC_SIZE, len(data)
+        while True:
+            if offset + 9 > size:
+                raise ValueError(f"the file ends inside the record header at byte {offset}")
+            opcode, length = RECORD_HEAD.unpack_from(data, offset)
+            start, end = offset + 9, offset + 9 + length
+            if end > size:
+                raise ValueError(f"the file ends inside a {length}-byte record at byte {offset}")
+            if opcode == Opcode.MESSAGE:
+                if length < MESSAGE_HEAD.size:
+                    raise ValueError(f"a {length}-byte message record at byte {offset} (at least {MESSAGE_HEAD.size})")
+                channel_id, log_time = MESSAGE_HEAD.unpack_from(data, start)
+                if channel_id not in kept:
+                    raise ValueError(f"the message at byte {offset} is on channel {channel_id}, which no "
+                                     "channel record before it declares")
+                if kept[channel_id] is not None:
+                    found.append((log_time, channel_id, data[start + MESSAGE_HEAD.size:end]))
+            elif opcode == Opcode.SCHEMA:
+                schema = parse(opcode, data[start:end])
+                schemas[schema.id] = schema
+            elif opcode == Opcode.CHANNEL:
+                channel = parse(opcode, data[start:end])
+                if channel.schema_id and channel.schema_id not in schemas:
+                    raise ValueError(f"channel {channel.topic} names schema {channel.schema_id}, which no "
+                                     "schema record before it declares")
+                wanted = topics is None or channel.topic in topics
+                kept[channel.id] = (schemas.get(channel.schema_id) if channel.schema_id else None,
+                                    channel) if wanted else None
+            elif opcode == Opcode.CHUNK:
+                return None
+            elif opcode in END:
+                break
+            offset = end
+    found.sort(key=itemgetter(0))
+    return [(*kept[channel_id], log_time, payload) for log_time, channel_id, payload in found]  # type: ignore[misc]
 
 
 def damaged_chunks(f: IO[bytes]) -> tuple[list[LostChunk], dict[int, Channel]]:

@@ -107,7 +107,8 @@ def evaluate_recording(path: str | Path, bundle_path: str | Path, *, goal: tuple
     trajectory: list[tuple[float, float]] = []
     lidar_points: list[np.ndarray] = []
     min_range = math.inf
-    for msg in rec.messages():
+    used = {t for t in (scan_topic, odom_topic, cmd_topic, map_topic, *tf_topics) if t is not None}
+    for msg in rec.messages(used):  # the other topics are not read
         t = msg.log_time * 1e-9
         if msg.topic == odom_topic:
             before = ctl.odom

@@ -19,7 +19,7 @@ import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Collection, Iterator, NamedTuple
 
 from hddpg import keys
 from hddpg.errors import HddpgError
@@ -303,8 +303,7 @@ class Rosbag2Recorder:
         self._reserve.release()
 
 
-@dataclass(frozen=True)
-class Recorded:
+class Recorded(NamedTuple):
     """One recorded message."""
 
     topic: str
@@ -324,12 +323,13 @@ class Recording:
     damage: list[LostChunk] = field(default_factory=list)
     """The damaged chunks of an MCAP file, left out of :meth:`messages`."""
 
-    def messages(self) -> Iterator[Recorded]:
-        """Every message in log-time order (those of damaged chunks left out)."""
+    def messages(self, topics: Collection[str] | None = None) -> Iterator[Recorded]:
+        """Every message in log-time order, of ``topics`` only when given (those of damaged
+        chunks left out)."""
         if self.kind == "mcap":
-            yield from _mcap_messages(self.path, self.damage)
+            yield from _mcap_messages(self.path, self.damage, topics)
         else:
-            yield from _bag_messages(self.path, set(self.topics))
+            yield from _bag_messages(self.path, set(self.topics) if topics is None else set(topics))
 
     def damage_report(self) -> dict[str, Any]:
         """What was lost and where, for a command's report: the damaged chunks and their messages."""
@@ -374,12 +374,11 @@ def _damaged_chunks(path: Path) -> list[LostChunk]:
             return []
 
 
-def _mcap_messages(path: Path, lost: list[LostChunk]) -> Iterator[Recorded]:
+def _mcap_messages(path: Path, lost: list[LostChunk], topics: Collection[str] | None = None) -> Iterator[Recorded]:
     with open(path, "rb") as f:
         try:
-            for schema, channel, message in summary_messages(f, lost):
-                typename = schema.name if schema is not None and schema.id else JSON
-                yield Recorded(channel.topic, typename, message.log_time, message.data)
+            for schema, channel, log_time, data in summary_messages(f, lost, topics):
+                yield Recorded(channel.topic, schema.name if schema is not None and schema.id else JSON, log_time, data)
         except Exception as err:  # mcap raises its own and struct errors on damage
             raise RecordingError(f"{path}: damaged MCAP ({err}); try 'hddpg record --recover {path}'") from err
 
