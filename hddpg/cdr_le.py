@@ -27,10 +27,10 @@ _U32 = struct.Struct("<I")
 _F32x7 = struct.Struct("<7f")
 _F64x6 = struct.Struct("<6d")
 _F64x7 = struct.Struct("<7d")
-POSE_COVARIANCE = 36 * 8
+COVARIANCE = 36 * 8
 """Bytes of a 6 x 6 float64 covariance."""
 
-Header = tuple[int, str, int]
+HeaderFields = tuple[int, str, int]
 """(stamp ns, frame_id, offset after it)."""
 
 
@@ -52,7 +52,7 @@ def _string(b: bytes, pos: int) -> tuple[str, int] | None:
         return None
 
 
-def _header(b: bytes) -> Header | None:
+def _header(b: bytes) -> HeaderFields | None:
     """A ``std_msgs/msg/Header`` at the start of a little-endian ``bytes`` payload."""
     if type(b) is not bytes or len(b) < HEADER + 12 or b[:HEADER] != CDR_LE:
         return None
@@ -99,8 +99,8 @@ def odometry(b: bytes) -> tuple[int, tuple[float, ...], tuple[float, ...]] | Non
     if child is None:
         return None
     pose_at = _align(child[1], 8)
-    twist_at = pose_at + 56 + POSE_COVARIANCE
-    if not _ends_at(b, twist_at + 48 + POSE_COVARIANCE):
+    twist_at = pose_at + 56 + COVARIANCE
+    if not _ends_at(b, twist_at + 48 + COVARIANCE):
         return None
     return head[0], _F64x7.unpack_from(b, pose_at), _F64x6.unpack_from(b, twist_at)
 
