@@ -176,8 +176,10 @@ def test_evaluate_reports_the_metrics(tmp_path: Path):
     r = _hddpg("train", "--algo", "hddpg", "--episodes", "2", "--max-steps", "40", "--set",
                "learn.batch_size=32", "--out", str(out), "--quiet")
     assert r.returncode == 0, r.stderr
-    r = _hddpg("evaluate", "--checkpoint", str(out / "trial_0" / "checkpoint.pt"), "--episodes", "3",
-               "--seed", "5", "--json")
+    log = tmp_path / "episodes.jsonl"
+    evaluate = ("evaluate", "--checkpoint", str(out / "trial_0" / "checkpoint.pt"), "--episodes", "3",
+                "--seed", "5", "--episodes-out", str(log), "--json")
+    r = _hddpg(*evaluate)
     assert r.returncode == 0, r.stderr
     result = json.loads(r.stdout)
     assert result["episodes"] == 3 and 0.0 <= result["eval_sr"] <= 1.0
@@ -185,6 +187,12 @@ def test_evaluate_reports_the_metrics(tmp_path: Path):
         assert key in result
     assert result["collisions"] + result["timeouts"] + round(result["eval_sr"] * 3) == 3
     assert "3/3" in r.stderr  # the progress bar went to stderr, the JSON alone to stdout
+    lines = [json.loads(line) for line in log.read_text().splitlines()]
+    assert [line["seed"] for line in lines] == [5, 6, 7]
+    assert sum(line["event"] == "goal" for line in lines) == round(result["eval_sr"] * 3)
+    assert abs(sum(line["spl"] for line in lines) / 3 - result["spl"]) < 1e-3
+    again = _hddpg(*evaluate)
+    assert again.returncode != 0 and "already exists; pass --force" in again.stderr
 
 
 def test_plot_writes_curves(tmp_path: Path):

@@ -67,7 +67,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plot", type=Path, metavar="PNG",
                         help="the episodes' paths on the maze (with --recording: trajectory, subgoals, lidar)")
     parser.add_argument("--gif", type=Path, metavar="FILE", help="the first episode as an animated GIF (in the sim)")
-    parser.add_argument("--force", action="store_true", help="replace an existing --gif FILE")
+    parser.add_argument("--episodes-out", type=Path, metavar="JSONL",
+                        help="every episode as a JSON line: world, start, goal, outcome, steps, path driven, "
+                             "shortest path and its SPL term")
+    parser.add_argument("--force", action="store_true", help="replace an existing --gif FILE or --episodes-out FILE")
     parser.add_argument("--episodes", type=int, help="episodes (default: the config's eval.episodes, 100)")
     parser.add_argument("--seed", type=int, help="seed of the first episode's start jitter")
     parser.add_argument("--scenario", type=int, choices=(1, 2, 3), help="scenario (default: the policy's)")
@@ -103,6 +106,9 @@ def run(args: argparse.Namespace) -> int:
     if args.world is not None and (args.recording is not None or args.tour is not None):
         raise ConfigError("--world names the sim's world of an evaluation in the sim (episodes or --pairs); "
                           "not with --recording or --tour")
+    if args.episodes_out is not None and (args.recording is not None or args.tour is not None):
+        raise ConfigError("--episodes-out logs episodes in the sim (a checkpoint's or a bundle's, of the scenario "
+                          "or --pairs); --recording and --tour report their own")
     if args.recording is not None:
         from policy_server.offline import evaluate_recording
 
@@ -116,6 +122,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.gif is not None:
         refuse_existing(args.gif, args.force, "GIF")
+    if args.episodes_out is not None:
+        refuse_existing(args.episodes_out, args.force, "episode log")
 
     if args.tour is not None:
         from trainer.evaluation.evaluate import embedded_sim_args
@@ -141,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
                       max_steps=args.max_steps, plot=args.plot, gif=args.gif, quiet=args.quiet,
                       sim_config=args.sim_config, sim_set=args.sim_set, pairs=args.pairs, pair_cells=args.pair_cells,
                       serve_set=args.serve_set, world=args.world,
-                      namespace=args.namespace)
+                      namespace=args.namespace, episodes_out=args.episodes_out)
     from trainer.evaluation.nav_metrics import emit_with_table, world_rows
 
     emit_with_table(result, args.json, world_rows(result["worlds"]))

@@ -34,7 +34,7 @@ from trainer.config import TrainConfig
 from trainer.config_upgrade import without_notices
 from trainer.evaluation.episodes import CheckpointPolicy, Policy, run_episodes, summarise
 from trainer.evaluation.plot import plot_paths
-from trainer.evaluation.nav_metrics import add_shortest_paths
+from trainer.evaluation.nav_metrics import add_shortest_paths, write_episode_lines
 from trainer.evaluation.served_policy import Served, ServedPolicy, bundle_server
 from trainer.runtime.bridges import Bridges
 from trainer.runtime.checkpoint import load_checkpoint, restore
@@ -117,6 +117,7 @@ class Evaluation:
     serve_set: list[str] | None = None
     world: str | None = None
     namespace: str | None = None
+    episodes_out: Path | None = None
     progress: tqdm | None = None
 
     def run(self) -> dict[str, Any]:
@@ -139,6 +140,9 @@ class Evaluation:
                  if self.pairs is not None else {"scenario": cfg.run.scenario})
         add_shortest_paths(records, cfg)
         result = summarise(records, **source, seed=seed, algo=cfg.run.algo, **where)
+        if self.episodes_out is not None:
+            write_episode_lines(records, self.episodes_out)
+            result["episodes_out"] = str(self.episodes_out)
         if sim_args:
             result["sim_config"] = [str(f) for f in self.sim_config or []]
             result["sim_set"] = list(self.sim_set or [])

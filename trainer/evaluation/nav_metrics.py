@@ -11,12 +11,15 @@ step by step. An episode whose goal no way reaches has no L: it is left out of t
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from hddpg.jsonout import emit
+from hddpg.overwrite import atomic_output
 from trainer.config import TrainConfig
 from trainer.runtime.env import COLLISION, GOAL, TIMEOUT
 from trainer.worlds.grid_geodesic import FAR
@@ -109,3 +112,20 @@ def emit_with_table(result: dict[str, Any], as_json: bool, rows: list[dict[str, 
         return
     emit({k: v for k, v in result.items() if k not in ("worlds", "rows")}, False)
     print(table(rows), flush=True)
+
+
+def episode_line(record: dict[str, Any]) -> dict[str, Any]:
+    """One evaluation episode as plain data: its world, start, goal, outcome, steps, the path
+    driven, the shortest path and its SPL term (None without a shortest path)."""
+    shortest = record.get("shortest", math.nan)
+    known = math.isfinite(shortest) and shortest > 0.0
+    return {"world": record["world"], "seed": record["seed"], "start": [round(float(v), 3) for v in record["points"][0]],
+            "goal": [round(float(v), 3) for v in record["goal"]], "event": record["event"], "steps": record["steps"],
+            "path_m": round(float(record["path"]), 3), "shortest_m": round(float(shortest), 3) if known else None,
+            "spl": round(spl(record["event"] == GOAL, shortest, record["path"]), 4) if known else None}
+
+
+def write_episode_lines(records: list[dict[str, Any]], path: Path) -> None:
+    """Every episode's :func:`episode_line` as JSON lines in ``path``, written atomically."""
+    with atomic_output(path) as tmp:
+        tmp.write_text("".join(json.dumps(episode_line(r)) + "\n" for r in records))
