@@ -49,3 +49,13 @@ def test_a_collision_ranks_an_evaluation_below_an_equally_successful_one():
     clean = {"eval_sr": 0.8, "collisions": 0, "as": -900.0}
     touched = {"eval_sr": 0.8, "collisions": 1, "as": -100.0}
     assert rank(clean) > rank(touched) and rank({**touched, "eval_sr": 0.85}) > rank(clean)
+
+
+def test_eval_first_evaluates_the_starting_networks_before_the_first_episode(tmp_path: Path):
+    out = tmp_path / "run"
+    r = _train(out, "--set", "run.eval_first=true")
+    assert r.returncode == 0, r.stderr[-2000:]
+    evaluations = [json.loads(line) for line in (out / "trial_0" / "evaluations.jsonl").read_text().splitlines()]
+    assert [e["episode"] for e in evaluations] == [0, 2, 4] and evaluations[0]["total_steps"] == 0
+    best = json.loads((out / "trial_0" / "best.json").read_text())["episode"]
+    assert load_checkpoint(out / "trial_0" / "best.pt")["progress"]["episodes"] == best

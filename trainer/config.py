@@ -46,6 +46,9 @@ class RunConfig:
                                 "best.pt beside checkpoint.pt (trainer/evaluation/periodic_eval.py; 0: none)", min=0)
     eval_episodes: int = option(10, "run.eval_every: seeded deterministic episodes per evaluation (the "
                                     "scenario's, or with anywhere.enabled start/goal pairs over the world)", min=1)
+    eval_first: bool = option(False, "run.eval_every: evaluate before the first training episode too, so that best.pt "
+                                     "is the starting networks unless training beats them (fine-tuning with "
+                                     "run.init_from)")
     step_budget: int = option(0, "stop a trial after this many environment steps (0: no limit)", min=0)
     wall_budget_min: float = option(0.0, "stop a trial once its wall time (map pretraining and periodic evaluations "
                                          "included, across resumes) passes this many minutes; an evaluation under "

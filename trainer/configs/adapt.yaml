@@ -6,7 +6,7 @@
 # (its warm_start.pt: actors, critics and their targets; the low level stays frozen), a short map
 # pretraining on this map's imagined transitions so the critic learns its places, pairs over the
 # whole map from the first episode, and the periodic evaluation on 20 pairs of the same map
-# every 15 episodes choosing best.pt; the trial ends when its 30 minutes are spent
+# before the first episode and every 15 after choosing best.pt; the trial ends when its 30 minutes are spent
 # (run.wall_budget_min, the pretraining and the evaluations included).
 extends: [anymap.yaml]
 run:
@@ -15,6 +15,7 @@ run:
   worlds: []
   eval_worlds: []
   eval_every: 15
+  eval_first: true               # best.pt is the bundle's own networks unless fine-tuning beats them
   eval_episodes: 20
   init_low_bundle: ''            # the low actor comes with the bundle's warm start
 anywhere:

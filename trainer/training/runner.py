@@ -235,6 +235,8 @@ class TrainingLoop:
         """Rounds until the trial ends, the evaluation due at its last episode, the checkpoint."""
         p = self.progress
         try:
+            if self.evaluation is not None and self.cfg.run.eval_first and p.episodes == 0 and p.best_eval is None:
+                self.evaluate()  # the networks the trial starts from
             while p.episodes < self.cfg.run.episodes and not self.stop.signal:
                 if not self.round():
                     break
