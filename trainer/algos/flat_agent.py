@@ -52,8 +52,9 @@ class FlatAgent:
         self.noise = [self.exploration(seed + i) for i in range(n_envs)]
         self.scale = action_scale(cfg.task)
         self.task = cfg.task_spec()
-        self.goal_distance = (None if cfg.learn.goal_distance == "euclidean"
+        self.goal_distance = (None if cfg.learn.goal_distance == "euclidean" or self.toolbox is not None
                               else goal_distance(cfg.learn.goal_distance, training_world(cfg)))
+        """The training measure of the one world (with a toolbox, each world's own is its)."""
         self.schedule = UpdateSchedule(cfg.learn.updates_per_step)
         self.updates = 0
         self.update: Update

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from collections import OrderedDict
 from dataclasses import dataclass, field
+from typing import Any, Callable
 
 import numpy as np
 
@@ -23,6 +24,8 @@ from trainer.worlds.world_source import load_training_world
 
 MAP_FIELDS = 64
 """Goal fields of the map view kept per world (least recently used dropped first)."""
+MAP_STATES = 16
+"""Map-aware states kept per world: a frame's is asked for when acting and again when storing."""
 MAP_CLEARANCE = 0.2
 """The traversable cells of the map view's goal field: this far from the walls (the policy
 server's ``map.clearance``, which its goal fields run over)."""
@@ -40,18 +43,14 @@ class WorldTools:
     free_points: FreePoints | None
     layers: MapLayers | None
     fields: OrderedDict[tuple[float, float], np.ndarray] = field(default_factory=OrderedDict)
+    states: OrderedDict[tuple[float, ...], np.ndarray] = field(default_factory=OrderedDict)
 
     def map_field(self, goal: tuple[float, float]) -> np.ndarray:
         """The map view's geodesic field toward ``goal`` (solved once, cached)."""
         assert self.layers is not None
+        layers = self.layers
         key = (round(float(goal[0]), 6), round(float(goal[1]), 6))
-        if key in self.fields:
-            self.fields.move_to_end(key)
-        else:
-            self.fields[key] = self.layers.goal_field(key)
-            if len(self.fields) > MAP_FIELDS:
-                self.fields.popitem(last=False)
-        return self.fields[key]
+        return _kept(self.fields, key, MAP_FIELDS, lambda: layers.goal_field(key))
 
     def high_state(self, position: tuple[float, float], goal: tuple[float, float],
                    spec: MapViewSpec | None) -> np.ndarray:
@@ -62,8 +61,21 @@ class WorldTools:
             out[HIGH_POSITION], out[HIGH_GOAL] = position, goal
             return out
         assert self.layers is not None
-        return high_state(self.layers.surface, self.map_field(goal), self.layers.resolution, self.layers.origin,
-                          position, goal, spec)
+        layers = self.layers
+        return _kept(self.states, (*position, *goal, spec.size, spec.cell), MAP_STATES,
+                     lambda: high_state(layers.surface, self.map_field(goal), layers.resolution, layers.origin,
+                                        position, goal, spec)).copy()
+
+
+def _kept(cache: OrderedDict[Any, np.ndarray], key: Any, limit: int, make: Callable[[], np.ndarray]) -> np.ndarray:
+    """``cache[key]``, made first if it is not there; the least recently used beyond ``limit`` go."""
+    if key in cache:
+        cache.move_to_end(key)
+    else:
+        cache[key] = make()
+        if len(cache) > limit:
+            cache.popitem(last=False)
+    return cache[key]
 
 
 def world_tools(cfg: TrainConfig, spec: str, seed: int) -> WorldTools:
