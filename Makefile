@@ -5,6 +5,7 @@ BIN    := $(VENV)/bin
 TORCH  := torch==2.13.0
 STAMP  := $(VENV)/.installed
 ARGS   ?=
+WORKERS ?= auto
 
 .PHONY: install train test test-fast lint bench clean
 
@@ -26,12 +27,13 @@ train: $(STAMP)
 	else $(BIN)/hddpg train --recipe s1 --out runs/hddpg_s1 $(ARGS); fi
 	$(BIN)/hddpg evaluate --checkpoint runs/hddpg_s1/s1/trial_0/best.pt --episodes 100 --seed 1
 
-## The whole test suite.
+## The whole test suite, one worker per core (each test file on one worker: its module fixtures
+## start once; every test has ports of its own, so the workers never meet).
 test: $(STAMP)
-	$(BIN)/python -m pytest $(ARGS)
+	$(BIN)/python -m pytest -n $(WORKERS) --dist loadfile $(ARGS)
 
 test-fast: $(STAMP)
-	$(BIN)/python -m pytest -m "not slow" $(ARGS)
+	$(BIN)/python -m pytest -n $(WORKERS) --dist loadfile -m "not slow" $(ARGS)
 
 lint: $(STAMP)
 	$(BIN)/ruff check hddpg sim_bridge trainer export policy_server deploy benches tests
