@@ -166,10 +166,6 @@ class ServeConfig:
                                         "lie within this much (m) of the map's origin on each axis, where the bundles' "
                                         "low levels were trained; beyond, in a frame placed on the robot at each new "
                                         "subgoal, the goal brought within it (hddpg/low_frame.py)", min=0.01)
-    subgoal_lead: float = option(0.0, "a hierarchical bundle's next subgoal falls due once the robot is this near "
-                                      "(m) its subgoal, before it arrives, so the low level drives on instead of "
-                                      "slowing to arrive (0: on arrival within the reach radius l_b, as trained)",
-                                 min=0.0)
     latency_window: int = option(10_000, "scans over which latency percentiles are reported", min=1)
     control_period: float = option(0.2, "the policy steps once per this much robot time (s), on the newest scan and "
                                         "odometry, whatever the scan rate; the bundles were trained at 0.2 s",

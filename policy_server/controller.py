@@ -98,7 +98,7 @@ class NavigationController:
         self.odometry = OdometryFilter(FilterLimits(spike_speed=c.spike_speed, spike_rate=c.spike_rate,
                                                     max_gap=c.odom_max_gap, confirm=c.odom_confirm))
         self.safety = SafetyLayer(c, self.task, served_guard(bundle, c.guard))
-        self.planner = SubgoalPlanner(bundle, self.workspace, trained_snap(bundle), c.subgoal_lead)
+        self.planner = SubgoalPlanner(bundle, self.workspace, trained_snap(bundle))
         self.local = LocalController(bundle, LowFrame(c.low_frame_span))
         self.clock = ControlClock(c.control_period)
         self.recovery = RecoverySupervisor(c, self.task, self.planner, self.safety.monitor, self.arrival_radius,

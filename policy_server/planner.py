@@ -2,8 +2,7 @@
 recoveries' replans.
 
 A subgoal falls due as the trainer's rule says (:func:`hddpg.task.subgoal_due`: none yet,
-reached, or ``subgoal.steps`` policy steps on it), or earlier, once the robot is within ``lead`` of it
-(``subgoal_lead``). The high level proposes it from the map-frame
+reached, or ``subgoal.steps`` policy steps on it). The high level proposes it from the map-frame
 pose and goal (a map-aware one from the map around the robot, :mod:`hddpg.map_view`); it is
 clipped to the subgoal radius and the workspace and, with a map and the filter on, replaced by its
 clear part as training did (:func:`hddpg.sight.clear_subgoal`). A flat bundle has no planner: the
@@ -19,7 +18,7 @@ import numpy as np
 from hddpg.messages import Odom
 from hddpg.observation import high_observation
 from hddpg.sight import Sight, clear_subgoal, shortest_subgoal
-from hddpg.task import TaskSpec, Workspace, clip_subgoal, distance, subgoal_due
+from hddpg.task import TaskSpec, Workspace, clip_subgoal, subgoal_due
 from policy_server.bundle import Bundle
 
 Point = tuple[float, float]
@@ -28,9 +27,8 @@ Point = tuple[float, float]
 class SubgoalPlanner:
     """The current subgoal toward the goal, and how it came."""
 
-    def __init__(self, bundle: Bundle, workspace: Workspace, snap: float, lead: float = 0.0) -> None:
+    def __init__(self, bundle: Bundle, workspace: Workspace, snap: float) -> None:
         self.bundle = bundle
-        self.lead = lead
         self.task: TaskSpec = bundle.task
         self.workspace = workspace
         self.snap = snap
@@ -57,7 +55,7 @@ class SubgoalPlanner:
         if not self.bundle.hierarchical:
             return goal, False
         ran = False
-        if self._due(pose):
+        if subgoal_due(self.subgoal, self.steps_on_subgoal, pose.x, pose.y, self.task):
             state = high_observation(pose, goal) if self.bundle.map_view is None else map_state and map_state()
             if state is None:
                 return (pose.x, pose.y), False
@@ -74,11 +72,6 @@ class SubgoalPlanner:
             ran = True
         assert self.subgoal is not None
         return self.subgoal, ran
-
-    def _due(self, pose: Odom) -> bool:
-        """Whether the high level proposes the next subgoal at ``pose``."""
-        return (subgoal_due(self.subgoal, self.steps_on_subgoal, pose.x, pose.y, self.task)
-                or distance(pose.x, pose.y, *self.subgoal) < self.lead)
 
     def stepped(self) -> None:
         """One policy step was taken toward the subgoal."""

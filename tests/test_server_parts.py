@@ -101,16 +101,6 @@ def test_the_planner_proposes_at_start_and_keeps_an_imposed_subgoal(bundle):
     assert planner.target(pose, (-2.5, 2.5), None) == ((1.0, 0.5), False)
 
 
-def test_a_subgoal_lead_asks_for_the_next_subgoal_before_arrival(bundle):
-    pose, goal = Odom(0, 0.5, 0.5, 0.0, 0.0, 0.0), (-2.5, 2.5)
-    on_arrival, early = SubgoalPlanner(bundle, bundle.workspace, 0.0), SubgoalPlanner(bundle, bundle.workspace, 0.0, 0.5)
-    for planner in (on_arrival, early):
-        planner.impose((0.9, 0.5))                          # 0.4 m ahead: outside l_b, inside the lead
-    assert on_arrival.target(pose, goal, None) == ((0.9, 0.5), False)
-    target, ran = early.target(pose, goal, None)
-    assert ran and target != (0.9, 0.5)
-
-
 def test_the_local_controller_remembers_what_was_sent(bundle):
     local = LocalController(bundle, LowFrame(ServeConfig().low_frame_span))
     beams = Beams(np.full(10, 2.0, np.float32), 0, 0)
