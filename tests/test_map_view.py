@@ -223,3 +223,19 @@ def test_the_low_level_is_the_maze_bundles_and_stays_it(run: Path):
     weights = onnx_weights(REPO / "models" / "hddpg_maze" / "low.onnx")
     for net in ("actor", "actor_target"):
         assert low[net].keys() == weights.keys() and all(torch.equal(low[net][k], weights[k]) for k in weights)
+
+
+def test_an_agents_own_world_follows_its_config_when_an_evaluation_moves_it():
+    # hddpg evaluate --checkpoint C --world W sets the loaded config's bridge.* after the agent was
+    # made: the map state must then be W's, not the training config's world (it was: 0.00 of 12)
+    from trainer.algos.agent import make_agent
+    from trainer.worlds.world_source import bridge_spec
+
+    cfg = cfgmod.load(TrainConfig, [CONFIG_DIR / "anymap.yaml"])
+    cfg.bridge.maze, cfg.bridge.world = bridge_spec(WORLD)
+    agent = make_agent(cfg, 1, 0, [-7.0, 7.0, -7.0, 7.0])
+    assert np.array_equal(agent.world.cells, _tools().world.cells)
+    cfg.bridge.maze, cfg.bridge.world = bridge_spec("random:2:rooms")
+    agent.use_world("")
+    assert np.array_equal(agent.world.cells, world_tools(cfg, "random:2:rooms", seed=0).world.cells)
+    assert not np.array_equal(agent.world.cells, _tools().world.cells)

@@ -154,9 +154,9 @@ class HDDPGAgent:
     # ------------------------------------------------------------------ the world
     def use_world(self, spec: str) -> None:
         """Measure, test and imagine in the world ``spec`` names ('': the config's own) from now on."""
-        if spec == self.world_spec:
-            return
         tools = self.toolbox.get(spec)
+        if spec == self.world_spec and tools is self.tools:
+            return
         self.world_spec, self.tools = spec, tools
         self.world, self.goal_distance, self.sight, self.free_points = (tools.world, tools.goal_distance,
                                                                         tools.sight, tools.free_points)

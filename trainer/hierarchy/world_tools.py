@@ -99,11 +99,17 @@ class WorldToolbox:
         self.cfg, self.seed = cfg, seed
         self._kept: OrderedDict[str, WorldTools] = OrderedDict()
 
+    def key(self, spec: str) -> str:
+        """The world ``spec`` names: itself, or for '' the config's own as the config says now (an
+        evaluation in another world sets ``bridge.*`` after the agent was made)."""
+        return spec or f"own:{self.cfg.bridge.world}:{self.cfg.bridge.maze}"
+
     def get(self, spec: str) -> WorldTools:
-        if spec in self._kept:
-            self._kept.move_to_end(spec)
+        key = self.key(spec)
+        if key in self._kept:
+            self._kept.move_to_end(key)
         else:
-            self._kept[spec] = world_tools(self.cfg, spec, self.seed)
+            self._kept[key] = world_tools(self.cfg, spec, self.seed)
             if len(self._kept) > WORLDS_KEPT:
                 self._kept.popitem(last=False)
-        return self._kept[spec]
+        return self._kept[key]
