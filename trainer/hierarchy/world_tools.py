@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from collections import OrderedDict
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, TypeVar
 
 import numpy as np
 
@@ -21,6 +21,8 @@ from trainer.worlds.geodesic import goal_distance
 from trainer.hierarchy.imagined import FreePoints
 from trainer.hierarchy.line_of_sight import world_sight
 from trainer.worlds.world_source import load_training_world
+
+T = TypeVar("T")
 
 MAP_FIELDS = 64
 """Goal fields of the map view kept per world (least recently used dropped first)."""
@@ -67,7 +69,7 @@ class WorldTools:
                                         position, goal, spec)).copy()
 
 
-def _kept(cache: OrderedDict[Any, np.ndarray], key: Any, limit: int, make: Callable[[], np.ndarray]) -> np.ndarray:
+def _kept(cache: OrderedDict[Any, T], key: Any, limit: int, make: Callable[[], T]) -> T:
     """``cache[key]``, made first if it is not there; the least recently used beyond ``limit`` go."""
     if key in cache:
         cache.move_to_end(key)
@@ -99,17 +101,8 @@ class WorldToolbox:
         self.cfg, self.seed = cfg, seed
         self._kept: OrderedDict[str, WorldTools] = OrderedDict()
 
-    def key(self, spec: str) -> str:
-        """The world ``spec`` names: itself, or for '' the config's own as the config says now (an
-        evaluation in another world sets ``bridge.*`` after the agent was made)."""
-        return spec or f"own:{self.cfg.bridge.world}:{self.cfg.bridge.maze}"
-
     def get(self, spec: str) -> WorldTools:
-        key = self.key(spec)
-        if key in self._kept:
-            self._kept.move_to_end(key)
-        else:
-            self._kept[key] = world_tools(self.cfg, spec, self.seed)
-            if len(self._kept) > WORLDS_KEPT:
-                self._kept.popitem(last=False)
-        return self._kept[key]
+        """The tools of the world ``spec`` names; '' is the config's own as the config says now (an
+        evaluation in another world sets ``bridge.*`` after the agent was made)."""
+        key = spec or f"own:{self.cfg.bridge.world}:{self.cfg.bridge.maze}"
+        return _kept(self._kept, key, WORLDS_KEPT, lambda: world_tools(self.cfg, spec, self.seed))
