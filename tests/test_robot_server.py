@@ -68,15 +68,25 @@ def test_the_estop_latches_and_clears_with_ros_bools_and_the_status_is_a_diagnos
     srv = Server(namespace="tb3", bundle=MAZE)
     try:
         diagnostics = srv.collect("policy/diagnostics")
+
+        def diagnostic_after(index: int, estop: bool):
+            """The first DiagnosticArray after `index` whose e-stop value is `estop`, with its index."""
+            for i, payload in enumerate(list(diagnostics)[index:], start=index):
+                (status,) = decode_diagnostics(payload)
+                if json.loads(dict(status.values)["estop"]) is estop:
+                    return i, status
+            return None
+
         estop = srv.publisher("policy/estop")
         estop.put(ros_bool(True))
         srv.wait_status(lambda st: st["estop"] is True, "the e-stop latched by a Bool true")
+        latched, _ = wait_until(lambda: diagnostic_after(0, True), "a DiagnosticArray with the e-stop latched")
         estop.put(ros_bool(False))
         srv.wait_status(lambda st: st["estop"] is False, "the e-stop cleared by a Bool false")
-        last = wait_until(lambda: diagnostics and decode_diagnostics(diagnostics[-1]), "a DiagnosticArray")
-        (status,) = last
+        _, status = wait_until(lambda: diagnostic_after(latched + 1, False),
+                               "a DiagnosticArray with the e-stop cleared after the latched one")
         values = dict(status.values)
-        assert status.name.startswith("hddpg_policy") and json.loads(values["estop"]) is False
+        assert status.name.startswith("hddpg_policy")
         assert {"state", "pose", "goal", "distance_remaining", "dropped", "recovery"} <= set(values)
     finally:
         srv.stop()
