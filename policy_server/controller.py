@@ -21,6 +21,18 @@ States: ``waiting`` (no scan and odometry yet), ``no_goal`` (still, waiting for 
 ``planning`` (a map-aware high level waits for the goal's geodesic field), ``map_mismatch`` (the
 scans disagree with the map). Every state but running and recovering
 commands zero.
+
+Replies. The controller answers a scan with at most one command and sends none of its own
+accord but the e-stop's, so a lockstep sim (one step per command) and the server pass one step
+back and forth, and a served run repeats to the step. While it waits for an input (``no_goal``,
+``planning``, ``no_map``) it *holds*: a few stops (:data:`HOLD_STOPS`), then no answer; the
+robot stands still and a lockstep sim waits. Once the input has come (the goal, its geodesic field, the map)
+:meth:`NavigationController.release` sends one stop that wakes the sim, and the policy acts on
+the scan after it. A goal reached or aborted is answered with stops, so that an evaluation's
+episode runs on to the sim's own end. ``policy/cancel`` ends the goal
+(:meth:`NavigationController.cancel_goal`). A served evaluation cancels each episode's goal and
+waits until the server holds before it resets the sim, and again until the server holds on the
+reset's scan before it sends the next goal (:mod:`trainer.evaluation.served_policy`).
 """
 
 from __future__ import annotations
@@ -34,8 +46,8 @@ import numpy as np
 
 from hddpg.errors import DecodeError
 from hddpg.guard import Guard, trained_guard
-from hddpg.messages import (GOAL_ABORTED, GOAL_SUCCEEDED, Odom, Scan, decode_goal, decode_odom,
-                            decode_scan)
+from hddpg.messages import (GOAL_ABORTED, GOAL_CANCELED, GOAL_SUCCEEDED, Odom, Scan, decode_goal,
+                            decode_odom, decode_scan)
 from hddpg.map_view import high_state
 from hddpg.observation import Beams, ScanError, min_valid_range, pick_beams
 from hddpg.sight import surface_clearance
@@ -68,6 +80,8 @@ REASONS = {NO_GOAL: "waiting for a goal on goal_pose", STALE: "no fresh scan or 
            NO_MAP: "waiting for the map", PLANNING: "waiting for the goal's geodesic field on the map",
            MAP_MISMATCH: "the scans disagree with the map: stopped"}
 
+HOLD_STOPS = 3
+"""Stops in a row before the server holds: one lost on the way must not leave a robot driving."""
 
 STILL_V, STILL_W = 0.01, 0.05
 """A command below both (m/s, rad/s) moves the robot too little to count as motion."""
@@ -137,6 +151,10 @@ class NavigationController:
         self.last_scan_stamp: int | None = None
         self.lidar_collisions = 0
         self._in_collision = False
+        self.stops = 0          # stops sent since the last command that moves (a hold stops HOLD_STOPS times first)
+        self.holding = False    # the newest scan went unanswered on purpose (see Replies above)
+        self.cancels = 0
+        self.repeated_scans = 0  # scans taken again under the held scan's stamp (a lockstep sim's resets)
         if goal is not None:
             ok, reason = self.set_goal(*goal, frame="odom")
             if not ok:
@@ -359,16 +377,19 @@ class NavigationController:
             self.dropped["scan_malformed"] += 1
             return None
         if scan.stamp_ns == self.last_scan_stamp:
-            # the same scan again (a lockstep sim's reset repeats its last stamp): answering it
-            # twice would start a second command/step chain
-            self.dropped["scan_repeated"] += 1
-            return None
+            # the same stamp again: a lockstep sim's reset repeats its last one. Answered, it
+            # would start a second command/step chain; held, the scan is the new episode's.
+            if not self.holding:
+                self.dropped["scan_repeated"] += 1
+                return None
+            self.repeated_scans += 1
         try:
             beams = pick_beams(scan, self.spec)
         except ScanError:
             self.dropped["scan_unusable"] += 1
             return None
         self.scans += 1
+        self.holding = False
         if self.first_scan_stamp is None:
             self.first_scan_stamp = scan.stamp_ns
         self.last_scan_stamp = scan.stamp_ns
@@ -386,14 +407,8 @@ class NavigationController:
             self.dropped["scan_on_rejected_odom"] += 1
             return self._stop(ESTOP if self.estop else REACQUIRING)
         pose = self._locate(scan)
-        if pose is None:
-            if self.estop:
-                return self._stop(ESTOP)
-            # waiting for the map (digested beside the loop): one stop, then nothing, so that a
-            # lockstep sim waits too instead of running its episode on stops
-            entering = self.state != NO_MAP
-            stop = self._stop(NO_MAP)
-            return stop if entering else None
+        if pose is None:  # waiting for the map, digested beside the loop
+            return self._stop(ESTOP) if self.estop else self._hold(NO_MAP)
         self.flat.book(pose, self.goal, collided)
         return self.decide(beams, pose, scan)
 
@@ -418,7 +433,7 @@ class NavigationController:
         if self.estop:
             return self._stop(ESTOP)
         if self.goal is None:
-            return self._stop(NO_GOAL)
+            return self._hold(NO_GOAL)
         if self.agreement is not None and self.agreement.disagrees and self.config.map.on_disagreement == "stop":
             return self._stop(MAP_MISMATCH)
         if self.state == ABORTED:
@@ -429,9 +444,7 @@ class NavigationController:
             self.arrived = True
             return self._stop(GOAL_REACHED, f"goal ({self.goal[0]:.2f}, {self.goal[1]:.2f}) reached")
         if self.bundle.map_view is not None and self.goal_field is None:
-            # the goal's field comes from the map worker: one stop, then nothing, so that a
-            # lockstep sim waits too instead of running the pair on stops (the server wakes it)
-            return self._stop(PLANNING) if self.state != PLANNING else None
+            return self._hold(PLANNING)  # the goal's field comes from the map worker
         if not self.clock.tick(scan.stamp_ns * 1e-9):
             return self._send(*self._held_command(), RUNNING if self.state != RECOVERING else RECOVERING)
         self.steps += 1
@@ -484,6 +497,7 @@ class NavigationController:
         self.state = state
         self.reason = ""
         self.local.sent(v, w)
+        self.stops = 0
         return Command(v, w, state, self.planner.subgoal, high_ran)
 
     def _stop(self, state: str, reason: str = "") -> Command:
@@ -492,15 +506,52 @@ class NavigationController:
         self.local.reset()
         self.held = (0.0, 0.0)
         self.recoveries.active = None
+        self.stops += 1
         return Command(0.0, 0.0, state)
+
+    def _hold(self, state: str, reason: str = "") -> Command | None:
+        """Stand still while an input is awaited: a stop until :data:`HOLD_STOPS` came in a row,
+        then no answer (the scan is held until :meth:`release`)."""
+        stopping = self.stops < HOLD_STOPS
+        stop = self._stop(state, reason)
+        self.holding = not stopping
+        return stop if stopping else None
+
+    def ready(self) -> bool:
+        """Whether the policy could act: a goal not reached or aborted, no e-stop, and the map and
+        the goal's field where the bundle needs them."""
+        return (self.goal is not None and not self.arrived and self.state != ABORTED and not self.estop
+                and (self.map is not None or not self.needs_map)
+                and (self.goal_field is not None or self.bundle.map_view is None))
+
+    def release(self, now: float) -> Command | None:
+        """The stop that wakes a lockstep sim once the input a hold waited for has come (None while
+        not holding or not ready). The robot stands still, so the data's age counts from now."""
+        if not (self.holding and self.ready()):
+            return None
+        self.holding = False
+        self.safety.last_scan_at = self.safety.last_odom_at = now
+        return Command(0.0, 0.0, self.state)
+
+    def cancel_goal(self) -> str:
+        """End the goal (cancelled; one reached or aborted is forgotten): the robot stops and waits
+        for the next."""
+        record = self.goals.finish(GOAL_CANCELED, "cancelled on policy/cancel")
+        goal, self.goal, self.goal_field, self.arrived = self.goal, None, None, False
+        self.cancels += 1
+        if self.holding:
+            self.state, self.reason = NO_GOAL, REASONS[NO_GOAL]
+        if goal is None:
+            return "no goal to cancel"
+        return f"goal ({goal[0]:.2f}, {goal[1]:.2f}) " + ("cancelled" if record is not None else "forgotten")
 
     def watchdog(self, now: float) -> Command | None:
         """A stop while the emergency stop is latched or scan or odometry went stale (None while
         the data is fresh, or before both have come once)."""
         if self.estop:
             return self._stop(ESTOP)
-        if self.odom is None or self.scans == 0:
-            return None  # still waiting for the first scan and odometry: nothing to stop yet
+        if self.odom is None or self.scans == 0 or self.holding:
+            return None  # nothing to stop yet, or standing still on purpose while a hold waits
         if not self.safety.fresh(now):
             return self._stop(STALE)
         return None

@@ -33,6 +33,7 @@ class Feed:
     cmd_vel: str
     status: str
     estop: str
+    cancel: str
     alive: str
     tf: str
     tf_static: str
@@ -49,7 +50,8 @@ class Feed:
 def make_feed(kind: str, namespace: str = "", domain: int = 0, *, stamped: bool = False, map_topic: str = "map") -> Feed:
     """The keys of a feed layout under ``namespace`` (and ROS domain, for rmw); ``stamped``
     publishes TwistStamped commands; the map comes on ``map_topic``."""
-    ours = {n: keys.join(namespace, f"policy/{n}") for n in ("status", "estop", "alive", "diagnostics", "goal_status")}
+    ours = {n: keys.join(namespace, f"policy/{n}") for n in ("status", "estop", "cancel", "alive", "diagnostics",
+                                                               "goal_status")}
     if kind == BRIDGE:
         topic = {t: keys.join(namespace, t) for t in ("scan", "odom", "goal_pose", "cmd_vel", "tf", "tf_static")}
         topic["map"] = keys.join(namespace, map_topic)
@@ -65,7 +67,7 @@ def make_feed(kind: str, namespace: str = "", domain: int = 0, *, stamped: bool 
     else:
         raise ValueError(f"feed must be '{BRIDGE}' or '{RMW}', got {kind!r}")
     return Feed(kind, stamped, topic["scan"], topic["odom"], topic["goal_pose"], topic["cmd_vel"],
-                ours["status"], ours["estop"], ours["alive"], topic["tf"], topic["tf_static"], topic["map"],
+                ours["status"], ours["estop"], ours["cancel"], ours["alive"], topic["tf"], topic["tf_static"], topic["map"],
                 ours["diagnostics"],
                 ours["goal_status"])
 

@@ -19,7 +19,7 @@ from typing import Any
 
 Item = tuple[str, Any, float]  # kind, payload (None: a Zenoh delete; a map worker's result), arrival
 
-DEPTHS = {"scan": 1, "odom": 32, "goal": 8, "estop": 32, "map": 1, "tf": 16, "tf_static": 4,
+DEPTHS = {"scan": 1, "odom": 32, "goal": 8, "estop": 32, "cancel": 8, "map": 1, "tf": 16, "tf_static": 4,
           "map_digest": 1, "map_refused": 4, "goal_field": 2}
 
 

@@ -44,6 +44,16 @@ ESCAPE_SECONDS = 1.0
 APPROACH_SPEED, APPROACH_SECONDS = 0.05, 8.0
 """The final approach: its forward speed (m/s) and how long it may take."""
 
+STAMP_SLACK = 1e-6
+"""Seconds a timeout may fall short by. Robot times are float seconds of nanosecond stamps, and a
+timeout that spans a whole number of scan periods rounds either way by the clock's offset (a
+lockstep sim's clock runs on across episodes), which would move a recovery by one step."""
+
+
+def timed_out(now: float, since: float, timeout: float) -> bool:
+    """Whether ``timeout`` seconds of robot time have passed from ``since`` to ``now``."""
+    return now - since >= timeout - STAMP_SLACK
+
 
 class ProgressChecker:
     """Whether the distance to the goal fell below its best by ``min_progress`` within the timeout
@@ -64,7 +74,7 @@ class ProgressChecker:
         needed = min(self.config.min_progress, max((self.best - self.arrival_radius) / 2, 0.01))
         if self.since is None or distance < self.best - needed:
             self.best, self.since = min(distance, self.best), now
-        return now - self.since >= self.config.progress_timeout
+        return timed_out(now, self.since, self.config.progress_timeout)
 
 
 @dataclass

@@ -16,7 +16,7 @@ from hddpg.task import TaskSpec, distance
 from policy_server.collision_monitor import CollisionMonitor
 from policy_server.config import ServeConfig
 from policy_server.planner import SubgoalPlanner
-from policy_server.recovery import ProgressChecker, Recoveries
+from policy_server.recovery import ProgressChecker, Recoveries, timed_out
 
 Point = tuple[float, float]
 ESCAPE_TURN, ESCAPE_ARC = 0.6, 0.5
@@ -53,7 +53,7 @@ class RecoverySupervisor:
             if self.recoveries.exhausted:
                 return True
             self._next(pose, scan, goal)
-        elif self.blocked_since is not None and now - self.blocked_since >= self.config.blocked_timeout:
+        elif self.blocked_since is not None and timed_out(now, self.blocked_since, self.config.blocked_timeout):
             self._escape(pose, scan)
         return False
 

@@ -15,9 +15,13 @@ as ``diagnostic_msgs/msg/DiagnosticArray`` on ``policy/diagnostics`` beside the 
 (:mod:`policy_server.telemetry`).
 
 On the console it logs every state change (running, stale, goal reached, e-stop, odometry
-re-acquired) and warns when no scan has come for ``quiet_warning`` seconds, naming the key. With each such
-warning it sends one zero command: harmless on a robot, and what wakes a lockstep sim, which
-steps only when a command comes.
+re-acquired) and warns when no scan has come for ``quiet_warning`` seconds, naming the key (unless
+it holds: it waits for a goal, a map or a goal's field and answers no scan on purpose, see
+:mod:`policy_server.controller`). With each such warning it sends one zero command: harmless on a
+robot, and what wakes a lockstep sim, which steps only when a command comes.
+
+Cancel: any sample on ``policy/cancel`` (``ros2 topic pub --once /policy/cancel std_msgs/msg/Empty``)
+ends the goal; the robot stops and waits for the next one.
 
 E-stop: a ``std_msgs/msg/Bool`` (``data: true`` latches, ``data: false`` clears; what
 ``ros2 topic pub /policy/estop std_msgs/msg/Bool`` sends through zenoh-bridge-ros2dds), or the
@@ -115,6 +119,8 @@ class PolicyServer:
             put("estop", None if deleted else sample.payload.to_bytes(), now())
 
         self._subs.append(session.declare_subscriber(feed.estop, on_estop))
+        self._subs.append(session.declare_subscriber(
+            feed.cancel, lambda s: None if s.kind == zenoh.SampleKind.DELETE else put("cancel", None, now())))
         namespace = feed.status.removesuffix("policy/status").rstrip("/")
         self.map_key = feed.map
         self._subs.append(declare_latched_subscriber(session, self.map_key,
@@ -135,7 +141,7 @@ class PolicyServer:
                                       frame_id="map", reach_radius=controller.task.reach_radius)
         self.commands = 0
         self._last_status = 0.0
-        self._last_state = ""
+        self._last_state: tuple[str, bool, int] = ("", False, 0)
         self._reported: tuple[str, int] = ("", 0)  # the state and re-acquisitions last logged
 
     def publish(self, cmd: Command, arrival: float | None = None, stamp_ns: int | None = None) -> None:
@@ -162,7 +168,7 @@ class PolicyServer:
         self._status.put(json.dumps(status).encode())
         self._diagnostics.put(encode_diagnostics(time.time_ns(), [diagnostics(status, self.name)]))
         self._last_status = time.perf_counter()
-        self._last_state = self.controller.state
+        self._last_state = self._state_key()
         self.publish_goals()
         self.report()
 
@@ -232,19 +238,22 @@ class PolicyServer:
         elif kind == "map_digest":
             ok, reason = c.install_map(payload)
             log.info("%s: %s", self.map_key, reason)
+            self.release(arrival)
             self.publish_status()
         elif kind == "map_refused":
             ok, reason = c.refuse_map(payload)
             log.warning("%s: %s", self.map_key, reason)
             self.publish_status()
         elif kind == "goal_field":
-            waiting = c.bundle.map_view is not None and c.goal_field is None  # stopped in state planning
             c.install_goal_field(*payload)
-            if waiting and c.goal_field is not None:
-                self.publish(Command(0.0, 0.0, c.state), arrival, c.last_scan_stamp)  # wakes a lockstep sim
+            self.release(arrival)
         elif kind == "goal":
             ok, reason = c.on_goal_payload(payload)
             (log.info if ok else log.warning)("goal_pose: %s", reason)
+            self.release(arrival)
+            self.publish_status()
+        elif kind == "cancel":
+            log.info("policy/cancel: %s", c.cancel_goal())
             self.publish_status()
         elif kind == "estop":
             on = None if payload is None else parse_estop(payload)
@@ -275,17 +284,29 @@ class PolicyServer:
                     stop_cmd = self.controller.watchdog(now)
                     if stop_cmd is not None:
                         self.publish(stop_cmd)
-                    if self.controller.scans != scans:
+                    if self.controller.scans != scans or self.controller.holding:
                         quiet_since, warned, scans = now, False, self.controller.scans
                     elif not warned and now - quiet_since >= cfg.quiet_warning:
                         warned = True
                         self.warn_quiet(now - quiet_since)
-                if now - self._last_status >= cfg.status_period or self.controller.state != self._last_state:
+                if now - self._last_status >= cfg.status_period or self._state_key() != self._last_state:
                     self.publish_status()
         finally:
             self.publish(Command(0.0, 0.0, "shutdown"))
             self.controller.state = "stopped"
             self.publish_status()
+
+    def release(self, arrival: float) -> None:
+        """The stop that wakes a lockstep sim when a hold's input has come (nothing otherwise)."""
+        cmd = self.controller.release(time.perf_counter())
+        if cmd is not None:
+            self.publish(cmd, arrival, self.controller.last_scan_stamp)
+
+    def _state_key(self) -> tuple[str, bool, int]:
+        """What, when it changes, is published at once: the state, whether a scan is held, and the
+        scans taken again under a held stamp (a lockstep sim's resets)."""
+        c = self.controller
+        return c.state, c.holding, c.repeated_scans
 
     def warn_quiet(self, seconds: float) -> None:
         """Say that no scan comes, where it was expected and why that may be; nudge a lockstep sim."""

@@ -114,6 +114,7 @@ def controller_status(ctl: Any) -> dict[str, Any]:
         "min_range": None if math.isinf(ctl.min_range) else round(ctl.min_range, 3),
         "score": round(ctl.score, 3), "scored_steps": ctl.scored_steps,
         "lidar_collisions": ctl.lidar_collisions,
+        "holding": ctl.holding, "cancels": ctl.cancels, "repeated_scans": ctl.repeated_scans,
         "first_scan_stamp_ns": ctl.first_scan_stamp, "last_scan_stamp_ns": ctl.last_scan_stamp,
         "last_latency_ms": round(lat[-1] * 1e3, 3) if lat.size else None,
         "latency_p50_ms": round(float(np.percentile(lat, 50)) * 1e3, 3) if lat.size else None,

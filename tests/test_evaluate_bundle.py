@@ -102,3 +102,21 @@ def test_the_shipped_maze_wide_bundle_routes_pairs_s2_and_a_tour_when_served():
     r = hddpg("evaluate", "--bundle", bundle, "--tour", "3", "--seed", "1", "--json", "--quiet")
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["reached"] == 3
+
+
+def test_two_served_runs_of_the_same_pairs_repeat_to_the_step(tmp_path: Path):
+    """Side by side, so their timings differ: every episode (cut by the step limit while the robot
+    drives, then the next reset) the same in both, to the millimetre of its path."""
+    runs = []
+    for name in ("a", "b"):
+        out = tmp_path / f"{name}.jsonl"
+        cmd = [sys.executable, "-m", "hddpg", "evaluate", "--bundle", str(REPO / "models" / "hddpg_anymap"),
+               "--world", "random:2:rooms", "--pairs", "3", "--seed", "1", "--max-steps", "120",
+               "--episodes-out", str(out), "--json", "--quiet"]
+        runs.append((out, subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                           env=dict(os.environ, OMP_NUM_THREADS="1"))))
+    for _, proc in runs:
+        _, err = proc.communicate(timeout=900)
+        assert proc.returncode == 0, err
+    a, b = ([json.loads(line) for line in out.read_text().splitlines()] for out, _ in runs)
+    assert len(a) == 3 and a == b

@@ -15,7 +15,7 @@ from hddpg.messages import (GOAL_ABORTED, GOAL_CANCELED, GOAL_SUCCEEDED, FrameTr
                             encode_scan, encode_tf)
 from policy_server.bundle import Bundle
 from policy_server.config import LocalizeConfig, MapConfig, ServeConfig
-from policy_server.controller import ABORTED, NO_GOAL, RECOVERING, NavigationController
+from policy_server.controller import ABORTED, HOLD_STOPS, NO_GOAL, RECOVERING, NavigationController
 from policy_server.server import parse_estop
 from sim_bridge.config import SimConfig
 from sim_bridge.maze import load_maze
@@ -47,9 +47,11 @@ def feed(ctl: NavigationController, t: float, x: float = 0.5, y: float = 0.5, ya
 def test_without_a_goal_it_stands_still_and_says_it_waits_for_one(bundle):
     ctl = NavigationController(bundle, ServeConfig())
     commands = [feed(ctl, 0.2 * k) for k in range(50)]
-    assert all((c.v, c.w) == (0.0, 0.0) for c in commands)
+    stops = commands[:HOLD_STOPS]
+    assert all((c.v, c.w) == (0.0, 0.0) for c in stops) and commands[HOLD_STOPS:] == [None] * (50 - HOLD_STOPS)
     status = ctl.status()
     assert status["state"] == NO_GOAL and "waiting for a goal" in status["reason"] and status["goal"] is None
+    assert status["holding"] is True
 
 
 @pytest.mark.parametrize("hz", [5.0, 11.0, 40.0])
@@ -121,6 +123,7 @@ def test_a_robot_that_makes_no_progress_recovers_then_aborts_with_the_reason(bun
     assert status["recovery"]["used_on_goal"] == 5 and set(status["recovery"]["by_kind"]) == {
         "back_up", "spin", "replan", "map_subgoal"}
     assert (feed(ctl, t).v, feed(ctl, t + 0.2).w) == (0.0, 0.0)   # aborted: still, ready for the next goal
+    assert not ctl.holding  # answered with stops: an evaluation's episode runs on to the sim's end
     assert ctl.set_goal(-2.5, 2.5)[0] and ctl.state != ABORTED
 
 

@@ -55,9 +55,9 @@ def test_at_boot_the_deployed_server_sends_nothing_that_moves_and_says_it_waits_
                      str(SERVE_YAML), connect_to=sim.endpoint, bundle=MAZE)
         try:
             commands = srv.collect("cmd_vel")
-            status = srv.wait_status(lambda st: st["scans"] >= 20, "20 scans handled")
-            assert status["state"] == "no_goal" and "waiting for a goal" in status["reason"]
-            wait_until(lambda: len(commands) >= 10, "the server's commands")
+            status = srv.wait_status(lambda st: st["state"] == "no_goal" and st["holding"], "a hold for a goal")
+            assert "waiting for a goal" in status["reason"]
+            wait_until(lambda: len(commands) >= 1, "the server's stops")
             assert all(decode_velocity(c).v == 0.0 and decode_velocity(c).w == 0.0 for c in commands)
             srv.wait_console("waiting for a goal on goal_pose")
         finally:

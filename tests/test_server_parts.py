@@ -88,6 +88,16 @@ def test_progress_needs_less_near_the_goal():
     assert not near.stuck(0.20, 9.0) and not near.stuck(0.20, 18.0)    # 10 cm is progress 0.3 m from the goal
 
 
+
+
+def test_a_timeout_falls_on_the_same_scan_whatever_the_clocks_offset():
+    """A lockstep sim's clock runs on across episodes; 15 s on the 0.2 s grid of scans must not
+    round to 14.999... at some offsets (a served run would part from its repeat there)."""
+    for k in range(500):
+        start = k * 200_000_000
+        checker = ProgressChecker(RecoveryConfig(progress_timeout=15.0, min_progress=0.3))
+        checker.stuck(5.0, start * 1e-9)
+        assert checker.stuck(5.0, (start + 15 * 10**9) * 1e-9), k
 def test_open_side_points_away_from_the_wall():
     assert open_side(wall_scan(left=0.4, ahead=2.0)) == -1.0
 

@@ -21,6 +21,7 @@ class Policy(Protocol):
     """What the episode loop drives: who acts in each environment."""
 
     def start(self, slot: int, frame: Frame) -> None: ...
+    def end(self, slot: int) -> None: ...
     def act(self, slot: int, frame: Frame) -> Any: ...
     def observe(self, slot: int, frame: Frame, action: Any, reward: float, nxt: Frame, terminated: bool) -> None: ...
     def subgoal(self, slot: int) -> tuple[float, float] | None: ...
@@ -35,6 +36,9 @@ class CheckpointPolicy:
 
     def start(self, slot: int, frame: Frame) -> None:
         self.agent.start_episode(slot, frame)
+
+    def end(self, slot: int) -> None:
+        """Nothing to settle: the next reset starts afresh."""
 
     @torch.no_grad()
     def act(self, slot: int, frame: Frame) -> Any:
@@ -63,6 +67,7 @@ def run_episodes(policy: Policy, envs: list[MazeNavEnv], episodes: int, seed: in
     launched = 0
 
     def finished(i: int, episode: Episode) -> None:
+        policy.end(i)
         records.append({"steps": episode.steps, "score": episode.score, "path": episode.path,
                         "seed": episode.seed, "points": episode.points, "yaws": episode.yaws,
                         "subgoals": episode.subgoals, "event": episode.event, "drive": episode.drive,

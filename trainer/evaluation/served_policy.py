@@ -5,8 +5,15 @@ inputs, such as the benchmarks' classical reference, :mod:`benches.classical`).
 Per episode the evaluation resets the sim (seeded, as for a checkpoint) and then sends the goal
 on ``<ns>/goal_pose`` (PoseStamped, frame ``map``: the sim's world, where its goals lie; the
 server places it on its map -> odom, which its localiser keeps as the odometry drifts) so that
-the server starts the episode afresh. From the reset's first observation on, server and sim drive each other (one command per
-scan, one step per command); the evaluation only watches the sim's steps and events.
+the server starts the episode afresh. From then on server and sim drive each other (one command
+per scan, one step per command); the evaluation only watches the sim's steps and events.
+
+So that a served run repeats to the step, the evaluation meets the server where it holds (it
+answers no scan, :mod:`policy_server.controller`): when an episode ends it cancels the goal on
+``policy/cancel`` and waits until the server holds, so that no command is on its way when the sim
+resets; after the reset it waits until the server holds on the reset's scan, then sends the
+goal. The server's first command of the episode is then the stop that wakes the sim once the goal
+(and its geodesic field) have come, whatever the order their messages arrived in.
 """
 
 from __future__ import annotations
@@ -34,6 +41,10 @@ from trainer.runtime.env import Frame, MazeNavEnv
 
 class ServerError(HddpgError):
     """A policy server does not drive the sim; the message carries its log."""
+
+
+HOLD_TIMEOUT = 60.0
+"""Seconds a served evaluation waits for a server to hold (after a cancel, after a reset)."""
 
 
 Launcher = Callable[[str, list[str], tuple[str, ...], Path], ChildCommand]
@@ -74,6 +85,10 @@ class ServedPolicy:
         self.servers = [launch(ns, list(endpoints), extra, Path(self._logs.name) / f"serve-{i}.log")
                         for i, ns in enumerate(names)]
         self._goals = [session.declare_publisher(keys.join(ns, "goal_pose")) for ns in names]
+        self._cancel = [session.declare_publisher(keys.join(ns, "policy/cancel")) for ns in names]
+        self._cancels_sent = [0] * len(names)
+        self._held_scans = [0] * len(names)  # the server's scan count when it last held between episodes
+        self._status_came = threading.Condition()
         self._subgoals: list[tuple[float, float] | None] = [None] * len(names)
         self._episode_start = [0] * len(names)
         self._subs = [declare_latched_subscriber(session, keys.join(ns, keys.POLICY_SUBGOAL),
@@ -99,6 +114,7 @@ class ServedPolicy:
                 server.wait_ready(deadline)
             for slot, env in enumerate(envs):
                 self._wait_driving(slot, env, deadline)
+                self.end(slot)
         except BaseException:
             self.close()
             raise
@@ -113,7 +129,9 @@ class ServedPolicy:
         try:
             while True:
                 self._shown[slot].clear()
-                self.start(slot, env.reset_frame())
+                frame = env.reset_frame()
+                self._episode_start[slot] = frame.odom.stamp_ns
+                self.send_goal(slot, frame.goal)
                 try:
                     env.receive_step()
                     if self._shown[slot].wait(timeout=1.0):
@@ -128,9 +146,35 @@ class ServedPolicy:
             link.timeout = step_timeout
 
     def start(self, slot: int, frame: Frame) -> None:
-        """A new episode: its goal to the server."""
+        """A new episode: once the server holds on the reset's scan, its goal to the server."""
         self._episode_start[slot] = frame.odom.stamp_ns
+        held = self._held_scans[slot]
+        self.wait_status(slot, lambda st: st.get("holding") and st.get("scans", 0) > held, "hold on the reset's scan")
         self.send_goal(slot, frame.goal)
+
+    def end(self, slot: int) -> None:
+        """The episode is over: cancel its goal and wait until the server holds, no command on its
+        way to the sim."""
+        self._cancels_sent[slot] += 1
+        sent = self._cancels_sent[slot]
+        self._cancel[slot].put(b"")
+        st = self.wait_status(slot, lambda st: st.get("cancels", 0) >= sent and st.get("holding"),
+                              "hold after the goal's cancel")
+        self._held_scans[slot] = st.get("scans", 0)
+
+    def wait_status(self, slot: int, ready: Callable[[dict[str, Any]], Any], what: str) -> dict[str, Any]:
+        """The server's first JSON status (the one held, then each new one) that ``ready`` accepts,
+        or a ServerError with its log after :data:`HOLD_TIMEOUT` seconds."""
+        deadline = time.monotonic() + HOLD_TIMEOUT
+        with self._status_came:
+            while not ready(self.statuses[slot]):
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise ServerError(f"{self.servers[slot].name} did not {what} within {HOLD_TIMEOUT:.0f} s "
+                                      f"(last status: state {self.statuses[slot].get('state')!r}): "
+                                      f"{self.servers[slot].log_tail()}")
+                self._status_came.wait(left)
+            return self.statuses[slot]
 
     def send_goal(self, slot: int, goal: tuple[float, float]) -> None:
         """A goal on the server's ``goal_pose`` (the next one of a tour, without a reset)."""
@@ -154,7 +198,9 @@ class ServedPolicy:
         self.goal_states[slot] = decode_goal_status(payload)
 
     def _on_status(self, slot: int, payload: bytes) -> None:
-        self.statuses[slot] = json.loads(payload)
+        with self._status_came:
+            self.statuses[slot] = json.loads(payload)
+            self._status_came.notify_all()
 
     def outcome(self, slot: int, number: int) -> int | None:
         """The server's GoalStatus code for its ``number``-th goal (None: not heard of yet)."""
@@ -171,9 +217,9 @@ class ServedPolicy:
         """Stop the servers; undeclare the goal publishers and the subgoal and marker subscribers."""
         for server in self.servers:
             server.stop()
-        for pub in self._goals:
+        for pub in self._goals + self._cancel:
             pub.undeclare()
-        self._goals = []
+        self._goals, self._cancel = [], []
         for sub in self._subs:
             sub.undeclare()
         self._subs = []

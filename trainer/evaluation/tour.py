@@ -127,7 +127,8 @@ def run_tour(policy: ServedPolicy, env: MazeNavEnv, maze: Maze, goals: list[tupl
             policy.send_goal(0, env.goal)
     outcomes += [{"goal": list(g), "outcome": NOT_TRIED, "steps": 0} for g in goals[len(outcomes):]]
     counts = {k: sum(o["outcome"] == k for o in outcomes) for k in OUTCOMES}
-    after = _settled_status(policy).get("recovery") or {}
+    policy.end(0)  # the server holds, its status newer than the last goal's outcome
+    after = policy.statuses[0].get("recovery") or {}
     kinds = {k: n - (before.get("by_kind") or {}).get(k, 0) for k, n in (after.get("by_kind") or {}).items()}
     return {"tour": len(goals), **counts, "goals": outcomes, "path_length": round(path_length(points), 3),
             "recoveries": after.get("total", 0) - before.get("total", 0),
@@ -135,15 +136,6 @@ def run_tour(policy: ServedPolicy, env: MazeNavEnv, maze: Maze, goals: list[tupl
             "guided_seconds": round(after.get("guided_seconds", 0.0) - before.get("guided_seconds", 0.0), 1),
             "escapes": after.get("escapes", 0) - before.get("escapes", 0),
             "recoveries_by_kind": {k: n for k, n in kinds.items() if n}, "points": points}
-
-
-def _settled_status(policy: ServedPolicy) -> dict[str, Any]:
-    """The server's JSON status once one newer than now has come (its periodic one, 0.5 s)."""
-    first = policy.statuses[0]
-    deadline = time.monotonic() + 2.0
-    while policy.statuses[0] is first and time.monotonic() < deadline:
-        time.sleep(0.02)
-    return policy.statuses[0]
 
 
 def _reason(policy: ServedPolicy, number: int) -> str:
