@@ -92,3 +92,21 @@ def test_a_foreign_agent_state_is_refused_naming_the_checkpoint(tmp_path):
 
     with pytest.raises(CheckpointError, match=r"ckpt.pt: its agent state has no 'buffer'; it holds high, low"):
         restore(_agent("ddpg"), {"low": {}, "high": {}}, tmp_path / "ckpt.pt")
+
+
+def test_the_low_critic_warmup_teaches_the_critic_and_leaves_the_actor_as_it_is():
+    cfg = load(TrainConfig, [config_file("hddpg", 1)],
+               ["learn.batch_size=8", "learn.update_path=plain", "learn.low_critic_warmup=1000"])
+    agent = make_agent(cfg, 1, 0, WORKSPACE)
+    before = {k: v.clone() for k, v in agent.low.actor.state_dict().items()}
+    critic = {k: v.clone() for k, v in agent.low.critic.state_dict().items()}
+    target = {k: v.clone() for k, v in agent.low.critic_target.state_dict().items()}
+    agent.start_episode(0, _frame(0.0))
+    for k in range(12):
+        frame, nxt = _frame(0.05 * k), _frame(0.05 * (k + 1))
+        agent.observe(0, frame, agent.act(0, frame), -8.0, nxt, False)
+        agent.learn(1)
+    assert 0 < agent.updates < 1000
+    assert all(torch.equal(v, before[k]) for k, v in agent.low.actor.state_dict().items())
+    assert not all(torch.equal(v, critic[k]) for k, v in agent.low.critic.state_dict().items())
+    assert not all(torch.equal(v, target[k]) for k, v in agent.low.critic_target.state_dict().items())

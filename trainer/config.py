@@ -145,6 +145,10 @@ class LearnConfig:
     freeze_low: bool = option(False, "HDDPG: the low level neither learns nor explores (no updates, no parameter "
                                      "noise): a trained low level (run.init_low_bundle) kept as it is while the "
                                      "high level learns")
+    low_critic_warmup: int = option(0, "HDDPG: the low level's first this many updates teach its critic only (its "
+                                       "target follows; the actor stays as it is), so that a low actor started "
+                                       "from a trained one (run.init_from a run whose low level was frozen) is "
+                                       "not pulled by a critic that has not learned yet (0: none)", min=0)
     preact_penalty: float = option(0.0, "weight of the mean squared input of the actors' sigmoid/tanh heads "
                                         "in the actor loss (0: none, as in the paper)", min=0.0)
     reward_scale: float = option(1.0, "rewards are multiplied by this before learning (both levels); "
@@ -398,7 +402,8 @@ _HDDPG = ("hddpg",)
 READ_BY: dict[str, tuple[str, ...]] = {
     "hierarchy": _HDDPG, "correction": _HDDPG,
     **dict.fromkeys(("learn.high_updates_per_step", "learn.high_gamma", "learn.high_action_search",
-                     "learn.high_search_weight", "learn.low_critic", "learn.freeze_low", "learn.her_ratio",
+                     "learn.high_search_weight", "learn.low_critic", "learn.freeze_low", "learn.low_critic_warmup",
+                     "learn.her_ratio",
                      "noise.param_sigma", "noise.param_target", "noise.param_alpha", "noise.adapt_batch",
                      "noise.adapt_interval", "noise.low_action_noise", "run.init_levels", "run.init_low_bundle"),
                     _HDDPG),

@@ -314,7 +314,10 @@ class HDDPGAgent:
         out: dict[str, float] = {}
         if len(self.low_buffer) >= lc.batch_size and not lc.freeze_low:
             for _ in range(n_low):
-                out = self.low_update([self.low_batch()], [self.low_smoothing()])[0]
+                critic_only = self.updates < lc.low_critic_warmup
+                out = self.low_update([self.low_batch()], [self.low_smoothing()], update_actor=not critic_only)[0]
+                if critic_only:
+                    self.low.soft_update(lc.tau)  # the critic's target follows; the actor's equals the actor
                 self.updates += 1
         if len(self.high_buffer) >= (self.cfg.hierarchy.high_warmup or lc.batch_size):
             for _ in range(n_high):
