@@ -10,11 +10,13 @@ import numpy as np
 import pytest
 
 from hddpg import keys
-from hddpg.config import load, option
+from hddpg.config import describe, load, option
 from hddpg.errors import ConfigError, DecodeError
 from hddpg.messages import (TYPESTORE, decode_goal, decode_odom, decode_scan, decode_velocity,
                             encode_goal, encode_odom, encode_scan, encode_twist, encode_twist_stamped)
 from sim_bridge.config import SimConfig
+
+REPO = Path(__file__).resolve().parents[1]
 
 
 def test_scan_round_trip():
@@ -95,13 +97,25 @@ def test_config_choices_are_enforced():
         load(Small, overrides=["algo=sac"])
 
 
-def test_shipped_sim_config_is_the_default(tmp_path):
-    from pathlib import Path
+def _leaves(tree: dict, prefix: str = "") -> set[str]:
+    out: set[str] = set()
+    for key, value in tree.items():
+        out |= _leaves(value, f"{prefix}{key}.") if isinstance(value, dict) else {f"{prefix}{key}"}
+    return out
 
-    import sim_bridge
 
-    path = Path(sim_bridge.__file__).parent / "configs" / "default.yaml"
-    assert load(SimConfig, [path]) == SimConfig()
+@pytest.mark.parametrize("package", ["sim_bridge", "policy_server"])
+def test_shipped_default_configs_write_out_every_key_at_its_default(package):
+    """The files that say they are the built-in defaults written out hold every key, at its default."""
+    import yaml
+
+    from policy_server.config import ServeConfig
+
+    cls = {"sim_bridge": SimConfig, "policy_server": ServeConfig}[package]
+    path = REPO / package / "configs" / "default.yaml"
+    assert load(cls, [path]) == cls()
+    missing = {key for key, _, _ in describe(cls)} - _leaves(yaml.safe_load(path.read_text()))
+    assert not missing, sorted(missing)
 
 
 def _help(*args: str) -> str:

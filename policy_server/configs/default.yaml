@@ -58,6 +58,9 @@ localize:               # scan-to-map correction of the odometry's drift
   max_step: 0.15        # m: a match moving the pose farther from the corrected odometry is refused
   prior_sigma: 0.05     # m, rad: the prior holding what a scan cannot see (along a corridor)
   gain: 0.5             # share of each accepted match taken into the correction
+sight:                  # the subgoal filter on the map (policy_server/subgoal_sight.py)
+  mode: auto            # auto: for bundles trained with hierarchy.subgoal_test; always; never
+  clearance: 0.35       # m from the walls' surface for a subgoal and its way (auto: the bundle's subgoal_clearance - 0.05)
 guard:                  # the collision guard on the forward speed (hddpg/guard.py)
   mode: auto            # auto: as the bundle was trained (task.guard_stop); always: the values below; never
   stop: 0.3             # m from the scanner: v capped at 0 when a scan point in the path ahead is this close
