@@ -352,3 +352,13 @@ def test_a_run_may_start_from_another_runs_networks(tmp_path):
     flat = make_agent(load(TrainConfig, [config_file("ddpg", 1)], []), 1, 0, ws)
     with pytest.raises(CheckpointError, match="a ddpg run has none"):
         warm_start(flat, tmp_path / "ddpg.pt", "low")
+
+
+def test_the_progress_bar_names_what_a_trial_trains_for():
+    from hddpg.config import load
+    from trainer.config import TrainConfig
+    from trainer.training.runner import task_name
+
+    assert task_name(load(TrainConfig, overrides=["run.scenario=2"])) == "s2"
+    assert task_name(load(TrainConfig, overrides=["anywhere.enabled=true"])) == "pairs"
+    assert task_name(load(TrainConfig, overrides=["run.worlds=[maze, rooms]"])) == "worlds"

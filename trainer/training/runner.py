@@ -53,6 +53,13 @@ def seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
 
 
+def task_name(cfg: TrainConfig) -> str:
+    """What a trial trains for, in a word for its progress bar: the scenario, pairs anywhere, or worlds."""
+    if cfg.run.worlds:
+        return "worlds"
+    return "pairs" if cfg.anywhere.enabled else f"s{cfg.run.scenario}"
+
+
 @dataclass
 class Progress:
     """Counters a checkpoint carries."""
@@ -228,7 +235,7 @@ class TrainingLoop:
         self.started = time.monotonic() - self.progress.wall
         self.t_started = time.perf_counter() - self.progress.wall
         self.bar = tqdm(total=self.cfg.run.episodes, initial=self.progress.episodes, disable=quiet, unit="ep",
-                        desc=f"{self.cfg.run.algo} s{self.cfg.run.scenario} trial {trial.index}", dynamic_ncols=True)
+                        desc=f"{self.cfg.run.algo} {task_name(self.cfg)} trial {trial.index}", dynamic_ncols=True)
         self.launched = self.progress.episodes
 
     def run(self) -> None:
