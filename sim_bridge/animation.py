@@ -14,6 +14,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from hddpg.overwrite import atomic_output
+from hddpg.world import World
 from sim_bridge.maze import Maze
 from sim_bridge.render import draw_maze_on, maze_figure
 
@@ -23,7 +24,7 @@ GIF_DPI = 72
 """A 504 x 504 pixel GIF."""
 
 
-def animate_episode(maze: Maze, points: Sequence[tuple[float, float]], yaws: Sequence[float], out: Path, *,
+def animate_episode(maze: Maze | World, points: Sequence[tuple[float, float]], yaws: Sequence[float], out: Path, *,
                     subgoals: Sequence[tuple[float, float] | None] = (), title: str = "", fps: int = 8) -> Path:
     """Write the episode whose robot was at ``points[k]`` with heading ``yaws[k]`` after step k
     (``subgoals[k]``: the subgoal of step k, None without one) as a GIF at ``out``, atomically."""

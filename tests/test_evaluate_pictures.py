@@ -47,3 +47,18 @@ def test_evaluate_never_replaces_a_gif_without_force(tmp_path: Path):
     gif.write_bytes(b"GIF89a")
     r = hddpg("evaluate", "--bundle", str(BUNDLE), "--episodes", "1", "--gif", str(gif))
     one_line_error(r, str(gif), "already exists", "--force")
+
+
+def test_the_gif_of_an_episode_in_another_world_draws_that_world(tmp_path: Path, monkeypatch):
+    import trainer.evaluation.evaluate as evaluation
+    from hddpg.config import load
+    from trainer.config import TrainConfig
+    from trainer.worlds.world_source import named_world
+
+    drawn: list = []
+    monkeypatch.setattr(evaluation, "animate_episode", lambda maze, *a, **k: drawn.append(maze) or tmp_path / "e.gif")
+    cfg = load(TrainConfig, overrides=["bridge.world=random:2:rooms"])
+    record = {"seed": 1, "event": "goal", "points": [(0.0, 0.0)], "yaws": [0.0], "subgoals": [None]}
+    evaluation.Evaluation(gif=tmp_path / "e.gif").draw({"eval_sr": 1.0}, [record], cfg, "test")
+    (world,) = drawn
+    assert world.name == named_world("random:2:rooms").name != "paper"

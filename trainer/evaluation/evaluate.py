@@ -28,7 +28,6 @@ from policy_server.bundle import Bundle, BundleError
 from policy_server.config import ServeConfig
 from sim_bridge.animation import animate_episode
 from sim_bridge.config import SimConfig
-from sim_bridge.maze import load_maze
 from trainer.algos.agent import Agent, make_agent
 from trainer.config import TrainConfig
 from trainer.config_upgrade import without_notices
@@ -206,14 +205,14 @@ class Evaluation:
 
     def draw(self, result: dict[str, Any], records: list[dict[str, Any]], cfg: TrainConfig, name: str) -> None:
         """The pictures asked for (``plot``, ``gif``), named in ``result``."""
+        world = training_world(cfg)
         if self.plot is not None:
-            world = training_world(cfg)
             title = f"{name}: eval_sr {result['eval_sr']:.2f} over {len(records)}"
             result["plot"] = str(plot_paths(world.maze or world, records, self.plot, title=title))
         if self.gif is not None:
             first = records[0]
             title = f"{name}: episode seed {first['seed']}, {first['event']}"
-            result["gif"] = str(animate_episode(load_maze(cfg.bridge.maze), first["points"], first["yaws"], self.gif,
+            result["gif"] = str(animate_episode(world.maze or world, first["points"], first["yaws"], self.gif,
                                                 subgoals=first["subgoals"], title=title))
 
 
