@@ -99,19 +99,22 @@ class RecoveryConfig:
                                          "motion) that start an escape: the slow motion the monitor finds that "
                                          "ends farthest from the scan's points, for a second", min=0.2)
     max_recoveries: int = option(5, "recoveries without progress before the goal is aborted", min=0)
-    behaviours: list[str] = option(["map_subgoal", "back_up", "spin", "map_subgoal", "replan"],
+    behaviours: list[str] = option(["map_subgoal", "map_drive", "back_up", "spin", "replan"],
                                    "the recoveries for no progress, in the order they are tried, cycling: "
                                    "map_subgoal (follow the map's shortest path for the rest of this goal: the "
                                    "high level leads again at the next goal; needs a map, else a replan), back_up "
                                    "(reverse "
                                    "within the free space the scan shows), spin (turn toward the most open "
-                                   "side), replan (ask the high level again)")
+                                   "side), replan (ask the high level again), map_drive (turn to where the "
+                                   "map's shortest path leads within the subgoal radius and drive straight there "
+                                   "at map_drive_speed, without the policy; needs a map, else a replan)")
     guided_steps: int = option(25, "while a map_subgoal recovery leads, a new subgoal every this many steps (or "
                                    "when one is reached)", min=1)
     back_up_distance: float = option(0.25, "how far back_up reverses (m)", min=0.0)
     back_up_speed: float = option(0.08, "back_up's speed (m/s)", min=0.01)
     spin_angle: float = option(1.57, "how far spin turns (rad)", min=0.0)
     spin_speed: float = option(0.8, "spin's turn rate (rad/s)", min=0.05)
+    map_drive_speed: float = option(0.1, "map_drive's forward speed (m/s)", min=0.01)
 
 
 @dataclass

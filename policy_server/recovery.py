@@ -14,7 +14,11 @@ progress checker fails:
 - ``map_subgoal``: follow the map's shortest path toward the goal (subgoals at the farthest
   point on it within the subgoal radius that the robot sees clearly, a new one every
   ``guided_steps``) for the rest of this goal; the high level leads again at the next goal. A
-  replan without a map.
+  replan without a map;
+- ``map_drive``: turn to the point the map's shortest path leads to within the subgoal radius (the
+  one a ``map_subgoal`` recovery would follow) and drive straight to it at ``map_drive_speed``,
+  without the policy, as Nav2's drive-on-heading behaviour does on a heading; the collision monitor
+  ends it where it would stop it. A replan without a map.
 
 A robot held still away from its goal for ``blocked_timeout`` seconds (the collision monitor
 stopped the policy's commands, or the policy asked for no motion) escapes at once: of a few slow
@@ -38,7 +42,7 @@ from hddpg.messages import Odom, Scan
 from hddpg.task import wrap_angle
 from policy_server.config import RecoveryConfig
 
-BEHAVIOURS = ("back_up", "spin", "replan", "map_subgoal")
+BEHAVIOURS = ("back_up", "spin", "replan", "map_subgoal", "map_drive")
 ESCAPE_SECONDS = 1.0
 """How long an escape drives the motion the collision monitor chose."""
 APPROACH_SPEED, APPROACH_SECONDS = 0.05, 8.0
@@ -88,7 +92,9 @@ class Manoeuvre:
     flipped: bool = False
     fixed: tuple[float, float] = (0.0, 0.0)
     target: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    """The final approach's goal and the distance at which it has arrived."""
+    """Where the final approach or a map drive goes, and the distance at which it has arrived."""
+    speed: float = APPROACH_SPEED
+    """The forward speed of the final approach or a map drive (m/s)."""
 
     def command(self, pose: Odom, config: RecoveryConfig) -> tuple[float, float] | None:
         """The next command, or None when done (gone far enough, turned far enough, or out of steps)."""
@@ -97,12 +103,12 @@ class Manoeuvre:
             return None
         if self.name == "escape":
             return self.fixed
-        if self.name == "approach":
+        if self.name in ("approach", "map_drive"):
             gx, gy, arrival = self.target
             if math.hypot(gx - pose.x, gy - pose.y) < arrival:
                 return None
             error = wrap_angle(math.atan2(gy - pose.y, gx - pose.x) - pose.yaw)
-            return (APPROACH_SPEED if abs(error) < 0.3 else 0.0), max(-0.6, min(0.6, 2.0 * error))
+            return (self.speed if abs(error) < 0.3 else 0.0), max(-0.6, min(0.6, 2.0 * error))
         if self.name == "back_up":
             if math.hypot(pose.x - self.start.x, pose.y - self.start.y) >= config.back_up_distance:
                 return None
@@ -165,12 +171,22 @@ class Recoveries:
     def escape(self, motion: tuple[float, float], pose: Odom) -> None:
         """Start driving ``motion`` (the collision monitor's way out) for :data:`ESCAPE_SECONDS`."""
         self.escapes += 1
+        self.last = "escape"
         self.active = Manoeuvre("escape", pose, 0.0, int(round(ESCAPE_SECONDS / self.period)), fixed=motion)
 
     def approach(self, goal: tuple[float, float], arrival: float, pose: Odom) -> None:
         """Start the final approach: turn to the goal and creep to it, slowly and straight."""
         self.active = Manoeuvre("approach", pose, 0.0, int(round(APPROACH_SECONDS / self.period)),
                                 target=(goal[0], goal[1], arrival))
+
+    def map_drive(self, point: tuple[float, float], arrival: float, pose: Odom) -> None:
+        """Start a map drive: turn to ``point`` and drive straight to it at ``map_drive_speed``, for
+        at most twice the time the turn and the drive take."""
+        speed = self.config.map_drive_speed
+        turn = abs(wrap_angle(math.atan2(point[1] - pose.y, point[0] - pose.x) - pose.yaw)) / 0.6
+        seconds = turn + math.hypot(point[0] - pose.x, point[1] - pose.y) / speed
+        self.active = Manoeuvre("map_drive", pose, 0.0, int(math.ceil(2 * seconds / self.period)) + 1,
+                                target=(point[0], point[1], arrival), speed=speed)
 
     def command(self, pose: Odom) -> tuple[float, float] | None:
         """The active recovery's next command (None: none active, or it just ended)."""
@@ -193,6 +209,12 @@ class Recoveries:
             m.direction, m.flipped = -m.direction, True
         else:
             self.active = None
+
+    def describe(self) -> str:
+        """Why the robot is recovering, for the server's log: an escape, or the behaviour tried."""
+        if self.last == "escape":
+            return "held still: escape"
+        return f"no progress: recovery {self.last}"
 
     def status(self) -> dict[str, object]:
         return {"used_on_goal": self.used, "total": self.total, "by_kind": dict(self.by_kind), "escapes": self.escapes,

@@ -101,11 +101,15 @@ class RecoverySupervisor:
             self.recoveries.approach(goal, self.arrival_radius, pose)
             return
         name = self.recoveries.next_behaviour()
-        if name == "map_subgoal" and self.map_subgoal(pose) is not None:
+        point = self.map_subgoal(pose) if name in ("map_subgoal", "map_drive") else None
+        if name == "map_subgoal" and point is not None:
             self.guided = True
             self.planner.replan()
             self.guide(pose)
-        elif name in ("replan", "map_subgoal"):
+        elif name == "map_drive" and point is not None:
+            self.planner.replan()
+            self.recoveries.map_drive(point, self.task.reach_radius, pose)
+        elif name in ("replan", "map_subgoal", "map_drive"):
             self.planner.replan()
         else:
             self.recoveries.drive(name, pose, scan)

@@ -208,7 +208,7 @@ class PolicyServer:
                   "stale": f"no fresh scan or odometry for {c.config.stale_after} s: stopped",
                   "estop": "emergency stop latched: stopped until an explicit clear",
                   "no_goal": "waiting for a goal on goal_pose (map or odom frame): standing still",
-                  "recovering": f"no progress: recovery {c.recoveries.last}",
+                  "recovering": c.recoveries.describe(),
                   "aborted": f"goal aborted: {c.reason}",
                   "map_mismatch": "the scans disagree with the map: stopped",
                   "reacquiring": "odometry jumped: stopped until it is consistent again",

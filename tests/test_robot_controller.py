@@ -121,7 +121,7 @@ def test_a_robot_that_makes_no_progress_recovers_then_aborts_with_the_reason(bun
     assert record.status == GOAL_ABORTED and "no progress" in record.reason and "5 recoveries" in record.reason
     status = ctl.status()
     assert status["recovery"]["used_on_goal"] == 5 and set(status["recovery"]["by_kind"]) == {
-        "back_up", "spin", "replan", "map_subgoal"}
+        "map_subgoal", "map_drive", "back_up", "spin", "replan"}
     assert (feed(ctl, t).v, feed(ctl, t + 0.2).w) == (0.0, 0.0)   # aborted: still, ready for the next goal
     assert not ctl.holding  # answered with stops: an evaluation's episode runs on to the sim's end
     assert ctl.set_goal(-2.5, 2.5)[0] and ctl.state != ABORTED
@@ -161,6 +161,7 @@ def test_a_robot_the_monitor_holds_escapes_within_the_blocked_timeout(monkeypatc
     assert all(v <= 0.0 for v, _, _ in commands)                     # never toward the wall
     assert any(state == RECOVERING and (v < 0 or w != 0) for v, w, state in commands)
     assert ctl.status()["recovery"]["escapes"] >= 1
+    assert ctl.recoveries.describe() == "held still: escape"   # the log says why, not "no progress"
 
 
 def test_the_estop_takes_std_msgs_bool_cdr_built_by_rosbags():
@@ -186,3 +187,42 @@ def test_a_goal_field_coming_late_does_not_count_as_lost_progress(bundle):
     for k in range(40, 160):                              # on along the map's way, 0.05 m/s
         feed(ctl, 0.2 * k, x=0.5, y=1.3 + 0.01 * (k - 40))
     assert ctl.recoveries.total == 0
+
+
+def test_a_map_drive_turns_to_the_maps_way_then_drives_it_without_the_policy(bundle, monkeypatch):
+    """No progress with a map: the map_drive recovery turns in place toward where the map's shortest
+    way leads, then drives there straight at map_drive_speed; the low level is not asked."""
+    cfg = ServeConfig(map=MapConfig(on_disagreement="ignore"))
+    cfg.recovery.behaviours, cfg.recovery.progress_timeout = ["map_drive"], 1.0
+    ctl = NavigationController(bundle, cfg, goal=(-2.5, 2.5))
+    assert ctl.on_map_payload(MAP)[0]
+    ctl.request_goal_field = lambda *args: None
+    assert ctl.set_goal(-2.5, 2.5)[0]
+    ctl.install_goal_field(ctl.goals.current.number, ctl.map.geodesic_to(-2.5, 2.5))
+    t = 0.0
+    while ctl.recoveries.active is None and t < 30.0:
+        feed(ctl, t, yaw=0.0)         # the robot never moves
+        t += 0.2
+    drive = ctl.recoveries.active
+    assert drive is not None and drive.name == "map_drive"
+    px, py, _ = drive.target
+    bearing = math.atan2(py - 0.5, px - 0.5)
+    assert math.dist((px, py), (0.5, 0.5)) > 0.3 and (px, py) == pytest.approx(
+        ctl._map_subgoal(ctl.odom), abs=1e-9)
+    monkeypatch.setattr(bundle, "low", None)   # the policy must not be asked while the drive leads
+    turn = feed(ctl, t, yaw=0.0)
+    assert turn.v == 0.0 and math.copysign(1.0, turn.w) == math.copysign(1.0, bearing)
+    ahead = feed(ctl, t + 0.2, yaw=bearing)
+    assert ahead.v == pytest.approx(cfg.recovery.map_drive_speed) and abs(ahead.w) < 1e-6
+    assert ctl.state == RECOVERING and ctl.status()["recovery"]["by_kind"] == {"map_drive": 1}
+
+
+def test_a_map_drive_without_a_map_asks_the_high_level_again(bundle):
+    cfg = ServeConfig()
+    cfg.recovery.behaviours, cfg.recovery.progress_timeout = ["map_drive"], 1.0
+    ctl = NavigationController(bundle, cfg, goal=(-2.5, 2.5))
+    t = 0.0
+    while not ctl.recoveries.total and t < 30.0:
+        feed(ctl, t)
+        t += 0.2
+    assert ctl.recoveries.by_kind == {"map_drive": 1} and ctl.recoveries.active is None

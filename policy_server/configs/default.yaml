@@ -32,12 +32,13 @@ recovery:               # progress checker and recoveries
   min_progress: 0.3     # m the distance to the goal must fall below its best to count as progress
   blocked_timeout: 2.0  # s held still away from the goal (monitor or policy): an escape at once
   max_recoveries: 5     # recoveries without progress before the goal is aborted
-  behaviours: [map_subgoal, back_up, spin, map_subgoal, replan]  # cycling
+  behaviours: [map_subgoal, map_drive, back_up, spin, replan]  # cycling
   guided_steps: 25      # a new map subgoal every this many steps while it leads
   back_up_distance: 0.25  # m
   back_up_speed: 0.08   # m/s
   spin_angle: 1.57      # rad
   spin_speed: 0.8       # rad/s
+  map_drive_speed: 0.1  # m/s: map_drive turns to the map's way and drives it straight, without the policy
 map:                    # what is accepted on map, and goal and scan checks against it
   max_cells: 4000000    # larger maps are refused (100 x 100 m at 0.05 m)
   min_resolution: 0.01  # m per cell: finer maps are refused
