@@ -150,11 +150,12 @@ def test_the_server_serves_a_map_aware_bundle_building_its_high_input_from_the_s
     assert np.array_equal(ctl.map_high_state(pose), tools.high_state((pose.x, pose.y), goal, SPEC))
 
 
-def test_a_map_aware_bundle_stops_once_and_waits_silently_until_its_goal_field_comes(bundle):
-    """The goal's field comes from the map worker: until then the server stops once and answers
-    nothing more (a lockstep sim waits instead of running the pair on stops), then drives."""
+def test_a_map_aware_bundle_holds_until_its_goal_field_comes(bundle):
+    """The goal's field comes from the map worker: until then the server holds, a few stops (one
+    lost on the way must not leave a robot driving) and then no answer (a lockstep sim waits
+    instead of running the pair on stops), then drives."""
     from policy_server.bundle import Bundle
-    from policy_server.controller import NavigationController
+    from policy_server.controller import HOLD_STOPS, NavigationController
 
     world = _tools().world
     sim = MazeSim(world, SimConfig())
@@ -173,11 +174,12 @@ def test_a_map_aware_bundle_stops_once_and_waits_silently_until_its_goal_field_c
         return ctl.on_scan_payload(encode_scan(result.time_ns, result.ranges, **result.scan_fields), t)
 
     answers = []
-    for _ in range(3):
+    for _ in range(HOLD_STOPS + 2):
         answers.append(answer())
         result = sim.step(0.0, 0.0)
-    assert answers[0] is not None and (answers[0].v, answers[0].w, answers[0].reason) == (0.0, 0.0, "planning")
-    assert answers[1:] == [None, None] and ctl.high_runs == 0 and ctl.state == "planning"
+    stops = answers[:HOLD_STOPS]
+    assert all(a is not None and (a.v, a.w, a.reason) == (0.0, 0.0, "planning") for a in stops)
+    assert answers[HOLD_STOPS:] == [None, None] and ctl.high_runs == 0 and ctl.state == "planning"
     ctl.install_goal_field(ctl.goals.current.number, ctl.map.geodesic_to(*goal))
     cmd = answer()
     assert cmd is not None and cmd.reason == "running" and ctl.high_runs == 1
