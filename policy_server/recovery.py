@@ -47,6 +47,8 @@ ESCAPE_SECONDS = 1.0
 """How long an escape drives the motion the collision monitor chose."""
 APPROACH_SPEED, APPROACH_SECONDS = 0.05, 8.0
 """The final approach: its forward speed (m/s) and how long it may take."""
+STEER_LIMIT = 0.6
+"""The fastest turn (rad/s) of the final approach and a map drive as they steer to their point."""
 
 STAMP_SLACK = 1e-6
 """Seconds a timeout may fall short by. Robot times are float seconds of nanosecond stamps, and a
@@ -108,7 +110,7 @@ class Manoeuvre:
             if math.hypot(gx - pose.x, gy - pose.y) < arrival:
                 return None
             error = wrap_angle(math.atan2(gy - pose.y, gx - pose.x) - pose.yaw)
-            return (self.speed if abs(error) < 0.3 else 0.0), max(-0.6, min(0.6, 2.0 * error))
+            return (self.speed if abs(error) < 0.3 else 0.0), max(-STEER_LIMIT, min(STEER_LIMIT, 2.0 * error))
         if self.name == "back_up":
             if math.hypot(pose.x - self.start.x, pose.y - self.start.y) >= config.back_up_distance:
                 return None
@@ -183,7 +185,7 @@ class Recoveries:
         """Start a map drive: turn to ``point`` and drive straight to it at ``map_drive_speed``, for
         at most twice the time the turn and the drive take."""
         speed = self.config.map_drive_speed
-        turn = abs(wrap_angle(math.atan2(point[1] - pose.y, point[0] - pose.x) - pose.yaw)) / 0.6
+        turn = abs(wrap_angle(math.atan2(point[1] - pose.y, point[0] - pose.x) - pose.yaw)) / STEER_LIMIT
         seconds = turn + math.hypot(point[0] - pose.x, point[1] - pose.y) / speed
         self.active = Manoeuvre("map_drive", pose, 0.0, int(math.ceil(2 * seconds / self.period)) + 1,
                                 target=(point[0], point[1], arrival), speed=speed)

@@ -20,6 +20,7 @@ import numpy as np
 
 from hddpg.jsonout import emit
 from hddpg.overwrite import atomic_output
+from sim_bridge.animation import distinct
 from trainer.config import TrainConfig
 from trainer.runtime.env import COLLISION, GOAL, TIMEOUT
 from trainer.worlds.grid_geodesic import FAR
@@ -119,11 +120,10 @@ def subgoal_way(record: dict[str, Any]) -> float | None:
     order they were followed to the goal, or None for an episode without subgoals (a flat policy).
     Beside the path driven and the shortest path it tells the high level's detours from the low
     level's."""
-    chosen = [tuple(g) for g in record.get("subgoals", []) if g is not None]
+    chosen = distinct(record.get("subgoals", []))
     if not chosen:
         return None
-    way = [tuple(record["points"][0]), *(g for i, g in enumerate(chosen) if i == 0 or g != chosen[i - 1]),
-           tuple(record["goal"])]
+    way = [tuple(record["points"][0]), *chosen, tuple(record["goal"])]
     return float(sum(math.dist(a, b) for a, b in zip(way, way[1:])))
 
 
