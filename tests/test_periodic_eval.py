@@ -60,13 +60,3 @@ def test_eval_first_evaluates_the_starting_networks_before_the_first_episode(tmp
     best = json.loads((out / "trial_0" / "best.json").read_text())["episode"]
     assert load_checkpoint(out / "trial_0" / "best.pt")["progress"]["episodes"] == best
 
-
-def test_the_subgoal_way_runs_from_the_start_through_each_subgoal_once_to_the_goal():
-    from trainer.evaluation.nav_metrics import episode_line, subgoal_way
-
-    record = {"world": "paper", "seed": 1, "points": [(0.0, 0.0), (1.0, 0.0)], "goal": (3.0, 4.0),
-              "event": "goal", "steps": 2, "path": 6.0, "shortest": 5.0,
-              "subgoals": [None, (3.0, 0.0), (3.0, 0.0), (3.0, 4.0)]}
-    assert subgoal_way(record) == 7.0               # 3 m along x, 4 m up, the goal where the last subgoal is
-    assert episode_line(record)["subgoal_way_m"] == 7.0
-    assert subgoal_way({**record, "subgoals": []}) is None

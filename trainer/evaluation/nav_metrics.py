@@ -20,7 +20,6 @@ import numpy as np
 
 from hddpg.jsonout import emit
 from hddpg.overwrite import atomic_output
-from sim_bridge.animation import distinct
 from trainer.config import TrainConfig
 from trainer.runtime.env import COLLISION, GOAL, TIMEOUT
 from trainer.worlds.grid_geodesic import FAR
@@ -115,30 +114,15 @@ def emit_with_table(result: dict[str, Any], as_json: bool, rows: list[dict[str, 
     print(table(rows), flush=True)
 
 
-def subgoal_way(record: dict[str, Any]) -> float | None:
-    """The length of the way the subgoals point (m): from the start through each subgoal in the
-    order they were followed to the goal, or None for an episode without subgoals (a flat policy).
-    Beside the path driven and the shortest path it tells the high level's detours from the low
-    level's."""
-    chosen = distinct(record.get("subgoals", []))
-    if not chosen:
-        return None
-    way = [tuple(record["points"][0]), *chosen, tuple(record["goal"])]
-    return float(sum(math.dist(a, b) for a, b in zip(way, way[1:])))
-
-
 def episode_line(record: dict[str, Any]) -> dict[str, Any]:
     """One evaluation episode as plain data: its world, start, goal, outcome, steps, the path
-    driven, the shortest path and its SPL term (None without a shortest path), and the way its
-    subgoals point (:func:`subgoal_way`)."""
+    driven, the shortest path and its SPL term (None without a shortest path)."""
     shortest = record.get("shortest", math.nan)
     known = math.isfinite(shortest) and shortest > 0.0
-    way = subgoal_way(record)
     return {"world": record["world"], "seed": record["seed"], "start": [round(float(v), 3) for v in record["points"][0]],
             "goal": [round(float(v), 3) for v in record["goal"]], "event": record["event"], "steps": record["steps"],
             "path_m": round(float(record["path"]), 3), "shortest_m": round(float(shortest), 3) if known else None,
-            "spl": round(spl(record["event"] == GOAL, shortest, record["path"]), 4) if known else None,
-            "subgoal_way_m": None if way is None else round(way, 3)}
+            "spl": round(spl(record["event"] == GOAL, shortest, record["path"]), 4) if known else None}
 
 
 def write_episode_lines(records: list[dict[str, Any]], path: Path) -> None:
